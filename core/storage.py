@@ -280,6 +280,44 @@ def _to_plain(v):
     return v
 
 
+def repair_attributes(d):
+    """Replace NaN and infinite values of the float stroke attributes of a stored form.
+
+    Files saved before input was checked may hold a NaN radius or opacity
+    (positions were always refused). Each such value becomes the median of
+    the finite values of the same attribute in that stroke set (0 when none
+    is finite), so :func:`from_dict` reads the file. Works in place on the
+    plain form (``data`` lists or numpy arrays) and returns the number of
+    values replaced; forms it does not recognise are left to
+    :func:`from_dict` to report.
+    """
+    count = 0
+    embeddings = d.get("embeddings") if _is_mapping(d) else None
+    for e in embeddings if _is_sequence(embeddings) else ():
+        keys = e.get("keys") if _is_mapping(e) else None
+        for k in keys if _is_sequence(keys) else ():
+            strokes = k.get("strokes") if _is_mapping(k) else None
+            if not _is_mapping(strokes):
+                continue
+            for group in ("point_attrs", "stroke_attrs"):
+                attrs = strokes.get(group)
+                for a in attrs.values() if _is_mapping(attrs) else ():
+                    if not _is_mapping(a) or "data" not in a or not str(a.get("dtype", "")).startswith(("<f", "f", ">f")):
+                        continue
+                    try:
+                        data = np.asarray(a["data"], dtype=np.float64)
+                    except (TypeError, ValueError):
+                        continue
+                    bad = ~np.isfinite(data)
+                    if bad.any():
+                        good = data[~bad]
+                        data = data.copy()
+                        data[bad] = float(np.median(good)) if good.size else 0.0
+                        a["data"] = data
+                        count += int(bad.sum())
+    return count
+
+
 def from_dict(d):
     """Rebuild a LayerAnimation from its stored form, validating everything.
 

@@ -20,17 +20,70 @@ import numpy as np
 
 from . import drawing_io, layers, store
 from .errors import SessionError
-from .runtime import GENERATED
+from .ownership import GENERATED, check_output
+
+
+#: Most memory the drawings of one bake may take, bytes (also at most half of
+#: the memory available when the bake starts).
+MAX_BAKE_BYTES = 2 * 2 ** 30
+#: Memory per baked point: position, radius, opacity and the other point
+#: attributes Blender keeps, with a margin (measured ~40 bytes on bpy 5.3).
+BYTES_PER_POINT = 64
+#: Memory per baked keyframe, a held one (sharing its drawing) included.
+BYTES_PER_FRAME = 1024
 
 
 def resolve_range(model, frame_start, frame_end):
-    """(a, b) inclusive: (0, 0) means the animated range [b0, bn] (bn shows nothing)."""
+    """(a, b) inclusive: (0, 0) means the animated range [b0, bn] (bn shows nothing).
+
+    Refuses (SessionError) a reversed range, frames outside Blender's range
+    and a bake whose drawings would need more memory than
+    :func:`memory_limit` (the message gives the estimate).
+    """
     if frame_start == 0 and frame_end == 0:
-        return model.boundaries[0], model.boundaries[-1]
-    a, b = int(frame_start), int(frame_end)
+        a, b = model.boundaries[0], model.boundaries[-1]
+    else:
+        a, b = int(frame_start), int(frame_end)
     if b < a:
         raise SessionError(f"the bake range ends ({b}) before it starts ({a})")
+    if a < layers.FRAME_MIN or b > layers.FRAME_MAX:
+        raise SessionError(f"the bake range {a}..{b} leaves Blender's frame range "
+                           f"({layers.FRAME_MIN}..{layers.FRAME_MAX})")
+    need, limit = estimate_bytes(model, a, b), memory_limit()
+    if need > limit:
+        raise SessionError(f"baking frames {a}..{b} would need about {need / 2 ** 30:.1f} GiB "
+                           f"(at most {limit / 2 ** 30:.1f} GiB); bake a shorter range")
     return a, b
+
+
+def estimate_bytes(model, a, b):
+    """Bytes the drawings of a bake of frames [a, b] would take.
+
+    Inside each interval every frame holds its own drawing with the forward
+    and backward strokes of the embeddings shown there; frames outside
+    ``[b0, bn)`` share one drawing. An upper bound, within ~2x.
+    """
+    bounds = model.boundaries
+    total = (b - a + 1) * BYTES_PER_FRAME
+    for k in range(len(bounds) - 1):
+        lo, hi = max(a, bounds[k]), min(b, bounds[k + 1] - 1)
+        if hi < lo:
+            continue
+        points = sum(e.keys[s].strokes.n_points + e.keys[s + 1].strokes.n_points
+                     for e, s in model.embeddings_at(bounds[k]))
+        total += (hi - lo + 1) * points * BYTES_PER_POINT
+    return total
+
+
+def memory_limit():
+    """:data:`MAX_BAKE_BYTES`, or half the memory available now when that is less."""
+    try:
+        with open("/proc/meminfo") as f:
+            info = dict(line.split(":", 1) for line in f)
+        available = int(info["MemAvailable"].split()[0]) * 1024
+    except (OSError, KeyError, ValueError):
+        return MAX_BAKE_BYTES
+    return min(MAX_BAKE_BYTES, available // 2)
 
 
 def _same(s, t):
@@ -47,13 +100,24 @@ def _same(s, t):
 
 
 def clear_frames(out):
+    """Remove every frame of the output layer ``out`` (all must be GENERATED)."""
+    check_output(out)
     drawing_io.check_editable(out, "layer")
     for n in [f.frame_number for f in out.frames]:
         out.frames.remove(n)
 
 
 def bake_frames(out, model, plane, a, b, progress=None):
-    """Replace every frame of ``out`` with one GENERATED keyframe per frame of [a, b]."""
+    """Replace every frame of ``out`` with one GENERATED keyframe per frame of [a, b].
+
+    Refuses (:class:`~.ownership.OwnershipError`, nothing written) an ``out``
+    holding a frame that is not GENERATED.
+    """
+    with layers.unlocked(out):
+        return _bake_frames(out, model, plane, a, b, progress)
+
+
+def _bake_frames(out, model, plane, a, b, progress):
     clear_frames(out)
     n = b - a + 1
     prev_strokes, prev_frame = None, None

@@ -37,9 +37,12 @@ Facts of the GP v3 Python API these helpers rely on (bpy 5.0.1 and 5.3.0):
   what differs.
 """
 
+import secrets
 from collections import namedtuple
+from contextlib import contextmanager
 
 import bpy
+import numpy as np
 
 from ..core.errors import TransientError
 from . import compat
@@ -60,6 +63,17 @@ KEYFRAME_TYPES = ("KEYFRAME", "BREAKDOWN", "MOVING_HOLD", "EXTREME", "JITTER", "
 DISPLAY_SETTINGS = ("blend_mode", "opacity", "tint_color", "tint_factor", "radius_offset",
                     "use_lights", "pass_index", "translation", "rotation", "scale",
                     "use_masks", "viewlayer_render", "use_viewlayer_masks")
+
+#: Blender's frame range (``MINAFRAME``/``MAXFRAME``): frames outside it are clamped by RNA.
+FRAME_MIN, FRAME_MAX = -1048574, 1048574
+
+#: INT attribute on the ``LAYER`` domain of the GP data-block holding each
+#: layer's identity (0: none). Facts (bpy 5.0.1 and 5.3.0): its values are in
+#: the order of ``grease_pencil.layers``, follow a layer through renames,
+#: moves (into groups too), other layers' removal, undo and save/reload, and
+#: ``layer_duplicate`` copies the value into the copy. The leading dot hides
+#: it from the attribute lists of the interface.
+LAYER_ID = ".transient_layer_id"
 
 Keyframe = namedtuple("Keyframe", "frame_number keyframe_type is_end")
 Keyframe.__doc__ = """One entry of ``layer.frames``; ``is_end`` marks a hold-end
@@ -120,6 +134,24 @@ def ensure_drawing(layer, frame_number, keyframe_type=None):
     return frame.drawing
 
 
+@contextmanager
+def unlocked(layer):
+    """Unlock ``layer`` for frame edits and lock it again.
+
+    Fact (bpy 5.0.1 and 5.3.0): on a locked layer ``frames.copy`` does
+    nothing and ``frames.move`` removes the frame without adding it at the
+    new number, while ``frames.new``/``remove`` work.
+    """
+    locked = layer.lock
+    if locked:
+        layer.lock = False
+    try:
+        yield layer
+    finally:
+        if locked:
+            layer.lock = True
+
+
 def remove_keyframe(layer, frame_number):
     """Remove the keyframe at exactly ``frame_number`` (its drawing goes with it).
 
@@ -166,6 +198,97 @@ def set_keyframe_type(layer, frame_number, keyframe_type):
         check_editable(layer, "layer")
         frame.keyframe_type = keyframe_type
     return True
+
+
+# -- layer identity ----------------------------------------------------------------
+
+def layer_ids(grease_pencil):
+    """(L,) int32 identities of the layers in ``grease_pencil.layers`` order (0: none)."""
+    n = len(grease_pencil.layers)
+    ids = np.zeros(n, np.int32)
+    attr = grease_pencil.attributes.get(LAYER_ID)
+    if attr is not None and n:
+        attr.data.foreach_get("value", ids)
+    return ids
+
+
+def layer_index(grease_pencil, layer):
+    """Position of ``layer`` in ``grease_pencil.layers`` (the attribute's index)."""
+    for i, other in enumerate(grease_pencil.layers):
+        if other == layer:
+            return i
+    raise LayerError(f"layer '{layer.name}' is not a layer of '{grease_pencil.name}'")
+
+
+def layer_id(grease_pencil, layer, ids=None):
+    """The identity of ``layer`` (0: none)."""
+    ids = layer_ids(grease_pencil) if ids is None else ids
+    return int(ids[layer_index(grease_pencil, layer)])
+
+
+def set_layer_id(grease_pencil, layer, value):
+    """Give ``layer`` the identity ``value`` (0 clears it); creates the attribute."""
+    i = layer_index(grease_pencil, layer)
+    attr = grease_pencil.attributes.get(LAYER_ID)
+    if attr is None:
+        if not value:
+            return
+        check_editable(grease_pencil, "Grease Pencil data")
+        attr = grease_pencil.attributes.new(LAYER_ID, 'INT', 'LAYER')
+    if attr.data[i].value != value:
+        check_editable(grease_pencil, "Grease Pencil data")
+        attr.data[i].value = int(value)
+
+
+def new_layer_id(grease_pencil, taken=()):
+    """A fresh positive int32 identity no layer of ``grease_pencil`` carries."""
+    used = set(layer_ids(grease_pencil).tolist()) | set(taken)
+    while True:
+        value = 1 + secrets.randbelow(2 ** 31 - 2)
+        if value not in used:
+            return value
+
+
+def find_layer(grease_pencil, value, name=None, ids=None):
+    """The layer carrying identity ``value``, or None.
+
+    A duplicated layer carries its original's identity too: then the one
+    named ``name`` (the stored name) is the original; when none is, the
+    owner cannot be told and :class:`LayerError` says so.
+    """
+    if not value:
+        return None
+    ids = layer_ids(grease_pencil) if ids is None else ids
+    hits = np.flatnonzero(ids == value)
+    if len(hits) == 1:
+        return grease_pencil.layers[int(hits[0])]
+    if not len(hits):
+        return None
+    named = [int(i) for i in hits if grease_pencil.layers[int(i)].name == name]
+    if len(named) == 1:
+        return grease_pencil.layers[named[0]]
+    names = ", ".join(f"'{grease_pencil.layers[int(i)].name}'" for i in hits)
+    raise LayerError(f"layers {names} all carry the identity of one animated layer (one was "
+                     f"duplicated from the other); rename the original back to '{name}' or delete the copy")
+
+
+def copies_of(grease_pencil, value, original, ids=None):
+    """Layers other than ``original`` carrying identity ``value`` (duplicates of it)."""
+    ids = layer_ids(grease_pencil) if ids is None else ids
+    return [grease_pencil.layers[int(i)] for i in np.flatnonzero(ids == value)
+            if grease_pencil.layers[int(i)] != original]
+
+
+def unique_layer_name(grease_pencil, name):
+    """``name``, or ``name.001``, ``name.002``... when a layer or group has it."""
+    def taken(n):
+        return grease_pencil.layers.get(n) is not None or grease_pencil.layer_groups.get(n) is not None
+    if not taken(name):
+        return name
+    i = 1
+    while taken(f"{name}.{i:03d}"):
+        i += 1
+    return f"{name}.{i:03d}"
 
 
 # -- layer order ----------------------------------------------------------------

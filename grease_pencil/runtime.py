@@ -33,19 +33,20 @@ Facts (bpy 5.0.1 and 5.3.0, checked by tests/blender/test_session.py):
 """
 
 import sys
+import traceback
 
 import bpy
 from bpy.app.handlers import persistent
 
 from ..core.errors import TransientError
-from . import drawing_io, layers, store
+from . import drawing_io, layers, ownership, store
 from .errors import SessionError
+from .ownership import GENERATED
 
-#: Keyframe type of the live output frame and of baked frames.
-GENERATED = "GENERATED"
-
-# (data uid, entry key) -> {"error": str, "token": str or None}
+# (data uid, entry key) -> {"error": str, "token": str or None, "retry": bool}
 _STATUS = {}
+# messages of failures that were not TransientErrors (see record_failure)
+_UNEXPECTED = []
 # (data uid, entry key) -> _Live: what the handler last wrote for a layer
 _LIVE = {}
 _busy = False
@@ -95,16 +96,31 @@ def _skey(grease_pencil, key):
 
 
 def record_failure(grease_pencil, key, entry, err):
-    """Pause a layer because of ``err`` (printed once per token)."""
+    """Pause a layer because of ``err`` (printed once per token and message).
+
+    An error that is not a :class:`~..core.errors.TransientError` is a bug:
+    its traceback is printed and it is kept in :func:`unexpected_failures`.
+    Ownership problems (a key drawn in the output layer, a missing source)
+    are retried at every update, so the preview resumes once they are fixed.
+    """
     k = _skey(grease_pencil, key)
-    tok = store.token(entry) if entry is not None else None
+    tok = store.token(entry) if hasattr(entry, "get") else None
     message = str(err) or type(err).__name__
     old = _STATUS.get(k)
     if old is None or old["token"] != tok or old["error"] != message:
         name = store.entry_name(entry) if entry is not None else key
         print(f"Transient Embeddings: layer '{name}' of '{grease_pencil.name}' paused: {message}",
               file=sys.stderr)
-    _STATUS[k] = {"error": message, "token": tok}
+        if not isinstance(err, TransientError):
+            traceback.print_exception(type(err), err, err.__traceback__, file=sys.stderr)
+            _UNEXPECTED.append(f"{type(err).__name__}: {message}")
+    _STATUS[k] = {"error": message, "token": tok,
+                  "retry": isinstance(err, (ownership.OwnershipError, MissingSourceError))}
+
+
+def unexpected_failures():
+    """Messages of failures that were not TransientErrors (bugs), oldest first."""
+    return list(_UNEXPECTED)
 
 
 def failure(grease_pencil, key, entry):
@@ -112,14 +128,28 @@ def failure(grease_pencil, key, entry):
     st = _STATUS.get(_skey(grease_pencil, key))
     if st is None:
         return None
-    if st["token"] != (store.token(entry) if entry is not None else None):
+    if st["token"] != (store.token(entry) if hasattr(entry, "get") else None):
         del _STATUS[_skey(grease_pencil, key)]  # the stored data changed: try again
         return None
     return st["error"]
 
 
+def _skip(grease_pencil, key, entry):
+    """True while a layer is paused by a failure that is not retried at every update."""
+    if failure(grease_pencil, key, entry) is None:
+        return False
+    return not _STATUS[_skey(grease_pencil, key)]["retry"]
+
+
 def clear_failure(grease_pencil, key):
     _STATUS.pop(_skey(grease_pencil, key), None)
+
+
+def clear_failures(grease_pencil):
+    """Forget the failures of every layer of one data-block."""
+    uid = store._uid(grease_pencil)
+    for k in [k for k in _STATUS if k[0] == uid]:
+        del _STATUS[k]
 
 
 def clear_all():
@@ -130,67 +160,67 @@ def clear_all():
 # -- output layer ------------------------------------------------------------------
 
 def output_layer(grease_pencil, entry):
-    name = entry.get("output")
-    return grease_pencil.layers.get(name) if isinstance(name, str) else None
+    """The output layer of an entry, found by identity (see :mod:`.ownership`), or None."""
+    return ownership.output_layer(grease_pencil, entry)
 
 
-def ensure_output(obj, entry, source, full=False, state=None):
-    """The output layer of an entry, created (without operators) if missing.
+def ensure_output(obj, entry, source, full=False, state=None, out=None):
+    """The output layer of an entry, created (without operators) if missing, checked.
 
-    Display settings are copied from the source (assignments only where they
-    differ), so an animated source transform or opacity is followed; while
-    the preview dims the source, the output gets the source's original
-    opacity instead. ``full`` also puts the output directly above the source
+    ``out`` is the output layer found by identity (None: look it up; missing:
+    a new one is made, never an existing layer adopted). Raises
+    :class:`~.ownership.OwnershipError` before anything is written when the
+    layer holds a frame that is not ``GENERATED``. Display settings are
+    copied from the source (assignments only where they differ), so an
+    animated source transform or opacity is followed; while the preview dims
+    the source, the output gets the source's original opacity, and it renders
+    in the view layer the source renders in when not hidden from renders.
+    ``full`` also puts the output directly above the source and locks it
     (done on every refresh, i.e. after every edit). With a handler ``state``
     and not ``full``, the copy (~20 us) is skipped while the source's
     settings read (~6 us) as they were at the last copy.
     """
     grease_pencil = obj.data
-    out = output_layer(grease_pencil, entry)
     if out is None:
-        name = entry.get("output") or layers.output_layer_name(source.name)
-        out = layers.ensure_layer_above(grease_pencil, source, name)
+        out = output_layer(grease_pencil, entry)
+    if out is None:
+        drawing_io.check_editable(grease_pencil, "Grease Pencil data")
+        out = ownership.new_output(obj, entry, source)
         full = True
-    if full and not layers.is_directly_above(out, source):
-        layers.move_layer_above(grease_pencil, out, source)
-    saved = entry.get("source_saved", 0)
+    ownership.check_output(out, source)
+    if full:
+        if not layers.is_directly_above(out, source):
+            layers.move_layer_above(grease_pencil, out, source)
+        if not out.lock:
+            out.lock = True
+    saved = store.int_field(entry, "source_saved")
     signature = None
     if state is not None:
         signature = (out.as_pointer(), saved, entry.get("source_opacity"),
-                     layers.display_signature(source))
+                     entry.get("source_viewlayer"), layers.display_signature(source))
         if not full and signature == state.settings:
             return out
         state.settings = None
-    if saved:
-        layers.copy_layer_settings(source, out, obj, skip=("opacity",))
-        opacity = float(entry.get("source_opacity", source.opacity))
-        if out.opacity != opacity:
-            out.opacity = opacity
-    else:
-        layers.copy_layer_settings(source, out, obj)
+    layers.copy_layer_settings(source, out, obj, skip=("opacity", "viewlayer_render"))
+    opacity = store.float_field(entry, "source_opacity", source.opacity) if saved else source.opacity
+    if out.opacity != opacity:
+        out.opacity = opacity
+    viewlayer = ownership.source_viewlayer(source, entry)
+    if out.viewlayer_render != viewlayer:
+        out.viewlayer_render = viewlayer
     if state is not None:
         state.settings = signature
     return out
 
 
-def live_drawing(out, model, fix=True):
-    """The drawing of the live keyframe at ``b0`` (the only frame of the layer).
-
-    With ``fix`` stray frames are removed and the live one created or moved
-    to ``b0``; otherwise None is returned when the structure is not right.
-    """
-    return _live_drawing(out, model, fix)[0]
-
-
 def _live_drawing(out, model, fix=True):
-    """(drawing, fixed): ``fixed`` when frames had to be removed, moved or created."""
+    """(drawing, fixed): the drawing of the live keyframe at ``b0`` (the only frame
+    of the layer); ``fixed`` when frames had to be removed, moved or created."""
     b0 = model.boundaries[0]
     frames = out.frames
     if len(frames) == 1:
         frame = frames[0] if hasattr(frames, "__getitem__") else next(iter(frames))
         if frame.frame_number == b0 and frame.drawing is not None:
-            if frame.keyframe_type != GENERATED and fix:
-                frame.keyframe_type = GENERATED
             return frame.drawing, False
     if not fix:
         return None, False
@@ -198,6 +228,7 @@ def _live_drawing(out, model, fix=True):
 
 
 def _fix_live_frames(out, b0):
+    """Keep one frame at ``b0`` (``check_output`` has made sure all are GENERATED)."""
     frames = out.frames
     drawing_io.check_editable(out, "layer")
     numbers = [f.frame_number for f in frames]
@@ -210,7 +241,8 @@ def _fix_live_frames(out, b0):
     if keep is None:
         return layers.ensure_drawing(out, b0, GENERATED)
     if keep != b0:
-        frames.move(keep, b0)
+        with layers.unlocked(out):
+            frames.move(keep, b0)
     return layers.ensure_drawing(out, b0, GENERATED)
 
 
@@ -238,69 +270,41 @@ def write_frame(out, model, frame, plane, state=None, token=None):
     state.written = done
 
 
-def refresh_entry(obj, key, entry, frame, full=True):
-    """Load, place the output layer and write ``frame``; raises on failure.
+class MissingSourceError(SessionError):
+    """The source layer of an animation is gone (retried: undo may bring it back)."""
 
-    ``full`` (every refresh but the frame handler's) also re-places the output
-    layer, copies every display setting and rewrites the whole drawing,
-    forgetting what the handler remembered of its last write.
+
+def missing_source_error(entry):
+    name = store.entry_name(entry)
+    return MissingSourceError(f"the source layer '{name}' of an animation is missing; "
+                        "undo its removal or remove its animation")
+
+
+def refresh_entry(obj, key, entry, frame, full=True):
+    """Load, check and place the output layer and write ``frame``; raises on failure.
+
+    Both layers are found by identity; a renamed source or output is followed
+    (:func:`.ownership.resolve`). ``full`` (every refresh but the frame
+    handler's) also re-places the output layer, copies every display setting
+    and rewrites the whole drawing, forgetting what the handler remembered
+    of its last write.
     """
     grease_pencil = obj.data
-    name = store.entry_name(entry)
-    source = grease_pencil.layers.get(name) if name is not None else None
+    source, out = ownership.pair(grease_pencil, entry)
     if source is None:
-        source = follow_rename(grease_pencil, key, entry)
-    if source is None:
-        raise SessionError(f"the source layer '{name}' of an animation is missing; "
-                           "rename the layer back or remove its animation")
+        raise missing_source_error(entry)
+    if full or source.name != entry.get("name") or (out is not None and out.name != entry.get("output")):
+        ownership.resolve(grease_pencil, entry, source, out)
     model = store.load(grease_pencil, key, entry)
     state = _live(grease_pencil, key, reset=full)
-    out = ensure_output(obj, entry, source, full=full, state=state)
-    if entry.get("baked", 0):
+    out = ensure_output(obj, entry, source, full=full, state=state, out=out)
+    if store.int_field(entry, "baked"):
         state.written = None
         state.record.clear()
         return model
-    write_frame(out, model, frame, entry.get("plane", model.plane), state, store.token(entry))
+    write_frame(out, model, frame, store.str_field(entry, "plane") or model.plane, state,
+                store.token(entry))
     return model
-
-
-def renamed_source(grease_pencil, entry):
-    """The source layer of an entry whose source was renamed, or None (reads only).
-
-    The renamed source is recognized as the layer directly below the output
-    layer (where the output always sits) when that layer is neither animated
-    nor an output itself.
-    """
-    name = store.entry_name(entry)
-    if name is not None and grease_pencil.layers.get(name) is not None:
-        return None
-    out = output_layer(grease_pencil, entry)
-    below = getattr(out, "prev_node", None) if out is not None else None
-    if below is None or not isinstance(below, bpy.types.GreasePencilLayer):
-        return None
-    for _, e in store.entries(grease_pencil):
-        if hasattr(e, "get") and below.name in (e.get("name"), e.get("output")):
-            return None
-    return below
-
-
-def follow_rename(grease_pencil, key, entry):
-    """Adopt a renamed source (see :func:`renamed_source`); returns it or None.
-
-    The entry takes the new name and the output layer becomes
-    ``'<new name> (inbetweens)'`` (unless that name is taken).
-    """
-    below = renamed_source(grease_pencil, entry)
-    if below is None:
-        return None
-    drawing_io.check_editable(grease_pencil, "Grease Pencil data")
-    out = output_layer(grease_pencil, entry)
-    store.set_fields(entry, name=below.name)
-    new_out = layers.output_layer_name(below.name)
-    if grease_pencil.layers.get(new_out) is None and grease_pencil.layer_groups.get(new_out) is None:
-        out.name = new_out
-        store.set_fields(entry, output=out.name)
-    return below
 
 
 def _objects(scene):
@@ -341,14 +345,15 @@ def update_object(obj, frame, full=False, only_key=None):
     for key, entry in items:
         if only_key is not None and key != only_key:
             continue
-        if not hasattr(entry, "get") or entry.get("baked", 0):
+        if not hasattr(entry, "get") or store.int_field(entry, "baked"):
             if not hasattr(entry, "get"):
                 record_failure(grease_pencil, key, None, SessionError("a stored layer entry is not a group"))
             continue
-        if failure(grease_pencil, key, entry) is not None:
+        if _skip(grease_pencil, key, entry):
             continue
         try:
             refresh_entry(obj, key, entry, frame, full=full)
+            clear_failure(grease_pencil, key)
         except Exception as err:  # noqa: BLE001 - a handler must not raise
             record_failure(grease_pencil, key, entry, err)
 
@@ -375,6 +380,7 @@ def on_load(*_args):
     clear_all()
     from . import sync
     sync.forget()
+    _migrate_all()
     _refresh_all(full=True)
 
 
@@ -382,7 +388,33 @@ def on_load(*_args):
 def on_undo_redo(*_args):
     from . import sync
     sync.after_undo()
+    _verify_all()
     _refresh_all(full=True)
+
+
+def _migrate_all():
+    """Upgrade layout-1 stored data of every GP data-block (never raises)."""
+    for grease_pencil in bpy.data.grease_pencils:
+        try:
+            if store.PROP in grease_pencil:
+                ownership.migrate(grease_pencil)
+        except Exception as err:  # noqa: BLE001 - a handler must not raise
+            print(f"Transient Embeddings: '{grease_pencil.name}' not upgraded: {err}", file=sys.stderr)
+
+
+def _verify_all():
+    """Pick up edits of the stored property made outside the extension (never raises)."""
+    for grease_pencil in bpy.data.grease_pencils:
+        try:
+            if store.PROP not in grease_pencil:
+                continue
+            for key, entry in store.entries(grease_pencil):
+                try:
+                    store.load(grease_pencil, key, entry, verify=True)
+                except TransientError:
+                    pass   # reported by the refresh that follows
+        except Exception:  # noqa: BLE001 - a handler must not raise
+            continue
 
 
 def _refresh_all(full):

@@ -35,15 +35,16 @@ from ..core.animation import LayerAnimation
 from ..core.errors import TransientError
 from ..core.strokes import Strokes
 from . import bake as _bake
-from . import drawing_io, layers, runtime, store, sync
+from . import drawing_io, layers, ownership, runtime, store, sync
 from .errors import SessionError, StoredDataError
+from .layers import FRAME_MAX, FRAME_MIN
 
 __all__ = ["StoredDataError", "SessionError", "PROP", "DEFAULT_DIM", "animated_layers",
            "get_model", "edit_model", "animate_layer", "remove_animation", "refresh",
            "layer_status", "set_preview", "preview_enabled", "check_bake", "bake", "clear_bake",
            "sync_report", "apply_sync", "key_strokes", "selected_stroke_indices",
            "write_key_drawing", "move_key", "remove_key",
-           "default_cell_size"]
+           "default_cell_size", "has_stored_data", "layer_notes", "source_layer_name", "check_frames"]
 
 #: Custom property on the GP data-block (``obj.data``) holding every animation.
 PROP = store.PROP
@@ -69,48 +70,66 @@ def _check_object(obj):
     return obj.data
 
 
-def _entry(obj, layer_name):
+def _entry(obj, layer_name, check=True):
+    """(grease_pencil, key, entry) of the animation whose source is now ``layer_name``.
+
+    The source is found by identity, so a renamed source answers to its new
+    name. A layout-1 file is migrated first (when writable). With ``check``
+    the entry's fields are checked (StoredDataError naming the path).
+    """
     grease_pencil = _check_object(obj)
-    try:
-        key, entry = store.find_entry(grease_pencil, layer_name)
-    except StoredDataError:
-        raise
-    if entry is None:
-        key, entry = _renamed_entry(grease_pencil, layer_name)
+    ownership.migrate(grease_pencil)
+    key, entry = ownership.find_entry(grease_pencil, layer_name)
     if entry is None:
         raise SessionError(f"layer '{layer_name}' of '{obj.name}' is not animated; "
                            "animate it first")
+    if check:
+        store.check_entry(key, entry)
+    _follow(grease_pencil, entry)
     return grease_pencil, key, entry
 
 
-def _renamed_entry(grease_pencil, layer_name):
-    """(key, entry) of an animation whose source was renamed to ``layer_name``.
-
-    The entry is updated to the new name when writing is allowed here (not
-    in a panel's draw); otherwise the handlers do it at the next update.
-    """
-    for key, entry in store.entries(grease_pencil):
-        below = runtime.renamed_source(grease_pencil, entry)
-        if below is not None and below.name == layer_name:
-            try:
-                runtime.follow_rename(grease_pencil, key, entry)
-            except (AttributeError, RuntimeError, TransientError):
-                pass
-            return key, entry
-    return None, None
+def _follow(grease_pencil, entry):
+    """Follow a renamed source (and output) now when writing is allowed here (not in
+    a panel's draw); otherwise the handlers do it at the next update."""
+    try:
+        source, out = ownership.pair(grease_pencil, entry)
+        if source is not None and (source.name != entry.get("name") or
+                                   (out is not None and out.name != entry.get("output"))):
+            ownership.resolve(grease_pencil, entry, source, out)
+    except (AttributeError, RuntimeError, TransientError):
+        pass
 
 
 def _source(grease_pencil, entry):
-    name = store.entry_name(entry)
-    layer = grease_pencil.layers.get(name) or runtime.renamed_source(grease_pencil, entry)
+    layer = ownership.source_layer(grease_pencil, entry)
     if layer is None:
-        raise SessionError(f"the source layer '{name}' is missing; rename the layer back "
-                           "or remove its animation")
+        raise SessionError(f"the source layer '{store.entry_name(entry)}' is missing; undo its "
+                           "removal or remove its animation")
     return layer
 
 
+def check_frames(frames, what="the animation"):
+    """SessionError unless every frame lies in Blender's range (FRAME_MIN..FRAME_MAX)."""
+    lo, hi = min(frames), max(frames)
+    if lo < FRAME_MIN or hi > FRAME_MAX:
+        raise SessionError(f"{what} would reach frame {lo if lo < FRAME_MIN else hi}, outside "
+                           f"Blender's frame range ({FRAME_MIN}..{FRAME_MAX}); nothing was changed")
+
+
+def has_stored_data(obj):
+    """True when ``obj`` is a GP object carrying the extension's property (readable or not)."""
+    return getattr(obj, "type", None) == 'GREASEPENCIL' and obj.data is not None and PROP in obj.data
+
+
+def source_layer_name(obj, layer):
+    """The source layer name of ``layer``: its own, or its source's when it is an output layer."""
+    grease_pencil = _check_object(obj)
+    return ownership.source_of(grease_pencil, layer) or layer.name
+
+
 def _plane(entry, model=None):
-    plane = entry.get("plane")
+    plane = store.str_field(entry, "plane")
     if plane in drawing_io.PLANES:
         return plane
     return model.plane if model is not None else "FRONT"
@@ -126,8 +145,9 @@ def _editable(grease_pencil):
 def _entry_fields(entry):
     """The plain fields of an entry to carry into its next version (not model/token)."""
     keep = {}
-    for k in ("name", "output", "plane", "baked", "baked_range", "baked_token",
-              "source_saved", "source_opacity", "source_hide"):
+    for k in ("name", "output", "source_id", "output_id", "plane", "baked", "baked_range",
+              "baked_token", "source_saved", "source_opacity", "source_hide",
+              "source_render_saved", "source_viewlayer"):
         if k in entry:
             v = entry[k]
             keep[k] = store.decode(v)
@@ -181,12 +201,25 @@ def animated_layers(obj):
     Raises StoredDataError when the stored layout itself is unreadable.
     """
     grease_pencil = _check_object(obj)
+    ids = layers.layer_ids(grease_pencil)
     out = []
     for _, entry in store.entries(grease_pencil):
-        name = store.entry_name(entry)
+        try:
+            source = ownership.source_layer(grease_pencil, entry, ids)
+        except ownership.OwnershipError:
+            source = None
+        name = source.name if source is not None else store.entry_name(entry)
         if name is not None:
             out.append(name)
     return out
+
+
+def layer_notes(obj, layer_name):
+    """Notes about a layer's stored data to show (NaN values repaired on load, an
+    edit of the stored property made outside the extension picked up); they
+    stay until the next edit stores the data again."""
+    grease_pencil, key, _ = _entry(obj, layer_name, check=False)
+    return store.notes(grease_pencil, key)
 
 
 def get_model(obj, layer_name):
@@ -220,25 +253,29 @@ def edit_model(obj, layer_name, fn, source_edit=None):
     """
     grease_pencil, key, entry = _entry(obj, layer_name)
     _editable(grease_pencil)
-    model = store.load(grease_pencil, key, entry)
-    source = _source(grease_pencil, entry)
+    model = store.load(grease_pencil, key, entry, verify=True)
+    source, out = ownership.pair(grease_pencil, entry)
+    if source is None:
+        _source(grease_pencil, entry)
+    was_baked = bool(store.int_field(entry, "baked"))
+    if was_baked and out is not None:
+        ownership.check_output(out, source)   # the bake is cleared below: refuse before
     candidate = model.copy()
     result = fn(candidate)
     candidate.validate()
+    check_frames(candidate.boundaries, "the edit")
     form = store.model_form(candidate)
     if source_edit is not None:
         source_edit(candidate, result)
     fields = _entry_fields(entry)
-    was_baked = bool(fields.get("baked", 0))
     fields.update(model=form, baked=0, baked_range=[0, 0], baked_token="")
-    if was_baked:
-        out = runtime.output_layer(grease_pencil, entry)
-        if out is not None:
-            _bake.clear_frames(out)
+    if was_baked and out is not None:
+        _bake.clear_frames(out)
     tok = store.write_entry(grease_pencil, key, fields)
-    store.remember(grease_pencil, key, tok, candidate)
+    entry = store.entry_by_key(grease_pencil, key)
+    store.remember(grease_pencil, key, tok, candidate, entry)
+    store.clear_notes(grease_pencil, key)
     runtime.clear_failure(grease_pencil, key)
-    entry = store.find_entry(grease_pencil, layer_name)[1]
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
     sync.note_synced(grease_pencil, key, entry, source, candidate)
     return result
@@ -288,20 +325,17 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
     if plane not in drawing_io.PLANES:
         raise SessionError(f"unknown drawing plane {plane!r}; use one of {', '.join(drawing_io.PLANES)}")
     _editable(grease_pencil)
+    ownership.migrate(grease_pencil)
     items = store.entries(grease_pencil)
-    for _, e in items:
-        if store.entry_name(e) == name:
+    ids = layers.layer_ids(grease_pencil)
+    for k, e in items:
+        store.check_entry(k, e)
+        src, out = ownership.source_layer(grease_pencil, e, ids), ownership.output_layer(grease_pencil, e, ids)
+        if src is not None and src == source:
             raise SessionError(f"layer '{name}' is already animated; remove its animation first")
-        if e.get("output") == name:
-            raise SessionError(f"layer '{name}' is the output layer of '{store.entry_name(e)}'; "
+        if out is not None and out == source:
+            raise SessionError(f"layer '{name}' is the output layer of '{src.name if src else '?'}'; "
                                "animate the source layer instead")
-    out_name = layers.output_layer_name(name)
-    existing = grease_pencil.layers.get(out_name)
-    if existing is not None and len(existing.frames):
-        raise SessionError(f"a layer named '{out_name}' already exists and has drawings; "
-                           "rename or delete it first")
-    if grease_pencil.layer_groups.get(out_name) is not None:
-        raise SessionError(f"'{out_name}' is already the name of a layer group; rename the group")
 
     keys = [k for k in sync.source_keys(source)]
     if not keys:
@@ -316,6 +350,7 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
         raise SessionError(f"every key drawing of layer '{name}' is empty; draw something first")
     frames = sorted(drawings)
     end = frames[-1] + (frames[-1] - frames[-2] if len(frames) > 1 else SINGLE_KEY_LENGTH)
+    check_frames(frames + [end], f"the animation of layer '{name}'")
     h = float(cell_size) if cell_size else default_cell_size(list(drawings.values()))
     if not np.isfinite(h) or h <= 0:
         raise SessionError(f"the cell size must be a positive number, got {cell_size!r}")
@@ -327,22 +362,24 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
 
     group = store.ensure_root(grease_pencil)
     created_root = len(group["layers"]) == 0 and not items
-    try:
-        out, _ = layers.ensure_output_layer(obj, source, out_name)
-    except TransientError:
-        if created_root:
-            del grease_pencil[PROP]
-        raise
     key = store.new_key(grease_pencil)
-    fields = {"name": name, "output": out.name, "plane": plane, "model": form,
+    old_id = layers.layer_id(grease_pencil, source, ids)
+    fields = {"name": name, "output": "", "plane": plane, "model": form,
+              "source_id": ownership.own_source(grease_pencil, source), "output_id": 0,
               "baked": 0, "baked_range": [0, 0], "baked_token": "",
               "source_saved": 0, "source_opacity": float(source.opacity),
-              "source_hide": int(source.hide)}
+              "source_hide": int(source.hide), "source_render_saved": 0, "source_viewlayer": ""}
+    tok = store.write_entry(grease_pencil, key, fields)
+    entry = group["layers"][key]
+    try:
+        ownership.new_output(obj, entry, source)
+    except TransientError:
+        store.remove_entry(grease_pencil, key)
+        layers.set_layer_id(grease_pencil, source, old_id)
+        raise
     if created_root:
         store.set_fields(group, preview={"enabled": 1, "dim": _prefs_dim()})
-    tok = store.write_entry(grease_pencil, key, fields)
-    store.remember(grease_pencil, key, tok, model)
-    entry = group["layers"][key]
+    store.remember(grease_pencil, key, tok, model, entry)
     preview = group.get("preview")
     enabled = bool(preview.get("enabled", 1)) if preview is not None else True
     _apply_preview(grease_pencil, entry, enabled, float(preview.get("dim", DEFAULT_DIM)) if preview else DEFAULT_DIM)
@@ -353,22 +390,72 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
 
 def remove_animation(obj, layer_name):
     """Remove the stored animation and the output layer; the source is untouched
-    (its opacity and visibility are restored if the preview dimmed it).
+    (its opacity, visibility and render view layer are restored if the preview
+    changed them). Returns a sentence saying what was removed.
 
-    Works on unreadable stored data too (that is the way to get rid of it).
+    Works on unreadable stored data too (that is the way to get rid of it):
+    a broken root removes the whole property; entries that cannot be read,
+    when ``layer_name`` names none, are removed. Data saved by a newer
+    version of the extension is refused and left untouched. An output layer
+    holding a key someone drew is kept (no longer owned, unlocked) and said so.
     """
-    grease_pencil, key, entry = _entry(obj, layer_name)
+    grease_pencil = _check_object(obj)
     _editable(grease_pencil)
-    source = grease_pencil.layers.get(layer_name)
-    out = runtime.output_layer(grease_pencil, entry)
+    try:
+        items = store.entries(grease_pencil)
+    except store.NewerDataError as err:
+        raise SessionError(f"{err}; it is left as it is") from None
+    except StoredDataError as err:
+        _forget_all(grease_pencil)
+        del grease_pencil[PROP]
+        return f"Removed the unreadable stored animation data of '{obj.name}' ({err})"
+    key, entry = ownership.find_entry(grease_pencil, layer_name)
+    if entry is None:
+        broken = [k for k, e in items if not _readable(k, e)]
+        if not broken:
+            raise SessionError(f"layer '{layer_name}' of '{obj.name}' is not animated; "
+                               "animate it first")
+        for k in broken:
+            store.remove_entry(grease_pencil, k)
+        _forget_all(grease_pencil)
+        return f"Removed {len(broken)} unreadable stored animation(s) of '{obj.name}'"
+    try:
+        source, out = ownership.pair(grease_pencil, entry)
+    except ownership.OwnershipError:
+        source, out = None, None
     if source is not None:
         _restore_source(source, entry)
+        layers.set_layer_id(grease_pencil, source, 0)
+    said = f"Removed the animation of '{layer_name}'"
     if out is not None and out != source:
-        grease_pencil.layers.remove(out)
+        if ownership.only_generated(out):
+            grease_pencil.layers.remove(out)
+        else:
+            ownership.release_output(grease_pencil, out)
+            said += (f"; its output layer '{out.name}' holds drawn keys "
+                     f"({', '.join(str(f) for f, _ in ownership.foreign_frames(out))}) and was kept")
     store.remove_entry(grease_pencil, key)
+    if store.root(grease_pencil) is None and grease_pencil.attributes.get(layers.LAYER_ID) is not None:
+        grease_pencil.attributes.remove(grease_pencil.attributes[layers.LAYER_ID])
     store.invalidate(grease_pencil)
     runtime.clear_failure(grease_pencil, key)
     runtime.forget_live(grease_pencil, key)
+    return said
+
+
+def _readable(key, entry):
+    try:
+        store.check_entry(key, entry)
+        store.parse(entry)
+    except StoredDataError:
+        return False
+    return True
+
+
+def _forget_all(grease_pencil):
+    store.invalidate(grease_pencil)
+    runtime.forget_live(grease_pencil)
+    runtime.clear_failures(grease_pencil)
 
 
 def refresh(obj, layer_name=None, frame=None):
@@ -405,11 +492,12 @@ def layer_status(obj, layer_name):
         boundaries (frame numbers only, cheap; moves show as both);
         ``output_layer``: its name.
     """
-    grease_pencil, key, entry = _entry(obj, layer_name)
-    status = {"error": None, "paused": False, "baked": bool(entry.get("baked", 0)),
+    grease_pencil, key, entry = _entry(obj, layer_name, check=False)
+    status = {"error": None, "paused": False, "baked": bool(store.int_field(entry, "baked")),
               "stale_bake": False, "unsynced": {"added": [], "deleted": []},
-              "output_layer": entry.get("output") or layers.output_layer_name(layer_name)}
+              "output_layer": store.str_field(entry, "output") or layers.output_layer_name(layer_name)}
     try:
+        store.check_entry(key, entry)
         model = store.load(grease_pencil, key, entry)
     except StoredDataError as err:
         status["error"] = str(err)
@@ -418,14 +506,18 @@ def layer_status(obj, layer_name):
     paused = runtime.failure(grease_pencil, key, entry)
     if paused is not None:
         status["error"], status["paused"] = paused, True
-    source = grease_pencil.layers.get(layer_name)
+    try:
+        source = ownership.source_layer(grease_pencil, entry)
+    except ownership.OwnershipError as err:
+        status["error"] = status["error"] or str(err)
+        return status
     if source is None:
         status["error"] = status["error"] or f"the source layer '{layer_name}' is missing"
         return status
     added, deleted = sync.frame_sets(sync.source_keys(source), model)
     status["unsynced"] = {"added": added, "deleted": deleted}
     if status["baked"]:
-        status["stale_bake"] = bool(added or deleted) or entry.get("baked_token") != store.token(entry)
+        status["stale_bake"] = bool(added or deleted) or store.str_field(entry, "baked_token") != store.token(entry)
     return status
 
 
@@ -441,40 +533,51 @@ def preview_enabled(obj):
     return bool(preview.get("enabled", 0)), float(preview.get("dim", DEFAULT_DIM))
 
 
+def _saved_opacity(entry, source):
+    return store.float_field(entry, "source_opacity", source.opacity)
+
+
 def _restore_source(source, entry):
-    if entry.get("source_saved", 0):
-        opacity = float(entry.get("source_opacity", source.opacity))
-        hide = bool(entry.get("source_hide", 0))
+    """Give the source back its own opacity, visibility and render view layer."""
+    if store.int_field(entry, "source_saved"):
+        opacity = _saved_opacity(entry, source)
+        hide = bool(store.int_field(entry, "source_hide"))
         if source.opacity != opacity:
             source.opacity = opacity
         if source.hide != hide:
             source.hide = hide
         store.set_fields(entry, source_saved=0)
+    ownership.restore_source_render(source, entry)
 
 
 def _apply_preview(grease_pencil, entry, enabled, dim):
-    source = grease_pencil.layers.get(store.entry_name(entry) or "")
-    out = runtime.output_layer(grease_pencil, entry)
+    """Preview on: the output shown, the source dimmed (or hidden) in the viewport
+    and kept out of renders; off: the source as it was, the output hidden."""
+    source, out = ownership.pair(grease_pencil, entry)
     if source is None:
         return
     if enabled:
-        if not entry.get("source_saved", 0):
+        if not store.int_field(entry, "source_saved"):
             store.set_fields(entry, source_saved=1, source_opacity=float(source.opacity),
                              source_hide=int(source.hide))
-        base = float(entry["source_opacity"])
+        base = _saved_opacity(entry, source)
         if dim <= 0:
             if not source.hide:
                 source.hide = True
         else:
-            if source.hide != bool(entry["source_hide"]):
-                source.hide = bool(entry["source_hide"])
+            if source.hide != bool(store.int_field(entry, "source_hide")):
+                source.hide = bool(store.int_field(entry, "source_hide"))
             if source.opacity != base * dim:
                 source.opacity = base * dim
+        ownership.hide_source_from_render(source, entry)
         if out is not None:
             if out.hide:
                 out.hide = False
             if out.opacity != base:
                 out.opacity = base
+            viewlayer = ownership.source_viewlayer(source, entry)
+            if out.viewlayer_render != viewlayer:
+                out.viewlayer_render = viewlayer
     else:
         _restore_source(source, entry)
         if out is not None and not out.hide:
@@ -512,8 +615,11 @@ def check_bake(obj, layer_name, frame_start=0, frame_end=0):
     """
     grease_pencil, key, entry = _entry(obj, layer_name)
     _editable(grease_pencil)
-    model = store.load(grease_pencil, key, entry)
-    _source(grease_pencil, entry)
+    model = store.load(grease_pencil, key, entry, verify=True)
+    source = _source(grease_pencil, entry)
+    out = runtime.output_layer(grease_pencil, entry)
+    if out is not None:
+        ownership.check_output(out, source)
     return _bake.resolve_range(model, frame_start, frame_end)
 
 
@@ -548,7 +654,7 @@ def clear_bake(obj, layer_name):
     grease_pencil, key, entry = _entry(obj, layer_name)
     _editable(grease_pencil)
     out = runtime.output_layer(grease_pencil, entry)
-    if out is not None and entry.get("baked", 0):
+    if out is not None and store.int_field(entry, "baked"):
         _bake.clear_frames(out)
     _bake.mark_live(entry)
     _refresh_one(obj, key, entry, _current_frame(obj, None))
@@ -664,7 +770,7 @@ def _key_frame(obj, layer_name, frame):
     source = grease_pencil.layers.get(layer_name)
     if source is None:
         raise SessionError(f"'{obj.name}' has no layer '{layer_name}'")
-    _, entry = store.find_entry(grease_pencil, layer_name)
+    _, entry = ownership.find_entry(grease_pencil, layer_name)
     plane = _plane(entry) if entry is not None else "FRONT"
     fr = layers.frame_at(source, int(frame))
     if fr is None or fr.drawing is None:
@@ -765,7 +871,7 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
     except TransientError as err:
         raise SessionError(f"cannot write the key drawing at frame {frame}: {err}") from None
     frame = int(frame)
-    _, entry = store.find_entry(grease_pencil, layer_name)
+    _, entry = ownership.find_entry(grease_pencil, layer_name)
     plane = _plane(entry) if entry is not None else "FRONT"
     existing = layers.frame_at(source, frame)
     if existing is not None and existing.drawing is not None and \
@@ -777,7 +883,7 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
     drawing = layers.ensure_drawing(source, frame, keyframe_type)
     drawing_io.write_drawing(drawing, strokes, plane, data_types=types)
     if entry is not None:
-        key = store.find_entry(grease_pencil, layer_name)[0]
+        key = ownership.find_entry(grease_pencil, layer_name)[0]
         try:
             sync.note_synced(grease_pencil, key, entry, source, store.load(grease_pencil, key, entry))
         except TransientError:

@@ -9,16 +9,24 @@ Layout
 ------
 ``grease_pencil_data["transient_embeddings"]`` (:data:`PROP`)::
 
-    {"version": 1,
+    {"version": 2,
      "preview": {"enabled": 0/1, "dim": float},
      "layers": {"L0": ENTRY, "L1": ENTRY, ...}}
-    ENTRY = {"name": str,              # source layer name
-             "output": str,            # output layer name
+    ENTRY = {"name": str,              # source layer name (follows renames)
+             "output": str,            # output layer name (display only)
+             "source_id": int,         # identities of the two layers (ownership.py);
+             "output_id": int,         #   0: none (the layer is gone)
              "plane": "FRONT" | "SIDE" | "TOP",
              "token": str,             # new random hex string at every save
              "model": MODEL,           # core.storage.to_dict form, encoded (below)
              "baked": 0/1, "baked_range": [a, b], "baked_token": str,
-             "source_opacity": float, "source_hide": 0/1}   # preview bookkeeping
+             "source_saved": 0/1, "source_opacity": float, "source_hide": 0/1,
+             "source_render_saved": 0/1, "source_viewlayer": str}  # preview bookkeeping
+
+Layout 1 (files of 0.1) had no identities; :func:`.ownership.migrate`
+upgrades it in place when such a file loads. Every field is checked for
+its type (:func:`check_entry`) before any is used, so a hand-edited or
+corrupted entry gives a :class:`StoredDataError` naming its path.
 
 Layers live under generated keys (``L0``, ``L1``...) with their name inside
 the entry, not under their name: ID-property names are limited to 63 bytes
@@ -58,6 +66,8 @@ immutable), so an edit encodes only the parts it replaced.
 
 import array
 import secrets
+import sys
+import zlib
 from collections import OrderedDict
 
 import numpy as np
@@ -70,7 +80,7 @@ from .errors import StoredDataError
 #: Custom property on the GP data-block holding every animation of it.
 PROP = "transient_embeddings"
 #: Version of the layout above (the model inside has its own schema number).
-VERSION = 1
+VERSION = 2
 #: Models kept per layer (undo/redo steps served from memory).
 CACHE_DEPTH = 8
 
@@ -211,19 +221,89 @@ def root(grease_pencil):
     return grease_pencil.get(PROP)
 
 
+class NewerDataError(StoredDataError):
+    """The stored data was written by a newer Transient Embeddings: it is kept untouched."""
+
+
 def _check_root(group, name):
     if group is None:
         return None
-    if not hasattr(group, "keys") or "layers" not in group or not hasattr(group["layers"], "keys"):
+    if not hasattr(group, "keys") or not hasattr(group, "get"):
         raise StoredDataError(PROP, f"the stored data of '{name}' is not a Transient Embeddings "
-                                 "layout (no 'layers' group)")
+                                    f"layout (a {type(group).__name__}, not a group)")
     version = group.get("version")
-    if not isinstance(version, int) or version < 1:
-        raise StoredDataError(f"{PROP}.version", "missing or not a positive integer")
-    if version > VERSION:
-        raise StoredDataError(f"{PROP}.version", f"layout {version} was saved by a newer Transient "
-                                              f"Embeddings (this one reads up to {VERSION}); update the extension")
+    if isinstance(version, int) and not isinstance(version, bool) and version > VERSION:
+        raise NewerDataError(f"{PROP}.version", f"layout {version} was saved by a newer Transient "
+                                                f"Embeddings (this one reads up to {VERSION}); "
+                                                "update the extension")
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise StoredDataError(f"{PROP}.version", f"missing or not a positive integer ({version!r})")
+    if "layers" not in group or not hasattr(group["layers"], "keys"):
+        raise StoredDataError(f"{PROP}.layers", "missing or not a group")
     return group
+
+
+def layout_version(grease_pencil):
+    """The layout version of the stored property (0 when there is none or it is unreadable)."""
+    group = root(grease_pencil)
+    version = group.get("version") if hasattr(group, "get") else None
+    return version if isinstance(version, int) and not isinstance(version, bool) else 0
+
+
+def set_layout_version(grease_pencil, version):
+    root(grease_pencil)["version"] = int(version)
+
+
+#: Type of every plain entry field (the model is checked by core.storage).
+FIELDS = {"name": str, "output": str, "plane": str, "token": str,
+          "source_id": int, "output_id": int,
+          "baked": int, "baked_range": "range", "baked_token": str,
+          "source_saved": int, "source_opacity": float, "source_hide": int,
+          "source_render_saved": int, "source_viewlayer": str}
+_TYPE_NAMES = {str: "a string", int: "an integer", float: "a number", "range": "two integers"}
+
+
+def _field_ok(value, kind):
+    if kind is str:
+        return isinstance(value, str)
+    if kind is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if kind is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and value == value \
+            and abs(value) != float("inf")
+    return hasattr(value, "typecode") and len(value) == 2 and value.typecode == "i"
+
+
+def check_entry(key, entry):
+    """Raise :class:`StoredDataError` naming the path when a field of an entry has the wrong type."""
+    where = f"{PROP}.layers.{key}"
+    if not hasattr(entry, "get") or not hasattr(entry, "keys"):
+        raise StoredDataError(where, f"expected a group, got {type(entry).__name__}")
+    for field, kind in FIELDS.items():
+        if field in entry and not _field_ok(entry[field], kind):
+            raise StoredDataError(f"{where}.{field}", f"expected {_TYPE_NAMES[kind]}, "
+                                                      f"got {type(entry[field]).__name__}")
+    return entry
+
+
+def int_field(entry, field):
+    """An integer field of an entry (0 when absent or of the wrong type)."""
+    value = entry.get(field, 0) if hasattr(entry, "get") else 0
+    return value if isinstance(value, int) and not isinstance(value, bool) else 0
+
+
+def float_field(entry, field, default):
+    """A finite number field of an entry (``default`` when absent or not a finite number)."""
+    value = entry.get(field, default) if hasattr(entry, "get") else default
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value == value \
+        and abs(value) != float("inf")
+    return float(value) if ok else float(default)
+
+
+def str_field(entry, field):
+    """A string field of an entry ('' when absent or of the wrong type)."""
+    value = entry.get(field, "") if hasattr(entry, "get") else ""
+    return value if isinstance(value, str) else ""
 
 
 def entries(grease_pencil):
@@ -247,11 +327,21 @@ def entry_name(entry):
 
 
 def find_entry(grease_pencil, layer_name):
-    """(key, entry) of a source layer, or (None, None)."""
+    """(key, entry) whose stored source name is ``layer_name``, or (None, None).
+
+    By the stored name only; :func:`.ownership.find_entry` finds an entry by
+    its source layer's identity (renamed sources included).
+    """
     for key, entry in entries(grease_pencil):
         if entry_name(entry) == layer_name:
             return key, entry
     return None, None
+
+
+def entry_by_key(grease_pencil, key):
+    """The entry stored under ``key`` (re-fetched: writes replace entries), or None."""
+    group = _check_root(root(grease_pencil), grease_pencil.name)
+    return group["layers"].get(key) if group is not None else None
 
 
 def token(entry):
@@ -410,6 +500,51 @@ def remove_entry(grease_pencil, key):
 # -- cache ------------------------------------------------------------------------
 
 _CACHE = {}
+# (uid, key, token) -> checksum of the stored model subtree when it was parsed or written
+_DIGESTS = {}
+# (uid, key) -> notes to report once (repaired values, hand edits picked up)
+_NOTES = {}
+
+
+def model_digest(entry):
+    """Checksum of an entry's stored ``model`` subtree (every array, string and number).
+
+    Detects edits of the property made outside the extension, which keep the
+    token (see :func:`load` with ``verify``). ``adler32`` over the arrays'
+    memory: ~0.3 ms for the Table 1 model.
+    """
+    value = entry.get("model") if hasattr(entry, "get") else None
+    return _digest(value, 1)
+
+
+def _digest(value, h):
+    if hasattr(value, "typecode"):
+        return zlib.adler32(memoryview(value).cast("B"), zlib.adler32(value.typecode.encode(), h))
+    if hasattr(value, "keys"):
+        for k in value.keys():
+            h = _digest(value[k], zlib.adler32(k.encode(), h))
+        return h
+    if isinstance(value, (list, tuple)):
+        h = zlib.adler32(b"[%d" % len(value), h)
+        for x in value:
+            h = _digest(x, h)
+        return h
+    return zlib.adler32(repr(value).encode(), h)
+
+
+def notes(grease_pencil, key):
+    """Notes about a layer's stored data (repairs, hand edits picked up), shown until
+    the next edit stores the data again (:func:`clear_notes`)."""
+    return list(_NOTES.get((_uid(grease_pencil), key), ()))
+
+
+def clear_notes(grease_pencil, key):
+    _NOTES.pop((_uid(grease_pencil), key), None)
+
+
+def _note(uid, key, text):
+    print(f"Transient Embeddings: {text}", file=sys.stderr)
+    _NOTES.setdefault((uid, key), []).append(text)
 
 
 def _uid(grease_pencil):
@@ -425,18 +560,32 @@ def invalidate(grease_pencil=None):
     uid = _uid(grease_pencil)
     for k in [k for k in _CACHE if k[0] == uid]:
         del _CACHE[k]
+    for k in [k for k in _DIGESTS if k[0] == uid]:
+        del _DIGESTS[k]
 
 
-def remember(grease_pencil, key, tok, model):
-    slot = _CACHE.setdefault((_uid(grease_pencil), key), OrderedDict())
+def remember(grease_pencil, key, tok, model, entry=None):
+    """Cache ``model`` as the one stored under ``tok``; with the stored ``entry``
+    also the checksum of what is stored (see :func:`load`'s ``verify``)."""
+    uid = _uid(grease_pencil)
+    slot = _CACHE.setdefault((uid, key), OrderedDict())
     slot[tok] = model
     slot.move_to_end(tok)
+    if entry is not None:
+        _DIGESTS[(uid, key, tok)] = model_digest(entry)
     while len(slot) > CACHE_DEPTH:
-        slot.popitem(last=False)
+        old, _ = slot.popitem(last=False)
+        _DIGESTS.pop((uid, key, old), None)
 
 
-def load(grease_pencil, key, entry):
+def load(grease_pencil, key, entry, verify=False):
     """The model of an entry (cached by token).
+
+    With ``verify`` (after undo, before an edit; not per frame) the entry's
+    fields are checked and the stored model is compared with the checksum
+    taken when it was cached: an edit of the property made outside the
+    extension (which keeps the token) is then parsed, not ignored, and
+    noted once (:func:`take_notes`).
 
     Raises
     ------
@@ -444,26 +593,49 @@ def load(grease_pencil, key, entry):
         The entry cannot be read; the stored data is not touched.
     """
     tok = token(entry)
-    slot = _CACHE.get((_uid(grease_pencil), key))
+    uid = _uid(grease_pencil)
+    slot = _CACHE.get((uid, key))
     if tok is not None and slot is not None and tok in slot:
+        if verify:
+            if isinstance(slot[tok], StorageError):
+                del slot[tok]   # a failure is parsed again: the fields may have been fixed
+                return load(grease_pencil, key, entry)
+            check_entry(key, entry)
+            stored = _DIGESTS.get((uid, key, tok))
+            if stored is not None and stored != model_digest(entry):
+                del slot[tok]
+                _DIGESTS.pop((uid, key, tok), None)
+                _note(uid, key, "the stored animation was edited outside the extension; "
+                                "that edit is used")
+                return load(grease_pencil, key, entry)
         hit = slot[tok]
         slot.move_to_end(tok)
         if isinstance(hit, StorageError):
             raise hit
         return hit
     try:
-        model = parse(entry)
+        check_entry(key, entry)
+        model, repaired = _parse(entry)
     except StoredDataError as err:
         if tok is not None:
-            remember(grease_pencil, key, tok, err)
+            remember(grease_pencil, key, tok, err, entry if hasattr(entry, "get") else None)
         raise
+    if repaired:
+        _note(uid, key,
+            f"{repaired} NaN or infinite stroke value(s) (radius, opacity...) of the stored "
+            "animation were repaired; the next edit stores the repair")
     if tok is not None:
-        remember(grease_pencil, key, tok, model)
+        remember(grease_pencil, key, tok, model, entry)
     return model
 
 
 def parse(entry):
     """Model of an entry without the cache; StoredDataError naming the path."""
+    return _parse(entry)[0]
+
+
+def _parse(entry):
+    """(model, number of non-finite attribute values repaired)."""
     if not hasattr(entry, "get"):
         raise StoredDataError("layers", "an entry is not a group")
     name = entry_name(entry)
@@ -474,10 +646,11 @@ def parse(entry):
         raise StoredDataError(f"{where}: model", "missing")
     try:
         plain = _model_values(entry["model"])
+        repaired = storage.repair_attributes(plain)
     except (TypeError, ValueError, KeyError, AttributeError) as err:
         raise StoredDataError(f"{where}: model", f"unreadable ({err})") from None
     try:
-        return storage.from_dict(plain)
+        return storage.from_dict(plain), repaired
     except StorageError as err:
         raise StoredDataError(f"{where}: model.{err.path.lstrip('.')}" if err.path else f"{where}: model",
                            str(err)[len(err.path) + 2:] if err.path else str(err)) from None

@@ -37,7 +37,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..core.errors import TransientError
-from . import drawing_io, layers, store
+from . import drawing_io, layers, ownership, store
 
 # (data uid, entry key) -> (token, ((frame, drawing pointer), ...)) of the last
 # state seen in sync.
@@ -197,16 +197,13 @@ def check_object(obj, auto=True):
         return 0
     done = 0
     for key, entry in items:
-        name = store.entry_name(entry)
-        layer = grease_pencil.layers.get(name) if name else None
-        if layer is None:
-            try:
-                layer = runtime.follow_rename(grease_pencil, key, entry)
-            except (AttributeError, RuntimeError, TransientError):
-                layer = None
-            if layer is None:
-                continue
-            name = layer.name
+        try:
+            layer = ownership.source_layer(grease_pencil, entry)
+        except TransientError:
+            layer = None
+        if layer is None or not hasattr(entry, "get"):
+            continue
+        name = layer.name
         if runtime.failure(grease_pencil, key, entry) is not None:
             continue
         try:
@@ -218,7 +215,7 @@ def check_object(obj, auto=True):
         if frames == list(model.boundaries[:-1]):
             _record(grease_pencil, key, store.token(entry), keys)
             continue
-        if not auto or entry.get("baked", 0):
+        if not auto or store.int_field(entry, "baked"):
             continue
         rec = _SYNCED.get((store._uid(grease_pencil), key))
         if rec is None or [f for f, _ in rec[1]] != list(model.boundaries[:-1]):
@@ -231,7 +228,7 @@ def check_object(obj, auto=True):
         except TransientError as err:
             print(f"Transient Embeddings: could not retime layer '{name}': {err}", file=sys.stderr)
             continue
-        entry = store.find_entry(grease_pencil, name)[1]
+        entry = store.entry_by_key(grease_pencil, key)
         _record(grease_pencil, key, store.token(entry), source_keys(layer))
         done += 1
     return done

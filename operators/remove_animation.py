@@ -12,14 +12,28 @@ class TRANSIENT_OT_remove_animation(utils.AnimatedLayerOperator, bpy.types.Opera
     bl_idname = "transient.remove_animation"
     bl_label = "Remove Animation"
 
+    @classmethod
+    def poll(cls, context):
+        # also when the stored data cannot be read: this is the way to clear it
+        obj = utils.gp_object(context)
+        if obj is not None and session.has_stored_data(obj) and utils.animated_layer_name(obj) is None:
+            if obj.data.layers.active is not None:
+                return True
+        return utils.poll_animated(cls, context)
+
     def invoke(self, context, event):
         return context.window_manager.invoke_confirm(self, event)
 
     def execute(self, context):
         try:
-            obj, name = utils.target(context)
-            session.remove_animation(obj, name)
+            obj = utils.gp_object(context)
+            if obj is None:
+                raise utils.OperatorInputError("select a Grease Pencil object first")
+            name = utils.layer_name(obj)
+            if name is None:
+                raise utils.OperatorInputError("the Grease Pencil object has no active layer")
+            said = session.remove_animation(obj, name)
         except TransientError as err:
             return utils.cancel(self, err)
-        self.report({'INFO'}, f"Removed the animation of '{name}'")
+        self.report({'INFO'}, said)
         return {'FINISHED'}

@@ -12,7 +12,6 @@ import numpy as np
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from ..grease_pencil.drawing_io import PLANES
-from ..grease_pencil.layers import OUTPUT_SUFFIX
 
 
 class OperatorInputError(TransientError, ValueError):
@@ -33,12 +32,10 @@ def layer_name(obj):
     layer = obj.data.layers.active
     if layer is None:
         return None
-    name = layer.name
-    if name.endswith(OUTPUT_SUFFIX):
-        source = name[: -len(OUTPUT_SUFFIX)]
-        if obj.data.layers.get(source) is not None:
-            return source
-    return name
+    try:
+        return session.source_layer_name(obj, layer)
+    except TransientError:
+        return layer.name
 
 
 def animated_layer_name(obj):

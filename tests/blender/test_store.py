@@ -194,6 +194,6 @@ def test_unreadable_entries(data):
     data[store.PROP]["layers"] = 5
     with pytest.raises(StoredDataError, match="layers"):
         store.entries(data)
-    data[store.PROP] = {"version": 2, "layers": {}}
+    data[store.PROP] = {"version": store.VERSION + 1, "layers": {}}
     with pytest.raises(StoredDataError, match="newer"):
         store.entries(data)
