@@ -281,11 +281,30 @@ def read_drawing(drawing, plane="FRONT", validate=True):
             point_attrs[name] = _get(attributes[name], data_type, n_points)
         else:
             stroke_attrs[name] = _get(attributes[name], data_type, n_strokes)
+    if validate:
+        _check_finite_attributes(point_attrs, stroke_attrs, offsets)
     points = np.empty((n_points, 2))
     points[:, 0] = positions[:, u]
     points[:, 1] = positions[:, v]
     return Strokes(points, offsets.astype(np.int64),
                    point_attrs, stroke_attrs, validate=validate)
+
+
+def _check_finite_attributes(point_attrs, stroke_attrs, offsets):
+    """DrawingError naming the attribute when a float value (radius, opacity...) is NaN
+    or infinite: the same rule as positions, so no such value gets into a model."""
+    for domain, attrs in (("point", point_attrs), ("stroke", stroke_attrs)):
+        for name, a in attrs.items():
+            if a.dtype.kind != "f" or not a.size:
+                continue
+            finite = np.isfinite(a).reshape(len(a), -1).all(axis=1)
+            if finite.all():
+                continue
+            bad = np.flatnonzero(~finite)
+            first = int(bad[0])
+            stroke = first if domain == "stroke" else int(np.searchsorted(offsets, first, side="right")) - 1
+            raise DrawingError(f"{len(bad)} {domain}(s) have a NaN or infinite '{name}' (first in "
+                               f"stroke {stroke}); fix those values in the drawing and try again")
 
 
 def _check_finite(positions, offsets):

@@ -31,9 +31,10 @@ class TRANSIENT_OT_add_constraint(utils.AnimatedLayerOperator, bpy.types.Operato
     def execute(self, context):
         try:
             obj, name = utils.target(context)
-            location = utils.finite_vector(self.location, "the constraint location")
             model = session.get_model(obj, name)
             e, _ = utils.active_embedding(obj, model, utils.current_frame(context))
+            location = utils.plane_vector(self.location, "the constraint location",
+                                          utils.drawing_size(e.keys[0].V))
             cid = session.edit_model(obj, name, lambda m: m.add_constraint(e.id, location))
         except TransientError as err:
             return utils.cancel(self, err)

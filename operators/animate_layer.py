@@ -20,7 +20,7 @@ class TRANSIENT_OT_animate_layer(bpy.types.Operator):
         name="Cell Size",
         description="Lattice cell size in drawing-plane units (0: the preference default, "
                     "or chosen from the drawing's size)",
-        default=0.0, min=0.0, soft_max=1.0, precision=3, subtype='DISTANCE')
+        default=0.0, min=0.0, soft_max=1.0, max=utils.MAX_CELL_SIZE, precision=3, subtype='DISTANCE')
     plane: EnumProperty(name="Drawing Plane", items=PLANE_ITEMS, default='FRONT',
                         description="Plane the strokes are drawn in")
 

@@ -62,9 +62,9 @@ class TRANSIENT_OT_bake(utils.AnimatedLayerOperator, bpy.types.Operator):
     bl_idname = "transient.bake"
     bl_label = "Bake Inbetweens"
 
-    frame_start: IntProperty(name="Start", default=0,
+    frame_start: IntProperty(name="Start", default=0, **utils.FRAME_BOUNDS,
                              description="First frame to bake (0 and 0: the whole animation)")
-    frame_end: IntProperty(name="End", default=0,
+    frame_end: IntProperty(name="End", default=0, **utils.FRAME_BOUNDS,
                            description="Last frame to bake (0 and 0: the whole animation)")
     all_layers: BoolProperty(name="All Layers", default=False,
                              description="Bake every animated layer of the object, not only the active one")

@@ -13,8 +13,9 @@ class TRANSIENT_OT_move_boundary(utils.AnimatedLayerOperator, bpy.types.Operator
     bl_idname = "transient.move_boundary"
     bl_label = "Move Boundary"
 
-    frame: IntProperty(name="Frame", description="Boundary to move")
-    new_frame: IntProperty(name="New Frame", description="Where the boundary goes")
+    frame: IntProperty(name="Frame", description="Boundary to move", **utils.FRAME_BOUNDS)
+    new_frame: IntProperty(name="New Frame", description="Where the boundary goes",
+                           **utils.FRAME_BOUNDS)
 
     def execute(self, context):
         try:

@@ -53,7 +53,7 @@ class TRANSIENT_OT_new_embedding(utils.AnimatedLayerOperator, bpy.types.Operator
         name="Cell Size",
         description="Lattice cell size of the new embedding (0: the cell size of the "
                     "embeddings keyed there)",
-        default=0.0, min=0.0, soft_max=1.0, precision=3, subtype='DISTANCE')
+        default=0.0, min=0.0, soft_max=1.0, max=utils.MAX_CELL_SIZE, precision=3, subtype='DISTANCE')
 
     def execute(self, context):
         try:

@@ -20,7 +20,7 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
         description="Register onto the selected strokes of the next key drawing "
                     "(all strokes when none is selected)",
         default=True)
-    rigidity: IntProperty(name="Rigidity", default=10, min=0, soft_max=50,
+    rigidity: IntProperty(name="Rigidity", default=10, min=0, soft_max=50, max=utils.MAX_RIGIDITY,
                           description="Regularize repetitions N_r (more is more rigid)")
     prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='RIGID',
                            description="Global alignment before the local registration")

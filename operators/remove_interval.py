@@ -14,7 +14,7 @@ class TRANSIENT_OT_remove_interval(utils.AnimatedLayerOperator, bpy.types.Operat
     bl_idname = "transient.remove_interval"
     bl_label = "Remove Interval"
 
-    frame: IntProperty(name="Frame", options={'SKIP_SAVE'},
+    frame: IntProperty(name="Frame", options={'SKIP_SAVE'},  **utils.FRAME_BOUNDS,
                        description="Boundary starting the interval (default: the start of the "
                                    "interval holding the current frame)")
 

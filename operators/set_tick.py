@@ -13,7 +13,7 @@ class TRANSIENT_OT_set_tick(utils.AnimatedLayerOperator, bpy.types.Operator):
     bl_idname = "transient.set_tick"
     bl_label = "Set Spacing Tick"
 
-    frame: IntProperty(name="Frame",
+    frame: IntProperty(name="Frame", **utils.FRAME_BOUNDS,
                        description="Frame strictly between the segment's keys (default: the current frame)",
                        options={'SKIP_SAVE'})
     value: FloatProperty(name="Value", min=0.0, max=1.0, precision=4,

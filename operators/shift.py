@@ -20,23 +20,25 @@ class TRANSIENT_OT_shift(utils.AnimatedLayerOperator, bpy.types.Operator):
     bl_label = "Shift Lattice"
 
     offset: FloatVectorProperty(name="Offset", size=2, default=(0.0, 0.0), subtype='XYZ',
-                                description="Translation in drawing-plane units")
+                                description="Translation in drawing-plane units (at most "
+                                            f"{utils.MAX_MOVE:g} times the drawing's size)")
     angle: FloatProperty(name="Angle", default=0.0, subtype='ANGLE',
+                         min=-utils.MAX_ANGLE, max=utils.MAX_ANGLE,
                          description="Rotation about the lattice centre (counter-clockwise)")
     scale: FloatVectorProperty(name="Scale", size=2, default=(1.0, 1.0),
-                               description="Scale about the lattice centre")
+                               min=-utils.MAX_SCALE, max=utils.MAX_SCALE,
+                               description="Scale about the lattice centre (magnitudes from "
+                                           f"{1 / utils.MAX_SCALE:g} to {utils.MAX_SCALE:g})")
 
     def execute(self, context):
         try:
             obj, name = utils.target(context)
-            offset = utils.finite_vector(self.offset, "the offset")
-            scale = utils.finite_vector(self.scale, "the scale")
+            scale = utils.scale_vector(self.scale, "the scale")
             angle = utils.finite_vector([self.angle], "the angle")[0]
-            if min(abs(scale[0]), abs(scale[1])) < 1e-9:
-                raise utils.OperatorInputError("the scale must not be zero")
             model = session.get_model(obj, name)
             e, s = utils.active_embedding(obj, model, utils.current_frame(context))
             key = next_key(e, s)
+            offset = utils.plane_vector(self.offset, "the offset", utils.drawing_size(key.V))
             V = similarity(key.V, offset, angle, scale)
             session.edit_model(obj, name, lambda m: m.set_key_lattice(e.id, key.frame, V))
         except TransientError as err:

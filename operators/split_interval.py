@@ -20,7 +20,7 @@ class TRANSIENT_OT_split_interval(utils.AnimatedLayerOperator, bpy.types.Operato
     bl_idname = "transient.split_interval"
     bl_label = "Split Interval"
 
-    frame: IntProperty(name="Frame", description="Frame to split at (default: the current frame)",
+    frame: IntProperty(name="Frame", description="Frame to split at (default: the current frame)", **utils.FRAME_BOUNDS,
                        options={'SKIP_SAVE'})
     make_end_keys: BoolProperty(
         name="New Embeddings", default=False,

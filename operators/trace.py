@@ -17,7 +17,7 @@ class TRANSIENT_OT_trace(utils.AnimatedLayerOperator, bpy.types.Operator):
 
     mode: EnumProperty(name="Mode", items=TRACE_ITEMS, default='BREAKDOWN',
                        description="What the traced strokes become")
-    length: IntProperty(name="Length", default=0, min=0,
+    length: IntProperty(name="Length", default=0, min=0, max=utils.MAX_LENGTH,
                         description="Frames of the new interval "
                                     "(0: the length of the embedding's last segment)")
 

@@ -12,10 +12,57 @@ import numpy as np
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from ..grease_pencil.drawing_io import PLANES
+from ..grease_pencil.layers import FRAME_MAX, FRAME_MIN
 
 
 class OperatorInputError(TransientError, ValueError):
     """The operator cannot run on the current selection or frame; nothing changed."""
+
+
+# -- bounds of numeric input (SPEC §6: every input has a bound that keeps the
+# longest operation interactive) ------------------------------------------------
+
+#: Keyword arguments of a frame-number IntProperty: Blender's frame range.
+FRAME_BOUNDS = {"min": FRAME_MIN, "max": FRAME_MAX}
+#: The longest interval a frame range can hold.
+MAX_LENGTH = FRAME_MAX - FRAME_MIN
+#: Most regularize repetitions N_r (registration stays well under a second).
+MAX_RIGIDITY = 200
+#: A lattice moves at most this many times the drawing's size in one step.
+MAX_MOVE = 1e3
+#: Scale factors of one step lie in [1 / MAX_SCALE, MAX_SCALE].
+MAX_SCALE = 1e3
+#: Largest lattice cell size (drawing-plane units) and turn of one step (radians).
+MAX_CELL_SIZE = 1e4
+MAX_ANGLE = 1e3
+
+
+def drawing_size(V):
+    """Size of a lattice's drawing: the larger side of its corners' bounding box (> 0)."""
+    V = np.asarray(V, dtype=np.float64).reshape(-1, 2)
+    side = float(np.max(V.max(axis=0) - V.min(axis=0))) if len(V) else 0.0
+    return side if side > 0 and np.isfinite(side) else 1.0
+
+
+def plane_vector(values, what, size, limit=MAX_MOVE):
+    """:func:`finite_vector`, refused when a component exceeds ``limit`` times ``size``
+    (RNA turns an infinite input into FLT_MAX, which is finite)."""
+    v = finite_vector(values, what)
+    if max(abs(x) for x in v) > limit * size:
+        raise OperatorInputError(f"{what} {v} is more than {limit:g} times the drawing's size "
+                                 f"({size:.4g}); no drawing moves that far")
+    return v
+
+
+def scale_vector(values, what):
+    """Finite scale factors with magnitudes in [1 / MAX_SCALE, MAX_SCALE]."""
+    v = finite_vector(values, what)
+    if min(abs(x) for x in v) < 1e-9:
+        raise OperatorInputError(f"{what} must not be zero")
+    if not all(1.0 / MAX_SCALE <= abs(x) <= MAX_SCALE for x in v):
+        raise OperatorInputError(f"{what} {v} must lie between {1 / MAX_SCALE:g} and {MAX_SCALE:g} "
+                                 "in magnitude")
+    return v
 
 
 # -- context ---------------------------------------------------------------------

@@ -29,15 +29,16 @@ class TRANSIENT_PG_warp_step(bpy.types.PropertyGroup):
 def replay(warp, steps):
     """Apply recorded steps to a :class:`LatticeWarp`; returns the final corners."""
     for i, step in enumerate(steps):
+        size = utils.drawing_size(warp.V)
         if step.kind == 'AFFINE':
-            scale = utils.finite_vector(step.scale, "a warp scale")
-            if min(abs(scale[0]), abs(scale[1])) < 1e-9:
-                raise utils.OperatorInputError("a warp step scales the lattice to zero")
-            warp.apply_affine(utils.finite_vector(step.offset, "a warp offset"),
-                              utils.finite_vector([step.angle], "a warp angle")[0], scale)
+            scale = utils.scale_vector(step.scale, "a warp scale")
+            angle = utils.finite_vector([step.angle], "a warp angle")[0]
+            if abs(angle) > utils.MAX_ANGLE:
+                raise utils.OperatorInputError(f"a warp angle of {angle:g} radians is not a turn")
+            warp.apply_affine(utils.plane_vector(step.offset, "a warp offset", size), angle, scale)
         else:
             source = utils.finite_vector(step.source, "a warp point")
-            if not warp.drag(source, utils.finite_vector(step.target, "a warp target")):
+            if not warp.drag(source, utils.plane_vector(step.target, "a warp target", size)):
                 raise utils.OperatorInputError(
                     f"warp step {i}: ({source[0]:.4g}, {source[1]:.4g}) is outside the lattice")
     return warp.V

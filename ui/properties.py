@@ -63,7 +63,7 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
     rigidity: IntProperty(
         name="Rigidity",
         description="Regularize repetitions N_r (more is more rigid)",
-        default=10, min=0, soft_max=50)
+        default=10, min=0, soft_max=50, max=200)
     prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='RIGID',
                            description="Global alignment before the local registration")
     copy: EnumProperty(name="End Key Strokes", items=COPY_ITEMS, default='DESTINATION',
@@ -80,7 +80,7 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
 
     trace_mode: EnumProperty(name="Trace", items=TRACE_ITEMS, default='BREAKDOWN',
                              description="What the traced strokes become")
-    trace_length: IntProperty(name="Length", default=0, min=0,
+    trace_length: IntProperty(name="Length", default=0, min=0, max=2 * 1048574,
                               description="Frames of the traced interval (0: the length of the last one)")
 
     show_lattice: BoolProperty(name="Lattices", default=False,
