@@ -31,6 +31,9 @@ MAX_BAKE_BYTES = 2 * 2 ** 30
 BYTES_PER_POINT = 64
 #: Memory per baked keyframe, a held one (sharing its drawing) included.
 BYTES_PER_FRAME = 1024
+#: Most frames one bake writes (~70 minutes at 24 fps): each is a keyframe and
+#: an evaluation, so a bake of a million held frames would run for minutes.
+MAX_BAKE_FRAMES = 100_000
 
 
 def resolve_range(model, frame_start, frame_end):
@@ -49,6 +52,9 @@ def resolve_range(model, frame_start, frame_end):
     if a < layers.FRAME_MIN or b > layers.FRAME_MAX:
         raise SessionError(f"the bake range {a}..{b} leaves Blender's frame range "
                            f"({layers.FRAME_MIN}..{layers.FRAME_MAX})")
+    if b - a + 1 > MAX_BAKE_FRAMES:
+        raise SessionError(f"the bake range {a}..{b} holds {b - a + 1} frames; a bake writes at most "
+                           f"{MAX_BAKE_FRAMES} (bake a shorter range)")
     need, limit = estimate_bytes(model, a, b), memory_limit()
     if need > limit:
         raise SessionError(f"baking frames {a}..{b} would need about {need / 2 ** 30:.1f} GiB "

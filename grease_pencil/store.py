@@ -519,7 +519,9 @@ def model_digest(entry):
 
 def _digest(value, h):
     if hasattr(value, "typecode"):
-        return zlib.adler32(memoryview(value).cast("B"), zlib.adler32(value.typecode.encode(), h))
+        h = zlib.adler32(b"%s%d" % (value.typecode.encode(), len(value)), h)
+        # bpy: the buffer of an empty array makes adler32 restart from 1
+        return zlib.adler32(memoryview(value).cast("B"), h) if len(value) else h
     if hasattr(value, "keys"):
         for k in value.keys():
             h = _digest(value[k], zlib.adler32(k.encode(), h))

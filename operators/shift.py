@@ -23,10 +23,10 @@ class TRANSIENT_OT_shift(utils.AnimatedLayerOperator, bpy.types.Operator):
                                 description="Translation in drawing-plane units (at most "
                                             f"{utils.MAX_MOVE:g} times the drawing's size)")
     angle: FloatProperty(name="Angle", default=0.0, subtype='ANGLE',
-                         min=-utils.MAX_ANGLE, max=utils.MAX_ANGLE,
+                         soft_min=-utils.MAX_ANGLE, soft_max=utils.MAX_ANGLE,
                          description="Rotation about the lattice centre (counter-clockwise)")
     scale: FloatVectorProperty(name="Scale", size=2, default=(1.0, 1.0),
-                               min=-utils.MAX_SCALE, max=utils.MAX_SCALE,
+                               soft_min=-utils.MAX_SCALE, soft_max=utils.MAX_SCALE,
                                description="Scale about the lattice centre (magnitudes from "
                                            f"{1 / utils.MAX_SCALE:g} to {utils.MAX_SCALE:g})")
 
@@ -35,6 +35,8 @@ class TRANSIENT_OT_shift(utils.AnimatedLayerOperator, bpy.types.Operator):
             obj, name = utils.target(context)
             scale = utils.scale_vector(self.scale, "the scale")
             angle = utils.finite_vector([self.angle], "the angle")[0]
+            if abs(angle) > utils.MAX_ANGLE:
+                raise utils.OperatorInputError(f"an angle of {angle:g} radians is not a turn")
             model = session.get_model(obj, name)
             e, s = utils.active_embedding(obj, model, utils.current_frame(context))
             key = next_key(e, s)
