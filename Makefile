@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 # `make demo`, `make test` and `make build` do all set-up themselves (virtual
 # environments under .venv/ with bpy, numpy, scipy and pytest from PyPI).
-.PHONY: demo test bench build clean
+.PHONY: demo test bench build clean soak
 
 demo:
 	@tools/demo.sh
@@ -11,6 +11,11 @@ test:
 
 bench:
 	@$$(tools/venv.sh) bench/bench_core.py
+
+# 2,000 random steps of operators, hand edits, renames, undo and reloads
+# (tools/random_session.py); prints its seed (SEED=n replays one).
+soak:
+	@$$(tools/venv.sh) tools/random_session.py --steps 2000 $${SEED:+--seed $$SEED}
 
 # Downloads the scipy wheels the manifest lists into wheels/ and writes one
 # validated zip per platform: build/transient_embeddings-<version>-<platform>.zip

@@ -9,7 +9,9 @@ from . import utils
 
 
 class TRANSIENT_OT_set_preview(bpy.types.Operator):
-    """Show the inbetweens over dimmed key drawings, or the key drawings alone"""
+    """Show the inbetweens over dimmed key drawings, or the key drawings alone. While
+    on, renders show the inbetweens only: the source layer is kept out of every view
+    layer's render (stored in the file), and only the viewport shows it dimmed"""
     bl_idname = "transient.set_preview"
     bl_label = "Inbetween Preview"
     bl_options = {'REGISTER', 'UNDO'}

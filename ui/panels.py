@@ -85,6 +85,9 @@ class VIEW3D_PT_transient(_TransientPanel, bpy.types.Panel):
                           icon='HIDE_OFF' if enabled else 'HIDE_ON', depress=enabled)
         op.enabled = not enabled
         row.operator("transient.remove_animation", text="", icon='X')
+        if enabled:
+            layout.label(text="Renders show the inbetweens only; the keys are dimmed here",
+                         icon='RESTRICT_RENDER_OFF')
 
 
 def draw_status(layout, obj, name):
@@ -94,6 +97,13 @@ def draw_status(layout, obj, name):
     except TransientError as err:
         status = {"error": str(err), "paused": True, "baked": False, "stale_bake": False,
                   "unsynced": {"added": [], "deleted": []}}
+    try:
+        notes = session.layer_notes(obj, name)
+    except TransientError:
+        notes = []
+    for note in notes:
+        for line in _wrap(note):
+            layout.label(text=line)
     unsynced = status["unsynced"]
     if not (status["error"] or status["stale_bake"] or unsynced["added"] or unsynced["deleted"]):
         return

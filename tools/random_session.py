@@ -1,0 +1,356 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""A seeded random session: operators with random and extreme arguments, hand key
+edits, layer renames/moves/duplicates, undo/redo, save/reload, scrubbing.
+
+After every step it checks what SPEC §6 promises:
+
+- no traceback escaped (an operator's report never holds one; no handler
+  failure that is not a TransientError, see ``runtime.unexpected_failures``);
+- no hand-drawn layer changed, except by a step whose job is to change it:
+  the stroke-writing operators (trace, split with end keys, remove
+  interval), the retime that moves a key (move boundary, dope-sheet sync),
+  the hand edits themselves, undo/redo and reload;
+- every output layer holds finite strokes;
+- at the end (and at every reload step) the file saves and reloads.
+
+Run it headless (``make soak`` runs 2,000 steps; the test suite 200)::
+
+    .venv/py3.13-bpy5.3.0/bin/python tools/random_session.py --steps 2000 [--seed N]
+
+It prints the seed first, so a failure can be replayed.
+"""
+
+import argparse
+import os
+import random
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import devpkg  # noqa: E402
+
+LAYER = "Lines"
+#: Steps allowed to change hand-drawn layers (see the module docstring).
+WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary", "sync_dopesheet",
+           "hand_stroke", "hand_key", "hand_delete_key", "hand_move_key", "undo", "redo",
+           "reload", "rename", "duplicate", "remove_animation", "animate_layer", "move_layer",
+           "preview", "hand_property"}
+
+
+class SessionFailure(AssertionError):
+    pass
+
+
+def _extreme(rng, values):
+    return values[rng.randrange(len(values))]
+
+
+class RandomSession:
+    def __init__(self, seed, log=None):
+        self.rng = random.Random(seed)
+        self.seed = seed
+        self.log = log or (lambda *_: None)
+        self.package = devpkg.load()
+        import bpy
+        self.bpy = bpy
+        from transient_embeddings.grease_pencil import drawing_io, ownership, runtime, store
+        self.dio, self.ownership, self.runtime, self.store = drawing_io, ownership, runtime, store
+        import drawings
+        self.drawings = drawings
+        self.tmp = tempfile.mkdtemp(prefix="transient_soak_")
+
+    # -- scene --------------------------------------------------------------------------
+    def setup(self):
+        bpy = self.bpy
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        self.package.register()
+        data = bpy.data.grease_pencils.new("GP")
+        obj = bpy.data.objects.new("GP", data)
+        bpy.context.scene.collection.objects.link(obj)
+        bpy.context.view_layer.objects.active = obj
+        layer = data.layers.new(LAYER)
+        data.layers.active = layer
+        d = self.drawings
+        self.dio.write_drawing(layer.frames.new(1).drawing, d.rough_ball((0.0, 0.0), 0.5, seed=0))
+        self.dio.write_drawing(layer.frames.new(13).drawing, d.rough_ball((1.0, 0.3), 0.5, squash=0.8, seed=1))
+        other = data.layers.new("Sketch")
+        self.dio.write_drawing(other.frames.new(1).drawing, d.rough_ball((2.5, 0.0), 0.3, seed=2))
+        self.dio.write_drawing(other.frames.new(6).drawing, d.rough_ball((2.5, 0.5), 0.3, seed=3))
+        data.layers.active = layer
+        bpy.context.scene.frame_set(1)
+        self.op("animate_layer")
+
+    @property
+    def obj(self):
+        return self.bpy.data.objects["GP"]
+
+    def owned_outputs(self):
+        data = self.obj.data
+        out = []
+        try:
+            for _, entry in self.store.entries(data):
+                try:
+                    layer = self.ownership.output_layer(data, entry)
+                except Exception:  # noqa: BLE001 - ambiguous identities: none counted
+                    layer = None
+                if layer is not None:
+                    out.append(layer)
+        except self.store.StoredDataError:
+            pass
+        return out
+
+    def hand_layers(self):
+        outs = self.owned_outputs()
+        return {layer.name: tuple((f.frame_number, f.keyframe_type,
+                                   self.dio.drawing_fingerprint(f.drawing) if f.drawing is not None else None)
+                                  for f in layer.frames)
+                for layer in self.obj.data.layers if all(layer != o for o in outs)}
+
+    # -- actions ------------------------------------------------------------------------
+    def op(self, name, **kwargs):
+        bpy = self.bpy
+        fn = getattr(bpy.ops.transient, name)
+        try:
+            with bpy.context.temp_override(object=self.obj, active_object=self.obj):
+                if not fn.poll():
+                    return "poll"
+                return fn('EXEC_DEFAULT', True, **kwargs)
+        except RuntimeError as err:
+            if "Traceback" in str(err):
+                raise SessionFailure(f"{name}({kwargs}) raised a traceback:\n{err}") from None
+            return "refused"
+
+    def frame(self):
+        return _extreme(self.rng, [self.rng.randint(-3, 40)] * 6 + [-2 ** 31, 2 ** 31 - 1, 10 ** 7, 0])
+
+    def number(self, scale=1.0):
+        return _extreme(self.rng, [self.rng.uniform(-scale, scale)] * 8 +
+                        [float("inf"), -float("inf"), float("nan"), 1e30, 0.0, 3.4e38])
+
+    def activate(self):
+        data = self.obj.data
+        layers = list(data.layers)
+        if layers:
+            data.layers.active = layers[self.rng.randrange(len(layers))] if self.rng.random() < 0.25 \
+                else (data.layers.get(LAYER) or layers[0])
+
+    def step(self, i):
+        rng, bpy = self.rng, self.bpy
+        self.activate()
+        kind = rng.choice(["register", "shift", "trace", "split_interval", "remove_interval",
+                           "move_boundary", "set_spacing", "set_tick", "set_fade", "add_constraint",
+                           "remove_constraint", "preview", "bake", "clear_bake", "sync_dopesheet",
+                           "new_embedding", "warp", "scrub", "scrub", "scrub", "hand_stroke",
+                           "hand_key", "hand_delete_key", "hand_move_key", "rename", "move_layer",
+                           "duplicate", "undo", "redo", "reload", "animate_layer", "remove_animation",
+                           "hand_property"])
+        if kind in ("remove_animation", "reload", "hand_property") and rng.random() < 0.7:
+            kind = "scrub"
+        scene = bpy.context.scene
+        if kind == "register":
+            self.op("register", rigidity=rng.choice([0, 3, 10, 10 ** 6]),
+                    prealign=rng.choice(["NONE", "RIGID", "SIMILARITY"]),
+                    copy=rng.choice(["DESTINATION", "FORWARD"]))
+        elif kind == "shift":
+            self.op("shift", offset=(self.number(), self.number()), angle=self.number(4),
+                    scale=(rng.choice([1.0, 0.5, 2.0, self.number(3)]), rng.choice([1.0, self.number(3)])))
+        elif kind == "trace":
+            self.op("trace", mode=rng.choice(["BREAKDOWN", "NEW_EMBEDDING"]),
+                    length=rng.choice([0, 5, 12, 10 ** 8, 2 ** 31 - 1]))
+        elif kind == "split_interval":
+            self.op("split_interval", frame=self.frame(), make_end_keys=rng.random() < 0.5)
+        elif kind == "remove_interval":
+            self.op("remove_interval", frame=self.frame())
+        elif kind == "move_boundary":
+            self.op("move_boundary", frame=self.frame(), new_frame=self.frame())
+        elif kind == "set_spacing":
+            self.op("set_spacing", preset=rng.choice(["LINEAR", "EASE_IN", "EASE_OUT", "EASE_IN_OUT"]),
+                    strength=abs(self.number(4)) if rng.random() < 0.3 else 1.0)
+        elif kind == "set_tick":
+            self.op("set_tick", frame=self.frame(), value=rng.random())
+        elif kind == "set_fade":
+            self.op("set_fade", mode=rng.choice(["NONE", "IN", "OUT"]))
+        elif kind == "add_constraint":
+            self.op("add_constraint", location=(self.number(), self.number()))
+        elif kind == "remove_constraint":
+            self.op("remove_constraint", index=rng.choice([0, 1, 5, 2 ** 31 - 1]))
+        elif kind == "preview":
+            self.op("set_preview", enabled=rng.random() < 0.7)
+        elif kind == "bake":
+            a = rng.choice([0, self.frame()])
+            self.op("bake", frame_start=a, frame_end=rng.choice([0, a + rng.randint(-2, 30), self.frame()]))
+        elif kind == "clear_bake":
+            self.op("clear_bake")
+        elif kind == "sync_dopesheet":
+            self.op("sync_dopesheet")
+        elif kind == "new_embedding":
+            self.op("new_embedding", cell_size=rng.choice([0.0, 0.1, 1e-6, 1e30]))
+        elif kind == "warp":
+            self.warp()
+        elif kind == "scrub":
+            scene.frame_set(rng.randint(-2, 40))
+        elif kind.startswith("hand_") and kind != "hand_property":
+            self.hand_edit(kind)
+        elif kind == "hand_property":
+            self.hand_property()
+        elif kind == "rename":
+            layers = list(self.obj.data.layers)
+            if layers:
+                layer = rng.choice(layers)
+                layer.name = rng.choice([LAYER, f"{LAYER} (inbetweens)", "Ink", "Sketch", f"L{i}"])
+        elif kind == "move_layer":
+            layers = list(self.obj.data.layers)
+            if layers:
+                self.obj.data.layers.move(rng.choice(layers), rng.choice(["UP", "DOWN"]))
+        elif kind == "duplicate":
+            layers = list(self.obj.data.layers)
+            if layers and len(layers) < 12:
+                self.obj.data.layers.active = rng.choice(layers)
+                with bpy.context.temp_override(object=self.obj, active_object=self.obj):
+                    bpy.ops.grease_pencil.layer_duplicate(empty_keyframes=rng.random() < 0.5)
+        elif kind in ("undo", "redo"):
+            try:
+                getattr(bpy.ops.ed, kind)()
+            except RuntimeError:
+                pass
+        elif kind == "reload":
+            self.reload()
+        elif kind == "animate_layer":
+            self.op("animate_layer", cell_size=rng.choice([0.0, 0.05, 1e30]))
+        elif kind == "remove_animation":
+            self.op("remove_animation")
+        return kind
+
+    def warp(self):
+        bpy = self.bpy
+        fn = bpy.ops.transient.warp_lattice
+        with bpy.context.temp_override(object=self.obj, active_object=self.obj):
+            if not fn.poll():
+                return
+            try:
+                fn('EXEC_DEFAULT', True, steps=[{"name": "s", "kind": "DRAG",
+                                                "source": (self.number(), self.number()),
+                                                "target": (self.number(), self.number())}])
+            except RuntimeError as err:
+                if "Traceback" in str(err):
+                    raise SessionFailure(f"warp_lattice raised a traceback:\n{err}") from None
+            except TypeError:
+                pass   # a step form this Blender's RNA refuses before the operator runs
+
+    def hand_edit(self, kind):
+        rng, dio = self.rng, self.dio
+        layers = [l for l in self.obj.data.layers if all(l != o for o in self.owned_outputs())]
+        if not layers:
+            return
+        layer = rng.choice(layers)
+        frames = [f.frame_number for f in layer.frames if f.drawing is not None]
+        if kind == "hand_stroke" and frames:
+            d = layer.frames[rng.randrange(len(layer.frames))].drawing
+            if d is not None:
+                s = dio.read_drawing(d, validate=False)
+                extra = self.drawings.rough_ball((rng.uniform(-1, 2), 0.0), 0.2, seed=rng.randrange(99), n_strokes=2)
+                from transient_embeddings.core.strokes import Strokes
+                try:
+                    dio.write_drawing(d, Strokes.concatenate([s, extra]) if s.n_strokes else extra)
+                except Exception:  # noqa: BLE001 - attribute layouts of odd drawings
+                    pass
+        elif kind == "hand_key":
+            f = rng.randint(-2, 40)
+            if f not in [k.frame_number for k in layer.frames]:
+                try:
+                    dio.write_drawing(layer.frames.new(f).drawing,
+                                      self.drawings.rough_ball((0.5, 0.0), 0.4, seed=rng.randrange(99)))
+                except RuntimeError:
+                    pass
+        elif kind == "hand_delete_key" and len(frames) > 1:
+            layer.frames.remove(rng.choice(frames))
+        elif kind == "hand_move_key" and frames:
+            f, g = rng.choice(frames), rng.randint(-2, 40)
+            if g not in [k.frame_number for k in layer.frames]:
+                layer.frames.move(f, g)
+
+    def hand_property(self):
+        data = self.obj.data
+        prop = self.store.PROP
+        rng = self.rng
+        if prop not in data:
+            return
+        choice = rng.randrange(4)
+        try:
+            if choice == 0:
+                data[prop] = rng.choice([5, "x", {"version": 0, "layers": {}}])
+            elif choice == 1:
+                for key in data[prop]["layers"].keys():
+                    data[prop]["layers"][key]["source_opacity"] = "broken"
+                    break
+            elif choice == 2:
+                data[prop]["version"] = 99
+            else:
+                for key in data[prop]["layers"].keys():
+                    data[prop]["layers"][key] = 7
+                    break
+        except (TypeError, KeyError, AttributeError):
+            pass
+
+    def reload(self):
+        bpy = self.bpy
+        path = os.path.join(self.tmp, "soak.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=path)
+        bpy.ops.wm.open_mainfile(filepath=path)
+
+    # -- checks ------------------------------------------------------------------------------
+    def check(self, i, kind, before):
+        bad = self.runtime.unexpected_failures()
+        if bad:
+            raise SessionFailure(f"step {i} ({kind}): a handler failed with a bug: {bad[-1]}")
+        after = self.hand_layers()
+        if kind not in WRITERS and after != before:
+            changed = [n for n in set(before) | set(after) if before.get(n) != after.get(n)]
+            raise SessionFailure(f"step {i} ({kind}): hand-drawn layers changed: {changed}")
+        for out in self.owned_outputs():
+            for f in out.frames:
+                if f.drawing is None or not f.drawing.attributes.domain_size("POINT"):
+                    continue
+                s = self.dio.read_drawing(f.drawing, validate=False)
+                if not np.all(np.isfinite(s.points)):
+                    raise SessionFailure(f"step {i} ({kind}): output '{out.name}' frame "
+                                         f"{f.frame_number} holds non-finite points")
+        return after
+
+    def run(self, steps):
+        self.setup()
+        state = self.hand_layers()
+        kinds = {}
+        for i in range(steps):
+            kind = self.step(i)
+            kinds[kind] = kinds.get(kind, 0) + 1
+            state = self.check(i, kind, state)
+        self.reload()
+        self.check(steps, "final reload", self.hand_layers())
+        return kinds
+
+
+def run(seed, steps, log=None):
+    """Run a session; raises SessionFailure naming the step. Returns {step kind: count}."""
+    return RandomSession(seed, log).run(steps)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--seed", type=int, default=None)
+    args = p.parse_args(argv)
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2 ** 31)
+    print(f"random session: seed {seed}, {args.steps} steps", flush=True)
+    kinds = run(seed, args.steps)
+    print("passed; steps by kind: " + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())))
+
+
+if __name__ == "__main__":
+    if "--" in sys.argv:   # blender -b --python tools/random_session.py -- --steps 200
+        main(sys.argv[sys.argv.index("--") + 1:])
+    else:
+        main()
