@@ -48,29 +48,30 @@ class OwnershipError(SessionError):
 # -- finding the layers ---------------------------------------------------------------
 
 def _lookup(grease_pencil, entry, field, name_field, ids):
+    """(layer or None, found by name): by identity; by name only for layout 1."""
     value = store.int_field(entry, field)
     name = entry.get(name_field) if hasattr(entry, "get") else None
     name = name if isinstance(name, str) else None
-    if not value:
-        # layout 1 (not migrated yet, e.g. linked read-only data): by name only
-        if store.layout_version(grease_pencil) >= 2:
-            return None
-        return grease_pencil.layers.get(name) if name is not None else None
-    try:
-        return layers.find_layer(grease_pencil, value, name, ids)
-    except layers.LayerError as err:
-        raise OwnershipError(str(err)) from None
+    if value:
+        try:
+            return layers.find_layer(grease_pencil, value, name, ids), False
+        except layers.LayerError as err:
+            raise OwnershipError(str(err)) from None
+    # layout 1 (not migrated yet, e.g. linked read-only data): by name only
+    if name is None or store.layout_version(grease_pencil) >= 2:
+        return None, False
+    return grease_pencil.layers.get(name), True
 
 
 def source_layer(grease_pencil, entry, ids=None):
     """The source layer of an entry (by identity), or None when it is gone."""
-    return _lookup(grease_pencil, entry, "source_id", "name", ids)
+    return _lookup(grease_pencil, entry, "source_id", "name", ids)[0]
 
 
 def output_layer(grease_pencil, entry, ids=None):
     """The output layer of an entry (by identity), or None when it is gone."""
-    out = _lookup(grease_pencil, entry, "output_id", "output", ids)
-    if out is not None and store.layout_version(grease_pencil) < 2 and not only_generated(out):
+    out, by_name = _lookup(grease_pencil, entry, "output_id", "output", ids)
+    if out is not None and by_name and not only_generated(out):
         return None   # layout 1 by name: never adopt a layer holding drawn keys
     return out
 
