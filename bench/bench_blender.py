@@ -48,7 +48,7 @@ import drawings as D  # noqa: E402
 
 from transient_embeddings.core import storage  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import runtime, session, store  # noqa: E402
+from transient_embeddings.grease_pencil import session, state, store  # noqa: E402
 
 RUNS = 101
 
@@ -67,7 +67,7 @@ def median_ms(fn, runs=RUNS, warm=2):
 def scene_with_table1(key_b_frame=51):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
-    runtime.clear_all()
+    state.clear_all()
     runtime.register()
     data = bpy.data.grease_pencils.new("Bench")
     obj = bpy.data.objects.new("Bench", data)

@@ -62,12 +62,11 @@ import bpy
 import numpy as np
 
 from ..core.errors import StrokeError, TransientError
+from .errors import DrawingError
 from ..core.strokes import Strokes
 from . import compat
 
 
-class DrawingError(TransientError, ValueError):
-    """A Grease Pencil drawing cannot be read or written as asked."""
 
 
 #: Name of the point attribute holding the out-of-plane coordinate.
@@ -664,3 +663,23 @@ def drawing_fingerprint(drawing):
         elif data_type == "STRING":  # no bulk access exists; rare enough to loop
             h.update(b"\0".join(item.value for item in attribute.data))
     return h.hexdigest()
+
+
+def selected_strokes(drawing, n_strokes):
+    """(S,) bool of the strokes with any point selected (``.selection`` on either domain)."""
+    attr = drawing.attributes.get(".selection")
+    if attr is None or n_strokes == 0:
+        return np.zeros(n_strokes, bool)
+    n = drawing.attributes.domain_size(attr.domain)
+    buf = np.zeros(n, bool)
+    if n:
+        attr.data.foreach_get("value", buf)
+    if attr.domain == "CURVE":
+        return buf
+    offsets = np.zeros(n_strokes + 1, np.int32)
+    drawing.curve_offsets.foreach_get("value", offsets)
+    sel = np.zeros(n_strokes, bool)
+    lengths = np.diff(offsets)
+    nz = lengths > 0
+    sel[nz] = np.logical_or.reduceat(buf, offsets[:-1][nz]) if n else False
+    return sel

@@ -44,13 +44,11 @@ from contextlib import contextmanager
 import bpy
 import numpy as np
 
-from ..core.errors import TransientError
+from .errors import LayerError
 from . import compat
 from .drawing_io import check_editable
 
 
-class LayerError(TransientError, ValueError):
-    """A layer cannot be created or placed as asked."""
 
 
 #: SPEC §2: the output layer of an animated layer is ``<layer name> (inbetweens)``.

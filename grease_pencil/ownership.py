@@ -31,7 +31,7 @@ preview off restores the source's own value.
 """
 
 from . import drawing_io, layers, store
-from .errors import SessionError
+from .errors import OwnershipError
 
 #: Keyframe type of the live output frame and of baked frames.
 GENERATED = "GENERATED"
@@ -41,8 +41,6 @@ GENERATED = "GENERATED"
 HIDDEN_FROM_RENDER = "(source keys: not rendered, see Transient Embeddings)"
 
 
-class OwnershipError(SessionError):
-    """The layer the extension would write is not (only) its own; nothing was written."""
 
 
 # -- finding the layers ---------------------------------------------------------------

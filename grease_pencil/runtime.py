@@ -33,129 +33,13 @@ Facts (bpy 5.0.1 and 5.3.0, checked by tests/blender/test_session.py):
 """
 
 import sys
-import traceback
 
 import bpy
-from bpy.app.handlers import persistent
 
 from ..core.errors import TransientError
-from . import drawing_io, layers, ownership, store
-from .errors import SessionError
+from . import drawing_io, layers, ownership, state, store
+from .errors import MissingSourceError, SessionError
 from .ownership import GENERATED
-
-# (data uid, entry key) -> {"error": str, "token": str or None, "retry": bool}
-_STATUS = {}
-# messages of failures that were not TransientErrors (see record_failure)
-_UNEXPECTED = []
-# (data uid, entry key) -> _Live: what the handler last wrote for a layer
-_LIVE = {}
-_busy = False
-
-
-class _Live:
-    """What the handler last did for one animated layer, to skip repeated work.
-
-    ``written``: (token, frame, plane, drawing pointer) of the last write — the
-    same again means the drawing already holds that frame; ``record``: the
-    :class:`~.drawing_io.WriteRecord` of the live drawing (only changed
-    values are sent); ``settings``: the source's display settings as last
-    copied to the output layer. Reset by every full refresh (edits, undo,
-    redo, file load), so nothing survives a change the handler did not make.
-    """
-
-    __slots__ = ("written", "record", "settings")
-
-    def __init__(self):
-        self.written = None
-        self.record = drawing_io.WriteRecord()
-        self.settings = None
-
-
-def _live(grease_pencil, key, reset=False):
-    k = _skey(grease_pencil, key)
-    state = _LIVE.get(k)
-    if state is None or reset:
-        state = _LIVE[k] = _Live()
-    return state
-
-
-def forget_live(grease_pencil=None, key=None):
-    """Drop what the handler remembers of its writes (one layer, one data-block, or all)."""
-    if grease_pencil is None:
-        _LIVE.clear()
-        return
-    uid = store._uid(grease_pencil)
-    for k in [k for k in _LIVE if k[0] == uid and (key is None or k[1] == key)]:
-        del _LIVE[k]
-
-
-# -- status ---------------------------------------------------------------------
-
-def _skey(grease_pencil, key):
-    return (store._uid(grease_pencil), key)
-
-
-def record_failure(grease_pencil, key, entry, err):
-    """Pause a layer because of ``err`` (printed once per token and message).
-
-    An error that is not a :class:`~..core.errors.TransientError` is a bug:
-    its traceback is printed and it is kept in :func:`unexpected_failures`.
-    Ownership problems (a key drawn in the output layer, a missing source)
-    are retried at every update, so the preview resumes once they are fixed.
-    """
-    k = _skey(grease_pencil, key)
-    tok = store.token(entry) if hasattr(entry, "get") else None
-    message = str(err) or type(err).__name__
-    old = _STATUS.get(k)
-    if old is None or old["token"] != tok or old["error"] != message:
-        name = store.entry_name(entry) if entry is not None else key
-        print(f"Transient Embeddings: layer '{name}' of '{grease_pencil.name}' paused: {message}",
-              file=sys.stderr)
-        if not isinstance(err, TransientError):
-            traceback.print_exception(type(err), err, err.__traceback__, file=sys.stderr)
-            _UNEXPECTED.append(f"{type(err).__name__}: {message}")
-    _STATUS[k] = {"error": message, "token": tok,
-                  "retry": isinstance(err, (ownership.OwnershipError, MissingSourceError))}
-
-
-def unexpected_failures():
-    """Messages of failures that were not TransientErrors (bugs), oldest first."""
-    return list(_UNEXPECTED)
-
-
-def failure(grease_pencil, key, entry):
-    """The recorded failure message of a layer while it is still paused, else None."""
-    st = _STATUS.get(_skey(grease_pencil, key))
-    if st is None:
-        return None
-    if st["token"] != (store.token(entry) if hasattr(entry, "get") else None):
-        del _STATUS[_skey(grease_pencil, key)]  # the stored data changed: try again
-        return None
-    return st["error"]
-
-
-def _skip(grease_pencil, key, entry):
-    """True while a layer is paused by a failure that is not retried at every update."""
-    if failure(grease_pencil, key, entry) is None:
-        return False
-    return not _STATUS[_skey(grease_pencil, key)]["retry"]
-
-
-def clear_failure(grease_pencil, key):
-    _STATUS.pop(_skey(grease_pencil, key), None)
-
-
-def clear_failures(grease_pencil):
-    """Forget the failures of every layer of one data-block."""
-    uid = store._uid(grease_pencil)
-    for k in [k for k in _STATUS if k[0] == uid]:
-        del _STATUS[k]
-
-
-def clear_all():
-    _STATUS.clear()
-    _LIVE.clear()
-
 
 # -- output layer ------------------------------------------------------------------
 
@@ -164,7 +48,7 @@ def output_layer(grease_pencil, entry):
     return ownership.output_layer(grease_pencil, entry)
 
 
-def ensure_output(obj, entry, source, full=False, state=None, out=None):
+def ensure_output(obj, entry, source, full=False, live=None, out=None):
     """The output layer of an entry, created (without operators) if missing, checked.
 
     ``out`` is the output layer found by identity (None: look it up; missing:
@@ -176,8 +60,8 @@ def ensure_output(obj, entry, source, full=False, state=None, out=None):
     the source, the output gets the source's original opacity, and it renders
     in the view layer the source renders in when not hidden from renders.
     ``full`` also puts the output directly above the source and locks it
-    (done on every refresh, i.e. after every edit). With a handler ``state``
-    and not ``full``, the copy (~20 us) is skipped while the source's
+    (done on every refresh, i.e. after every edit). With a handler ``live``
+    record and not ``full``, the copy (~20 us) is skipped while the source's
     settings read (~6 us) as they were at the last copy.
     """
     grease_pencil = obj.data
@@ -195,12 +79,12 @@ def ensure_output(obj, entry, source, full=False, state=None, out=None):
             out.lock = True
     saved = store.int_field(entry, "source_saved")
     signature = None
-    if state is not None:
+    if live is not None:
         signature = (out.as_pointer(), saved, entry.get("source_opacity"),
                      entry.get("source_viewlayer"), layers.display_signature(source))
-        if not full and signature == state.settings:
+        if not full and signature == live.settings:
             return out
-        state.settings = None
+        live.settings = None
     layers.copy_layer_settings(source, out, obj, skip=("opacity", "viewlayer_render"))
     opacity = store.float_field(entry, "source_opacity", source.opacity) if saved else source.opacity
     if out.opacity != opacity:
@@ -208,8 +92,8 @@ def ensure_output(obj, entry, source, full=False, state=None, out=None):
     viewlayer = ownership.source_viewlayer(source, entry)
     if out.viewlayer_render != viewlayer:
         out.viewlayer_render = viewlayer
-    if state is not None:
-        state.settings = signature
+    if live is not None:
+        live.settings = signature
     return out
 
 
@@ -246,32 +130,30 @@ def _fix_live_frames(out, b0):
     return layers.ensure_drawing(out, b0, GENERATED)
 
 
-def write_frame(out, model, frame, plane, state=None, token=None):
+def write_frame(out, model, frame, plane, live=None, token=None):
     """Write the strokes of ``frame`` into the live drawing of ``out``.
 
-    With a handler ``state`` (see :class:`_Live`) and the stored ``token``:
+    With a handler ``live`` record (:class:`~.state.Live`) and the stored ``token``:
     nothing is evaluated or written when the drawing already holds this
     frame of this model, and otherwise only the values that changed are
     written (:class:`~.drawing_io.WriteRecord`).
     """
     drawing, fixed = _live_drawing(out, model)
-    if state is None:
+    if live is None:
         if frame >= model.boundaries[0]:  # before b0 the live key is not shown yet
             drawing_io.write_drawing(drawing, model.evaluate(frame), plane)
         return
     if fixed:
-        state.record.clear()
+        live.record.clear()
     done = (token, frame, plane, drawing.as_pointer())
-    if token is not None and state.written == done:
+    if token is not None and live.written == done:
         return
-    state.written = None
+    live.written = None
     if frame >= model.boundaries[0]:
-        drawing_io.write_drawing(drawing, model.evaluate(frame), plane, record=state.record)
-    state.written = done
+        drawing_io.write_drawing(drawing, model.evaluate(frame), plane, record=live.record)
+    live.written = done
 
 
-class MissingSourceError(SessionError):
-    """The source layer of an animation is gone (retried: undo may bring it back)."""
 
 
 def missing_source_error(entry):
@@ -296,15 +178,26 @@ def refresh_entry(obj, key, entry, frame, full=True):
     if full or source.name != entry.get("name") or (out is not None and out.name != entry.get("output")):
         ownership.resolve(grease_pencil, entry, source, out)
     model = store.load(grease_pencil, key, entry)
-    state = _live(grease_pencil, key, reset=full)
-    out = ensure_output(obj, entry, source, full=full, state=state, out=out)
+    live = state.live(grease_pencil, key, reset=full)
+    out = ensure_output(obj, entry, source, full=full, live=live, out=out)
     if store.int_field(entry, "baked"):
-        state.written = None
-        state.record.clear()
+        live.written = None
+        live.record.clear()
         return model
-    write_frame(out, model, frame, store.str_field(entry, "plane") or model.plane, state,
+    write_frame(out, model, frame, store.str_field(entry, "plane") or model.plane, live,
                 store.token(entry))
     return model
+
+
+def pause(grease_pencil, key, entry, err):
+    """Pause a layer's preview because of ``err`` (see :func:`.state.record_failure`)."""
+    name = store.entry_name(entry) if entry is not None else None
+    state.record_failure(grease_pencil, key, name or key, store.token(entry), err)
+
+
+def paused(grease_pencil, key, entry):
+    """The message pausing a layer's preview, or None."""
+    return state.failure(grease_pencil, key, store.token(entry))
 
 
 def _objects(scene):
@@ -316,7 +209,7 @@ def _objects(scene):
         grease_pencil = obj.data
         if grease_pencil is None or store.PROP not in grease_pencil:
             continue
-        uid = store._uid(grease_pencil)
+        uid = state.uid(grease_pencil)
         if uid in seen:
             continue
         seen.add(uid)
@@ -335,74 +228,36 @@ def update_object(obj, frame, full=False, only_key=None):
     grease_pencil = obj.data
     try:
         items = store.entries(grease_pencil)
-    except TransientError as err:
-        record_failure(grease_pencil, "", None, err)
-        return
     except Exception as err:  # noqa: BLE001 - a handler must not raise
-        record_failure(grease_pencil, "", None, err)
+        pause(grease_pencil, "", None, err)
         return
-    clear_failure(grease_pencil, "")
+    state.clear_failure(grease_pencil, "")
     for key, entry in items:
         if only_key is not None and key != only_key:
             continue
-        if not hasattr(entry, "get") or store.int_field(entry, "baked"):
-            if not hasattr(entry, "get"):
-                record_failure(grease_pencil, key, None, SessionError("a stored layer entry is not a group"))
+        if not hasattr(entry, "get"):
+            pause(grease_pencil, key, None, SessionError("a stored layer entry is not a group"))
             continue
-        if _skip(grease_pencil, key, entry):
+        if store.int_field(entry, "baked") or state.skip(grease_pencil, key, store.token(entry)):
             continue
         try:
             refresh_entry(obj, key, entry, frame, full=full)
-            clear_failure(grease_pencil, key)
+            state.clear_failure(grease_pencil, key)
         except Exception as err:  # noqa: BLE001 - a handler must not raise
-            record_failure(grease_pencil, key, entry, err)
+            pause(grease_pencil, key, entry, err)
 
 
-# -- handlers -----------------------------------------------------------------------
-
-@persistent
-def on_frame_change(scene, depsgraph=None):
-    global _busy
-    if _busy:
-        return
-    _busy = True
-    try:
-        update_scene(scene)
-    except Exception as err:  # noqa: BLE001
-        print(f"Transient Embeddings: frame update failed: {err}", file=sys.stderr)
-    finally:
-        _busy = False
-
-
-@persistent
-def on_load(*_args):
-    store.invalidate()
-    clear_all()
-    from . import sync
-    sync.forget()
-    _migrate_all()
-    _refresh_all(full=True)
-
-
-@persistent
-def on_undo_redo(*_args):
-    from . import sync
-    sync.after_undo()
-    _verify_all()
-    _refresh_all(full=True)
-
-
-def _migrate_all():
+def migrate_all():
     """Upgrade layout-1 stored data of every GP data-block (never raises)."""
     for grease_pencil in bpy.data.grease_pencils:
         try:
             if store.PROP in grease_pencil:
                 ownership.migrate(grease_pencil)
-        except Exception as err:  # noqa: BLE001 - a handler must not raise
+        except Exception as err:  # noqa: BLE001 - called from handlers
             print(f"Transient Embeddings: '{grease_pencil.name}' not upgraded: {err}", file=sys.stderr)
 
 
-def _verify_all():
+def verify_all():
     """Pick up edits of the stored property made outside the extension (never raises)."""
     for grease_pencil in bpy.data.grease_pencils:
         try:
@@ -413,53 +268,5 @@ def _verify_all():
                     store.load(grease_pencil, key, entry, verify=True)
                 except TransientError:
                     pass   # reported by the refresh that follows
-        except Exception:  # noqa: BLE001 - a handler must not raise
+        except Exception:  # noqa: BLE001 - called from handlers
             continue
-
-
-def _refresh_all(full):
-    global _busy
-    if _busy:
-        return
-    _busy = True
-    try:
-        scene = bpy.context.scene
-        if scene is not None:
-            update_scene(scene, full=full)
-    except Exception as err:  # noqa: BLE001
-        print(f"Transient Embeddings: refresh failed: {err}", file=sys.stderr)
-    finally:
-        _busy = False
-
-
-def _handler_table():
-    from . import sync
-    h = bpy.app.handlers
-    return ((h.frame_change_pre, on_frame_change), (h.load_post, on_load),
-            (h.undo_post, on_undo_redo), (h.redo_post, on_undo_redo),
-            (h.depsgraph_update_post, sync.on_depsgraph_update))
-
-
-def _same(a, b):
-    return getattr(a, "__module__", None) == getattr(b, "__module__", None) and \
-        getattr(a, "__name__", None) == getattr(b, "__name__", None)
-
-
-def register():
-    """Add the handlers (idempotent; replaces stale copies from a reload of the module)."""
-    for lst, fn in _handler_table():
-        for old in [f for f in lst if _same(f, fn)]:
-            lst.remove(old)
-        lst.append(fn)
-
-
-def unregister():
-    """Remove the handlers (idempotent)."""
-    for lst, fn in _handler_table():
-        for old in [f for f in lst if _same(f, fn)]:
-            lst.remove(old)
-
-
-def handlers_registered():
-    """True when every handler of this module is installed."""
-    return all(any(f is fn for f in lst) for lst, fn in _handler_table())

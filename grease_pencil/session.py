@@ -27,15 +27,18 @@ Rules every function keeps (SPEC §6):
   by :func:`layer_status` and is never modified or deleted.
 """
 
+import sys
+
 import numpy as np
 
 import bpy
 
+from ..core import key_sync
 from ..core.animation import LayerAnimation
 from ..core.errors import TransientError
 from ..core.strokes import Strokes
 from . import bake as _bake
-from . import drawing_io, layers, ownership, runtime, store, sync
+from . import drawing_io, layers, ownership, preview, runtime, state, store, sync
 from .errors import SessionError, StoredDataError
 from .layers import FRAME_MAX, FRAME_MIN
 
@@ -51,7 +54,7 @@ PROP = store.PROP
 
 #: Source opacity factor while the preview is on, when neither ``dim`` nor the
 #: add-on preference ``source_dim`` says otherwise.
-DEFAULT_DIM = 0.25
+DEFAULT_DIM = preview.DEFAULT_DIM
 
 #: Default cell size: the larger side of the key drawings' joint bounding box
 #: divided by this (about 24 cells across the drawing).
@@ -161,16 +164,6 @@ def _current_frame(obj, frame):
     return scene.frame_current if scene is not None else 0
 
 
-def _prefs_dim():
-    root = __package__.rsplit(".", 1)[0]
-    try:
-        addon = bpy.context.preferences.addons.get(root)
-        value = getattr(addon.preferences, "source_dim", None) if addon else None
-    except (AttributeError, RuntimeError):
-        value = None
-    return DEFAULT_DIM if value is None else float(value)
-
-
 def default_cell_size(drawings):
     """Cell size for new embeddings when none is given.
 
@@ -275,10 +268,29 @@ def edit_model(obj, layer_name, fn, source_edit=None):
     entry = store.entry_by_key(grease_pencil, key)
     store.remember(grease_pencil, key, tok, candidate, entry)
     store.clear_notes(grease_pencil, key)
-    runtime.clear_failure(grease_pencil, key)
+    state.clear_failure(grease_pencil, key)
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
     sync.note_synced(grease_pencil, key, entry, source, candidate)
     return result
+
+
+def retime_moved_keys(obj):
+    """Retime the layers of ``obj`` whose keys were moved in the dope sheet (pure
+    moves since they were last in sync; see :func:`.sync.pending_moves`).
+
+    Called by the ``depsgraph_update_post`` handler; a layer whose retime is
+    refused is printed and left flagged as unsynced. Returns the number of
+    layers retimed.
+    """
+    done = 0
+    for key, name, moved in sync.pending_moves(obj):
+        try:
+            edit_model(obj, name, lambda m, moved=moved: key_sync.retime(m, moved))
+        except TransientError as err:
+            print(f"Transient Embeddings: could not retime layer '{name}': {err}", file=sys.stderr)
+            continue
+        done += 1
+    return done
 
 
 def _refresh_one(obj, key, entry, frame, raise_errors=True):
@@ -290,11 +302,11 @@ def _refresh_one(obj, key, entry, frame, raise_errors=True):
     try:
         runtime.refresh_entry(obj, key, entry, frame, full=True)
     except TransientError as err:
-        runtime.record_failure(obj.data, key, entry, err)
+        runtime.pause(obj.data, key, entry, err)
         if raise_errors:
             raise
         return
-    runtime.clear_failure(obj.data, key)
+    state.clear_failure(obj.data, key)
 
 
 def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
@@ -377,12 +389,10 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
         store.remove_entry(grease_pencil, key)
         layers.set_layer_id(grease_pencil, source, old_id)
         raise
-    if created_root:
-        store.set_fields(group, preview={"enabled": 1, "dim": _prefs_dim()})
+    if created_root or group.get("preview") is None:
+        store.set_fields(group, preview={"enabled": 1, "dim": preview.dim_preference()})
     store.remember(grease_pencil, key, tok, model, entry)
-    preview = group.get("preview")
-    enabled = bool(preview.get("enabled", 1)) if preview is not None else True
-    _apply_preview(grease_pencil, entry, enabled, float(preview.get("dim", DEFAULT_DIM)) if preview else DEFAULT_DIM)
+    preview.apply_stored(grease_pencil, entry)
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
     sync.note_synced(grease_pencil, key, entry, source, model)
     return model
@@ -424,7 +434,7 @@ def remove_animation(obj, layer_name):
     except ownership.OwnershipError:
         source, out = None, None
     if source is not None:
-        _restore_source(source, entry)
+        preview.restore_source(source, entry)
         layers.set_layer_id(grease_pencil, source, 0)
     said = f"Removed the animation of '{layer_name}'"
     if out is not None and out != source:
@@ -438,8 +448,8 @@ def remove_animation(obj, layer_name):
     if store.root(grease_pencil) is None and grease_pencil.attributes.get(layers.LAYER_ID) is not None:
         grease_pencil.attributes.remove(grease_pencil.attributes[layers.LAYER_ID])
     store.invalidate(grease_pencil)
-    runtime.clear_failure(grease_pencil, key)
-    runtime.forget_live(grease_pencil, key)
+    state.clear_failure(grease_pencil, key)
+    state.forget_live(grease_pencil, key)
     return said
 
 
@@ -454,8 +464,8 @@ def _readable(key, entry):
 
 def _forget_all(grease_pencil):
     store.invalidate(grease_pencil)
-    runtime.forget_live(grease_pencil)
-    runtime.clear_failures(grease_pencil)
+    state.forget_live(grease_pencil)
+    state.clear_failures(grease_pencil)
 
 
 def refresh(obj, layer_name=None, frame=None):
@@ -503,7 +513,7 @@ def layer_status(obj, layer_name):
         status["error"] = str(err)
         status["paused"] = True
         return status
-    paused = runtime.failure(grease_pencil, key, entry)
+    paused = runtime.paused(grease_pencil, key, entry)
     if paused is not None:
         status["error"], status["paused"] = paused, True
     try:
@@ -525,85 +535,21 @@ def layer_status(obj, layer_name):
 
 def preview_enabled(obj):
     """(enabled, dim) of the object's preview state."""
-    grease_pencil = _check_object(obj)
-    group = store.root(grease_pencil)
-    preview = group.get("preview") if group is not None and hasattr(group, "get") else None
-    if preview is None:
-        return False, _prefs_dim()
-    return bool(preview.get("enabled", 0)), float(preview.get("dim", DEFAULT_DIM))
-
-
-def _saved_opacity(entry, source):
-    return store.float_field(entry, "source_opacity", source.opacity)
-
-
-def _restore_source(source, entry):
-    """Give the source back its own opacity, visibility and render view layer."""
-    if store.int_field(entry, "source_saved"):
-        opacity = _saved_opacity(entry, source)
-        hide = bool(store.int_field(entry, "source_hide"))
-        if source.opacity != opacity:
-            source.opacity = opacity
-        if source.hide != hide:
-            source.hide = hide
-        store.set_fields(entry, source_saved=0)
-    ownership.restore_source_render(source, entry)
-
-
-def _apply_preview(grease_pencil, entry, enabled, dim):
-    """Preview on: the output shown, the source dimmed (or hidden) in the viewport
-    and kept out of renders; off: the source as it was, the output hidden."""
-    source, out = ownership.pair(grease_pencil, entry)
-    if source is None:
-        return
-    if enabled:
-        if not store.int_field(entry, "source_saved"):
-            store.set_fields(entry, source_saved=1, source_opacity=float(source.opacity),
-                             source_hide=int(source.hide))
-        base = _saved_opacity(entry, source)
-        if dim <= 0:
-            if not source.hide:
-                source.hide = True
-        else:
-            if source.hide != bool(store.int_field(entry, "source_hide")):
-                source.hide = bool(store.int_field(entry, "source_hide"))
-            if source.opacity != base * dim:
-                source.opacity = base * dim
-        ownership.hide_source_from_render(source, entry)
-        if out is not None:
-            if out.hide:
-                out.hide = False
-            if out.opacity != base:
-                out.opacity = base
-            viewlayer = ownership.source_viewlayer(source, entry)
-            if out.viewlayer_render != viewlayer:
-                out.viewlayer_render = viewlayer
-    else:
-        _restore_source(source, entry)
-        if out is not None and not out.hide:
-            out.hide = True
+    return preview.state(_check_object(obj))
 
 
 def set_preview(obj, enabled, dim=None):
-    """Preview on: output layers shown, sources dimmed; off: sources only.
+    """Preview on: output layers shown, sources dimmed in the viewport and kept out
+    of renders; off: sources only (see :mod:`.preview`).
 
     ``dim`` (default: the add-on preference ``source_dim``, else
     :data:`DEFAULT_DIM`) multiplies each source layer's own opacity; 0 hides
-    the sources. Only visibility and opacity change, never drawings; turning
-    the preview off restores each source's original opacity and visibility
-    exactly (the originals are kept in the stored entry while dimmed).
+    the sources. Turning the preview off restores each source's original
+    opacity, visibility and render view layer exactly.
     """
     grease_pencil = _check_object(obj)
     _editable(grease_pencil)
-    dim = _prefs_dim() if dim is None else float(dim)
-    if not np.isfinite(dim) or not 0.0 <= dim <= 1.0:
-        raise SessionError(f"the source dimming factor must be between 0 and 1, got {dim!r}")
-    items = store.entries(grease_pencil)
-    group = store.ensure_root(grease_pencil)
-    store.set_fields(group, preview={"enabled": int(bool(enabled)), "dim": dim})
-    for _, entry in items:
-        if hasattr(entry, "get"):
-            _apply_preview(grease_pencil, entry, bool(enabled), dim)
+    preview.set_state(grease_pencil, enabled, preview.dim_preference() if dim is None else float(dim))
 
 
 # -- bake --------------------------------------------------------------------------------
@@ -645,7 +591,7 @@ def bake(obj, layer_name, frame_start=0, frame_end=0, progress=None):
         _refresh_one(obj, key, entry, _current_frame(obj, None))
         raise
     _bake.mark_baked(entry, a, b)
-    runtime.clear_failure(grease_pencil, key)
+    state.clear_failure(grease_pencil, key)
     return n
 
 
@@ -705,7 +651,7 @@ def apply_sync(obj, layer_name):
     types = {f: t for f, _, t in sync.source_keys(source)}
     strokes_at = {}
     for f in rep["added"]:
-        if types.get(f) == "BREAKDOWN" or sync._same_as_previous(source, f, plane):
+        if types.get(f) == "BREAKDOWN" or sync.same_as_previous(source, f):
             continue
         try:
             s = drawing_io.read_drawing(layers.frame_at(source, f).drawing, plane)
@@ -718,23 +664,7 @@ def apply_sync(obj, layer_name):
     result = dict(rep, removed_embeddings=[], created_embeddings=[])
 
     def fn(m):
-        sync.retime(m, rep["moved"])
-        for f in sorted(rep["deleted"], reverse=True):
-            before = {e.id for e in m.embeddings}
-            m.remove_interval(f)
-            result["removed_embeddings"] += sorted(before - {e.id for e in m.embeddings})
-        for f in sorted(rep["added"]):
-            b = m.boundaries
-            if f < b[0]:
-                m.add_interval(b[0] - f, before=True)
-            elif f >= b[-1]:
-                if f > b[-1]:
-                    m.move_boundary(b[-1], f)
-                m.add_interval(f - m.boundaries[-2])
-            elif f not in b:
-                m.split_interval(f)
-            if f in strokes_at:
-                result["created_embeddings"].append(m.add_embedding(f, strokes_at[f], cell))
+        result.update(key_sync.apply_sync(m, rep, strokes_at, cell))
         return result
 
     if not (rep["moved"] or rep["added"] or rep["deleted"]):
@@ -743,26 +673,6 @@ def apply_sync(obj, layer_name):
 
 
 # -- source key drawings --------------------------------------------------------------------
-
-def _selected_strokes(drawing, n_strokes):
-    """(S,) bool of selected strokes, from ``.selection`` on either domain."""
-    attr = drawing.attributes.get(".selection")
-    if attr is None or n_strokes == 0:
-        return np.zeros(n_strokes, bool)
-    n = drawing.attributes.domain_size(attr.domain)
-    buf = np.zeros(n, bool)
-    if n:
-        attr.data.foreach_get("value", buf)
-    if attr.domain == "CURVE":
-        return buf
-    offsets = np.zeros(n_strokes + 1, np.int32)
-    drawing.curve_offsets.foreach_get("value", offsets)
-    sel = np.zeros(n_strokes, bool)
-    lengths = np.diff(offsets)
-    nz = lengths > 0
-    sel[nz] = np.logical_or.reduceat(buf, offsets[:-1][nz]) if n else False
-    return sel
-
 
 def _key_frame(obj, layer_name, frame):
     """(source layer, keyframe exactly at ``frame``, plane) or SessionError."""
@@ -792,7 +702,7 @@ def selected_stroke_indices(obj, layer_name, frame):
     """
     _, fr, _ = _key_frame(obj, layer_name, frame)
     drawing = fr.drawing
-    return np.flatnonzero(_selected_strokes(drawing, drawing.attributes.domain_size("CURVE")))
+    return np.flatnonzero(drawing_io.selected_strokes(drawing, drawing.attributes.domain_size("CURVE")))
 
 
 def key_strokes(obj, layer_name, frame, selected_only=False):
@@ -808,7 +718,7 @@ def key_strokes(obj, layer_name, frame, selected_only=False):
     except TransientError as err:
         raise SessionError(f"layer '{layer_name}', key drawing at frame {frame}: {err}") from None
     if selected_only:
-        strokes = strokes.subset(np.flatnonzero(_selected_strokes(fr.drawing, strokes.n_strokes)))
+        strokes = strokes.subset(np.flatnonzero(drawing_io.selected_strokes(fr.drawing, strokes.n_strokes)))
     return strokes
 
 

@@ -75,7 +75,8 @@ import numpy as np
 from ..core import storage
 from ..core.errors import StorageError, TransientError
 from ..core.strokes import Strokes
-from .errors import StoredDataError
+from . import state
+from .errors import NewerDataError, StoreError, StoredDataError
 
 #: Custom property on the GP data-block holding every animation of it.
 PROP = "transient_embeddings"
@@ -88,8 +89,6 @@ _NONE = "__none__"
 _INT32 = (-2 ** 31, 2 ** 31 - 1)
 
 
-class StoreError(TransientError, ValueError):
-    """A value cannot be stored in an ID property (e.g. an integer beyond 32 bits)."""
 
 
 # -- encoding -------------------------------------------------------------------
@@ -221,8 +220,6 @@ def root(grease_pencil):
     return grease_pencil.get(PROP)
 
 
-class NewerDataError(StoredDataError):
-    """The stored data was written by a newer Transient Embeddings: it is kept untouched."""
 
 
 def _check_root(group, name):
@@ -537,20 +534,16 @@ def _digest(value, h):
 def notes(grease_pencil, key):
     """Notes about a layer's stored data (repairs, hand edits picked up), shown until
     the next edit stores the data again (:func:`clear_notes`)."""
-    return list(_NOTES.get((_uid(grease_pencil), key), ()))
+    return list(_NOTES.get((state.uid(grease_pencil), key), ()))
 
 
 def clear_notes(grease_pencil, key):
-    _NOTES.pop((_uid(grease_pencil), key), None)
+    _NOTES.pop((state.uid(grease_pencil), key), None)
 
 
 def _note(uid, key, text):
     print(f"Transient Embeddings: {text}", file=sys.stderr)
     _NOTES.setdefault((uid, key), []).append(text)
-
-
-def _uid(grease_pencil):
-    return getattr(grease_pencil, "session_uid", None) or grease_pencil.as_pointer()
 
 
 def invalidate(grease_pencil=None):
@@ -559,7 +552,7 @@ def invalidate(grease_pencil=None):
         _CACHE.clear()
         _FORMS.clear()
         return
-    uid = _uid(grease_pencil)
+    uid = state.uid(grease_pencil)
     for k in [k for k in _CACHE if k[0] == uid]:
         del _CACHE[k]
     for k in [k for k in _DIGESTS if k[0] == uid]:
@@ -569,7 +562,7 @@ def invalidate(grease_pencil=None):
 def remember(grease_pencil, key, tok, model, entry=None):
     """Cache ``model`` as the one stored under ``tok``; with the stored ``entry``
     also the checksum of what is stored (see :func:`load`'s ``verify``)."""
-    uid = _uid(grease_pencil)
+    uid = state.uid(grease_pencil)
     slot = _CACHE.setdefault((uid, key), OrderedDict())
     slot[tok] = model
     slot.move_to_end(tok)
@@ -595,7 +588,7 @@ def load(grease_pencil, key, entry, verify=False):
         The entry cannot be read; the stored data is not touched.
     """
     tok = token(entry)
-    uid = _uid(grease_pencil)
+    uid = state.uid(grease_pencil)
     slot = _CACHE.get((uid, key))
     if tok is not None and slot is not None and tok in slot:
         if verify:

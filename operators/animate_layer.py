@@ -4,8 +4,8 @@ from bpy.props import EnumProperty, FloatProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..ui import preferences
-from ..ui.properties import PLANE_ITEMS
+from .. import preferences
+from ..enum_items import PLANE_ITEMS
 from . import utils
 
 

@@ -6,7 +6,7 @@ from bpy.props import FloatProperty
 from ..core.animation import START
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..ui import preferences
+from .. import preferences
 from . import utils
 
 

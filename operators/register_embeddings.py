@@ -4,8 +4,8 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..ui import preferences
-from ..ui.properties import COPY_ITEMS, PREALIGN_ITEMS
+from .. import preferences
+from ..enum_items import COPY_ITEMS, PREALIGN_ITEMS
 from . import utils
 
 

@@ -4,7 +4,7 @@ from bpy.props import EnumProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..ui.properties import FADE_ITEMS
+from ..enum_items import FADE_ITEMS
 from . import utils
 
 

@@ -4,7 +4,7 @@ from bpy.props import BoolProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..ui import preferences
+from .. import preferences
 from . import utils
 
 

@@ -5,7 +5,7 @@ from bpy.props import EnumProperty, FloatProperty
 from ..core.errors import TransientError
 from ..core.spacing import SpacingChart
 from ..grease_pencil import session
-from ..ui.properties import SPACING_ITEMS
+from ..enum_items import SPACING_ITEMS
 from . import utils
 
 

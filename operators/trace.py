@@ -4,7 +4,7 @@ from bpy.props import EnumProperty, IntProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..ui.properties import TRACE_ITEMS
+from ..enum_items import TRACE_ITEMS
 from . import utils
 
 

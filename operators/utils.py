@@ -1,5 +1,9 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Small helpers shared by the operators: context, active layer and embedding, reports.
+"""Small helpers shared by the operators: polls, input bounds, reports.
+
+The context helpers (active object, animated layer, active embedding, drawing
+plane <-> world) live in :mod:`..grease_pencil.context`, which the interface
+uses too; they are imported here for the operators.
 
 Operators stay thin: they gather input here, call :mod:`..grease_pencil.session`
 (and the model inside ``session.edit_model``), and report. Every
@@ -11,12 +15,12 @@ import numpy as np
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..grease_pencil.drawing_io import PLANES
+from ..grease_pencil.context import (active_embedding, active_index, animated_layer_name,  # noqa: F401
+                                     current_frame, gp_object, layer_matrix, layer_name,
+                                     plane_to_world, set_active_embedding, shown_embeddings,
+                                     world_to_plane)
+from ..grease_pencil.errors import OperatorInputError
 from ..grease_pencil.layers import FRAME_MAX, FRAME_MIN
-
-
-class OperatorInputError(TransientError, ValueError):
-    """The operator cannot run on the current selection or frame; nothing changed."""
 
 
 # -- bounds of numeric input (SPEC §6: every input has a bound that keeps the
@@ -67,35 +71,6 @@ def scale_vector(values, what):
 
 # -- context ---------------------------------------------------------------------
 
-def gp_object(context):
-    """The active Grease Pencil (v3) object, or None."""
-    obj = getattr(context, "object", None) or getattr(context, "active_object", None)
-    return obj if obj is not None and obj.type == 'GREASEPENCIL' else None
-
-
-def layer_name(obj):
-    """Name of the source layer the operators act on: the active layer, or the
-    source of the active layer when that is an output layer; None without one."""
-    layer = obj.data.layers.active
-    if layer is None:
-        return None
-    try:
-        return session.source_layer_name(obj, layer)
-    except TransientError:
-        return layer.name
-
-
-def animated_layer_name(obj):
-    """The active source layer's name if it is animated, else None (never raises)."""
-    name = layer_name(obj)
-    if name is None:
-        return None
-    try:
-        return name if name in session.animated_layers(obj) else None
-    except TransientError:
-        return None
-
-
 def poll_object(cls, context):
     """Poll: an active Grease Pencil object with an active layer."""
     obj = gp_object(context)
@@ -139,10 +114,6 @@ def target(context):
     return obj, name
 
 
-def current_frame(context):
-    return int(context.scene.frame_current)
-
-
 def frame_property(op, context, name="frame"):
     """The operator's frame property, or the current frame when it was not set
     (stored back so the redo panel shows and repeats it)."""
@@ -168,17 +139,6 @@ def interval(model, frame):
     return k, model.boundaries[k], model.boundaries[k + 1]
 
 
-def shown_embeddings(model, frame):
-    """[(embedding, segment)] shown at ``frame``, sorted by id: the rows of the
-    embedding list; the active embedding indexes into it."""
-    return sorted(model.embeddings_at(frame), key=lambda es: es[0].id)
-
-
-def active_index(obj):
-    state = getattr(obj, "transient_state", None)
-    return 0 if state is None else int(state.active_embedding)
-
-
 def active_segment(context):
     """(object, layer name, model, active embedding, its segment at the current frame)."""
     obj, name = target(context)
@@ -187,68 +147,9 @@ def active_segment(context):
     return obj, name, model, e, s
 
 
-def active_embedding(obj, model, frame):
-    """(embedding, segment index) of the object's active embedding at ``frame``."""
-    shown = shown_embeddings(model, frame)
-    if not shown:
-        raise OperatorInputError(f"no embedding is shown at frame {frame}")
-    i = active_index(obj)
-    if not 0 <= i < len(shown):
-        raise OperatorInputError(f"the active embedding index {i} is out of range: "
-                                 f"{len(shown)} embedding(s) are shown at frame {frame}; "
-                                 "pick one in the Transient sidebar's embedding list")
-    return shown[i]
-
-
-def set_active_embedding(obj, model, frame, eid):
-    """Make embedding ``eid`` the active one if it is shown at ``frame``."""
-    ids = [e.id for e, _ in shown_embeddings(model, frame)]
-    state = getattr(obj, "transient_state", None)
-    if state is not None and eid in ids and state.active_embedding != ids.index(eid):
-        state.active_embedding = ids.index(eid)
-
-
 def finite_vector(values, what):
     """Tuple of floats, or OperatorInputError naming ``what`` when one is NaN/inf."""
     v = tuple(float(x) for x in values)
     if not all(np.isfinite(v)):
         raise OperatorInputError(f"{what} must be finite numbers, got {v}")
     return v
-
-
-# -- drawing plane <-> world -----------------------------------------------------
-
-def layer_matrix(obj, layer):
-    """4x4 world matrix of a layer's drawings (object, parent and layer transforms)."""
-    import mathutils
-    if layer.parent is None:
-        return obj.matrix_world @ layer.matrix_local
-    parent = layer.parent
-    world = parent.matrix_world
-    if layer.parent_bone and parent.type == 'ARMATURE':
-        bone = parent.pose.bones.get(layer.parent_bone)
-        if bone is not None:
-            world = world @ bone.matrix
-    return mathutils.Matrix(world) @ layer.matrix_parent_inverse @ layer.matrix_local
-
-
-def plane_to_world(obj, layer, plane, points, depth=None):
-    """(N, 3) world positions of drawing-plane points (N, 2) (``depth`` (N,) or 0)."""
-    u, v, d = PLANES[plane]
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    local = np.zeros((len(pts), 4))
-    local[:, u] = pts[:, 0]
-    local[:, v] = pts[:, 1]
-    if depth is not None:
-        local[:, d] = depth
-    local[:, 3] = 1.0
-    M = np.array(layer_matrix(obj, layer), dtype=np.float64)
-    return (local @ M.T)[:, :3]
-
-
-def world_to_plane(obj, layer, plane, world):
-    """(2,) drawing-plane coordinates of a world position (its depth dropped)."""
-    u, v, _ = PLANES[plane]
-    M = layer_matrix(obj, layer).inverted_safe()
-    local = M @ world
-    return float(local[u]), float(local[v])

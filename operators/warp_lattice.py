@@ -3,14 +3,49 @@ import bpy
 import numpy as np
 from bpy.props import CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty
 
+from .. import viewport_draw
 from ..core.errors import TransientError
+from ..core.warp import LatticeWarp
 from ..grease_pencil import session
 from . import utils
-from ..core.warp import LatticeWarp
 
-#: The warp in progress (one at a time), drawn by the viewport overlay:
+#: The warp in progress (one at a time), drawn by the operator's own draw handler:
 #: {'object', 'layer', 'plane', 'lattice', 'V', 'color', 'pins', 'mode'} or None.
 preview = None
+
+
+def warp_lines(obj, layer, state):
+    """(rgb, (2E, 3) lattice endpoints, (P, 3) pins) of the warp in progress."""
+    lat = state["lattice"]
+    edges = lat.edges()
+    V = np.asarray(state["V"], dtype=np.float64)
+    pts = utils.plane_to_world(obj, layer, state["plane"], V[edges].reshape(-1, 2)).astype(np.float32)
+    pins = np.asarray(state["pins"], dtype=np.float64).reshape(-1, 2)
+    pin_pts = utils.plane_to_world(obj, layer, state["plane"], pins).astype(np.float32)
+    return tuple(state["color"]), pts, pin_pts
+
+
+
+def preview_geometry():
+    """(lines, points) of the warp in progress for :func:`..viewport_draw.draw_geometry`."""
+    state = preview
+    obj = bpy.data.objects.get(state["object"]) if state is not None else None
+    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    if layer is None:
+        return [], []
+    rgb, pts, pins = warp_lines(obj, layer, state)
+    return [(rgb + (1.0,), pts, 2.0)], ([((1.0, 1.0, 1.0, 1.0), pins, 8.0)] if len(pins) else [])
+
+
+def _draw_preview():
+    """The operator's POST_VIEW draw handler (never raises)."""
+    try:
+        lines, points = preview_geometry()
+        region = bpy.context.region
+        if region is not None:
+            viewport_draw.draw_geometry(lines, points, (region.width, region.height))
+    except Exception:  # noqa: BLE001 - a draw handler must not raise
+        pass
 
 
 class TRANSIENT_PG_warp_step(bpy.types.PropertyGroup):
@@ -113,6 +148,8 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
         global preview
         preview = {"object": obj.name, "layer": name, "plane": self._plane, "lattice": e.lattice,
                    "V": self._shown, "color": e.color, "pins": [], "mode": self._mode}
+        self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
+        viewport_draw.claim_lattice(self.bl_idname, obj.name, name)
         context.window_manager.modal_handler_add(self)
         self._status(context)
         return {'RUNNING_MODAL'}
@@ -156,6 +193,10 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
     def _finish(self, context, cancelled):
         global preview
         preview = None
+        viewport_draw.release_lattice(self.bl_idname)
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle is not None:
+            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
         if context.workspace is not None:
             context.workspace.status_text_set(None)
         if context.area is not None:

@@ -5,7 +5,7 @@ edits, layer renames/moves/duplicates, undo/redo, save/reload, scrubbing.
 After every step it checks what SPEC §6 promises:
 
 - no traceback escaped (an operator's report never holds one; no handler
-  failure that is not a TransientError, see ``runtime.unexpected_failures``);
+  failure that is not a TransientError, see ``state.unexpected_failures``);
 - no hand-drawn layer changed, except by a step whose job is to change it:
   the stroke-writing operators (trace, split with end keys, remove
   interval), the retime that moves a key (move boundary, dope-sheet sync),
@@ -56,8 +56,8 @@ class RandomSession:
         self.package = devpkg.load()
         import bpy
         self.bpy = bpy
-        from transient_embeddings.grease_pencil import drawing_io, ownership, runtime, store
-        self.dio, self.ownership, self.runtime, self.store = drawing_io, ownership, runtime, store
+        from transient_embeddings.grease_pencil import drawing_io, ownership, state, store
+        self.dio, self.ownership, self.state, self.store = drawing_io, ownership, state, store
         import drawings
         self.drawings = drawings
         self.tmp = tempfile.mkdtemp(prefix="transient_soak_")
@@ -303,7 +303,7 @@ class RandomSession:
 
     # -- checks ------------------------------------------------------------------------------
     def check(self, i, kind, before):
-        bad = self.runtime.unexpected_failures()
+        bad = self.state.unexpected_failures()
         if bad:
             raise SessionFailure(f"step {i} ({kind}): a handler failed with a bug: {bad[-1]}")
         after = self.hand_layers()

@@ -10,11 +10,10 @@ change, depsgraph update, undo/redo, file load), never from ``draw``.
 """
 
 import bpy
-from bpy.app.handlers import persistent
 
 from ..core.errors import TransientError
-from ..grease_pencil import session
-from ..operators import utils
+from ..grease_pencil import handlers, session
+from ..grease_pencil import context as gp_context
 
 KIND_LETTERS = {"START": "S", "BREAKDOWN": "B", "END": "E"}
 
@@ -23,7 +22,7 @@ def rows(obj, frame):
     """[(eid, colour, strokes, segment, fade, kinds)] of the embeddings shown at ``frame``."""
     if obj is None:
         return []
-    name = utils.animated_layer_name(obj)
+    name = gp_context.animated_layer_name(obj)
     if name is None:
         return []
     try:
@@ -31,7 +30,7 @@ def rows(obj, frame):
     except TransientError:
         return []
     out = []
-    for e, s in utils.shown_embeddings(model, frame):
+    for e, s in gp_context.shown_embeddings(model, frame):
         kinds = " ".join(f"{KIND_LETTERS.get(k.kind, '?')}{k.frame}" for k in e.keys)
         out.append((e.id, tuple(e.color), e.keys[s].strokes.n_strokes, s, e.segments[s].fade, kinds))
     return out
@@ -50,7 +49,7 @@ def refresh(context=None):
     scene = getattr(context, "scene", None)
     if ui is None or scene is None:
         return False
-    obj = utils.gp_object(context)
+    obj = gp_context.gp_object(context)
     want = rows(obj, scene.frame_current)
     rounded = [(r[0], tuple(round(c, 6) for c in r[1])) + r[2:] for r in want]
     if _current(ui.embeddings) == rounded:
@@ -63,11 +62,10 @@ def refresh(context=None):
     return True
 
 
-@persistent
-def _on_change(*_args):
+def _on_change():
     try:
         refresh()
-    except Exception:  # noqa: BLE001 - a handler must not raise into Blender
+    except Exception:  # noqa: BLE001 - called from handlers: must not raise into Blender
         pass
 
 
@@ -87,8 +85,6 @@ class TRANSIENT_UL_embeddings(bpy.types.UIList):
         row.label(text=item.kinds, icon=fade_icon)
 
 
-_HANDLERS = ("frame_change_post", "depsgraph_update_post", "undo_post", "redo_post", "load_post")
-
 classes = (
     TRANSIENT_UL_embeddings,
 )
@@ -99,15 +95,9 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(clas
 
 def register():
     _register_classes()
-    for name in _HANDLERS:
-        handlers = getattr(bpy.app.handlers, name)
-        if _on_change not in handlers:
-            handlers.append(_on_change)
+    handlers.subscribe(_on_change)
 
 
 def unregister():
-    for name in _HANDLERS:
-        handlers = getattr(bpy.app.handlers, name)
-        while _on_change in handlers:
-            handlers.remove(_on_change)
+    handlers.unsubscribe(_on_change)
     _unregister_classes()

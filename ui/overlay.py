@@ -3,12 +3,13 @@
 
 Drawn with the ``gpu`` module from a ``SpaceView3D`` POST_VIEW draw handler,
 for the active Grease Pencil object's active animated layer, and only when
-the Overlay panel's switches are on (``Scene.transient_settings``). While
-``transient.warp_lattice`` runs, its lattice and pins are drawn instead of
-the stored one.
+the Overlay panel's switches are on (``Scene.transient_settings``). While a
+tool draws a layer's lattice itself (``transient.warp_lattice`` with its own
+draw handler, :func:`..viewport_draw.lattice_claimed`), the stored lattices
+of that layer are left out.
 
 :func:`geometry` gathers world-space line segments and points (pure numpy,
-tested headless); :func:`draw_geometry` draws them with the current view
+tested headless); :func:`..viewport_draw.draw_geometry` draws them with the current view
 matrices (tested into an off-screen buffer where ``gpu.init()`` exists, i.e.
 the bpy 5.3 module); :func:`draw`, the handler, is a no-op in background
 mode and turns itself off (one message on stderr) if drawing ever fails.
@@ -19,10 +20,11 @@ import sys
 import bpy
 import numpy as np
 
+from .. import viewport_draw
 from ..core.errors import TransientError
+from ..grease_pencil import context as gp_context
 from ..grease_pencil import session
-from ..operators import utils
-from ..operators import warp_lattice
+from ..viewport_draw import draw_geometry
 
 #: Onion colours (before, after the current frame), like Grease Pencil's own.
 ONION_BEFORE = (0.15, 0.75, 0.25)
@@ -49,23 +51,12 @@ def _segments_2d(strokes):
 def lattice_lines(obj, layer, model, frame):
     """[(rgb, (2E, 3) float32 world endpoints)] of the lattices shown at ``frame``."""
     out = []
-    for e, s in utils.shown_embeddings(model, frame):
+    for e, s in gp_context.shown_embeddings(model, frame):
         V, _ = model.lattice_at(e, s, frame)
         edges = e.lattice.edges()
-        pts = utils.plane_to_world(obj, layer, model.plane, V[edges].reshape(-1, 2))
+        pts = gp_context.plane_to_world(obj, layer, model.plane, V[edges].reshape(-1, 2))
         out.append((tuple(e.color), pts.astype(np.float32)))
     return out
-
-
-def warp_lines(obj, layer, state):
-    """(rgb, (2E, 3) lattice endpoints, (P, 3) pins) of the warp in progress."""
-    lat = state["lattice"]
-    edges = lat.edges()
-    V = np.asarray(state["V"], dtype=np.float64)
-    pts = utils.plane_to_world(obj, layer, state["plane"], V[edges].reshape(-1, 2)).astype(np.float32)
-    pins = np.asarray(state["pins"], dtype=np.float64).reshape(-1, 2)
-    pin_pts = utils.plane_to_world(obj, layer, state["plane"], pins).astype(np.float32)
-    return tuple(state["color"]), pts, pin_pts
 
 
 def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35):
@@ -90,14 +81,14 @@ def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35):
                 cache[f] = _segments_2d(model.evaluate(f))
             pts2, depth = cache[f]
             if len(pts2):
-                pts = utils.plane_to_world(obj, layer, model.plane, pts2, depth).astype(np.float32)
+                pts = gp_context.plane_to_world(obj, layer, model.plane, pts2, depth).astype(np.float32)
                 out.append((rgb + (alpha,), pts))
     return out
 
 
 def _target(context):
-    obj = utils.gp_object(context)
-    name = utils.animated_layer_name(obj) if obj is not None else None
+    obj = gp_context.gp_object(context)
+    name = gp_context.animated_layer_name(obj) if obj is not None else None
     if name is None:
         return None
     layer = obj.data.layers.get(name)
@@ -111,8 +102,7 @@ def geometry(context):
     """(lines [(rgba, (2M, 3) float32, width)], points [(rgba, (P, 3) float32, size)]) to draw
     for the active object in ``context``, following the Overlay settings."""
     settings = getattr(context.scene, "transient_settings", None) if context.scene else None
-    state = warp_lattice.preview
-    if settings is None or not (settings.show_lattice or settings.show_onion or state):
+    if settings is None or not (settings.show_lattice or settings.show_onion):
         return [], []
     target = _target(context)
     if target is None:
@@ -123,40 +113,9 @@ def geometry(context):
     if settings.show_onion:
         lines += [(rgba, pts, ONION_WIDTH) for rgba, pts in
                   onion_lines(obj, layer, model, frame, settings.onion_frames, settings.onion_opacity)]
-    if state is not None and state["object"] == obj.name and state["layer"] == layer.name:
-        rgb, pts, pins = warp_lines(obj, layer, state)
-        lines.append((rgb + (1.0,), pts, 2.0))
-        if len(pins):
-            points.append(((1.0, 1.0, 1.0, 1.0), pins, 8.0))
-    elif settings.show_lattice:
+    if settings.show_lattice and not viewport_draw.lattice_claimed(obj.name, layer.name):
         lines += [(rgb + (0.8,), pts, LATTICE_WIDTH) for rgb, pts in lattice_lines(obj, layer, model, frame)]
     return lines, points
-
-
-def draw_geometry(lines, points, viewport_size):
-    """Draw world-space lines and points with the current view matrices (gpu module)."""
-    import gpu
-    from gpu_extras.batch import batch_for_shader
-    if not lines and not points:
-        return
-    gpu.state.blend_set('ALPHA')
-    try:
-        shader = gpu.shader.from_builtin('POLYLINE_UNIFORM_COLOR')
-        for rgba, pts, width in lines:
-            if not len(pts):
-                continue
-            shader.uniform_float("viewportSize", tuple(viewport_size))
-            shader.uniform_float("lineWidth", width)
-            shader.uniform_float("color", rgba)
-            batch_for_shader(shader, 'LINES', {"pos": pts}).draw(shader)
-        if points:
-            shader = gpu.shader.from_builtin('POINT_UNIFORM_COLOR')
-            for rgba, pts, size in points:
-                gpu.state.point_size_set(size)
-                shader.uniform_float("color", rgba)
-                batch_for_shader(shader, 'POINTS', {"pos": pts}).draw(shader)
-    finally:
-        gpu.state.blend_set('NONE')
 
 
 def draw():

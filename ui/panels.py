@@ -9,16 +9,16 @@ import bpy
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..operators import utils
-from . import preferences
+from ..grease_pencil import context as gp_context
+from .. import preferences
 
 CATEGORY = "Transient"
 
 
 def _model(context):
     """(object, layer name, model, error) of the active animated layer; model None on error."""
-    obj = utils.gp_object(context)
-    name = utils.animated_layer_name(obj) if obj is not None else None
+    obj = gp_context.gp_object(context)
+    name = gp_context.animated_layer_name(obj) if obj is not None else None
     if name is None:
         return obj, None, None, None
     try:
@@ -34,7 +34,7 @@ class _TransientPanel:
 
     @classmethod
     def poll(cls, context):
-        return utils.gp_object(context) is not None
+        return gp_context.gp_object(context) is not None
 
 
 class _AnimatedPanel(_TransientPanel):
@@ -53,7 +53,7 @@ class VIEW3D_PT_transient(_TransientPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        obj = utils.gp_object(context)
+        obj = gp_context.gp_object(context)
         try:
             names = session.animated_layers(obj)
         except TransientError as err:
@@ -62,7 +62,7 @@ class VIEW3D_PT_transient(_TransientPanel, bpy.types.Panel):
             box.label(text="Stored data cannot be read", icon='ERROR')
             box.label(text=str(err))
             return
-        active = utils.layer_name(obj)
+        active = gp_context.layer_name(obj)
         col = layout.column(align=True)
         if names:
             col.label(text="Animated Layers")
@@ -146,7 +146,7 @@ class VIEW3D_PT_transient_intervals(_AnimatedPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         _, _, model, _ = _model(context)
-        frame = utils.current_frame(context)
+        frame = gp_context.current_frame(context)
         current = model.interval_at(frame)
         col = layout.column(align=True)
         b = model.boundaries
@@ -170,7 +170,7 @@ class VIEW3D_PT_transient_embeddings(_AnimatedPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        obj = utils.gp_object(context)
+        obj = gp_context.gp_object(context)
         ui = context.window_manager.transient_ui
         layout.template_list("TRANSIENT_UL_embeddings", "", ui, "embeddings",
                              obj.transient_state, "active_embedding", rows=3)
@@ -216,7 +216,7 @@ def _active(context):
     if model is None:
         return obj, None, None, None
     try:
-        e, s = utils.active_embedding(obj, model, utils.current_frame(context))
+        e, s = gp_context.active_embedding(obj, model, gp_context.current_frame(context))
     except TransientError:
         return obj, model, None, None
     return obj, model, e, s
@@ -249,7 +249,7 @@ class VIEW3D_PT_transient_spacing(_AnimatedPanel, bpy.types.Panel):
         frames = seg.spacing.frames
         for f, t in zip(frames[1:-1].tolist(), ticks[1:-1].tolist()):
             op = col.operator("transient.set_tick", text=f"{f}:  {t:.3f}",
-                              depress=f == utils.current_frame(context))
+                              depress=f == gp_context.current_frame(context))
             op.frame = f
             op.value = t
         if len(frames) <= 2:

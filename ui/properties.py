@@ -19,37 +19,8 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
-PREALIGN_ITEMS = (
-    ('NONE', "None", "Local registration only (as in the paper)"),
-    ('RIGID', "Rigid", "Global rigid alignment before the local registration"),
-    ('SIMILARITY', "Similarity", "Global rigid alignment with uniform scale before the local registration"),
-)
-COPY_ITEMS = (
-    ('DESTINATION', "Destination", "The end key holds the destination strokes (the next key drawing)"),
-    ('FORWARD', "Forward", "The end key holds the forward strokes carried by the registered lattice"),
-)
-SPACING_ITEMS = (
-    ('LINEAR', "Linear", "Even spacing"),
-    ('EASE_IN', "Ease In", "Slow out of the start key, accelerating"),
-    ('EASE_OUT', "Ease Out", "Decelerating into the end key"),
-    ('EASE_IN_OUT', "Ease In-Out", "Slow at both keys"),
-    ('HALVES_START', "Halves to Start", "Each drawing halfway to the previous one, bunched toward the start key"),
-    ('HALVES_END', "Halves to End", "Each drawing halfway to the next one, bunched toward the end key"),
-)
-FADE_ITEMS = (
-    ('NONE', "None", "Cross-fade forward and backward strokes"),
-    ('IN', "Fade In", "The strokes appear at the rate of the interpolation"),
-    ('OUT', "Fade Out", "The strokes disappear at the rate of the interpolation"),
-)
-TRACE_ITEMS = (
-    ('BREAKDOWN', "Breakdown", "The traced strokes become a breakdown: the embedding goes on"),
-    ('NEW_EMBEDDING', "New Embedding", "The traced strokes end this embedding and start a new one"),
-)
-PLANE_ITEMS = (
-    ('FRONT', "Front (X-Z)", "Grease Pencil's front plane"),
-    ('SIDE', "Side (Y-Z)", "The right-view plane"),
-    ('TOP', "Top (X-Y)", "The top-view plane"),
-)
+from ..enum_items import (COPY_ITEMS, FADE_ITEMS, PLANE_ITEMS, PREALIGN_ITEMS,  # noqa: E402,F401
+                          SPACING_ITEMS, TRACE_ITEMS)
 
 
 class TRANSIENT_PG_settings(bpy.types.PropertyGroup):

@@ -21,7 +21,7 @@ import drawings  # noqa: E402
 import transient_embeddings as package  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import layers as gl  # noqa: E402
-from transient_embeddings.grease_pencil import ownership, runtime, session, store  # noqa: E402
+from transient_embeddings.grease_pencil import ownership, session, state, store  # noqa: E402
 import scenes  # noqa: E402
 
 FIXTURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixtures")
@@ -360,7 +360,7 @@ def test_wrong_typed_fields_give_a_clear_message_and_clear(field, value, message
     bpy.context.scene.frame_set(9)
     # the display-only output name is rewritten by the refresh; the others pause the layer
     assert session.layer_status(obj, "Lines")["error"] or entry(obj)["output"] == OUT
-    assert not runtime.unexpected_failures()
+    assert not state.unexpected_failures()
     assert bpy.ops.transient.remove_animation('EXEC_DEFAULT') == {'FINISHED'}
     assert store.PROP not in obj.data and OUT not in obj.data.layers
 
@@ -385,7 +385,7 @@ def test_root_corruption_is_clearable(root):
     obj.data[store.PROP] = root
     store.invalidate()
     bpy.context.scene.frame_set(9)
-    assert not runtime.unexpected_failures()
+    assert not state.unexpected_failures()
     expect_report(bpy.ops.transient.set_fade, "animated|stored")
     assert bpy.ops.transient.remove_animation.poll()
     assert bpy.ops.transient.remove_animation('EXEC_DEFAULT') == {'FINISHED'}

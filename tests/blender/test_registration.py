@@ -15,12 +15,12 @@ bpy = pytest.importorskip("bpy")
 import drawings  # noqa: E402
 import scenes  # noqa: E402  (tests/blender/scenes.py)
 import transient_embeddings as package  # noqa: E402
-from transient_embeddings import blender_registration, cli  # noqa: E402
+from transient_embeddings import blender_registration, cli, preferences  # noqa: E402
 from transient_embeddings import operators, ui  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import runtime, session, store  # noqa: E402
+from transient_embeddings.grease_pencil import handlers, preview, session, store  # noqa: E402
 from transient_embeddings.ui import (embedding_list, keymaps, menus, overlay, panels,  # noqa: E402
-                                     preferences, properties)
+                                     properties)
 
 HAS_CLI = hasattr(bpy.utils, "register_cli_command")
 
@@ -54,8 +54,9 @@ def enabled_state():
         "ops": hasattr(bpy.ops.transient, "shift") and bpy.ops.transient.shift.poll is not None,
         "props": [hasattr(bpy.types.Scene, "transient_settings"), hasattr(bpy.types.Object, "transient_state"),
                   hasattr(bpy.types.WindowManager, "transient_ui")],
-        "runtime": runtime.handlers_registered(),
-        "list_handlers": sum(embedding_list._on_change in lst for lst in _handler_lists().values()),
+        "runtime": handlers.handlers_registered(),
+        # the embedding list subscribes to the data side's handlers instead of adding its own
+        "list_handlers": int(embedding_list._on_change in handlers._SUBSCRIBERS),
         "keymaps": _keymap_items(),
         "cli": cli.is_registered(),
         "overlay": overlay._handle is not None,
@@ -70,7 +71,7 @@ def test_enable_and_disable_three_times(capfd):
         package.register()
         on = enabled_state()
         assert all(on["classes"]) and on["ops"] and all(on["props"])
-        assert on["runtime"] and on["list_handlers"] == len(embedding_list._HANDLERS)
+        assert on["runtime"] and on["list_handlers"] == 1
         assert sorted(k[0] for k in on["keymaps"]) == sorted(km.name for km, _ in keymaps.addon_keymaps)
         assert all(k[1:] == ("transient.warp_lattice", 'W', True, True) for k in on["keymaps"])
         assert len(on["keymaps"]) == 2
@@ -90,7 +91,7 @@ def test_enable_and_disable_three_times(capfd):
 
 def test_modules_register_in_order_and_unregister_in_mirror_order(monkeypatch):
     calls = []
-    mods = blender_registration._modules()
+    mods = blender_registration.MODULES
     for m in mods:
         monkeypatch.setattr(m, "register", lambda m=m: calls.append(("on", m.__name__)))
         monkeypatch.setattr(m, "unregister", lambda m=m: calls.append(("off", m.__name__)))
@@ -100,17 +101,18 @@ def test_modules_register_in_order_and_unregister_in_mirror_order(monkeypatch):
     k = len(mods)
     assert [c for c, _ in calls] == ["on"] * k + ["off"] * k
     assert names[:k] == names[k:][::-1]
-    assert names[:k] == [f"transient_embeddings.{n}" for n in blender_registration._MODULE_NAMES]
-    # inside ui/ the same discipline
-    assert [m.__name__.rsplit(".", 1)[1] for m in ui._MODULES][:2] == ["preferences", "properties"]
+    assert names[:k] == [f"transient_embeddings.{n}" for n in
+                         ("preferences", "grease_pencil.handlers", "operators", "ui", "cli")]
+    # inside ui/ the same discipline (the preferences, a root module, come first of all)
+    assert [m.__name__.rsplit(".", 1)[1] for m in ui._MODULES][:1] == ["properties"]
 
 
 def test_a_reload_between_enables_leaves_one_copy_of_each_handler():
     package.register()
     try:
-        runtime.register()  # idempotent
+        handlers.register()  # idempotent
         lists = _handler_lists()
-        assert sum(f is runtime.on_frame_change for f in lists["frame_change_pre"]) == 1
+        assert sum(f is handlers.on_frame_change for f in lists["frame_change_pre"]) == 1
     finally:
         package.unregister()
 
@@ -131,7 +133,7 @@ def test_preferences_id_is_the_package_and_defaults_without_an_add_on_entry():
             real.default_rigidity = 4
             real.source_dim = 0.5
             assert preferences.get().default_rigidity == 4
-            assert session._prefs_dim() == 0.5  # the data side reads the same preference
+            assert preview.dim_preference() == 0.5  # the data side reads the same preference
         finally:
             bpy.context.preferences.addons.remove(addon)
     finally:

@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree  # noqa: E402
 import transient_embeddings.grease_pencil.drawing_io as dio  # noqa: E402
 from transient_embeddings.core.errors import TransientError  # noqa: E402
 from transient_embeddings.core.strokes import Strokes  # noqa: E402
-from transient_embeddings.grease_pencil import layers, runtime, session, store, sync  # noqa: E402
+from transient_embeddings.grease_pencil import handlers, layers, session, state, store  # noqa: E402
 
 OUT = "Lines (inbetweens)"
 
@@ -28,9 +28,8 @@ OUT = "Lines (inbetweens)"
 def new_scene():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
-    runtime.clear_all()
-    sync.forget()
-    runtime.register()
+    state.clear_all()
+    handlers.register()
 
 
 def new_gp(name="GP"):
@@ -131,7 +130,7 @@ def mean_nn(a, b):
 def scene():
     new_scene()
     yield
-    runtime.unregister()
+    handlers.unregister()
 
 
 def test_the_handler_skips_work_already_done(scene):
@@ -172,7 +171,7 @@ def test_the_handler_skips_work_already_done(scene):
     session.animate_layer(obj2, "Lines")
     key = store.find_entry(obj2.data, "Lines")[0]
     bpy.context.scene.frame_set(3)
-    record = runtime._live(obj2.data, key).record
+    record = state.live(obj2.data, key).record
     d = output_drawing(obj2, 3)
     assert dio.write_drawing(d, session.get_model(obj2, "Lines").evaluate(4), record=record) is False
 
@@ -180,14 +179,14 @@ def test_the_handler_skips_work_already_done(scene):
 # -- pose to pose -------------------------------------------------------------------------
 
 def test_handlers_register_idempotently(scene):
-    assert runtime.handlers_registered()
-    runtime.register()
-    assert sum(f is runtime.on_frame_change for f in bpy.app.handlers.frame_change_pre) == 1
-    runtime.unregister()
-    runtime.unregister()
-    assert not runtime.handlers_registered()
-    runtime.register()
-    assert runtime.handlers_registered()
+    assert handlers.handlers_registered()
+    handlers.register()
+    assert sum(f is handlers.on_frame_change for f in bpy.app.handlers.frame_change_pre) == 1
+    handlers.unregister()
+    handlers.unregister()
+    assert not handlers.handlers_registered()
+    handlers.register()
+    assert handlers.handlers_registered()
 
 
 def test_animate_layer_builds_intervals_and_output(scene):
@@ -551,7 +550,7 @@ def test_save_reload_scrub_identical(scene, tmp_path):
     path = str(tmp_path / "anim.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.open_mainfile(filepath=path)
-    assert runtime.handlers_registered()      # persistent handlers survive the load
+    assert handlers.handlers_registered()      # persistent handlers survive the load
     obj = bpy.data.objects["GP"]
     assert same_output(scrub_strokes(obj, frames), before)
     assert session.layer_status(obj, "Lines")["error"] is None

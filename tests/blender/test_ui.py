@@ -26,7 +26,8 @@ from transient_embeddings.grease_pencil import session, store  # noqa: E402
 from transient_embeddings.operators import utils  # noqa: E402
 from transient_embeddings.operators import warp_lattice  # noqa: E402
 from transient_embeddings.operators.register_embeddings import TRANSIENT_OT_register  # noqa: E402
-from transient_embeddings.ui import embedding_list, menus, overlay, panels, preferences  # noqa: E402
+from transient_embeddings import preferences, viewport_draw  # noqa: E402
+from transient_embeddings.ui import embedding_list, menus, overlay, panels  # noqa: E402
 
 LAYER = "Lines"
 ICONS = set(bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items.keys())
@@ -349,7 +350,7 @@ def test_warp_preview_geometry(gp):
     e = m.embeddings[0]
     state = {"object": gp.name, "layer": LAYER, "plane": "FRONT", "lattice": e.lattice,
              "V": e.keys[-1].V + 0.5, "color": e.color, "pins": [(0.1, 0.2)], "mode": 'WARP'}
-    rgb, pts, pins = overlay.warp_lines(gp, gp.data.layers[LAYER], state)
+    rgb, pts, pins = warp_lattice.warp_lines(gp, gp.data.layers[LAYER], state)
     assert pts.shape == (2 * len(e.lattice.edges()), 3)
     assert np.allclose(pins, [[0.1, 0.0, 0.2]])
 
@@ -378,15 +379,19 @@ def test_overlay_geometry_follows_the_switches(gp):
     settings.show_onion = True
     lines, _ = overlay.geometry(bpy.context)
     assert len(lines) == 4 + 1 and lines[0][2] == overlay.ONION_WIDTH
-    # a warp in progress is drawn instead of the stored lattice, with its pins
+    # a warp in progress is drawn instead of the stored lattice, with its pins: by the
+    # operator's own draw handler, which claims the layer's lattice from the overlay
     warp_lattice.preview = {"object": gp.name, "layer": LAYER, "plane": "FRONT", "lattice": e.lattice,
                             "V": e.keys[-1].V, "color": e.color, "pins": [(0.0, 0.0)], "mode": 'WARP'}
+    viewport_draw.claim_lattice("transient.warp_lattice", gp.name, LAYER)
     try:
         settings.show_onion = False
-        lines, points = overlay.geometry(bpy.context)
+        assert overlay.geometry(bpy.context) == ([], [])
+        lines, points = warp_lattice.preview_geometry()
         assert [rgba for rgba, _, _ in lines] == [e.color + (1.0,)] and len(points) == 1
     finally:
         warp_lattice.preview = None
+        viewport_draw.release_lattice("transient.warp_lattice")
 
 
 OFFSCREEN_SCRIPT = r"""

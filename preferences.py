@@ -1,12 +1,16 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Add-on preferences: defaults of new animations, registration and preview."""
+"""Add-on preferences: defaults of new animations, registration and preview.
+
+A root module (as node_wrangler keeps ``preferences.py``): the data side,
+the operators and the interface all read it through :func:`get`; none owns it.
+"""
 
 import bpy
 from bpy.props import FloatProperty, IntProperty
 
 #: The add-on's module name: ``transient_embeddings`` in a checkout,
 #: ``bl_ext.<repository>.transient_embeddings`` once installed as an extension.
-ADDON_ID = __package__.rpartition(".")[0]
+ADDON_ID = __package__
 
 
 class TRANSIENT_AP_preferences(bpy.types.AddonPreferences):
@@ -21,7 +25,7 @@ class TRANSIENT_AP_preferences(bpy.types.AddonPreferences):
         name="Default Rigidity",
         description="Regularize repetitions N_r of a pose-to-pose registration "
                     "(more is more rigid)",
-        default=10, min=0, soft_max=50)
+        default=10, min=0, soft_max=50, max=200)
     source_dim: FloatProperty(
         name="Preview Dimming",
         description="Opacity of the source key drawings while the inbetween preview is on",

@@ -1,0 +1,177 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Dope-sheet sync: what the source keys say happened to the interval boundaries.
+
+§3.2: an animated layer's interval boundaries are the frames of its key
+drawings. When the artist moves, adds or deletes keys in the dope sheet, the
+model has to follow. This module decides *what* happened and *what to do*;
+the Blender data side only gathers the keys (frame, drawing identity, type)
+and applies the plan to a model copy inside one edit.
+
+Keys are given as ``[(frame, drawing id, keyframe type)]`` sorted by frame;
+the boundaries ``B`` are the model's (``B[-1]`` is the end, which needs no key).
+
+- *moved*: a key drawing now at another frame, recognized by the identity of
+  its drawing against the last state seen in sync (``recorded``:
+  ``((frame, drawing id), ...)``); without such a record (after undo or file
+  load) keys are taken as moved when there are exactly as many keys as
+  boundaries before the end (pairs in order).
+- *added*: keys that are no boundary (or that are the end).
+- *deleted*: boundaries before the end without a key.
+
+Moves must keep the order of the keys, else they count as a delete and an
+add. After the last key moves, the end moves by the same amount (the last
+interval keeps its length).
+"""
+
+from .errors import AnimationError
+
+__all__ = ["frame_sets", "match_keys", "detect", "pure_moves", "retime", "apply_sync"]
+
+
+def frame_sets(key_frames, boundaries):
+    """(added, deleted) sorted frame lists, by frame numbers only (cheap).
+
+    >>> frame_sets([1, 5, 9], (1, 9, 13))
+    ([5], [])
+    """
+    s, b = set(key_frames), set(boundaries[:-1])
+    return sorted(s - b), sorted(b - s)
+
+
+def match_keys(recorded, keys):
+    """(moved, added, deleted) between recorded ``((frame, id), ...)`` and current keys.
+
+    ``moved`` is ``[(old frame, new frame)]`` sorted; a move that would change
+    the order of the keys makes every move a delete plus an add.
+
+    >>> match_keys(((1, 10), (13, 11)), [(1, 10, 'KEYFRAME'), (15, 11, 'KEYFRAME')])
+    ([(13, 15)], [], [])
+    """
+    by_id = {}
+    for f, p in recorded:
+        by_id.setdefault(p, []).append(f)
+    old_frames = {f for f, _ in recorded}
+    moved, added, used, pending = [], [], set(), []
+    for f, p, _ in keys:
+        if f in [x for x in by_id.get(p, []) if x not in used]:  # an instance still at its frame
+            used.add(f)
+            continue
+        pending.append((f, p))
+    for f, p in pending:
+        cands = [x for x in by_id.get(p, []) if x not in used]
+        if cands:
+            used.add(cands[0])
+            moved.append((cands[0], f))
+        else:
+            added.append(f)
+    deleted = sorted(old_frames - used)
+    moved.sort()
+    news = [n for _, n in moved]
+    kept = sorted(used - {o for o, _ in moved})
+    seq = sorted(moved + [(k, k) for k in kept])
+    if any(b[1] <= a[1] for a, b in zip(seq, seq[1:])) or set(news) & set(kept):
+        added = sorted(set(added) | set(news))
+        deleted = sorted(set(deleted) | {o for o, _ in moved})
+        moved = []
+    return moved, sorted(added), deleted
+
+
+def detect(keys, boundaries, recorded=None):
+    """{'moved': [(old, new)], 'added': [frames], 'deleted': [frames]} (module docstring).
+
+    ``recorded`` is used only when it was taken while the keys matched these
+    boundaries.
+
+    >>> detect([(1, 7, 'KEYFRAME'), (15, 8, 'KEYFRAME')], (1, 13, 25))
+    {'moved': [(13, 15)], 'added': [], 'deleted': []}
+    """
+    frames = [k[0] for k in keys]
+    bounds = list(boundaries[:-1])
+    if frames == bounds:
+        return {"moved": [], "added": [], "deleted": []}
+    if recorded is not None and [f for f, _ in recorded] == bounds:
+        moved, added, deleted = match_keys(recorded, keys)
+    elif len(frames) == len(bounds):
+        moved = [(a, b) for a, b in zip(bounds, frames) if a != b]
+        added, deleted = [], []
+    else:
+        moved = []
+        added, deleted = frame_sets(frames, boundaries)
+    return {"moved": moved, "added": added, "deleted": deleted}
+
+
+def pure_moves(keys, boundaries, recorded):
+    """The moves to retime automatically, or None.
+
+    Only when the keys changed by moves alone (same drawings, same order)
+    since a record taken in sync — the dope sheet's grab; anything else is
+    left for the artist to sync explicitly.
+    """
+    if recorded is None or [f for f, _ in recorded] != list(boundaries[:-1]):
+        return None
+    if [k[0] for k in keys] == list(boundaries[:-1]):
+        return None
+    moved, added, deleted = match_keys(recorded, keys)
+    return moved if moved and not added and not deleted else None
+
+
+def retime(model, moved):
+    """Apply ``moved`` [(old boundary, new frame)] to ``model`` in place.
+
+    Steps go in an order where each is valid (right movers right to left,
+    then left movers left to right); the end follows the last key.
+
+    Raises
+    ------
+    AnimationError
+        The moves would change the order of the intervals.
+    """
+    if not moved:
+        return model
+    mapping = dict(moved)
+    b = list(model.boundaries)
+    last_key = b[-2]
+    if last_key in mapping:
+        mapping[b[-1]] = b[-1] + mapping[last_key] - last_key
+    news = [mapping.get(x, x) for x in b]
+    if any(y <= x for x, y in zip(news, news[1:])):
+        raise AnimationError("the moved keys would change the order of the intervals")
+    for x in reversed([x for x in b if mapping.get(x, x) > x]):
+        model.move_boundary(x, mapping[x])
+    for x in [x for x in b if mapping.get(x, x) < x]:
+        model.move_boundary(x, mapping[x])
+    return model
+
+
+def apply_sync(model, report, strokes_at, cell_size):
+    """Bring ``model``'s boundaries in line with the keys of ``report`` (in place).
+
+    In this order: moved keys retime their boundaries; deleted keys remove
+    their interval (an embedding starting there is deleted); added keys,
+    earliest first, split the interval they fall in (before the first
+    boundary an interval is added in front; at or after the end the end
+    moves to the key and a new last interval follows, one
+    previous-interval-length long); then each key drawing of ``strokes_at``
+    ({frame: Strokes}) becomes a new static embedding starting there.
+
+    Returns ``{'removed_embeddings': [ids], 'created_embeddings': [ids]}``.
+    """
+    out = {"removed_embeddings": [], "created_embeddings": []}
+    retime(model, report["moved"])
+    for f in sorted(report["deleted"], reverse=True):
+        before = {e.id for e in model.embeddings}
+        model.remove_interval(f)
+        out["removed_embeddings"] += sorted(before - {e.id for e in model.embeddings})
+    for f in sorted(report["added"]):
+        b = model.boundaries
+        if f < b[0]:
+            model.add_interval(b[0] - f, before=True)
+        elif f >= b[-1]:
+            if f > b[-1]:
+                model.move_boundary(b[-1], f)
+            model.add_interval(f - model.boundaries[-2])
+        elif f not in b:
+            model.split_interval(f)
+        if f in strokes_at:
+            out["created_embeddings"].append(model.add_embedding(f, strokes_at[f], cell_size))
+    return out

@@ -1,0 +1,55 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Enum items of the operators' and the interface's properties, built from the
+engine's constants so a name the engine accepts is the only one offered.
+
+A root module: operators and the interface both use it; neither owns it.
+"""
+
+from .core.animation import FADES
+from .core.registration import PREALIGN_MODES
+from .core.spacing import PRESETS
+
+_PREALIGN = {
+    "NONE": ("None", "Local registration only (as in the paper)"),
+    "RIGID": ("Rigid", "Global rigid alignment before the local registration"),
+    "SIMILARITY": ("Similarity", "Global rigid alignment with uniform scale before the local registration"),
+}
+_SPACING = {
+    "LINEAR": ("Linear", "Even spacing"),
+    "EASE_IN": ("Ease In", "Slow out of the start key, accelerating"),
+    "EASE_OUT": ("Ease Out", "Decelerating into the end key"),
+    "EASE_IN_OUT": ("Ease In-Out", "Slow at both keys"),
+    "HALVES_START": ("Halves to Start", "Each drawing halfway to the previous one, bunched toward the start key"),
+    "HALVES_END": ("Halves to End", "Each drawing halfway to the next one, bunched toward the end key"),
+}
+_FADE = {
+    "NONE": ("None", "Cross-fade forward and backward strokes"),
+    "IN": ("Fade In", "The strokes appear at the rate of the interpolation"),
+    "OUT": ("Fade Out", "The strokes disappear at the rate of the interpolation"),
+}
+
+
+def _items(names, labels):
+    """((id, label, description), ...) for every engine name, in the engine's order."""
+    return tuple((n, *labels.get(n, (n.replace("_", " ").title(), ""))) for n in names)
+
+
+PREALIGN_ITEMS = _items(PREALIGN_MODES, _PREALIGN)
+SPACING_ITEMS = _items(PRESETS, _SPACING)
+FADE_ITEMS = _items(FADES, _FADE)
+#: ``LayerAnimation.register(copy=...)``.
+COPY_ITEMS = (
+    ('DESTINATION', "Destination", "The end key holds the destination strokes (the next key drawing)"),
+    ('FORWARD', "Forward", "The end key holds the forward strokes carried by the registered lattice"),
+)
+#: ``LayerAnimation.trace(mode=...)``.
+TRACE_ITEMS = (
+    ('BREAKDOWN', "Breakdown", "The traced strokes become a breakdown: the embedding goes on"),
+    ('NEW_EMBEDDING', "New Embedding", "The traced strokes end this embedding and start a new one"),
+)
+#: Drawing planes (``grease_pencil.drawing_io.PLANES``, ``LayerAnimation.plane``).
+PLANE_ITEMS = (
+    ('FRONT', "Front (X-Z)", "Grease Pencil's front plane"),
+    ('SIDE', "Side (Y-Z)", "The right-view plane"),
+    ('TOP', "Top (X-Y)", "The top-view plane"),
+)

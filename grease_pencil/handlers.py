@@ -1,0 +1,148 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Every ``bpy.app.handlers`` entry of the extension, in one place (the top of the data side).
+
+- ``frame_change_pre`` → :func:`.runtime.update_scene`: the live output of
+  every animated layer (SPEC F9). Runs for ``scene.frame_set`` and for every
+  frame of a headless ``render.render(animation=True)``; writes to the
+  original data there are seen by the render of that frame.
+- ``load_post`` → caches forgotten, layout-1 files migrated, full refresh.
+- ``undo_post``/``redo_post`` → synced records forgotten, hand edits of the
+  stored property picked up, full refresh (the output matches the restored model).
+- ``depsgraph_update_post`` → keys moved in the dope sheet retime their
+  boundaries (:func:`.session.retime_moved_keys`), only when an animated GP
+  data-block was updated and not for updates this extension caused.
+- subscribers (:func:`subscribe`): the interface's callbacks, called after
+  each of the events above (and ``frame_change_post``); they replace
+  handlers of their own.
+
+Handlers never raise into Blender; what fails is printed and, for a layer,
+recorded by :mod:`.state` (the panel shows it).
+"""
+
+import sys
+
+import bpy
+from bpy.app.handlers import persistent
+
+from ..core.errors import TransientError
+from . import runtime, session, state, store, sync
+
+_busy = False
+_SUBSCRIBERS = []
+
+
+def subscribe(callback):
+    """Call ``callback()`` after every frame change, depsgraph update, undo, redo and load."""
+    if callback not in _SUBSCRIBERS:
+        _SUBSCRIBERS.append(callback)
+
+
+def unsubscribe(callback):
+    while callback in _SUBSCRIBERS:
+        _SUBSCRIBERS.remove(callback)
+
+
+def _notify():
+    for callback in list(_SUBSCRIBERS):
+        try:
+            callback()
+        except Exception as err:  # noqa: BLE001 - a handler must not raise
+            print(f"Transient Embeddings: interface refresh failed: {err}", file=sys.stderr)
+
+
+def _guarded(what, fn, *args, **kwargs):
+    """Run ``fn`` unless a handler of this module is already running (our own writes)."""
+    global _busy
+    if _busy:
+        return
+    _busy = True
+    try:
+        fn(*args, **kwargs)
+    except Exception as err:  # noqa: BLE001 - a handler must not raise
+        print(f"Transient Embeddings: {what} failed: {err}", file=sys.stderr)
+    finally:
+        _busy = False
+
+
+def _refresh_all():
+    scene = bpy.context.scene
+    if scene is not None:
+        runtime.update_scene(scene, full=True)
+
+
+@persistent
+def on_frame_change(scene, depsgraph=None):
+    _guarded("frame update", runtime.update_scene, scene)
+
+
+@persistent
+def on_frame_change_post(*_args):
+    _notify()
+
+
+@persistent
+def on_load(*_args):
+    store.invalidate()
+    state.clear_all()
+    runtime.migrate_all()
+    _guarded("refresh", _refresh_all)
+    _notify()
+
+
+@persistent
+def on_undo_redo(*_args):
+    state.forget_synced()
+    runtime.verify_all()
+    _guarded("refresh", _refresh_all)
+    _notify()
+
+
+def _retime_updated(scene, depsgraph):
+    for data in sync.updated_grease_pencils(depsgraph).values():
+        obj = sync.owner(scene, data)
+        if obj is not None:
+            session.retime_moved_keys(obj)
+
+
+@persistent
+def on_depsgraph_update(scene, depsgraph):
+    if _busy:
+        return
+    _guarded("key sync", _retime_updated, scene, depsgraph)
+    _notify()
+
+
+def _table():
+    h = bpy.app.handlers
+    return ((h.frame_change_pre, on_frame_change), (h.frame_change_post, on_frame_change_post),
+            (h.load_post, on_load), (h.undo_post, on_undo_redo), (h.redo_post, on_undo_redo),
+            (h.depsgraph_update_post, on_depsgraph_update))
+
+
+def _same(a, b):
+    return getattr(a, "__module__", None) == getattr(b, "__module__", None) and \
+        getattr(a, "__name__", None) == getattr(b, "__name__", None)
+
+
+def register():
+    """Add the handlers (idempotent; replaces stale copies from a reload of the module)."""
+    for lst, fn in _table():
+        for old in [f for f in lst if _same(f, fn)]:
+            lst.remove(old)
+        lst.append(fn)
+
+
+def unregister():
+    """Remove the handlers (idempotent)."""
+    for lst, fn in _table():
+        for old in [f for f in lst if _same(f, fn)]:
+            lst.remove(old)
+
+
+def handlers_registered():
+    """True when every handler of this module is installed."""
+    return all(any(f is fn for f in lst) for lst, fn in _table())
+
+
+__all__ = ["subscribe", "unsubscribe", "register", "unregister", "handlers_registered",
+           "on_frame_change", "on_load", "on_undo_redo", "on_depsgraph_update", "TransientError"]

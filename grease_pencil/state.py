@@ -1,0 +1,164 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Per-layer runtime state of the Blender data side, kept in memory only.
+
+Nothing here is saved or survives a restart; everything is keyed by
+``(data-block uid, entry key)`` (:func:`uid`: ``session_uid``, stable for a
+data-block while Blender runs):
+
+- *status*: why a layer's preview is paused (:func:`record_failure`); a
+  failure is kept until the stored token changes (an edit, undo, redo, file
+  load), except ownership problems, which are retried at every update;
+- *live records* (:class:`Live`): what the frame handler last wrote, so a
+  frame already shown costs nothing;
+- *synced records*: the source keys as last seen in sync with the
+  boundaries (frame and drawing pointer), which tell a dope-sheet move from
+  a delete plus an add (:mod:`..core.key_sync`).
+"""
+
+import sys
+import traceback
+
+from ..core.errors import TransientError
+from .drawing_io import WriteRecord
+from .errors import MissingSourceError, OwnershipError
+
+# (uid, key) -> {"error": str, "token": str or None, "retry": bool}
+_STATUS = {}
+# messages of failures that were not TransientErrors (see record_failure)
+_UNEXPECTED = []
+# (uid, key) -> Live
+_LIVE = {}
+# (uid, key) -> (token, ((frame, drawing pointer), ...))
+_SYNCED = {}
+
+
+def uid(grease_pencil):
+    """The identity of a GP data-block for in-memory state (``session_uid``)."""
+    return getattr(grease_pencil, "session_uid", None) or grease_pencil.as_pointer()
+
+
+def _k(grease_pencil, key):
+    return (uid(grease_pencil), key)
+
+
+def _drop(table, grease_pencil, key=None):
+    u = uid(grease_pencil)
+    for k in [k for k in table if k[0] == u and (key is None or k[1] == key)]:
+        del table[k]
+
+
+# -- live records -------------------------------------------------------------------
+
+class Live:
+    """What the handler last did for one animated layer, to skip repeated work.
+
+    ``written``: (token, frame, plane, drawing pointer) of the last write — the
+    same again means the drawing already holds that frame; ``record``: the
+    :class:`~.drawing_io.WriteRecord` of the live drawing (only changed
+    values are sent); ``settings``: the source's display settings as last
+    copied to the output layer. Reset by every full refresh (edits, undo,
+    redo, file load), so nothing survives a change the handler did not make.
+    """
+
+    __slots__ = ("written", "record", "settings")
+
+    def __init__(self):
+        self.written = None
+        self.record = WriteRecord()
+        self.settings = None
+
+
+def live(grease_pencil, key, reset=False):
+    """The :class:`Live` record of a layer (a fresh one with ``reset``)."""
+    k = _k(grease_pencil, key)
+    state = _LIVE.get(k)
+    if state is None or reset:
+        state = _LIVE[k] = Live()
+    return state
+
+
+def forget_live(grease_pencil=None, key=None):
+    """Drop what the handler remembers of its writes (one layer, one data-block, or all)."""
+    if grease_pencil is None:
+        _LIVE.clear()
+    else:
+        _drop(_LIVE, grease_pencil, key)
+
+
+# -- status -------------------------------------------------------------------------
+
+def record_failure(grease_pencil, key, name, token, err):
+    """Pause layer ``key`` (source ``name``) because of ``err``; printed once per token and message.
+
+    An error that is not a :class:`~..core.errors.TransientError` is a bug:
+    its traceback is printed and kept in :func:`unexpected_failures`.
+    """
+    k = _k(grease_pencil, key)
+    message = str(err) or type(err).__name__
+    old = _STATUS.get(k)
+    if old is None or old["token"] != token or old["error"] != message:
+        print(f"Transient Embeddings: layer '{name}' of '{grease_pencil.name}' paused: {message}",
+              file=sys.stderr)
+        if not isinstance(err, TransientError):
+            traceback.print_exception(type(err), err, err.__traceback__, file=sys.stderr)
+            _UNEXPECTED.append(f"{type(err).__name__}: {message}")
+    _STATUS[k] = {"error": message, "token": token,
+                  "retry": isinstance(err, (OwnershipError, MissingSourceError))}
+
+
+def unexpected_failures():
+    """Messages of failures that were not TransientErrors (bugs), oldest first."""
+    return list(_UNEXPECTED)
+
+
+def failure(grease_pencil, key, token):
+    """The recorded failure message of a layer while it is still paused, else None."""
+    k = _k(grease_pencil, key)
+    st = _STATUS.get(k)
+    if st is None:
+        return None
+    if st["token"] != token:
+        del _STATUS[k]  # the stored data changed: try again
+        return None
+    return st["error"]
+
+
+def skip(grease_pencil, key, token):
+    """True while a layer is paused by a failure that is not retried at every update."""
+    if failure(grease_pencil, key, token) is None:
+        return False
+    return not _STATUS[_k(grease_pencil, key)]["retry"]
+
+
+def clear_failure(grease_pencil, key):
+    _STATUS.pop(_k(grease_pencil, key), None)
+
+
+def clear_failures(grease_pencil):
+    """Forget the failures of every layer of one data-block."""
+    _drop(_STATUS, grease_pencil)
+
+
+# -- synced records -----------------------------------------------------------------------
+
+def record_synced(grease_pencil, key, token, keys):
+    """Remember ``keys`` [(frame, drawing pointer, type)] as in sync under ``token``."""
+    _SYNCED[_k(grease_pencil, key)] = (token, tuple((f, p) for f, p, _ in keys))
+
+
+def synced(grease_pencil, key):
+    """((frame, drawing pointer), ...) last seen in sync, or None."""
+    rec = _SYNCED.get(_k(grease_pencil, key))
+    return None if rec is None else rec[1]
+
+
+def forget_synced():
+    """Undo, redo and file load replace every drawing: the records are meaningless."""
+    _SYNCED.clear()
+
+
+def clear_all():
+    """Forget everything (file load)."""
+    _STATUS.clear()
+    _LIVE.clear()
+    _SYNCED.clear()
