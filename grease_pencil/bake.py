@@ -92,19 +92,6 @@ def memory_limit():
     return min(MAX_BAKE_BYTES, available // 2)
 
 
-def _same(s, t):
-    if s is None or t is None:
-        return False
-    if s.n_points != t.n_points or not np.array_equal(s.offsets, t.offsets):
-        return False
-    if not np.array_equal(s.points, t.points):
-        return False
-    if s.point_attrs.keys() != t.point_attrs.keys() or s.stroke_attrs.keys() != t.stroke_attrs.keys():
-        return False
-    return all(np.array_equal(s.point_attrs[k], t.point_attrs[k]) for k in s.point_attrs) and \
-        all(np.array_equal(s.stroke_attrs[k], t.stroke_attrs[k]) for k in s.stroke_attrs)
-
-
 def clear_frames(out):
     """Remove every frame of the output layer ``out`` (all must be GENERATED)."""
     check_output(out)
@@ -129,7 +116,7 @@ def _bake_frames(out, model, plane, a, b, progress):
     prev_strokes, prev_frame = None, None
     for i, f in enumerate(range(a, b + 1)):
         strokes = model.evaluate(f)
-        if prev_frame is not None and _same(strokes, prev_strokes):
+        if prev_frame is not None and strokes.equals(prev_strokes):
             out.frames.copy(prev_frame, f, instance_drawing=True)
         else:
             if prev_frame is not None:

@@ -3,36 +3,11 @@ import bpy
 import numpy as np
 from bpy.props import FloatProperty
 
-from ..core.animation import START
+from ..core import stroke_owners
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from .. import preferences
 from . import utils
-
-
-def stroke_keys(strokes):
-    """One hashable key per stroke: its positions as float32 bytes.
-
-    Key drawings hold float32 positions and the model keeps them widened to
-    float64 exactly, so a stroke of the drawing and its copy in a start key
-    have the same key; any edit of the stroke changes it.
-    """
-    pts = np.ascontiguousarray(strokes.points, dtype=np.float32)
-    o = strokes.offsets
-    return [pts[a:b].tobytes() for a, b in zip(o[:-1].tolist(), o[1:].tolist())]
-
-
-def owners(model, frame):
-    """{stroke key: (embedding id, key kind, stroke index)} of every key at ``frame``."""
-    out = {}
-    for e in model.embeddings:
-        i = e.key_index(frame)
-        if i is None:
-            continue
-        key = e.keys[i]
-        for j, k in enumerate(stroke_keys(key.strokes)):
-            out.setdefault(k, (e.id, key.kind, j))
-    return out
 
 
 def layer_cell_size(model, frame):
@@ -69,34 +44,16 @@ class TRANSIENT_OT_new_embedding(utils.AnimatedLayerOperator, bpy.types.Operator
                     f"select the strokes of the key drawing at frame {start} (Edit Mode) to make "
                     "a new embedding of; none is selected")
             selected = drawing.subset(indices)
-            found = owners(model, start)
-            hits = [found.get(k) for k in stroke_keys(selected)]
+            kind, eid, own = stroke_owners.selection_plan(model, start, selected)
             cell = (self.cell_size or layer_cell_size(model, start)
                     or preferences.get(context).default_cell_size)
-            if all(h is None for h in hits):
+            if kind == "NEW":
                 cell = cell or session.default_cell_size([selected])
 
                 def fn(m):
                     return m.add_embedding(start, selected, cell)
                 how = "new static embedding"
             else:
-                eids = {h[0] for h in hits if h is not None}
-                if None in hits or len(eids) > 1:
-                    raise utils.OperatorInputError(
-                        "the selection mixes strokes of several embeddings or new strokes; select "
-                        "strokes of one embedding, or only strokes no embedding holds")
-                eid = eids.pop()
-                if any(h[1] != START for h in hits):
-                    raise utils.OperatorInputError(
-                        f"the selected strokes are a breakdown of embedding {eid}, which starts "
-                        f"earlier; split the interval with new embeddings at frame {start} first")
-                own = sorted({h[2] for h in hits})
-                if len(own) == model.embedding(eid).keys[0].strokes.n_strokes:
-                    raise utils.OperatorInputError(
-                        f"select the strokes to separate in the key drawing at frame {start} (Edit "
-                        f"Mode): with all of embedding {eid}'s strokes selected there is "
-                        "nothing to separate")
-
                 def fn(m):
                     return m.separate_strokes(eid, own, cell_size=self.cell_size or None)
                 how = f"separated from embedding {eid}"

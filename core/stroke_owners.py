@@ -1,0 +1,76 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Which embedding holds a stroke of a key drawing (§4: strokes are grouped into embeddings).
+
+Grease Pencil strokes carry no stable identity, so a stroke is recognized by
+its positions: a key drawing holds float32 positions and the model keeps them
+widened to float64 exactly, so a stroke of the drawing and its copy in a key
+of the model have the same :func:`stroke_keys` entry; any edit of the stroke
+changes it.
+"""
+
+import numpy as np
+
+from .animation import START
+from .errors import AnimationError
+
+__all__ = ["stroke_keys", "key_owners", "selection_plan"]
+
+
+def stroke_keys(strokes):
+    """One hashable key per stroke: its positions as float32 bytes.
+
+    >>> from transient_embeddings.core.strokes import Strokes
+    >>> s = Strokes.from_polylines([np.zeros((2, 2)), np.ones((3, 2))])
+    >>> [len(k) for k in stroke_keys(s)]
+    [16, 24]
+    """
+    pts = np.ascontiguousarray(strokes.points, dtype=np.float32)
+    o = strokes.offsets
+    return [pts[a:b].tobytes() for a, b in zip(o[:-1].tolist(), o[1:].tolist())]
+
+
+def key_owners(model, frame):
+    """{stroke key: (embedding id, key kind, stroke index)} of every key at ``frame``."""
+    out = {}
+    for e in model.embeddings:
+        i = e.key_index(frame)
+        if i is None:
+            continue
+        key = e.keys[i]
+        for j, k in enumerate(stroke_keys(key.strokes)):
+            out.setdefault(k, (e.id, key.kind, j))
+    return out
+
+
+def selection_plan(model, frame, selected):
+    """What making a new embedding of ``selected`` strokes of the key drawing at ``frame`` means.
+
+    Returns ``('NEW', None, None)`` when no embedding holds any of them (they
+    become a new static embedding), or ``('SEPARATE', eid, indices)`` when
+    they are some of the start-key strokes of embedding ``eid`` (``indices``
+    into that key's strokes).
+
+    Raises
+    ------
+    AnimationError
+        The selection mixes embeddings or new strokes, holds a breakdown of an
+        embedding starting earlier, or is all of one embedding's strokes.
+    """
+    found = key_owners(model, frame)
+    hits = [found.get(k) for k in stroke_keys(selected)]
+    if all(h is None for h in hits):
+        return "NEW", None, None
+    eids = {h[0] for h in hits if h is not None}
+    if None in hits or len(eids) > 1:
+        raise AnimationError("the selection mixes strokes of several embeddings or new strokes; select "
+                             "strokes of one embedding, or only strokes no embedding holds")
+    eid = eids.pop()
+    if any(h[1] != START for h in hits):
+        raise AnimationError(f"the selected strokes are a breakdown of embedding {eid}, which starts "
+                             f"earlier; split the interval with new embeddings at frame {frame} first")
+    own = sorted({h[2] for h in hits})
+    if len(own) == model.embedding(eid).keys[0].strokes.n_strokes:
+        raise AnimationError(f"select the strokes to separate in the key drawing at frame {frame} (Edit "
+                             f"Mode): with all of embedding {eid}'s strokes selected there is "
+                             "nothing to separate")
+    return "SEPARATE", eid, own
