@@ -683,3 +683,19 @@ def selected_strokes(drawing, n_strokes):
     nz = lengths > 0
     sel[nz] = np.logical_or.reduceat(buf, offsets[:-1][nz]) if n else False
     return sel
+
+
+def shape_arrays(drawing):
+    """(positions (N, 3) float32, radius (N,) float32 or None, offsets (S + 1,) int32):
+    what tells whether a drawing's strokes changed, read in three bulk copies."""
+    attributes = drawing.attributes
+    n_points = attributes.domain_size("POINT")
+    n_strokes = attributes.domain_size("CURVE")
+    offsets = np.zeros(n_strokes + 1, np.int32)
+    if n_strokes:
+        drawing.curve_offsets.foreach_get("value", offsets)
+    if not n_points:
+        return np.zeros((0, 3), np.float32), None, offsets
+    positions = _get(attributes["position"], "FLOAT_VECTOR", n_points)
+    radius = attributes.get("radius")
+    return positions, (None if radius is None else _get(radius, "FLOAT", n_points)), offsets

@@ -9,8 +9,9 @@
 - ``undo_post``/``redo_post`` → synced records forgotten, hand edits of the
   stored property picked up, full refresh (the output matches the restored model).
 - ``depsgraph_update_post`` → keys moved in the dope sheet retime their
-  boundaries (:func:`.session.retime_moved_keys`), only when an animated GP
-  data-block was updated and not for updates this extension caused.
+  boundaries (:func:`.session.retime_moved_keys`) and edited key drawings
+  feed the model (:func:`.session.follow_key_drawings`), only when an
+  animated GP data-block was updated and not for the frame handler's own writes.
 - subscribers (:func:`subscribe`): the interface's callbacks, called after
   each of the events above (and ``frame_change_post``); they replace
   handlers of their own.
@@ -72,11 +73,13 @@ def _refresh_all():
 
 @persistent
 def on_frame_change(scene, depsgraph=None):
+    state.begin_frame_change()
     _guarded("frame update", runtime.update_scene, scene)
 
 
 @persistent
 def on_frame_change_post(*_args):
+    state.end_frame_change()
     _notify()
 
 
@@ -92,23 +95,27 @@ def on_load(*_args):
 @persistent
 def on_undo_redo(*_args):
     state.forget_synced()
+    state.forget_held_drawings()
     runtime.verify_all()
     _guarded("refresh", _refresh_all)
     _notify()
 
 
-def _retime_updated(scene, depsgraph):
+def _follow_updates(scene, depsgraph):
     for data in sync.updated_grease_pencils(depsgraph).values():
+        if state.take_own_write(data):
+            continue   # the frame handler's own write of the output layer
         obj = sync.owner(scene, data)
         if obj is not None:
             session.retime_moved_keys(obj)
+            session.follow_key_drawings(obj)
 
 
 @persistent
 def on_depsgraph_update(scene, depsgraph):
     if _busy:
         return
-    _guarded("key sync", _retime_updated, scene, depsgraph)
+    _guarded("key sync", _follow_updates, scene, depsgraph)
     _notify()
 
 

@@ -151,6 +151,7 @@ def write_frame(out, model, frame, plane, live=None, token=None):
     live.written = None
     if frame >= model.boundaries[0]:
         drawing_io.write_drawing(drawing, model.evaluate(frame), plane, record=live.record)
+        state.note_own_write(out.id_data)
     live.written = done
 
 

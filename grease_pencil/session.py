@@ -33,7 +33,7 @@ import numpy as np
 
 import bpy
 
-from ..core import key_sync
+from ..core import key_drawings, key_sync
 from ..core.animation import LayerAnimation
 from ..core.errors import TransientError
 from ..core.strokes import Strokes
@@ -290,6 +290,53 @@ def retime_moved_keys(obj):
             print(f"Transient Embeddings: could not retime layer '{name}': {err}", file=sys.stderr)
             continue
         done += 1
+    return done
+
+
+def follow_key_drawings(obj):
+    """Make the model follow edits of its key drawings (SPEC §6: key drawings are live).
+
+    For every animated layer of ``obj`` whose keys are in sync with its
+    boundaries (and that is not paused or linked): each key drawing that
+    differs from what the model holds feeds the keys at its frame
+    (:func:`..core.key_drawings.feed`), in one edit; what was re-assigned is
+    noted once for the panel (:func:`layer_notes`). Called by the
+    ``depsgraph_update_post`` handler; never raises (a refused feed is
+    printed and the layer paused). Returns the number of layers updated.
+    """
+    grease_pencil = obj.data
+    try:
+        items = store.entries(grease_pencil)
+        drawing_io.check_editable(grease_pencil, "Grease Pencil data")
+    except TransientError:
+        return 0
+    done = 0
+    for key, entry in items:
+        try:
+            if not hasattr(entry, "get") or runtime.paused(grease_pencil, key, entry) is not None:
+                continue
+            source = ownership.source_layer(grease_pencil, entry)
+            model = store.load(grease_pencil, key, entry)
+            if source is None or [k[0] for k in sync.source_keys(source)] != list(model.boundaries[:-1]):
+                continue
+            changed = sync.changed_key_drawings(grease_pencil, key, entry, source, model,
+                                                _plane(entry, model))
+            if not changed:
+                continue
+            said = []
+
+            def fn(m, changed=changed, said=said):
+                for f, strokes in changed:
+                    line = key_drawings.describe(f, key_drawings.feed(m, f, strokes))
+                    if line:
+                        said.append(line)
+
+            edit_model(obj, source.name, fn)
+            for line in said:
+                store.add_note(grease_pencil, key, line)
+            done += 1
+        except TransientError as err:
+            runtime.pause(grease_pencil, key, entry, err)
     return done
 
 

@@ -12,7 +12,12 @@ data-block while Blender runs):
   frame already shown costs nothing;
 - *synced records*: the source keys as last seen in sync with the
   boundaries (frame and drawing pointer), which tell a dope-sheet move from
-  a delete plus an add (:mod:`..core.key_sync`).
+  a delete plus an add (:mod:`..core.key_sync`);
+- *held drawings*: the shape (positions, radii, offsets) of each key
+  drawing as last seen equal to what the model holds, so checking a key
+  drawing for edits is three bulk reads and a comparison
+  (:mod:`..core.key_drawings`); and which data-blocks the frame handler
+  itself just wrote (their next depsgraph update is not an edit).
 """
 
 import sys
@@ -30,6 +35,10 @@ _UNEXPECTED = []
 _LIVE = {}
 # (uid, key) -> (token, ((frame, drawing pointer), ...))
 _SYNCED = {}
+# (uid, key, frame) -> (token, drawing pointer, shape arrays) of a key drawing the model holds
+_DRAWINGS = {}
+# uids of data-blocks the frame handler wrote since the last depsgraph update
+_OWN_WRITES = set()
 
 
 def uid(grease_pencil):
@@ -157,8 +166,55 @@ def forget_synced():
     _SYNCED.clear()
 
 
+# -- key drawings the model holds (live key drawings) ---------------------------------------
+
+def held_drawing(grease_pencil, key, frame):
+    """(token, drawing pointer, shape arrays) last seen equal to the model, or None."""
+    return _DRAWINGS.get((uid(grease_pencil), key, frame))
+
+
+def record_held_drawing(grease_pencil, key, frame, token, pointer, arrays):
+    _DRAWINGS[(uid(grease_pencil), key, frame)] = (token, pointer, arrays)
+
+
+def forget_held_drawings():
+    _DRAWINGS.clear()
+
+
+_FRAME_CHANGE = [False]
+
+
+def begin_frame_change():
+    """A frame change starts (``frame_change_pre``): the handler's writes are noted."""
+    _FRAME_CHANGE[0] = True
+
+
+def end_frame_change():
+    """A frame change ended (``frame_change_post``): later updates are someone else's."""
+    _FRAME_CHANGE[0] = False
+    _OWN_WRITES.clear()
+
+
+def note_own_write(grease_pencil):
+    """The frame handler wrote ``grease_pencil``: a depsgraph update before this frame
+    change ends is its own (writes outside a frame change are not noted)."""
+    if _FRAME_CHANGE[0]:
+        _OWN_WRITES.add(uid(grease_pencil))
+
+
+def take_own_write(grease_pencil):
+    """True (once) when the last update of ``grease_pencil`` was the frame handler's write."""
+    u = uid(grease_pencil)
+    if u in _OWN_WRITES:
+        _OWN_WRITES.discard(u)
+        return True
+    return False
+
+
 def clear_all():
     """Forget everything (file load)."""
     _STATUS.clear()
     _LIVE.clear()
     _SYNCED.clear()
+    _DRAWINGS.clear()
+    _OWN_WRITES.clear()

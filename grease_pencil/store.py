@@ -541,6 +541,11 @@ def clear_notes(grease_pencil, key):
     _NOTES.pop((state.uid(grease_pencil), key), None)
 
 
+def add_note(grease_pencil, key, text):
+    """Note ``text`` for the panel (printed once; kept until the next edit)."""
+    _note(state.uid(grease_pencil), key, text)
+
+
 def _note(uid, key, text):
     print(f"Transient Embeddings: {text}", file=sys.stderr)
     _NOTES.setdefault((uid, key), []).append(text)

@@ -18,8 +18,9 @@ the model in line.
 """
 
 import bpy
+import numpy as np
 
-from ..core import key_sync
+from ..core import key_drawings, key_sync
 from ..core.errors import TransientError
 from . import drawing_io, layers, ownership, state, store
 
@@ -119,3 +120,37 @@ def same_as_previous(layer, frame):
     a = layers.frame_at(layer, frame).drawing
     b = layers.frame_at(layer, prev[-1]).drawing
     return drawing_io.drawing_fingerprint(a) == drawing_io.drawing_fingerprint(b)
+
+
+def changed_key_drawings(grease_pencil, key, entry, layer, model, plane):
+    """[(frame, Strokes)] of the key drawings at boundaries that differ from what the
+    model holds there (:func:`..core.key_drawings.same_strokes`).
+
+    A drawing last seen equal (:func:`.state.held_drawing`: same token, same
+    drawing, same positions, radii and offsets) costs three bulk reads and a
+    comparison; another one is read whole and compared stroke by stroke once.
+    Only for layers whose keys are in sync with the boundaries.
+    """
+    tok = store.token(entry)
+    frames = {k[0]: k[1] for k in source_keys(layer)}
+    out = []
+    for f in model.boundaries[:-1]:
+        pointer = frames.get(f)
+        if pointer is None:
+            continue
+        drawing = layers.frame_at(layer, f).drawing
+        arrays = drawing_io.shape_arrays(drawing)
+        held = state.held_drawing(grease_pencil, key, f)
+        if held is not None and held[0] == tok and held[1] == pointer and _same_arrays(held[2], arrays):
+            continue
+        strokes = drawing_io.read_drawing(drawing, plane)
+        if key_drawings.same_strokes(model, f, strokes):
+            state.record_held_drawing(grease_pencil, key, f, tok, pointer, arrays)
+        else:
+            out.append((f, strokes))
+    return out
+
+
+def _same_arrays(a, b):
+    return all((x is None and y is None) or (x is not None and y is not None and np.array_equal(x, y))
+               for x, y in zip(a, b))

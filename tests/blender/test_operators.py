@@ -233,11 +233,15 @@ def test_new_embedding_from_new_strokes(gp):
     strokes = dio.read_drawing(drawing)
     extra = drawings.rough_ball((2.0, 2.0), 0.2, seed=5)
     dio.write_drawing(drawing, Strokes.concatenate([strokes, extra]))
-    select_strokes(gp, 1, range(strokes.n_strokes, strokes.n_strokes + extra.n_strokes))
-    assert bpy.ops.transient.new_embedding() == {'FINISHED'}
+    # key drawings are live: strokes outside every lattice become a new static embedding
+    bpy.context.view_layer.update()
     new = model().embeddings[-1]
     assert new.keys[0].strokes.n_strokes == extra.n_strokes
     assert new.key_frames == [1, 13]
+    assert any("outside every lattice" in n for n in session.layer_notes(gp, LAYER))
+    # so New Embedding has nothing left to make of them
+    select_strokes(gp, 1, range(strokes.n_strokes, strokes.n_strokes + extra.n_strokes))
+    expect_error(bpy.ops.transient.new_embedding, "nothing to separate")
 
 
 def test_new_embedding_bad_selection(gp):
@@ -246,6 +250,7 @@ def test_new_embedding_bad_selection(gp):
     select_strokes(gp, 1, range(model().embeddings[0].keys[0].strokes.n_strokes))
     expect_error(bpy.ops.transient.new_embedding, "nothing to separate")
     dio.write_drawing(gp.data.layers[LAYER].get_frame_at(1).drawing, Strokes.empty())
+    bpy.context.view_layer.update()   # the live key drawing removes the emptied embedding first
     expect_error(bpy.ops.transient.new_embedding, "key drawing at frame 1 is empty")
 
 
@@ -253,6 +258,7 @@ def test_new_embedding_refuses_mixed_selection(gp):
     drawing = gp.data.layers[LAYER].get_frame_at(1).drawing
     strokes = dio.read_drawing(drawing)
     dio.write_drawing(drawing, Strokes.concatenate([strokes, drawings.rough_ball((2, 2), 0.2, seed=5)]))
+    bpy.context.view_layer.update()   # the new strokes became an embedding of their own
     select_strokes(gp, 1, [0, strokes.n_strokes])
     expect_error(bpy.ops.transient.new_embedding, "mixes strokes")
 
@@ -284,6 +290,7 @@ def test_register_selected_strokes_and_options(gp):
 
 def test_register_onto_an_empty_key_drawing(gp):
     dio.write_drawing(gp.data.layers[LAYER].get_frame_at(13).drawing, Strokes.empty())
+    bpy.context.view_layer.update()   # the live key drawing removes the emptied embedding first
     expect_error(bpy.ops.transient.register, "key drawing at frame 13 is empty")
 
 

@@ -1,0 +1,69 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Live key drawings (core/key_drawings.py): the drawing at a key feeds the model's keys."""
+
+import numpy as np
+
+from transient_embeddings.core import key_drawings
+from transient_embeddings.core.animation import LayerAnimation
+from transient_embeddings.core.strokes import Strokes
+
+import drawings  # tools/
+
+
+def two_keys():
+    a = drawings.rough_ball((0.0, 0.0), 0.5, seed=0)
+    b = drawings.rough_ball((1.0, 0.3), 0.5, squash=0.8, seed=1)
+    m = LayerAnimation.from_key_drawings({1: a, 13: b}, 25, 0.1)
+    return m, a, b
+
+
+def test_an_unchanged_drawing_changes_nothing():
+    m, a, _ = two_keys()
+    assert key_drawings.same_strokes(m, 1, a)
+    before = m.copy()
+    rep = key_drawings.feed(m, 1, a)
+    assert rep == {"assigned": {}, "new_embedding": None, "removed": [], "ends": {}}
+    assert all(x is y for x, y in zip(m.embeddings, before.embeddings))
+
+
+def test_added_and_erased_strokes_follow_the_drawing():
+    m, a, _ = two_keys()
+    extra = drawings.rough_ball((0.1, 0.0), 0.2, seed=7, n_strokes=2)
+    redrawn = Strokes.concatenate([a.subset(np.arange(1, a.n_strokes)), extra])
+    assert not key_drawings.same_strokes(m, 1, redrawn)
+    rep = key_drawings.feed(m, 1, redrawn)
+    e0 = m.embeddings[0]
+    assert rep["assigned"] == {e0.id: 2} and rep["new_embedding"] is None
+    assert key_drawings.same_strokes(m, 1, redrawn)
+    assert m.evaluate(1).n_strokes == redrawn.n_strokes       # the key shows exactly the drawing
+    assert np.all(np.isfinite(m.evaluate(7).points))
+
+
+def test_a_stroke_outside_every_lattice_becomes_a_new_embedding():
+    m, a, _ = two_keys()
+    far = drawings.rough_ball((5.0, 5.0), 0.2, seed=3, n_strokes=1)
+    rep = key_drawings.feed(m, 1, Strokes.concatenate([a, far]))
+    eid, n = rep["new_embedding"]
+    assert n == 1 and m.embedding(eid).start_frame == 1
+    assert "outside every lattice → new embedding" in key_drawings.describe(1, rep)
+
+
+def test_registered_destination_copies_are_fed_forward_ones_not():
+    m, a, b = two_keys()
+    e0 = m.embeddings[0].id
+    m.register(e0, 1, b, copy="DESTINATION")
+    redrawn = b.subset(np.arange(b.n_strokes - 1))
+    rep = key_drawings.feed(m, 13, redrawn)
+    assert m.embedding(e0).keys[-1].strokes.equals(redrawn) and rep["ends"] == {e0: redrawn.n_strokes}
+    m, a, b = two_keys()
+    m.register(e0, 1, b, copy="FORWARD")
+    forward = m.embedding(e0).keys[-1].strokes
+    key_drawings.feed(m, 13, redrawn)
+    assert m.embedding(e0).keys[-1].strokes.equals(forward)
+
+
+def test_erasing_every_stroke_of_a_start_key_removes_its_embedding():
+    m, a, b = two_keys()
+    e1 = [e.id for e in m.embeddings if e.start_frame == 13][0]
+    rep = key_drawings.feed(m, 13, Strokes.empty(b))
+    assert rep["removed"] == [e1] and all(e.id != e1 for e in m.embeddings)
