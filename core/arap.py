@@ -100,7 +100,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
+from .bilinear import bilinear_weights
 from .errors import InterpolationError
+from .validate import finite_points
 
 #: SuperLU ordering of the factorization (SPEC §5: ~4x faster than the
 #: default COLAMD on the Table 1 KKT matrix; also the fastest here, on the
@@ -172,12 +174,8 @@ class BilinearConstraints:
         self.corner_index.setflags(write=False)
         self.weights.setflags(write=False)
 
-    @staticmethod
-    def bilinear_weights(uv):
-        """(M, 4) bilinear weights of points at cell coordinates ``uv`` (M, 2)."""
-        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        u, v = uv[:, 0], uv[:, 1]
-        return np.stack([(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v], axis=1)
+    #: (M, 4) bilinear weights of points at cell coordinates ``uv`` (M, 2).
+    bilinear_weights = staticmethod(bilinear_weights)
 
     @classmethod
     def from_cells(cls, cell_corners, cell, uv):
@@ -860,12 +858,7 @@ def _node_degree(spread):
 
 
 def _as_keys(V, K, name):
-    V = np.asarray(V, dtype=np.float64)
-    if V.shape != (K, 2):
-        raise InterpolationError(f"{name} must be ({K}, 2) corner positions, got {V.shape}")
-    if not np.all(np.isfinite(V)):
-        raise InterpolationError(f"{name} has non-finite corner positions")
-    return np.ascontiguousarray(V)
+    return np.ascontiguousarray(finite_points(V, InterpolationError, f"{name} corner positions", K))
 
 
 def _as_time(t):
@@ -1082,12 +1075,7 @@ class ARAPInterpolation:
         if m == 0:
             raise InterpolationError(
                 "targets given but the interpolation has no point constraints")
-        D = np.asarray(targets, dtype=np.float64)
-        if D.shape != (m, 2):
-            raise InterpolationError(f"targets must be ({m}, 2), got {D.shape}")
-        if not np.all(np.isfinite(D)):
-            raise InterpolationError("targets must be finite")
-        return D
+        return finite_points(targets, InterpolationError, "targets", m)
 
     # -- evaluation --------------------------------------------------------
 

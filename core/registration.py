@@ -83,7 +83,9 @@ import scipy.sparse as sp
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
+from .bilinear import bilinear_matrix as bilinear_operator, bilinear_weights
 from .errors import RegistrationError
+from .validate import finite_points
 
 #: Global pre-alignment modes (beyond the paper, §8.2).
 PREALIGN_MODES = ("NONE", "RIGID", "SIMILARITY")
@@ -163,37 +165,6 @@ class Registration:
 # ---------------------------------------------------------------------------
 # Small array helpers
 # ---------------------------------------------------------------------------
-def bilinear_weights(uv):
-    """(N, 4) float64 bilinear weights of corners c0..c3 at coordinates ``uv``.
-
-    ``(1-u)(1-v), u(1-v), uv, (1-u)v`` — the lattice convention (§6 "Strokes &
-    lattices"): ``p = sum_k w_k c_k``.
-    """
-    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-    u, v = uv[:, 0], uv[:, 1]
-    return np.stack([(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v], axis=1)
-
-
-def bilinear_operator(cell_corners, cell, uv, n_corners):
-    """Sparse (N, K) CSR matrix ``B`` with ``B @ V`` = the points in lattice ``V``.
-
-    Parameters
-    ----------
-    cell_corners : (C, 4) int64
-    cell : (N,) int64
-        Cell of each point.
-    uv : (N, 2) float64
-        Bilinear coordinates of each point in its cell.
-    n_corners : int
-        K, the number of lattice corners.
-    """
-    cell = np.asarray(cell, dtype=np.int64).reshape(-1)
-    n = len(cell)
-    w = bilinear_weights(uv)
-    idx = np.take(np.asarray(cell_corners, dtype=np.int64), cell, axis=0)  # take: ~10x faster than [cell]
-    return sp.csr_matrix((w.ravel(), idx.ravel(), np.arange(0, 4 * n + 1, 4)), shape=(n, int(n_corners)))
-
-
 def _as_tree(tree_or_points):
     if isinstance(tree_or_points, cKDTree):
         return tree_or_points
@@ -1011,18 +982,7 @@ def decimate_per_cell(cell, max_points, n_cells=None):
 # Entry points
 # ---------------------------------------------------------------------------
 def _finite_points(x, what):
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise RegistrationError(f"{what} must be an array of (x, y) coordinates") from None
-    if a.size == 0:
-        return a.reshape(0, 2)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise RegistrationError(f"{what} must have shape (n, 2), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        bad = int(np.count_nonzero(~np.isfinite(a).all(axis=1)))
-        raise RegistrationError(f"{bad} {what} have NaN or infinite coordinates; fix or delete those strokes")
-    return a
+    return finite_points(x, RegistrationError, what, hint="; fix or delete those strokes")
 
 
 def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_init=None,

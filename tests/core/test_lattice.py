@@ -7,9 +7,10 @@ drawings of size ~10); "inside" means the lattice's own INSIDE_TOL (1e-9 cell).
 
 import numpy as np
 import pytest
-from scipy import ndimage
 
+from transient_embeddings.core import grid
 from transient_embeddings.core import lattice as lm
+from transient_embeddings.core.bilinear import quad_coeffs
 from transient_embeddings.core.errors import LatticeError
 from transient_embeddings.core.lattice import (MAX_CELLS, Lattice, LatticeEmbedding,
                                                bilinear_weights, inverse_bilinear)
@@ -307,26 +308,6 @@ def test_square_outline_gets_its_hole_filled():
     assert cell_set(filled) == set(map(tuple, grid_block(0, 6, 0, 6).tolist()))
 
 
-def test_hole_cells_match_binary_fill_holes():
-    rng = np.random.default_rng(2)
-    for trial in range(40):
-        shape = tuple(rng.integers(3, 25, 2))
-        occ = rng.random(shape) < rng.uniform(0.3, 0.8)
-        if not occ.any():
-            continue
-        cells = np.argwhere(occ).astype(np.int64) + rng.integers(-50, 50, 2)
-        expected = ndimage.binary_fill_holes(occ) & ~occ
-        got = lm._hole_cells(cells)
-        grid = np.zeros(shape, bool)
-        loc = got - (cells.min(axis=0) - np.argwhere(occ).min(axis=0))
-        grid[loc[:, 0], loc[:, 1]] = True
-        assert np.array_equal(grid, expected), trial
-        assert len(got) == expected.sum()
-    # a diagonal (corner-only) gap does not let the outside in (4-connectivity)
-    diamond = np.array([[1, 0], [0, 1], [2, 1], [1, 2]])
-    assert lm._hole_cells(diamond).tolist() == [[1, 1]]
-
-
 # --------------------------------------------------------------------------
 # adding cells (§6 "add contiguous empty cells")
 # --------------------------------------------------------------------------
@@ -392,13 +373,6 @@ def test_with_points_extends_to_new_strokes():
 # --------------------------------------------------------------------------
 # embedding in the rest lattice
 # --------------------------------------------------------------------------
-def test_bilinear_weights():
-    w = bilinear_weights([[0, 0], [1, 0], [1, 1], [0, 1], [0.25, 0.5], [3.0, -2.0]])
-    np.testing.assert_allclose(w[:4], np.eye(4))
-    np.testing.assert_allclose(w[4], [0.375, 0.125, 0.125, 0.375])
-    np.testing.assert_allclose(w.sum(axis=1), 1.0)
-
-
 def test_embed_apply_round_trip_in_the_rest_lattice():
     rng = np.random.default_rng(12)
     s = random_strokes(rng)
@@ -448,27 +422,6 @@ def test_embedding_helpers():
 # --------------------------------------------------------------------------
 # embedding in a deformed lattice (inverse bilinear, [Qui10], Appendix A)
 # --------------------------------------------------------------------------
-def test_inverse_bilinear_closed_form_cases():
-    quads = np.array([
-        [[0, 0], [2, 0], [2, 2], [0, 2]],                 # square
-        [[0, 0], [2, 0], [3, 1], [1, 1]],                 # parallelogram (linear case)
-        [[0, 0], [4, 0], [1, 1], [0, 4]],                 # non-convex (dart)
-        [[0, 0], [1, 0], [1, 1e-7], [0, 1e-7]],           # nearly degenerate
-        [[0, 0], [3, 1], [2, 4], [-1, 2]],                # general convex
-    ], dtype=float)
-    uv = np.array([[0.25, 0.5], [0.3, 0.9], [0.8, 0.1], [0.6, 0.4], [0.1, 0.7]])
-    p = np.einsum("nk,nkd->nd", bilinear_weights(uv), quads)
-    got, inside = inverse_bilinear(p, quads)
-    assert inside.all()
-    back = np.einsum("nk,nkd->nd", bilinear_weights(got), quads)
-    assert np.abs(back - p).max() < 1e-12
-    np.testing.assert_allclose(got[[0, 1, 4]], uv[[0, 1, 4]], atol=1e-12)
-    # a point outside gets extrapolated coordinates that still reproduce it
-    got, inside = inverse_bilinear([[3.0, 1.0]], quads[:1])
-    assert not inside[0]
-    np.testing.assert_allclose(got, [[1.5, 0.5]])
-
-
 def test_embed_deformed_with_rest_corners_matches_embed():
     rng = np.random.default_rng(13)
     s = random_strokes(rng, 10)
@@ -581,7 +534,7 @@ def test_embed_deformed_matches_its_definition_in_folded_and_non_convex_lattices
     V[:, 0] = np.where(x > 5, 10 - x, x)                    # folded back over itself
     V[:, 1] += np.where(x > 5, 0.3, 0.0)
     V += rng.normal(0, 0.3, V.shape)                        # and a few non-convex cells
-    assert np.sum(lm._quad_coeffs(V[lat.cell_corners])[:, 11] == 0) >= 3
+    assert np.sum(quad_coeffs(V[lat.cell_corners])[:, 11] == 0) >= 3
     ref = embedded_samples(lat, rng, 1500)
     pts = np.concatenate([lat.apply(ref, V), rng.uniform(-2, 12, (300, 2))])
     want_cell, want_uv = _embed_deformed_by_definition(lat, pts, V)
@@ -591,59 +544,6 @@ def test_embed_deformed_matches_its_definition_in_folded_and_non_convex_lattices
     assert np.array_equal(emb.cell[inside], want_cell[inside])
     np.testing.assert_allclose(emb.uv[inside], want_uv[inside], rtol=0, atol=1e-12)
     assert np.abs(lat.apply(emb, V) - pts).max() < ROUND_TRIP
-
-
-def test_box_candidates_are_exactly_the_boxes_holding_each_point():
-    rng = np.random.default_rng(19)
-    cases = []
-    lo = rng.uniform(0, 10, (300, 2))
-    cases.append((lo, lo + rng.uniform(0, 0.8, (300, 2))))            # typical boxes
-    lo2 = lo.copy()
-    cases.append((lo2, lo2 + np.where(np.arange(300)[:, None] < 3, 9.0, 0.3)))   # a few huge ones
-    far = np.concatenate([lo[:150], lo[150:] + 1e6])                  # two clusters far apart
-    cases.append((far, far + 0.5))
-    cases.append((lo, lo.copy()))                                     # zero-size boxes
-    for lo_, hi_ in cases:
-        inner = lo_[rng.integers(0, len(lo_), 400)] + rng.uniform(0, 1, (400, 2)) * (hi_ - lo_)[
-            rng.integers(0, len(lo_), 400)]
-        pts = np.concatenate([inner, lo_[:50], hi_[:50], rng.uniform(-5, 15, (300, 2))])
-        pi, ci = lm._box_candidates(pts, lo_, hi_)
-        assert np.all(np.diff(pi) >= 0)
-        inside = np.all((pts[:, None, :] >= lo_[None]) & (pts[:, None, :] <= hi_[None]), axis=2)
-        want = set(zip(*np.nonzero(inside)))
-        got = set(zip(pi.tolist(), ci.tolist()))
-        assert got == set((int(a), int(b)) for a, b in want)
-
-
-def test_cell_lookup_table_and_sorted_keys_agree():
-    rng = np.random.default_rng(20)
-    compact = grid_block(-3, 20, 5, 14)
-    stairs = np.concatenate([np.stack([np.arange(400), np.arange(400)], 1),
-                             np.stack([np.arange(400) + 1, np.arange(400)], 1)])   # a huge bounding box
-    for cells in (compact, stairs):
-        index = lm._CellIndex(cells)
-        assert (index.table is not None) == (cells is compact)
-        want = {tuple(c): i for i, c in enumerate(cells.tolist())}
-        q = np.concatenate([cells, rng.integers(-10, 420, (2000, 2)), [[2 ** 40, 0], [-2 ** 40, 7]]])
-        got = index.find(q)
-        assert got.tolist() == [want.get(tuple(c), -1) for c in q.tolist()]
-
-
-def test_quad_coefficients_flag_one_to_one_maps():
-    quads = np.array([
-        [[0, 0], [2, 0], [2, 2], [0, 2]],                 # square
-        [[0, 0], [0, 2], [2, 2], [2, 0]],                 # clockwise square: still one-to-one
-        [[0, 0], [4, 0], [1, 1], [0, 4]],                 # non-convex (dart)
-        [[0, 0], [2, 0], [0, 2], [2, 2]],                 # bow tie
-    ], dtype=float)
-    co = lm._quad_coeffs(quads)
-    assert co[:, 11].tolist() == [1.0, 1.0, 0.0, 0.0]
-    # a dart holds points with two preimages in the square (here (0.9, 0.665)
-    # and (0.668, 0.433)): the far root of the quadratic is kept on a tie
-    p = bilinear_weights([[0.9, 0.665]]) @ quads[2]
-    uv, inside = inverse_bilinear(p, quads[2:3])
-    assert inside[0]
-    np.testing.assert_allclose(uv, [[0.9, 0.665]], atol=1e-12)
 
 
 # --------------------------------------------------------------------------
@@ -717,7 +617,7 @@ def test_over_max_cells_is_refused_fast_with_an_actionable_message():
 
 
 def test_overdrawn_scribble_beyond_the_traversal_limit_is_refused(monkeypatch):
-    monkeypatch.setattr(lm, "MAX_TRAVERSAL", 1000)
+    monkeypatch.setattr(grid, "MAX_TRAVERSAL", 1000)
     back_and_forth = np.tile([[0.0, 0.0], [10.0, 0.0]], (100, 1))
     with pytest.raises(LatticeError, match="larger cell size"):
         Lattice.from_points(back_and_forth, np.stack([np.arange(199), np.arange(1, 200)], 1), 0.1)
