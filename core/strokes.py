@@ -255,11 +255,17 @@ class Strokes:
                        union(lambda p: p.point_attrs, lambda p: p.n_points),
                        union(lambda p: p.stroke_attrs, lambda p: p.n_strokes), validate=False)
 
-    def equals(self, other):
-        """Exact equality of every array (positions, offsets, attributes)."""
+    def equals(self, other, points=True):
+        """Exact equality of every array (positions, offsets, attributes).
+
+        With ``points=False`` the positions are not compared: the same
+        strokes with the same attributes, anywhere.
+        """
         if not isinstance(other, Strokes):
             return False
-        if not (np.array_equal(self.points, other.points) and np.array_equal(self.offsets, other.offsets)):
+        if points and not np.array_equal(self.points, other.points):
+            return False
+        if not np.array_equal(self.offsets, other.offsets):
             return False
         for a, b in ((self.point_attrs, other.point_attrs), (self.stroke_attrs, other.stroke_attrs)):
             if a.keys() != b.keys() or any(not np.array_equal(a[k], b[k]) for k in a):
