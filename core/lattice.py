@@ -54,7 +54,6 @@ from .arap import triangle_adjacency
 from .bilinear import (INSIDE_TOL, bilinear_matrix, bilinear_weights, cross2, inverse_bilinear,
                        inverse_bilinear_rows, least_squares_uv, outside_amount_uv, quad_coeffs)
 from .errors import LatticeError
-from .grid import MAX_TRAVERSAL
 from .validate import finite_points
 
 __all__ = ["MAX_CELLS", "INSIDE_TOL", "Lattice", "LatticeEmbedding",

@@ -1,0 +1,637 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Edits of a layer's animation: intervals, embeddings, keys, constraints (§3.2, §5.2).
+
+The structure edits of Fig. 3–4 (add / separate / remove embeddings, move
+a boundary, split / remove / add / delete intervals), the key content
+(lattice targets and strokes, §4), the segment settings (spacing §5.1, fade
+§6) and the point constraints (trajectories, chains, followers, §5.2).
+
+Every edit builds the new embeddings by value, then hands the whole new
+state to ``LayerAnimation._install``, which validates it and only then makes
+it current; an edit made of several installs runs inside
+``LayerAnimation._transaction``.  A refused edit raises
+:class:`~.errors.AnimationError` and changes nothing.  :class:`Edits` holds
+these methods of :class:`~.animation.LayerAnimation` (mixed into it).
+"""
+
+from contextlib import contextmanager
+
+import numpy as np
+
+from .embedding import (BREAKDOWN, END, FADES, PALETTE, START, Constraint, Embedding, Key, Segment,
+                        frame_number)
+from .errors import AnimationError, TransientError
+from .lattice import Lattice
+from .spacing import SpacingChart, merge as merge_charts
+from .strokes import Strokes
+from .trajectory import BezierTrajectory, align_g1
+from .validate import finite_points
+
+__all__ = ["Edits", "TRAJECTORY_SAMPLES", "TRAJECTORY_TOLERANCE"]
+
+#: Samples of the default ARAP path a constraint trajectory is fitted to.
+TRAJECTORY_SAMPLES = 33
+#: Fitting tolerance, as a fraction of the lattice cell size.
+TRAJECTORY_TOLERANCE = 0.01
+
+
+@contextmanager
+def _as_animation_error():
+    """Re-raise an engine error of a lower module as AnimationError (same message)."""
+    try:
+        yield
+    except TransientError as err:
+        raise AnimationError(str(err)) from None
+
+
+class Edits:
+    """The editing operations of :class:`~.animation.LayerAnimation`."""
+
+    # -- construction helpers -------------------------------------------------
+    def _new_id(self):
+        eid = self.next_id
+        return eid, eid + 1
+
+    def _make_embedding(self, eid, strokes, start, end, cell_size, color=None, lattice=None):
+        if strokes.n_points == 0:
+            raise AnimationError("an embedding needs at least one stroke point")
+        if lattice is None:
+            lattice = Lattice.from_strokes(strokes, cell_size)
+        if color is None:
+            color = PALETTE[eid % len(PALETTE)]
+        keys = (Key(start, START, lattice.corners, strokes),
+                Key(end, END, lattice.corners, Strokes.empty(strokes)))
+        return Embedding(eid, color, lattice, keys, (Segment(SpacingChart(start, end)),))
+
+    def _check_boundary(self, frame, what="frame"):
+        frame = frame_number(frame, what)
+        if frame not in self.boundaries:
+            raise AnimationError(f"{what} {frame} is not an interval boundary "
+                                 f"(boundaries: {list(self.boundaries)})")
+        return frame
+
+    def _next_boundary(self, frame):
+        i = self.boundaries.index(frame)
+        if i + 1 >= len(self.boundaries):
+            raise AnimationError(f"no interval starts at frame {frame} (it ends the animation)")
+        return self.boundaries[i + 1]
+
+    def _replace_embedding(self, embeddings, new):
+        return tuple(new if e.id == new.id else e for e in embeddings)
+
+    # -- editing operations (§3.2, Fig. 3–4) -------------------------------------
+    @classmethod
+    def from_key_drawings(cls, drawings, end_frame, cell_size, plane="FRONT"):
+        """A static animation: one embedding per key drawing holding all its strokes.
+
+        Parameters
+        ----------
+        drawings : dict of int -> Strokes
+            Key frame -> its drawing (empty drawings get no embedding).
+        end_frame : int
+            End of the last interval (after every key frame).
+        cell_size : float
+        """
+        frames = sorted(frame_number(f, "key frame") for f in drawings)
+        if not frames:
+            raise AnimationError("there is no key drawing to animate")
+        boundaries = frames + [frame_number(end_frame, "end frame")]
+        model = cls(boundaries, (), plane=plane)
+        embeddings = []
+        nid = 0
+        for i, f in enumerate(frames):
+            s = drawings[f]
+            if s.n_points == 0:
+                continue
+            embeddings.append(model._make_embedding(nid, s, f, boundaries[i + 1], cell_size))
+            nid += 1
+        model._install(boundaries, embeddings, nid)
+        return model
+
+    def add_embedding(self, frame, strokes, cell_size, end_frame=None, color=None):
+        """A new static embedding starting at boundary ``frame`` holding ``strokes``.
+
+        It ends at the next boundary (or ``end_frame``, a later boundary).
+        Returns its id.
+        """
+        frame = self._check_boundary(frame)
+        end = self._next_boundary(frame) if end_frame is None else self._check_boundary(end_frame)
+        if end <= frame:
+            raise AnimationError("an embedding must end after it starts")
+        with _as_animation_error():
+            strokes.validate()
+        eid, nid = self._new_id()
+        e = self._make_embedding(eid, strokes, frame, end, cell_size, color)
+        self._install(self.boundaries, self.embeddings + (e,), nid)
+        return eid
+
+    def separate_strokes(self, eid, stroke_indices, cell_size=None):
+        """Move some start-key strokes of an embedding into a new embedding.
+
+        The rest stay in their embedding (whose lattice is unchanged).  The new
+        embedding gets a fresh axis-aligned lattice and the same keys as the
+        old one, its corners carried through each key's transformation, so the
+        moved strokes keep their motion; breakdown and end strokes stay with
+        the old embedding.  Returns the new id.
+        """
+        e = self.embedding(eid)
+        start = e.keys[0].strokes
+        sel = np.unique(np.asarray(stroke_indices, dtype=np.int64))
+        if sel.size == 0:
+            raise AnimationError("select at least one stroke to separate")
+        if sel.min() < 0 or sel.max() >= start.n_strokes:
+            raise AnimationError(f"stroke index out of range 0..{start.n_strokes - 1}")
+        if sel.size == start.n_strokes:
+            raise AnimationError("every stroke is selected: the embedding would be empty")
+        rest = np.setdiff1d(np.arange(start.n_strokes), sel)
+        moved = start.subset(sel)
+        cs = e.lattice.cell_size if cell_size is None else cell_size
+        new_lat = Lattice.from_strokes(moved, cs)
+        carrier = e.lattice.embed(new_lat.corners)
+        keys = [Key(e.start_frame, START, new_lat.corners, moved)]
+        for k in e.keys[1:]:
+            keys.append(Key(k.frame, k.kind, e.lattice.apply(carrier, k.V), Strokes.empty(moved)))
+        nid_e, nid = self._new_id()
+        new = Embedding(nid_e, PALETTE[nid_e % len(PALETTE)], new_lat, keys,
+                        [Segment(sg.spacing, sg.fade) for sg in e.segments])
+        old = e.replace(keys=(e.keys[0].replace(strokes=start.subset(rest)),) + e.keys[1:])
+        embs = self._replace_embedding(self.embeddings, old) + (new,)
+        self._install(self.boundaries, embs, nid)
+        return nid_e
+
+    def remove_embedding(self, eid):
+        """Remove one embedding; nothing else changes (Fig. 3c).
+
+        Constraints chained from it keep their trajectories (chains are
+        independent, §5.2); followers of it fall back to their own trajectories.
+        """
+        self.embedding(eid)
+        embs = [self._drop_refs(e, {eid}) for e in self.embeddings if e.id != eid]
+        self._install(self.boundaries, embs)
+
+    def move_boundary(self, frame, new_frame):
+        """Retime: move boundary ``frame`` to ``new_frame`` (Fig. 3b, §5.1).
+
+        Keys on it follow; the spacing charts of the segments meeting there are
+        stretched linearly (their ticks re-derived); nothing else moves.
+        """
+        frame = self._check_boundary(frame)
+        new_frame = frame_number(new_frame, "new frame")
+        b = list(self.boundaries)
+        i = b.index(frame)
+        lo = b[i - 1] if i > 0 else None
+        hi = b[i + 1] if i + 1 < len(b) else None
+        if (lo is not None and new_frame <= lo) or (hi is not None and new_frame >= hi):
+            raise AnimationError(f"frame {frame} can move between {lo} and {hi} (exclusive), "
+                                 f"not to {new_frame}")
+        if new_frame == frame:
+            return self
+        b[i] = new_frame
+        self._install(b, [self._retimed(e, {frame: new_frame}) for e in self.embeddings])
+        return self
+
+    @staticmethod
+    def _retimed(e, mapping):
+        """Embedding with key frames mapped (old -> new) and charts stretched."""
+        if not any(k.frame in mapping for k in e.keys):
+            return e
+        keys = tuple(k.replace(frame=mapping.get(k.frame, k.frame)) for k in e.keys)
+        segs = tuple(sg.replace(spacing=sg.spacing.retimed(keys[s].frame, keys[s + 1].frame))
+                     for s, sg in enumerate(e.segments))
+        return e.replace(keys=keys, segments=segs)
+
+    def split_interval(self, frame, make_end_keys=False):
+        """Split the interval holding ``frame`` at ``frame`` (Fig. 4a, §5.2).
+
+        Every embedding spanning it gets a breakdown key there with the lattice
+        V(S(f)) and the strokes it displays at f (cross-fade weights baked into
+        their radius), so the motion looks the same; spacing charts and
+        trajectories are split (De Casteljau).  Fades: the first half keeps
+        the segment's tag; the second half keeps 'OUT' (its breakdown strokes
+        already carry the faded thickness) and turns 'IN' into 'NONE' (they
+        are already faded in at the split).  With ``make_end_keys`` the
+        breakdowns become end keys and a new embedding starts at ``frame`` on a
+        fresh axis-aligned lattice that inherits the remaining target
+        transformation (beyond the paper's §6 limitation).
+        """
+        frame = frame_number(frame)
+        k = self.interval_at(frame)
+        if k is None or frame in self.boundaries:
+            raise AnimationError(f"frame {frame} is not strictly inside an interval")
+        embs = []
+        nid = self.next_id
+        new_embs = []
+        for e in self.embeddings:
+            s = e.segment_at(frame)
+            if s is None:
+                embs.append(e)
+                continue
+            V_split, t = self.lattice_at(e, s, frame)
+            shown = self.evaluate_embedding(e, s, frame)
+            if shown.n_points == 0:
+                shown = Strokes.empty(e.keys[s].strokes)
+            left_sp, right_sp = e.segments[s].spacing.split(frame)
+            fade = e.segments[s].fade
+            left_seg = Segment(left_sp, fade)
+            right_seg = Segment(right_sp, "OUT" if fade == "OUT" else "NONE")
+            halves = [c.trajectories[s].split(t) for c in e.constraints]
+            if not make_end_keys:
+                keys = e.keys[:s + 1] + (Key(frame, BREAKDOWN, V_split, shown),) + e.keys[s + 1:]
+                segs = e.segments[:s] + (left_seg, right_seg) + e.segments[s + 1:]
+                cons = tuple(c.replace(active=c.active[:s] + (c.active[s],) * 2 + c.active[s + 1:],
+                                       trajectories=c.trajectories[:s] + h + c.trajectories[s + 1:])
+                             for c, h in zip(e.constraints, halves))
+                embs.append(e.replace(keys=keys, segments=segs, constraints=cons))
+                continue
+            # breakdown -> end key of e + a new embedding from frame on
+            keys = e.keys[:s + 1] + (Key(frame, END, V_split, shown),)
+            cons = tuple(c.replace(active=c.active[:s + 1],
+                                   trajectories=c.trajectories[:s] + (h[0],))
+                         for c, h in zip(e.constraints, halves))
+            embs.append(e.replace(keys=keys, segments=e.segments[:s] + (left_seg,), constraints=cons))
+            if shown.n_points == 0:
+                continue  # nothing shows at the split: the new embedding would be empty
+            new_lat = Lattice.from_strokes(shown, e.lattice.cell_size)
+            carrier = e.lattice.embed_deformed(new_lat.corners, V_split)
+            nkeys = [Key(frame, START, new_lat.corners, shown)]
+            for old in e.keys[s + 1:]:
+                nkeys.append(Key(old.frame, old.kind, e.lattice.apply(carrier, old.V), old.strokes))
+            nsegs = (right_seg,) + e.segments[s + 1:]
+            ncons = []
+            for c, h in zip(e.constraints, halves):
+                p = h[1].start
+                pe = new_lat.embed(p[None])
+                if pe.outside[0]:
+                    continue  # the constrained point left the drawing shown at the split
+                ncons.append(Constraint(c.id, pe.cell[0], pe.uv[0], c.active[s:],
+                                        (h[1],) + c.trajectories[s + 1:], chain_prev=(e.id, c.id),
+                                        leader=c.leader))
+            new_embs.append(Embedding(nid, PALETTE[nid % len(PALETTE)], new_lat, nkeys, nsegs,
+                                      ncons))
+            nid += 1
+        b = sorted(self.boundaries + (frame,))
+        self._install(b, tuple(embs) + tuple(new_embs), nid)
+        return self
+
+    def remove_interval(self, frame):
+        """Remove the interval starting at boundary ``frame`` (Fig. 4b).
+
+        Per embedding with a key there: an end key extends to the next
+        boundary; a breakdown is removed and its neighbours reconnected
+        (spacing merged, active constraints kept, trajectories refit on the
+        new default ARAP path); an embedding starting there is deleted.
+        """
+        frame = self._check_boundary(frame)
+        nxt = self._next_boundary(frame)
+        if len(self.boundaries) <= 2:
+            raise AnimationError("cannot remove the only interval; remove the animation instead")
+        deleted = {e.id for e in self.embeddings if e.start_frame == frame}
+        embs = []
+        for e in self.embeddings:
+            if e.id in deleted:
+                continue
+            i = e.key_index(frame)
+            if i is None:
+                embs.append(e)
+            elif e.keys[i].kind == END:
+                keys = e.keys[:-1] + (e.keys[-1].replace(frame=nxt),)
+                last = e.segments[-1]
+                segs = e.segments[:-1] + (last.replace(spacing=last.spacing.retimed(last.spacing.f0, nxt)),)
+                embs.append(e.replace(keys=keys, segments=segs))
+            else:
+                embs.append(self._without_breakdown(e, i))
+        # references to deleted embeddings are dropped (chains independent)
+        embs = [self._drop_refs(e, deleted) for e in embs]
+        b = [x for x in self.boundaries if x != frame]
+        self._install(b, embs)
+        return self
+
+    @staticmethod
+    def _drop_refs(e, deleted):
+        if not deleted or not any((c.chain_prev and c.chain_prev[0] in deleted) or
+                                  (c.leader and c.leader[0] in deleted) for c in e.constraints):
+            return e
+        cons = tuple(c.replace(chain_prev=None if c.chain_prev and c.chain_prev[0] in deleted else c.chain_prev,
+                               leader=None if c.leader and c.leader[0] in deleted else c.leader)
+                     for c in e.constraints)
+        return e.replace(constraints=cons)
+
+    def _without_breakdown(self, e, i):
+        """Embedding ``e`` without its breakdown key ``i``; segments i-1 and i merged."""
+        left, right = e.segments[i - 1], e.segments[i]
+        spacing = merge_charts(left.spacing, right.spacing)
+        fade = left.fade if left.fade != "NONE" else right.fade
+        keys = e.keys[:i] + e.keys[i + 1:]
+        segs = e.segments[:i - 1] + (Segment(spacing, fade),) + e.segments[i + 1:]
+        placeholder = [c.replace(active=c.active[:i - 1] + (c.active[i - 1] or c.active[i],) + c.active[i + 1:],
+                                 trajectories=c.trajectories[:i - 1] + (c.trajectories[i - 1],)
+                                 + c.trajectories[i + 1:])
+                       for c in e.constraints]
+        new = e.replace(keys=keys, segments=segs, constraints=placeholder)
+        if placeholder:
+            trajs = _default_trajectories(new, i - 1, placeholder)
+            new = new.replace(constraints=[c.replace(trajectories=c.trajectories[:i - 1] + (tr,)
+                                                     + c.trajectories[i:])
+                                           for c, tr in zip(placeholder, trajs)])
+        return new
+
+    def add_interval(self, length, before=False):
+        """Add an empty interval of ``length`` frames before the first or after the last."""
+        length = frame_number(length, "length")
+        if length < 1:
+            raise AnimationError("an interval must last at least one frame")
+        b = list(self.boundaries)
+        b = [b[0] - length] + b if before else b + [b[-1] + length]
+        self._install(b, self.embeddings)
+        return self
+
+    def delete_empty_interval(self, frame):
+        """Delete the interval starting at ``frame`` if no embedding spans it.
+
+        The gap closes: later boundaries and keys move earlier by its length
+        (a ripple delete).  The first or the last interval simply goes (its
+        outer boundary is dropped; nothing moves).
+        """
+        frame = self._check_boundary(frame)
+        nxt = self._next_boundary(frame)
+        if any(e.segment_at(frame) is not None for e in self.embeddings):
+            raise AnimationError(f"the interval at frame {frame} holds embeddings; "
+                                 f"remove them or use remove interval")
+        if len(self.boundaries) <= 2:
+            raise AnimationError("cannot delete the only interval")
+        if frame == self.boundaries[0]:
+            self._install(self.boundaries[1:], self.embeddings)
+            return self
+        if nxt == self.boundaries[-1]:
+            self._install(self.boundaries[:-1], self.embeddings)
+            return self
+        shift = nxt - frame
+        mapping = {f: f - shift for f in self.boundaries if f >= nxt}
+        b = [f for f in self.boundaries if f < nxt] + [f - shift for f in self.boundaries if f > nxt]
+        self._install(b, [self._retimed(e, mapping) for e in self.embeddings])
+        return self
+
+    # -- key content ------------------------------------------------------------
+    def set_key_lattice(self, eid, frame, V, carry_strokes=True):
+        """Set the lattice target of a breakdown or end key (shift / registration, §4).
+
+        With ``carry_strokes`` the key's strokes move with its lattice.
+        Trajectory endpoints of the segments meeting at the key follow the
+        constrained points (handles keep their shape).
+        """
+        e = self.embedding(eid)
+        i = e.key_index(self._check_boundary(frame))
+        if i is None:
+            raise AnimationError(f"embedding {eid} has no key at frame {frame}")
+        if i == 0:
+            raise AnimationError("the start key's lattice is the rest lattice; shift a later key")
+        V = finite_points(V, AnimationError, "lattice corners", e.lattice.n_corners)
+        k = e.keys[i]
+        strokes = k.strokes
+        if carry_strokes and strokes.n_points:
+            emb = e.lattice.embed_deformed(strokes.points, k.V)
+            strokes = strokes.with_points(e.lattice.apply(emb, V))
+        keys = e.keys[:i] + (k.replace(V=V, strokes=strokes),) + e.keys[i + 1:]
+        cons = []
+        for c in e.constraints:
+            p = e.constraint_position(c, V)
+            tr = list(c.trajectories)
+            tr[i - 1] = _with_endpoints(tr[i - 1], None, p)
+            if i < len(tr):
+                tr[i] = _with_endpoints(tr[i], p, None)
+            cons.append(c.replace(trajectories=tr))
+        self._install(self.boundaries, self._replace_embedding(
+            self.embeddings, e.replace(keys=keys, constraints=cons)))
+        return self
+
+    def set_key_strokes(self, eid, frame, strokes):
+        """Replace the strokes of a key.
+
+        At a start key the lattice grows to cover new strokes (new corners are
+        carried through each later key by the nearest cell's map, §4.1); at
+        breakdown and end keys the strokes are embedded in the key's deformed
+        lattice (points outside it are carried by the nearest cell).
+        """
+        e = self.embedding(eid)
+        i = e.key_index(self._check_boundary(frame))
+        if i is None:
+            raise AnimationError(f"embedding {eid} has no key at frame {frame}")
+        with _as_animation_error():
+            strokes.validate()
+        if i == 0 and strokes.n_points == 0:
+            raise AnimationError("a start key needs strokes; remove the embedding instead")
+        lat = e.lattice
+        keys = list(e.keys)
+        if i == 0:
+            with _as_animation_error():
+                lat = lat.with_strokes(strokes)
+            if lat.n_corners > e.lattice.n_corners:
+                carrier = e.lattice.embed(lat.corners[e.lattice.n_corners:])
+                keys = [k.replace(V=np.concatenate([k.V, e.lattice.apply(carrier, k.V)]))
+                        for k in keys]
+                keys[0] = keys[0].replace(V=lat.corners)
+        keys[i] = keys[i].replace(strokes=strokes)
+        self._install(self.boundaries, self._replace_embedding(
+            self.embeddings, e.replace(lattice=lat, keys=keys)))
+        return self
+
+    def set_spacing(self, eid, segment, chart):
+        """Install a spacing chart on a segment (it must span the segment's frames)."""
+        e = self.embedding(eid)
+        segment = self._segment_index(e, segment)
+        sp = e.segments[segment].spacing
+        if not isinstance(chart, SpacingChart) or (chart.f0, chart.f1) != (sp.f0, sp.f1):
+            raise AnimationError(f"the spacing chart must span frames {sp.f0}..{sp.f1}")
+        segs = list(e.segments)
+        segs[segment] = segs[segment].replace(spacing=chart)
+        new = e.replace(segments=segs)
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        return self
+
+    def set_fade(self, eid, segment, fade):
+        """Tag a segment as fading in, out, or not (§6)."""
+        if fade not in FADES:
+            raise AnimationError(f"fade must be one of {FADES}, got {fade!r}")
+        e = self.embedding(eid)
+        segment = self._segment_index(e, segment)
+        segs = list(e.segments)
+        segs[segment] = segs[segment].replace(fade=fade)
+        new = e.replace(segments=segs)
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        return self
+
+    @staticmethod
+    def _segment_index(e, segment):
+        try:
+            s = int(segment)
+        except (TypeError, ValueError):
+            raise AnimationError(f"segment must be an index, got {segment!r}") from None
+        if not 0 <= s < e.n_segments:
+            raise AnimationError(f"embedding {e.id} has segments 0..{e.n_segments - 1}, not {segment}")
+        return s
+
+    # -- constraints (§5.2) ----------------------------------------------------
+    def add_constraint(self, eid, location, leader=None, chain_prev=None):
+        """Constrain the point at ``location`` (drawing plane, at the start key).
+
+        Its trajectory on every segment is a Bézier fit (Schneider) to the
+        point's current default ARAP path.  Returns the constraint id.
+        """
+        e = self.embedding(eid)
+        loc = np.asarray(location, dtype=np.float64).reshape(-1)
+        if loc.shape != (2,) or not np.all(np.isfinite(loc)):
+            raise AnimationError("a constraint location is two finite coordinates")
+        pe = e.lattice.embed(loc[None])
+        if pe.outside[0]:
+            raise AnimationError(f"({loc[0]:.4g}, {loc[1]:.4g}) is outside the lattice of "
+                                 f"embedding {eid}; add cells there first")
+        cid = max([c.id for c in e.constraints], default=-1) + 1
+        c = Constraint(cid, pe.cell[0], pe.uv[0], (True,) * e.n_segments,
+                       (None,) * e.n_segments, chain_prev=chain_prev, leader=leader)
+        trajs = [_default_trajectories(e, s, [c])[0] for s in range(e.n_segments)]
+        c = c.replace(trajectories=trajs)
+        new = e.replace(constraints=e.constraints + (c,))
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        return cid
+
+    def remove_constraint(self, eid, cid):
+        e = self.embedding(eid)
+        e.constraint(cid)
+        new = e.replace(constraints=[c for c in e.constraints if c.id != cid])
+        embs = self._replace_embedding(self.embeddings, new)
+        embs = [self._drop_constraint_refs(x, (eid, cid)) for x in embs]
+        self._install(self.boundaries, embs)
+        return self
+
+    @staticmethod
+    def _drop_constraint_refs(e, ref):
+        if not any(c.chain_prev == ref or c.leader == ref for c in e.constraints):
+            return e
+        return e.replace(constraints=[c.replace(chain_prev=None if c.chain_prev == ref else c.chain_prev,
+                                                leader=None if c.leader == ref else c.leader)
+                                      for c in e.constraints])
+
+    def set_constraint_active(self, eid, cid, segment, active):
+        e = self.embedding(eid)
+        s = self._segment_index(e, segment)
+        c = e.constraint(cid)
+        act = list(c.active)
+        act[s] = bool(active)
+        new = e.replace(constraints=[x.replace(active=act) if x.id == cid else x for x in e.constraints])
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        return self
+
+    def set_trajectory(self, eid, cid, segment, trajectory):
+        """Replace a constraint's trajectory on one segment; its endpoints must
+        stay on the constrained point at the two keys (only tangents change)."""
+        e = self.embedding(eid)
+        s = self._segment_index(e, segment)
+        c = e.constraint(cid)
+        p0 = e.constraint_position(c, e.keys[s].V)
+        p1 = e.constraint_position(c, e.keys[s + 1].V)
+        tol = 1e-6 * max(1.0, e.lattice.cell_size)
+        if not isinstance(trajectory, BezierTrajectory):
+            raise AnimationError("a trajectory must be a BezierTrajectory")
+        if np.abs(trajectory.start - p0).max() > tol or np.abs(trajectory.end - p1).max() > tol:
+            raise AnimationError("a trajectory must start and end on the constrained point at its keys")
+        tr = list(c.trajectories)
+        tr[s] = trajectory
+        new = e.replace(constraints=[x.replace(trajectories=tr) if x.id == cid else x
+                                     for x in e.constraints])
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        return self
+
+    def chain_constraint(self, from_eid, from_cid, to_eid, g1=False):
+        """Continue a constraint into a later embedding (§5.2 chaining).
+
+        The new constraint of ``to_eid`` sits where the first one's trajectory
+        ends (D1(0) = D0(1)); with ``g1`` both tangents are aligned at the key.
+        Returns the new constraint id.
+        """
+        a = self.embedding(from_eid)
+        ca = a.constraint(from_cid)
+        b = self.embedding(to_eid)
+        if b.start_frame != a.end_frame:
+            raise AnimationError(f"embedding {to_eid} must start where embedding {from_eid} ends "
+                                 f"(frame {a.end_frame})")
+        with self._transaction():
+            cid = self.add_constraint(to_eid, ca.trajectories[-1].end, chain_prev=(from_eid, from_cid))
+            if g1:
+                self.align_chain_g1(to_eid, cid)
+        return cid
+
+    def align_chain_g1(self, eid, cid, mode="AVERAGE"):
+        """Make a chained constraint G1 at the key where its chain meets (§5.2)."""
+        b = self.embedding(eid)
+        cb = b.constraint(cid)
+        if cb.chain_prev is None:
+            raise AnimationError(f"constraint {cid} of embedding {eid} is not chained")
+        a = self.embedding(cb.chain_prev[0])
+        ca = a.constraint(cb.chain_prev[1])
+        inc, out = align_g1(ca.trajectories[-1], cb.trajectories[0], mode=mode)
+        na = a.replace(constraints=[x.replace(trajectories=x.trajectories[:-1] + (inc,))
+                                    if x.id == ca.id else x for x in a.constraints])
+        nb = b.replace(constraints=[x.replace(trajectories=(out,) + x.trajectories[1:])
+                                    if x.id == cb.id else x for x in b.constraints])
+        embs = self._replace_embedding(self._replace_embedding(self.embeddings, na), nb)
+        self._install(self.boundaries, embs)
+        return self
+
+    def add_follower(self, leader_eid, leader_cid, follower_eid):
+        """Hierarchical constraint (§5.2, Fig. 13): the follower's lattice point
+        under the leader's constrained point (at the follower's start key)
+        follows the leader's trajectory with the leader's spacing.  The
+        constraint is hard: at the follower's later keys the point goes where
+        the leader's is, even if the follower's key lattice put it elsewhere;
+        deactivate it on a segment to release the follower there.  Returns
+        the follower's constraint id."""
+        self.embedding(leader_eid).constraint(leader_cid)   # both must exist
+        fe = self.embedding(follower_eid)
+        if leader_eid == follower_eid:
+            raise AnimationError("an embedding cannot follow itself")
+        p = self._leader_position((leader_eid, leader_cid), fe.start_frame)
+        if p is None:
+            raise AnimationError(f"the leader does not cover frame {fe.start_frame} where the follower starts")
+        return self.add_constraint(follower_eid, p, leader=(leader_eid, leader_cid))
+
+
+def static_trajectory(p):
+    return BezierTrajectory.static(np.asarray(p, dtype=np.float64))
+
+
+def _with_endpoints(tr, start, end):
+    """Trajectory with moved endpoints; the handles move with their endpoint."""
+    cp = np.array(tr.control_points, dtype=np.float64)
+    if start is not None:
+        d = np.asarray(start) - cp[0, 0]
+        cp[0, 0] += d
+        cp[0, 1] += d
+    if end is not None:
+        d = np.asarray(end) - cp[-1, 3]
+        cp[-1, 3] += d
+        cp[-1, 2] += d
+    return BezierTrajectory(cp)
+
+
+def _default_trajectories(e, s, constraints):
+    """Bézier fits (Schneider) to the default ARAP path of each constraint's
+    point on segment ``s`` of ``e`` (§5.2), the path computed with the
+    segment's other active constraints held on their trajectories."""
+    others = [c for c in e.constraints
+              if c.active[s] and c.trajectories[s] is not None and c.id not in {x.id for x in constraints}]
+    interp = e.interpolation(s, tuple(c.id for c in others))
+    ts = np.linspace(0.0, 1.0, TRAJECTORY_SAMPLES)
+    idx, w = e.constraint_rows(constraints)
+    paths = np.empty((len(constraints), len(ts), 2))
+    for j, t in enumerate(ts):
+        D = np.array([c.trajectories[s](t) for c in others]) if others else None
+        V = interp(t, D)
+        paths[:, j] = np.einsum("mk,mkd->md", w, V[idx])
+    tol = TRAJECTORY_TOLERANCE * e.lattice.cell_size
+    out = []
+    for path in paths:
+        if np.abs(path - path[0]).max() <= 1e-12:
+            out.append(static_trajectory(path[0]))
+        else:
+            out.append(BezierTrajectory.fit(path, tol))
+    return out

@@ -1,0 +1,396 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The value types of an animation: keys, segments, constraints, embeddings (§3.1).
+
+An :class:`Embedding` is a square lattice (its topology, and its
+axis-aligned rest corners at the start key) and a sequence of keys — a
+start key, optional breakdown keys and an end key (Fig. 2c) — each lined up
+with an interval boundary and holding the lattice corners ``V`` there and
+the key's own strokes: a start key's strokes go forward, a breakdown's both
+ways, an end key's backward (an end key may be empty).  Each key-to-key
+*segment* has a spacing chart (§5.1) and a fade tag (§6 "Cross-fading");
+each :class:`Constraint` has a Bézier trajectory per segment (§5.2).
+
+Value semantics: :class:`Key`, :class:`Segment`, :class:`Constraint` and
+:class:`Embedding` are never modified in place; ``replace`` builds a new
+one.  An embedding caches its engine results (ARAP interpolations and
+factorizations, bilinear matrices of its key strokes) by the objects they
+are computed from (:class:`InputCache`), so an edited embedding inherits
+exactly the results that are still valid.
+
+:func:`check_embedding` is the structural validation of one embedding inside
+its animation (``LayerAnimation.validate`` runs it on every edit).
+"""
+
+import numpy as np
+
+from .arap import ARAPInterpolation, BilinearConstraints
+from .bilinear import bilinear_weights
+from .errors import AnimationError
+from .spacing import SpacingChart
+from .strokes import RADIUS, Strokes
+
+__all__ = ["START", "BREAKDOWN", "END", "KINDS", "FADES", "PALETTE", "frame_number", "Key",
+           "Segment", "Constraint", "Embedding", "InputCache", "check_embedding"]
+
+START, BREAKDOWN, END = "START", "BREAKDOWN", "END"
+KINDS = (START, BREAKDOWN, END)
+FADES = ("NONE", "IN", "OUT")
+
+#: Display colours given to new embeddings in turn (linear RGB).
+PALETTE = (
+    (0.90, 0.20, 0.20), (0.20, 0.65, 0.25), (0.20, 0.40, 0.90), (0.95, 0.60, 0.10),
+    (0.60, 0.25, 0.80), (0.10, 0.70, 0.70), (0.85, 0.30, 0.60), (0.50, 0.50, 0.15),
+)
+
+
+def frame_number(value, what="frame"):
+    """An integer frame from an int-like value, else AnimationError."""
+    try:
+        f = int(value)
+    except (TypeError, ValueError, OverflowError):
+        raise AnimationError(f"{what} must be an integer frame, got {value!r}") from None
+    if f != value:
+        raise AnimationError(f"{what} must be an integer frame, got {value!r}")
+    return f
+
+
+class Key:
+    """One key of an embedding, lined up with an interval boundary.
+
+    Parameters
+    ----------
+    frame : int
+    kind : {'START', 'BREAKDOWN', 'END'}
+    V : (K, 2) float64
+        Lattice corner positions at this key (the rest corners at a start key).
+        Kept read-only (a writeable array is copied first).
+    strokes : Strokes
+        The key's own strokes, in drawing-plane coordinates.
+    """
+
+    __slots__ = ("frame", "kind", "V", "strokes")
+
+    def __init__(self, frame, kind, V, strokes):
+        self.frame = int(frame)
+        self.kind = kind
+        V = np.asarray(V, dtype=np.float64)
+        if V.flags.writeable:           # a key owns its corners: a caller's array may change
+            V = V.copy()
+            V.flags.writeable = False
+        self.V = V
+        self.strokes = strokes
+
+    def replace(self, **kw):
+        d = {k: getattr(self, k) for k in self.__slots__}
+        d.update(kw)
+        return Key(**d)
+
+
+class Segment:
+    """What lives between two keys: the spacing chart and the fade tag."""
+
+    __slots__ = ("spacing", "fade")
+
+    def __init__(self, spacing, fade="NONE"):
+        self.spacing = spacing
+        self.fade = fade
+
+    def replace(self, **kw):
+        d = {k: getattr(self, k) for k in self.__slots__}
+        d.update(kw)
+        return Segment(**d)
+
+
+class Constraint:
+    """A point constraint of an embedding (§5.2, Appendix A).
+
+    Parameters
+    ----------
+    id : int
+        Unique within its embedding.
+    cell : int
+        Cell of the rest lattice holding the point.
+    uv : (2,) float
+        Bilinear coordinates of the point in that cell.
+    active : tuple of bool, one per segment
+        Whether the constraint drives the segment starting at each key.
+    trajectories : tuple of BezierTrajectory, one per segment
+        ``D(t)`` of each segment, uniformly parameterized by arc length.
+    chain_prev : (embedding id, constraint id) or None
+        The constraint of an earlier embedding this one continues (D1(0) = D0(1)).
+    leader : (embedding id, constraint id) or None
+        Hierarchical constraint: this point follows the leader's trajectory
+        at the leader's spacing while the leader covers the frame.
+    """
+
+    __slots__ = ("id", "cell", "uv", "active", "trajectories", "chain_prev", "leader")
+
+    def __init__(self, id, cell, uv, active, trajectories, chain_prev=None, leader=None):
+        self.id = int(id)
+        self.cell = int(cell)
+        self.uv = np.asarray(uv, dtype=np.float64).reshape(2)
+        self.active = tuple(bool(a) for a in active)
+        self.trajectories = tuple(trajectories)
+        self.chain_prev = None if chain_prev is None else (int(chain_prev[0]), int(chain_prev[1]))
+        self.leader = None if leader is None else (int(leader[0]), int(leader[1]))
+
+    def replace(self, **kw):
+        d = {k: getattr(self, k) for k in self.__slots__}
+        d.update(kw)
+        return Constraint(**d)
+
+
+class Embedding:
+    """A transient embedding: a lattice carrying strokes from key to key (§3.1).
+
+    Parameters
+    ----------
+    id : int
+    color : (3,) float
+        Display colour (lattice overlay, UI swatch).
+    lattice : Lattice
+        Topology and rest (axis-aligned) corners of the start key.
+    keys : sequence of Key
+        ``START, BREAKDOWN*, END`` with strictly increasing frames.
+    segments : sequence of Segment
+        ``len(keys) - 1`` of them.
+    constraints : sequence of Constraint
+    name : str
+    """
+
+    __slots__ = ("id", "color", "lattice", "keys", "segments", "constraints", "name", "_cache")
+
+    def __init__(self, id, color, lattice, keys, segments, constraints=(), name=""):
+        self.id = int(id)
+        self.color = tuple(float(c) for c in color)
+        self.lattice = lattice
+        self.keys = tuple(keys)
+        self.segments = tuple(segments)
+        self.constraints = tuple(constraints)
+        self.name = str(name)
+        self._cache = InputCache()
+
+    def replace(self, **kw):
+        """A new embedding with some fields changed.
+
+        It inherits the cached engine results whose inputs it still holds
+        (the same lattice, key corners and key strokes; see
+        :class:`InputCache`), so a result can never be stale: an edit that
+        changes a key's lattice or strokes recomputes what depends on that
+        key only, and a new lattice recomputes everything.
+        """
+        d = {k: getattr(self, k) for k in self.__slots__ if k != "_cache"}
+        d.update(kw)
+        new = Embedding(**d)
+        new._cache = self._cache.kept(new._inputs())
+        return new
+
+    def _inputs(self):
+        """ids of the objects the engine caches of this embedding may depend on."""
+        return ({id(self.lattice)} | {id(k.V) for k in self.keys}
+                | {id(k.strokes) for k in self.keys})
+
+    # -- queries ------------------------------------------------------------
+    @property
+    def start_frame(self):
+        return self.keys[0].frame
+
+    @property
+    def end_frame(self):
+        return self.keys[-1].frame
+
+    @property
+    def key_frames(self):
+        return [k.frame for k in self.keys]
+
+    @property
+    def n_segments(self):
+        return len(self.segments)
+
+    def key_index(self, frame):
+        """Index of the key at ``frame``, or None."""
+        for i, k in enumerate(self.keys):
+            if k.frame == frame:
+                return i
+        return None
+
+    def segment_at(self, frame):
+        """Index ``s`` of the segment whose frames ``[f_s, f_{s+1})`` hold ``frame``, or None."""
+        if frame < self.keys[0].frame or frame >= self.keys[-1].frame:
+            return None
+        frames = self.key_frames
+        return int(np.searchsorted(frames, frame, side="right") - 1)
+
+    def constraint(self, cid):
+        for c in self.constraints:
+            if c.id == cid:
+                return c
+        raise AnimationError(f"embedding {self.id} has no constraint {cid}")
+
+    def constraint_rows(self, constraints):
+        """Bilinear rows (corner indices (M, 4), weights (M, 4)) of constraints."""
+        if not constraints:
+            return None
+        cells = np.array([c.cell for c in constraints], dtype=np.int64)
+        uv = np.array([c.uv for c in constraints], dtype=np.float64)
+        return self.lattice.cell_corners[cells], bilinear_weights(uv)
+
+    def constraint_position(self, c, V):
+        """(2,) position of constraint ``c`` in a lattice with corners V (K, 2)."""
+        idx, w = self.constraint_rows([c])
+        return w[0] @ V[idx[0]]
+
+    # -- engine (cached by their inputs, see InputCache) ---------------------
+    def interpolation(self, s, active_ids=None):
+        """The ARAP interpolation of segment ``s`` under the given active constraints.
+
+        Built once per (key lattices, constraint locations) and cached; the
+        factorization, which depends on the lattice and the constraint
+        locations only, is shared by every segment (§5, Appendix A).
+        """
+        if active_ids is None:
+            active_ids = tuple(c.id for c in self.constraints if c.active[s])
+        cons = [self.constraint(i) for i in active_ids]
+        where = tuple((c.cell, float(c.uv[0]), float(c.uv[1])) for c in cons)
+        lat, V0, V1 = self.lattice, self.keys[s].V, self.keys[s + 1].V
+        interp = self._cache.get("arap", (lat, V0, V1), where)
+        if interp is None:
+            rows = self.constraint_rows(cons)
+            bc = None if rows is None else BilinearConstraints(*rows)
+            interp = ARAPInterpolation(lat.triangles, V0, V1, constraints=bc, V_rest=lat.corners,
+                                       factor=self._cache.get("factor", (lat,), where))
+            self._cache.put("factor", (lat,), where, interp.factor)
+            self._cache.put("arap", (lat, V0, V1), where, interp)
+        return interp
+
+    def _carrier_inputs(self, k):
+        # a start key's strokes are embedded in the rest lattice, others in V
+        return (self.lattice, k.strokes) if k.kind == START else (self.lattice, k.strokes, k.V)
+
+    def _carrier(self, s, which):
+        """(strokes, B, radius) of a segment: 'fwd' (key s) or 'bwd' (key s+1)
+        strokes, their bilinear matrix (N, K) in that key's lattice and their
+        radius (N,)."""
+        k = self.keys[s] if which == "fwd" else self.keys[s + 1]
+        inputs = self._carrier_inputs(k)
+        hit = self._cache.get("carrier", inputs)
+        if hit is None:
+            if k.kind == START:
+                emb = self.lattice.embed(k.strokes.points)
+            else:
+                emb = self.lattice.embed_deformed(k.strokes.points, k.V)
+            hit = self._cache.put("carrier", inputs, (), (
+                k.strokes, self.lattice.bilinear_matrix(emb).tocsr(), np.asarray(
+                    k.strokes.point_attrs.get(RADIUS, np.full(k.strokes.n_points, 0.01)), float)))
+        return hit
+
+    def _backward_is_copy(self, s):
+        """True when key s+1's strokes are exactly key s's strokes carried to
+        key s+1's lattice (same strokes and attributes, positions within
+        1e-9 cell sizes)."""
+        nxt = self.keys[s + 1]
+        inputs = self._carrier_inputs(self.keys[s]) + (nxt.strokes, nxt.V)
+        hit = self._cache.get("copy", inputs)
+        if hit is None:
+            fwd, Bf, _ = self._carrier(s, "fwd")
+            bwd = nxt.strokes
+            hit = self._cache.put("copy", inputs, (), (
+                fwd.n_points > 0 and fwd.equals(bwd, points=False)
+                and bool(np.abs(Bf @ nxt.V - bwd.points).max() <= 1e-9 * self.lattice.cell_size)))
+        return hit
+
+
+class InputCache:
+    """Engine results of an embedding, keyed by the inputs they come from.
+
+    A key is a name, the input objects — compared by identity: lattices,
+    key corner arrays and strokes are values, never modified in place — and
+    plain hashable values (constraint locations).  An entry holds on to its
+    input objects, so their ids cannot be reused while it exists.  An edited
+    embedding keeps the entries whose input objects it still holds
+    (:meth:`kept`), so there is no hand-kept list of what an edit
+    invalidates.
+    """
+
+    __slots__ = ("_entries",)
+
+    def __init__(self, entries=None):
+        self._entries = {} if entries is None else entries
+
+    def get(self, name, objects, values=()):
+        """The cached result, or None."""
+        hit = self._entries.get((name, tuple(map(id, objects)), values))
+        return None if hit is None else hit[1]
+
+    def put(self, name, objects, values, result):
+        """Cache ``result`` and return it."""
+        self._entries[(name, tuple(map(id, objects)), values)] = (tuple(objects), result)
+        return result
+
+    def kept(self, live):
+        """A cache with the entries whose input objects all have ids in ``live`` (a set)."""
+        return InputCache({k: v for k, v in self._entries.items() if live.issuperset(k[1])})
+
+    def __len__(self):
+        return len(self._entries)
+
+
+def check_embedding(e, bset, by_id):
+    """Raise AnimationError unless embedding ``e`` is well formed in its animation.
+
+    Parameters
+    ----------
+    e : Embedding
+    bset : set of int
+        The animation's interval boundaries (every key must be on one).
+    by_id : dict of int -> Embedding
+        The animation's embeddings (chain and leader references must exist).
+    """
+    where = f"embedding {e.id}"
+    keys = e.keys
+    if len(keys) < 2:
+        raise AnimationError(f"{where}: needs a start key and an end key")
+    kinds = [k.kind for k in keys]
+    if kinds[0] != START or kinds[-1] != END or any(k != BREAKDOWN for k in kinds[1:-1]):
+        raise AnimationError(f"{where}: keys must be START, BREAKDOWN*, END, got {kinds}")
+    frames = [k.frame for k in keys]
+    if any(f1 <= f0 for f0, f1 in zip(frames, frames[1:])):
+        raise AnimationError(f"{where}: key frames must strictly increase, got {frames}")
+    missing = [f for f in frames if f not in bset]
+    if missing:
+        raise AnimationError(f"{where}: keys at {missing} are not on an interval boundary")
+    K = e.lattice.n_corners
+    for i, k in enumerate(keys):
+        if k.V.shape != (K, 2) or not np.all(np.isfinite(k.V)):
+            raise AnimationError(f"{where}: key {i} lattice must be ({K}, 2) finite")
+        if not isinstance(k.strokes, Strokes):
+            raise AnimationError(f"{where}: key {i} strokes must be Strokes")
+    if not np.array_equal(keys[0].V, e.lattice.corners):
+        raise AnimationError(f"{where}: the start key lattice must be the rest lattice")
+    if len(e.segments) != len(keys) - 1:
+        raise AnimationError(f"{where}: {len(keys) - 1} segments expected, got {len(e.segments)}")
+    for s, seg in enumerate(e.segments):
+        sp = seg.spacing
+        if not isinstance(sp, SpacingChart) or (sp.f0, sp.f1) != (frames[s], frames[s + 1]):
+            raise AnimationError(f"{where}: segment {s} spacing must span frames "
+                                 f"{frames[s]}..{frames[s + 1]}")
+        if seg.fade not in FADES:
+            raise AnimationError(f"{where}: segment {s} fade must be one of {FADES}")
+    cids = [c.id for c in e.constraints]
+    if len(set(cids)) != len(cids):
+        raise AnimationError(f"{where}: constraint ids must be unique")
+    for c in e.constraints:
+        if not 0 <= c.cell < e.lattice.n_cells or not np.all(np.isfinite(c.uv)):
+            raise AnimationError(f"{where}: constraint {c.id} location is not in the lattice")
+        if len(c.active) != len(e.segments) or len(c.trajectories) != len(e.segments):
+            raise AnimationError(f"{where}: constraint {c.id} needs one flag and one "
+                                 f"trajectory per segment")
+        for ref, what in ((c.chain_prev, "chained"), (c.leader, "leader")):
+            if ref is None:
+                continue
+            other = by_id.get(ref[0])
+            if other is None or ref[1] not in [x.id for x in other.constraints]:
+                raise AnimationError(f"{where}: constraint {c.id} refers to a missing "
+                                     f"{what} constraint {ref}")
+            if what == "leader" and ref[0] == e.id:
+                raise AnimationError(f"{where}: constraint {c.id} cannot lead itself")

@@ -1,0 +1,164 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Matching key drawings: pose-to-pose registration and tracing (§4).
+
+Pose-to-pose (§4.2): the strokes of a key are registered onto the next key
+drawing (:func:`~.registration.register`); the next key's lattice becomes
+the registered one and each destination stroke goes to the one embedding
+whose registered lattice covers it best.  Shift-and-trace (§4.1): the
+strokes an embedding carries to its end key become a breakdown key (or the
+start of a new embedding) there.  :class:`Matching` holds these methods of
+:class:`~.animation.LayerAnimation` (mixed into it); each runs as one
+transaction (``LayerAnimation._transaction``).
+"""
+
+import numpy as np
+
+from .edits import static_trajectory
+from .embedding import BREAKDOWN, END, START, Key, Segment, frame_number
+from .errors import AnimationError, TransientError
+from .registration import register as register_lattice
+from .spacing import SpacingChart
+from .strokes import Strokes
+
+__all__ = ["Matching"]
+
+
+class Matching:
+    """Registration and tracing of :class:`~.animation.LayerAnimation`."""
+
+    def register(self, eid, frame, destination, n_regularize=10, prealign="RIGID",
+                 copy="DESTINATION", spacing=None):
+        """Pose-to-pose (§4.2): register the strokes of the key of ``eid`` at
+        ``frame`` onto ``destination`` (Strokes of the next key drawing).
+
+        The next key's lattice becomes the registered lattice (starting from
+        its current one: plastic deformation) and its strokes become
+        ``destination`` (``copy='DESTINATION'``) or the forward strokes
+        carried by the result (``'FORWARD'``).  Returns the Registration.
+        """
+        return self.register_many([eid], frame, destination, n_regularize, prealign, copy, spacing)[eid]
+
+    def register_many(self, eids, frame, destination, n_regularize=10, prealign="RIGID",
+                      copy="DESTINATION", spacing=None):
+        """Register several embeddings keyed at ``frame`` onto one destination.
+
+        Each destination stroke goes to the end key of the one embedding whose
+        registered lattice covers it best (largest share of its points inside
+        the lattice; ties to the nearest registered source) — never to two
+        (SPEC F4).  Returns {embedding id: Registration}.
+        """
+        frame = self._check_boundary(frame)
+        if copy not in ("DESTINATION", "FORWARD"):
+            raise AnimationError("copy must be 'DESTINATION' or 'FORWARD'")
+        if destination.n_points == 0:
+            raise AnimationError("the destination drawing has no stroke to register onto")
+        embs = [self.embedding(i) for i in eids]
+        if not embs:
+            raise AnimationError("no embedding to register")
+        results, sources, idx = {}, {}, {}
+        for e in embs:
+            i = e.key_index(frame)
+            if i is None or e.keys[i].kind == END:
+                raise AnimationError(f"embedding {e.id} has no start or breakdown key at frame {frame}")
+            k, nk = e.keys[i], e.keys[i + 1]
+            h = e.lattice.cell_size
+            dest = destination.resampled_points(h / 2 if spacing is None else spacing)
+            src_strokes = k.strokes
+            if src_strokes.n_points == 0:
+                raise AnimationError(f"embedding {e.id} has no stroke at frame {frame} to register")
+            src = src_strokes.resampled_points(h / 2 if spacing is None else spacing)
+            if k.kind != START:  # rest-lattice coordinates of a breakdown's strokes
+                src = e.lattice.apply(e.lattice.embed_deformed(src, k.V), e.lattice.corners)
+            try:
+                results[e.id] = register_lattice(e.lattice, src, dest, V_init=nk.V,
+                                                 n_regularize=n_regularize, prealign=prealign)
+            except TransientError as err:
+                raise AnimationError(f"registration of embedding {e.id} failed: {err}") from None
+            sources[e.id] = e
+            idx[e.id] = i
+        # assign destination strokes
+        owner = self._assign_strokes(embs, results, destination)
+        with self._transaction():
+            for e in embs:
+                i = idx[e.id]
+                V = results[e.id].V
+                self.set_key_lattice(e.id, e.keys[i + 1].frame, V, carry_strokes=False)
+                if copy == "DESTINATION":
+                    mine = destination.subset(np.flatnonzero(owner == e.id))
+                else:
+                    cur = self.embedding(e.id)
+                    fwd, Bf, _ = cur._carrier(i, "fwd")
+                    mine = fwd.with_points(Bf @ V)
+                self.set_key_strokes(e.id, e.keys[i + 1].frame, mine)
+        return results
+
+    @staticmethod
+    def _assign_strokes(embs, results, destination):
+        """(S,) embedding id owning each destination stroke."""
+        S = destination.n_strokes
+        if len(embs) == 1:
+            return np.full(S, embs[0].id)
+        sidx = destination.stroke_index
+        lengths = np.maximum(destination.lengths, 1)
+        share = np.zeros((len(embs), S))
+        dist = np.zeros((len(embs), S))
+        for j, e in enumerate(embs):
+            V = results[e.id].V
+            pe = e.lattice.embed_deformed(destination.points, V)
+            inside = (~pe.outside).astype(float)
+            share[j] = np.bincount(sidx, inside, minlength=S) / lengths
+            centre = V.mean(axis=0)
+            d = np.hypot(*(destination.points - centre).T)
+            dist[j] = np.bincount(sidx, d, minlength=S) / lengths
+        score = share - 1e-9 * dist / (1.0 + dist.max())
+        return np.array([e.id for e in embs])[np.argmax(score, axis=0)]
+
+    def trace(self, eid, mode="BREAKDOWN", length=None):
+        """Trace step of shift-and-trace (§4.1, Fig. 6).
+
+        The interval after the embedding's end gets created (``length``
+        frames, default the embedding's last segment's length) if the end is
+        the last boundary.  'BREAKDOWN': the end key becomes a breakdown
+        holding the embedded strokes carried to it, and the embedding extends
+        to a new end key (static) at the next boundary.  'NEW_EMBEDDING': the
+        carried strokes are copied to the end key and the start key of a new
+        static embedding.  Returns (traced Strokes, embedding id holding them).
+        """
+        if mode not in ("BREAKDOWN", "NEW_EMBEDDING"):
+            raise AnimationError("trace mode must be 'BREAKDOWN' or 'NEW_EMBEDDING'")
+        e = self.embedding(eid)
+        end = e.end_frame
+        s = e.n_segments - 1
+        fwd, Bf, _ = e._carrier(s, "fwd")
+        traced = fwd.with_points(Bf @ e.keys[-1].V) if fwd.n_points else fwd
+        if e.keys[-1].strokes.n_strokes:
+            traced = e.keys[-1].strokes
+        if traced.n_points == 0:
+            raise AnimationError(f"embedding {eid} carries no stroke to trace")
+        seg_len = e.segments[-1].spacing.f1 - e.segments[-1].spacing.f0
+        length = seg_len if not length else frame_number(length, "length")
+        if length < 1:
+            raise AnimationError("the traced interval must last at least one frame")
+        with self._transaction():
+            b = list(self.boundaries)
+            if end == b[-1]:
+                b.append(end + length)
+                self._install(b, self.embeddings)
+            nxt = self._next_boundary(end)
+            e = self.embedding(eid)
+            if mode == "BREAKDOWN":
+                last = e.keys[-1]
+                keys = e.keys[:-1] + (Key(end, BREAKDOWN, last.V, traced),
+                                      Key(nxt, END, last.V, Strokes.empty(traced)))
+                segs = e.segments + (Segment(SpacingChart(end, nxt)),)
+                cons = []
+                for c in e.constraints:
+                    p = e.constraint_position(c, last.V)
+                    cons.append(c.replace(active=c.active + (c.active[-1],),
+                                          trajectories=c.trajectories + (static_trajectory(p),)))
+                self._install(self.boundaries, self._replace_embedding(
+                    self.embeddings, e.replace(keys=keys, segments=segs, constraints=cons)))
+                return traced, eid
+            self.set_key_strokes(eid, end, traced)
+            new_id = self.add_embedding(end, traced, e.lattice.cell_size)
+            return traced, new_id
