@@ -104,10 +104,11 @@ class LayerAnimation(Evaluation, Edits, Matching):
         >>> model = LayerAnimation.from_key_drawings({1: line}, 11, 0.25)
         >>> try:
         ...     with model._transaction():
-        ...         model.add_interval(5)
-        ...         model.move_boundary(16, 3)          # refused
-        ... except AnimationError:
-        ...     pass
+        ...         _ = model.add_interval(5)           # boundaries (1, 11, 16)
+        ...         _ = model.move_boundary(16, 3)      # refused: it would cross 11
+        ... except AnimationError as err:
+        ...     print(err)
+        frame 16 can move between 11 and None (exclusive), not to 3
         >>> model.boundaries
         (1, 11)
         """

@@ -912,9 +912,17 @@ class ARAPInterpolation:
 
     Examples
     --------
+    >>> from transient_embeddings.core.lattice import Lattice
+    >>> lattice = Lattice([[0, 0], [1, 0]], 1.0)
+    >>> V0, V1 = lattice.corners, lattice.corners * [1.0, 0.5] + [2.0, 0.0]
     >>> interp = ARAPInterpolation(lattice.triangles, V0, V1, V_rest=lattice.corners)
     >>> V = interp(0.5)                      # (K, 2)
+    >>> V.shape
+    (6, 2)
+    >>> B_forward = lattice.bilinear_matrix(lattice.embed([[0.5, 0.5], [1.5, 0.25]]))
     >>> P = interp.carry(B_forward, 0.5)     # (N, 2) = B_forward @ V
+    >>> bool(np.allclose(P, B_forward @ V))
+    True
     """
 
     def __init__(self, triangles, V0, V1, constraints=None, weights=None, V_rest=None,

@@ -1195,8 +1195,16 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
 
     Examples
     --------
+    >>> from transient_embeddings.core.lattice import Lattice
+    >>> from transient_embeddings.core.strokes import Strokes
+    >>> strokes = Strokes.from_polylines([[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)]])
+    >>> h = 0.25
+    >>> lattice = Lattice.from_strokes(strokes, h)
+    >>> destination = strokes.with_points(strokes.points + [0.1, 0.05])   # the next key, moved
     >>> reg = register(lattice, strokes.points, destination.resampled_points(h / 2))
-    >>> V_star = reg.V
+    >>> V_star = reg.V                       # (K, 2) registered corners
+    >>> V_star.shape == lattice.corners.shape
+    True
     """
     t_start = time.perf_counter()
     if source_embedding is None:

@@ -24,3 +24,22 @@ def load():
     sys.modules[NAME] = module
     spec.loader.exec_module(module)
     return module
+
+
+def pytest_configure(config):
+    """pytest plugin (``-p devpkg`` in pytest.ini): docstring examples run on the package.
+
+    ``pytest --doctest-modules core`` imports each file under its name in the
+    checkout (``core.lattice``).  Listing the package's own modules under
+    those names first makes pytest use them, so an example that imports
+    ``transient_embeddings.core`` meets the same classes as the module it
+    documents, and no module is imported twice.
+    """
+    if not config.getoption("doctestmodules", False):
+        return
+    import importlib
+    import pkgutil
+    core = importlib.import_module(load().__name__ + ".core")
+    sys.modules.setdefault("core", core)
+    for info in pkgutil.iter_modules(core.__path__):
+        sys.modules.setdefault("core." + info.name, importlib.import_module(f"{core.__name__}.{info.name}"))
