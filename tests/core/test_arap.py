@@ -3,9 +3,9 @@
 motions, consistent rotations past 180°, symmetry, point constraints, no flips,
 factorization reuse, degenerate input.
 
-Fixtures are square grids built here with the lattice conventions of
-docs/CONTRACT.md (cell corners c0..c3 counter-clockwise, triangles
-[c0, c1, c2] and [c0, c2, c3] per cell); nothing depends on core/lattice.py.
+Fixtures are square grids built here with the lattice conventions written in
+core/lattice.py's docstring (cell corners c0..c3 counter-clockwise, triangles
+[c0, c1, c2] and [c0, c2, c3] per cell); nothing imports core/lattice.py.
 """
 
 import numpy as np
