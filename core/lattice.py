@@ -714,11 +714,11 @@ class Lattice:
         only next to strongly non-parallelogram cells), the nearest cell and
         the Newton least-squares (u, v) are kept.
 
-        Cost (Table 1 lattice, 752 cells, 11k points inside): ~3 ms — the
-        candidates ~1 ms (3 bucket entries and 1.45 boxes a point), the
-        inverse bilinear solves ~1 ms; it was ~13.5 ms with cKDTree radius
-        queries for the candidates.  Points outside every cell cost more
-        (:meth:`_extrapolate`: nearest cells by centre, 8 then 64).
+        Cost: the candidates come from a grid hash of the boxes (about 1.5
+        boxes a point), not from tree radius queries (several times
+        slower); points outside every cell cost more
+        (:meth:`_extrapolate`: nearest cells by centre, 8 then 64).  Times:
+        ``docs/performance.md``.
 
         Parameters
         ----------

@@ -29,14 +29,14 @@ rigid-only result (the test fixture; 0.36-0.72 over six other seeds and
 bends), three rounds at ~0.28 (0.26-0.67) — the requirement is a third.
 Rough drawings overdraw every stroked cell (the Table 1 drawing holds ~38
 points per stroked cell), so the decimated push pairs ~1.1k points instead
-of 11.4k and is ~7x cheaper: three rounds cost less than the paper's one
-(Table 1: ~6.3 ms against ~9.8 ms, with a mean distance 0.023 against
-0.035).  ``n_push=1, max_points_per_cell=None`` is the paper's algorithm.
+of 11.4k and is several times cheaper: three rounds cost less than the
+paper's one (Table 1: a mean distance 0.023 against 0.035; the times are in
+``docs/performance.md``).  ``n_push=1, max_points_per_cell=None`` is the paper's algorithm.
 Tried and not kept: reverse nearest pairs in every round (``symmetric``:
 0.32 instead of 0.28 on the fixture, and a query of every destination point
-per round); fewer repetitions in the early rounds (5, 5, 10: 0.29, saves
-~0.3 ms, and N_r would no longer be the rigidity of every round).  Two
-rounds give 0.30 (little margin), a fourth 0.275 for another ~1.3 ms.
+per round); fewer repetitions in the early rounds (5, 5, 10: 0.29, a little
+cheaper, and N_r would no longer be the rigidity of every round).  Two
+rounds give 0.30 (little margin), a fourth 0.275 for another round's cost.
 
 Also beyond the paper (§8.2):
 
@@ -57,19 +57,12 @@ The algorithm works on arrays (``cell_corners`` (C, 4), rest corners (K, 2),
 the source points' cell (N,) and bilinear ``uv`` (N, 2)) through
 :func:`register_arrays`; :func:`register` is the same on a ``Lattice``.
 
-Performance (Table 1: 284 strokes, 11,386 source points, 752 cells, 8,596
-destination points, N_r = 10, this 2-core machine, medians): :func:`register`
-from raw points with the defaults ~6.3 ms (embedding 0.5, tree build 0.75,
-set-up 0.8 — decimation, operators —, three pushes 2.9, three times ten
-regularize repetitions 1.1); the paper's single push on every point ~9.8 ms
-(push 7.2, of which the cKDTree query ~5).  The pose-to-pose operator's call
-(:meth:`LayerAnimation.register`: source and destination resampled at h/2,
-19k and 18k points, ``prealign='RIGID'``) ~13 ms, of which the pre-alignment
-~3.3 ms.  Choices behind these numbers: the destination tree is built
-unbalanced with loose nodes (twice as fast to build, and its queries were
-faster, not slower); queries run on one thread (with ``workers=-1`` an 11k
-query was no faster and small queries paid ~3 ms of thread start-up); a
-regularize repetition is two sparse products of one complex column
+Performance: ``bench/bench_core.py`` times the Table 1 case (the numbers
+and the command are in ``docs/performance.md``).  Choices behind them: the
+destination tree is built unbalanced with loose nodes (twice as fast to
+build, and its queries were faster, not slower); queries run on one thread
+(with ``workers=-1`` an 11k query was no faster and small queries paid for
+the thread start-up); a regularize repetition is two sparse products of one complex column
 (:class:`Regularizer`); ``mean_distance`` (another full query) is computed
 only when read; small (n, 2) reductions use column operations or matmuls
 (numpy's ``x.mean(axis=0)`` on (n, 2) arrays is ~15x slower).
@@ -138,9 +131,9 @@ class Registration:
     mean_distance : float
         Mean distance from every registered source point (all of them, even
         with ``max_points_per_cell``) to its nearest destination point.  It
-        costs one more nearest-neighbour query of all source points (~5 ms
-        for 11k points, more than the decimated pushes), so it is computed on
-        first access and cached; registration itself never needs it.
+        costs one more nearest-neighbour query of all source points (more
+        than the decimated pushes), so it is computed on first access and
+        cached; registration itself never needs it.
     """
 
     V: np.ndarray
@@ -577,10 +570,9 @@ class _NearestMap:
     ``centre -+ half``; the exact Euclidean distance transform
     (:func:`scipy.ndimage.distance_transform_edt`, with indices) gives every
     pixel its nearest occupied pixel, hence one point.  A lookup is then a
-    floor and a gather (~10 ns a point instead of ~0.5 us for a
-    :class:`cKDTree` query); the point found is within about a pixel
-    diagonal of the true nearest one, and queries outside the square are
-    clamped to its border.  Built in ~0.35 ms for 18k points at ``size = 80``.
+    floor and a gather (far cheaper than a :class:`cKDTree` query); the
+    point found is within about a pixel diagonal of the true nearest one,
+    and queries outside the square are clamped to its border.
 
     Parameters
     ----------
@@ -784,7 +776,7 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
     1. all trials at once on ``n_samples`` source points for
        ``n_coarse_iterations``, paired through a pixel map of the
        destination (:class:`_NearestMap`, ``grid_size`` pixels a side:
-       ~10 ns a lookup instead of ~0.5 us a tree query);
+       a gather instead of a tree query);
     2. the ``n_finalists`` best trials on ``n_refine_samples`` points through
        the same map, each lookup refined by ``walk`` points along the
        destination's point order (its strokes), until the mean distance
@@ -795,11 +787,10 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
        Starting within a fraction of the point spacing, an exact (rotated,
        moved) copy of the source is recovered to rounding.
 
-    Each ICP iteration costs ~0.1 ms whatever the sample count here (numpy
-    call overhead), so the stages are sized in iterations: on the Table 1
-    case (1.1k decimated source points, 18k destination points at h/2)
-    the whole pre-alignment takes ~3 ms (it was ~25 ms when every trial ran
-    ICP on tree queries of 1024 points).
+    An ICP iteration costs about the same whatever the sample count here
+    (numpy call overhead), so the stages are sized in iterations; this is
+    several times cheaper than running every trial's ICP on tree queries of
+    1024 points (times of the Table 1 case: ``docs/performance.md``).
 
     For 'SIMILARITY' the pairs and the score are symmetric (source->destination
     and destination->source): with one-way pairs a shrinking source always
@@ -1174,9 +1165,9 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
         samples every point either way, and ``mean_distance`` is measured on
         every point.
     workers : int
-        Threads for the tree queries.  Default 1: on this 2-core machine
-        ``workers=-1`` made an 11k-point query no faster (median ~4.2 ms
-        either way) and added ~3-4 ms of thread start-up to small queries.
+        Threads for the tree queries.  Default 1: on a 2-core machine
+        ``workers=-1`` made an 11k-point query no faster and added thread
+        start-up to small queries.
     prealign_options : dict, optional
         Extra keyword arguments of :func:`prealignment` (``n_trials``, ...).
     symmetric : bool
