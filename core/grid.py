@@ -365,6 +365,11 @@ def join_cells(cells, cell_size, max_cells):
     -------
     (A, 2) int64
         New cells (none of them in ``cells``), in the order they were added.
+
+    Examples
+    --------
+    >>> join_cells(np.array([[0, 0], [3, 0]]), 1.0, 100).tolist()     # a gap of 2 cells
+    [[1, 0], [2, 0]]
     """
     index = CellIndex(cells)
     labels, k = components(cells, index)
@@ -425,6 +430,12 @@ def hole_cells(cells, cell_size=1.0, max_cells=None):
     -------
     (H, 2) int64
         Hole cells, sorted by (j, i).
+
+    Examples
+    --------
+    >>> ring = np.array([[i, j] for i in range(3) for j in range(3) if (i, j) != (1, 1)])
+    >>> hole_cells(ring).tolist()
+    [[1, 1]]
     """
     order = np.lexsort((cells[:, 0], cells[:, 1]))
     x, y = cells[order, 0], cells[order, 1]
