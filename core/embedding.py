@@ -54,7 +54,18 @@ def frame_number(value, what="frame"):
     return f
 
 
-class Key:
+class _Value:
+    """A value type: ``replace(**fields)`` builds a new one, nothing changes in place."""
+
+    __slots__ = ()
+
+    def replace(self, **kw):
+        d = {k: getattr(self, k) for k in self.__slots__}
+        d.update(kw)
+        return type(self)(**d)
+
+
+class Key(_Value):
     """One key of an embedding, lined up with an interval boundary.
 
     Parameters
@@ -80,13 +91,8 @@ class Key:
         self.V = V
         self.strokes = strokes
 
-    def replace(self, **kw):
-        d = {k: getattr(self, k) for k in self.__slots__}
-        d.update(kw)
-        return Key(**d)
 
-
-class Segment:
+class Segment(_Value):
     """What lives between two keys: the spacing chart and the fade tag."""
 
     __slots__ = ("spacing", "fade")
@@ -95,13 +101,8 @@ class Segment:
         self.spacing = spacing
         self.fade = fade
 
-    def replace(self, **kw):
-        d = {k: getattr(self, k) for k in self.__slots__}
-        d.update(kw)
-        return Segment(**d)
 
-
-class Constraint:
+class Constraint(_Value):
     """A point constraint of an embedding (§5.2, Appendix A).
 
     Parameters
@@ -133,11 +134,6 @@ class Constraint:
         self.trajectories = tuple(trajectories)
         self.chain_prev = None if chain_prev is None else (int(chain_prev[0]), int(chain_prev[1]))
         self.leader = None if leader is None else (int(leader[0]), int(leader[1]))
-
-    def replace(self, **kw):
-        d = {k: getattr(self, k) for k in self.__slots__}
-        d.update(kw)
-        return Constraint(**d)
 
 
 class Embedding:
