@@ -39,7 +39,17 @@ def pytest_configure(config):
         return
     import importlib
     import pkgutil
-    core = importlib.import_module(load().__name__ + ".core")
-    sys.modules.setdefault("core", core)
-    for info in pkgutil.iter_modules(core.__path__):
-        sys.modules.setdefault("core." + info.name, importlib.import_module(f"{core.__name__}.{info.name}"))
+    package = load()
+    core = importlib.import_module(package.__name__ + ".core")
+    # pytest names a file ``core.x``, or ``<checkout>.core.x`` when the checkout's
+    # folder name is an identifier (the checkout holds an __init__.py)
+    prefixes = ["core"]
+    folder = os.path.basename(ROOT)
+    if folder.isidentifier() and folder != package.__name__:
+        sys.modules.setdefault(folder, package)
+        prefixes.append(f"{folder}.core")
+    for prefix in prefixes:
+        sys.modules.setdefault(prefix, core)
+        for info in pkgutil.iter_modules(core.__path__):
+            sys.modules.setdefault(f"{prefix}.{info.name}",
+                                   importlib.import_module(f"{core.__name__}.{info.name}"))
