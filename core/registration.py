@@ -86,7 +86,14 @@ from scipy.spatial import cKDTree
 from .errors import RegistrationError
 
 #: Global pre-alignment modes (beyond the paper, §8.2).
-PREALIGN_MODES = ("NONE", "RIGID", "SIMILARITY")
+PREALIGN_MODES = ("NONE", "RIGID", "SIMILARITY", "AUTO")
+
+#: 'AUTO' keeps the similarity pre-alignment only when its mean distance is
+#: at least this fraction below the rigid one's (see :func:`auto_prealignment`).
+AUTO_SCALE_GAIN = 0.10
+
+#: Source samples on which 'AUTO' compares the two pre-alignments.
+AUTO_CHECK_POINTS = 512
 
 #: Default regularize repetitions N_r (§6 "Vector registration").
 N_REGULARIZE = 10
@@ -133,6 +140,13 @@ class Registration:
         when ``source_embedding`` was passed) and ``'total'`` (the whole
         call).  ``'distance'`` is added when :attr:`mean_distance` is first
         read (it is not part of ``'total'``).
+    prealign_mode : str
+        The pre-alignment applied: 'NONE', 'RIGID' or 'SIMILARITY' (for
+        ``prealign='AUTO'``, the one it chose).
+    prealign_distances : dict of str -> float
+        ``prealign='AUTO'`` only: the mean distance of the source samples
+        after each candidate pre-alignment, ``{'RIGID': d, 'SIMILARITY': d}``
+        (see :func:`auto_prealignment`); empty otherwise.
     mean_distance : float
         Mean distance from every registered source point (all of them, even
         with ``max_points_per_cell``) to its nearest destination point.  It
@@ -146,6 +160,8 @@ class Registration:
     timings: dict = field(default_factory=dict)
     _measure: object = field(default=None, repr=False, compare=False)
     _mean_distance: object = field(default=None, repr=False, compare=False)
+    prealign_mode: str = "NONE"
+    prealign_distances: dict = field(default_factory=dict)
 
     @property
     def mean_distance(self):
@@ -748,23 +764,36 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
 
     ``forward(X)`` pairs the moved samples X (T, n, 2) with destination
     points: returns distances (T, n) and partners (T, n, 2).  For
-    'SIMILARITY', ``backward(A, x, X, y)`` pairs destination samples y
-    (m, 2) with source points: returns distances (T, m) in the destination
+    'SIMILARITY' trials, ``backward(A, x, X, y)`` pairs destination samples
+    y (m, 2) with source points: returns distances (T, m) in the destination
     frame and the unmoved source partners (T, m, 2).  Every iteration
     scores the current affines (mean pair distance; for similarity the mean
     of both directions) and fits new ones to the pairs (closed form).  Stops after
     ``iterations`` fits or when no trial's score decreased by more than
     ``tolerance`` (relative).  Returns each trial's best affine and score.
+
+    ``similarity`` is a bool for every trial, or a (T,) bool array: rigid
+    and similarity trials then run in one batch (:func:`auto_prealignment`),
+    each scored and fitted as it would be alone (a rigid trial's fit is the
+    similarity fit with its scale set to 1; its reverse pairs are dropped).
     """
     n_t = len(A)
+    sim = np.broadcast_to(np.asarray(similarity, dtype=bool), (n_t,))
+    any_sim, mixed = bool(sim.any()), bool(sim.any() and not sim.all())
     best_A = A.copy()
     best = np.full(n_t, np.inf)
     xh = _homogeneous(x)
-    plain = not similarity and max_distance is None and pins is None
+    plain = not any_sim and max_distance is None and pins is None
     if plain:
         c = _centroid(x)
         xcT = np.ascontiguousarray(_homogeneous(x - c).T)
         spp = float(np.sum(x * x))
+    if mixed:
+        n_pairs = np.where(sim, float(len(x) + len(y)), float(len(x)))
+        m1 = sim.astype(np.float64)
+        m2 = m1[:, None]
+    else:
+        n_pairs = float(len(x) + len(y)) if any_sim else float(len(x))
     for it in range(iterations + 1):
         X = np.matmul(xh, A.transpose(0, 2, 1))                     # (T, n, 2)
         d, Q = forward(X)
@@ -772,13 +801,17 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
         score = _mean(d, w)
         if not plain:
             sums = [_pair_sums(x, Q, w, n_t)]
-        n_pairs = len(x)
-        if similarity:
+        if any_sim:
             dd, back = backward(A, x, X, y)
             wb = None if max_distance is None else (dd <= max_distance).astype(np.float64)
-            score = 0.5 * (score + _mean(dd, wb))
-            sums.append(_pair_sums(back, y, wb, n_t))
-            n_pairs += len(y)
+            both = 0.5 * (score + _mean(dd, wb))
+            rev = _pair_sums(back, y, wb, n_t)
+            if mixed:   # rigid trials: one-way score, no reverse pairs
+                score = np.where(sim, both, score)
+                rev = tuple(r * (m1 if np.ndim(r) == 1 else m2) for r in rev)
+            else:
+                score = both
+            sums.append(rev)
         better = score < best
         gain = np.where(np.isfinite(best), best - score, np.inf)
         best_A[better] = A[better]
@@ -790,9 +823,13 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
             continue
         if pins is not None:
             # each pin weighs as much as all the pairs together
-            sums.append(_pair_sums(pins[0], pins[1], np.full(len(pins[0]), float(n_pairs)), n_t))
+            wp = np.multiply.outer(n_pairs, np.ones(len(pins[0])))
+            sums.append(_pair_sums(pins[0], pins[1], wp, n_t))
         total = [sum(parts) for parts in zip(*sums)] if len(sums) > 1 else sums[0]
-        A = _rows_affine(*_fit_from_sums(*total, similarity=similarity))
+        cos, sin, scale, p_star, q_star = _fit_from_sums(*total, similarity=any_sim)
+        if mixed:
+            scale = np.where(sim, scale, 1.0)
+        A = _rows_affine(cos, sin, scale, p_star, q_star)
     return best_A, best
 
 
@@ -873,12 +910,31 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
     """
     if mode not in ("RIGID", "SIMILARITY"):
         raise RegistrationError(f"prealign must be 'RIGID' or 'SIMILARITY' here, not {mode!r}")
-    similarity = mode == "SIMILARITY"
+    return _prealign(points, destination, (mode,), n_trials=n_trials, n_samples=n_samples,
+                     n_coarse_iterations=n_coarse_iterations, n_refine_samples=n_refine_samples,
+                     max_iterations=max_iterations, n_finalists=n_finalists,
+                     n_exact_samples=n_exact_samples, n_exact_iterations=n_exact_iterations,
+                     grid_size=grid_size, walk=walk, tolerance=tolerance, max_distance=max_distance,
+                     pins=pins, workers=workers)[0]
+
+
+def _prealign(points, destination, modes, *, n_trials, n_samples, n_coarse_iterations,
+              n_refine_samples, max_iterations, n_finalists, n_exact_samples, n_exact_iterations,
+              grid_size, walk, tolerance, max_distance, pins, workers):
+    """:func:`prealignment` for each of ``modes`` at once; returns (len(modes), 2, 3) affines.
+
+    Each mode gets its own trials, finalists and exact refinement, but all
+    of them share the samples and pixel maps and run in the same batched ICP
+    calls (an ICP iteration costs about the same for 13 or 26 trials), so
+    ``('RIGID', 'SIMILARITY')`` costs little more than 'SIMILARITY' alone.
+    """
     tree = _as_tree(destination)
     dst = tree.data
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         raise RegistrationError("the source has no points to align")
+    sims = np.array([m == "SIMILARITY" for m in modes])
+    any_sim = bool(sims.any())
     o = _centroid(dst)  # numerical origin
     dst_c = dst - o
     pin_pairs = None
@@ -892,15 +948,15 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
     yr = dst_c[_strided(len(dst_c), n_refine_samples)]
     c_s, c_d, c_r = _centroid(xs), _centroid(ys), _centroid(xr)
     s0 = 1.0
-    if similarity:
+    if any_sim:
         rs = np.sqrt(np.mean((xs[:, 0] - c_s[0]) ** 2 + (xs[:, 1] - c_s[1]) ** 2))
         rd = np.sqrt(np.mean((ys[:, 0] - c_d[0]) ** 2 + (ys[:, 1] - c_d[1]) ** 2))
         s0 = rd / rs if rs > 0 and rd > 0 else 1.0
 
     # The destination map covers a disc about its centroid holding both
-    # drawings, wherever a trial turns the source.
+    # drawings, wherever a trial turns (and scales) the source.
     r_src, r_dst = _max_radius(xr, c_r), _max_radius(dst_c, c_d)
-    half = 1.1 * max(r_dst, s0 * r_src)
+    half = 1.1 * max(r_dst, s0 * r_src if any_sim else r_src, r_src if not sims.all() else 0.0)
     dmap = _NearestMap(dst_c, c_d, half if half > 0 else 1.0, grid_size)
 
     def forward_map(walk):
@@ -909,16 +965,12 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
             return _distances(X, Q), Q
         return forward
 
-    def forward_tree(X):
-        d, nn = tree.query(X.reshape(-1, 2) + o, workers=workers)
-        return d.reshape(X.shape[:2]), np.take(dst_c, nn, axis=0).reshape(X.shape)
-
-    if similarity:
+    if any_sim:
         half_s = 1.1 * max(r_src, r_dst / s0)
         smap = _NearestMap(xr, c_r, half_s if half_s > 0 else 1.0, grid_size)
 
     def back_map(walk):
-        if not similarity:
+        if not any_sim:
             return None
 
         def backward(A, x, X, y):
@@ -929,37 +981,121 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
             return s[:, None] * _distances(Y, P), P
         return backward
 
-    back_tree = None
-    if similarity:
-        def back_tree(A, x, X, y):
-            dd = np.empty((len(A), len(y)))
-            P = np.empty((len(A), len(y), 2))
-            for t in range(len(A)):  # over the (one) trial, not points
-                dd[t], nearest = cKDTree(X[t]).query(y, workers=workers)
-                P[t] = x[nearest]
-            return dd, P
-
     theta = 2 * np.pi * np.arange(n_trials) / max(n_trials, 1)
     n_t = len(theta) + 1
-    cos = np.concatenate([[1.0], np.cos(theta)])
-    sin = np.concatenate([[0.0], np.sin(theta)])
-    scale = np.concatenate([[1.0], np.full(len(theta), s0)])
-    p_star = np.tile(c_s, (n_t, 1))
-    q_star = np.concatenate([c_s[None], np.tile(c_d, (len(theta), 1))])
-    A0 = _rows_affine(cos, sin, scale, p_star, q_star)       # trial 0: the source as it is
-    common = dict(similarity=similarity, max_distance=max_distance, pins=pin_pairs)
-    A, score = _icp(A0, xs, ys, forward_map(0), back_map(0), n_coarse_iterations, tolerance, **common)
-    keep = np.argsort(score, kind="stable")[:max(int(n_finalists), 1)]
-    A, score = _icp(A[keep], xr, yr, forward_map(walk), back_map(walk), max_iterations, tolerance, **common)
-    best = int(np.argmin(score))
-    xe = pts[_strided(len(pts), n_exact_samples)] - o
-    ye = dst_c[_strided(len(dst_c), n_exact_samples)]
-    A, _ = _icp(A[best:best + 1], xe, ye, forward_tree, back_tree, n_exact_iterations, tolerance, **common)
-    A = A[0]
+    cos = np.tile(np.concatenate([[1.0], np.cos(theta)]), len(modes))
+    sin = np.tile(np.concatenate([[0.0], np.sin(theta)]), len(modes))
+    scale = np.concatenate([np.concatenate([[1.0], np.full(len(theta), s0 if sim else 1.0)]) for sim in sims])
+    p_star = np.tile(c_s, (n_t * len(modes), 1))
+    q_star = np.tile(np.concatenate([c_s[None], np.tile(c_d, (len(theta), 1))]), (len(modes), 1))
+    A0 = _rows_affine(cos, sin, scale, p_star, q_star)       # trial 0 of each mode: the source as it is
+    group = np.repeat(np.arange(len(modes)), n_t)
+    common = dict(max_distance=max_distance, pins=pin_pairs)
+    A, score = _icp(A0, xs, ys, forward_map(0), back_map(0), n_coarse_iterations, tolerance,
+                    similarity=sims[group], **common)
+    # the finalists of each mode (scores of different modes do not compare)
+    k = max(int(n_finalists), 1)
+    keep = np.concatenate([g * n_t + np.argsort(score[g * n_t:(g + 1) * n_t], kind="stable")[:k]
+                           for g in range(len(modes))])
+    group = group[keep]
+    A, score = _icp(A[keep], xr, yr, forward_map(walk), back_map(walk), max_iterations, tolerance,
+                    similarity=sims[group], **common)
+    best = np.array([np.flatnonzero(group == g)[int(np.argmin(score[group == g]))] for g in range(len(modes))])
+    return _exact_stage(A[best], pts, o, dst_c, tree, sims, n_exact_samples, n_exact_iterations,
+                        tolerance, max_distance, pin_pairs, workers)
+
+
+def _exact_stage(A, pts, o, dst_c, tree, similarity, n_samples, iterations, tolerance, max_distance,
+                 pins, workers):
+    """Stage 3 of :func:`prealignment`: ICP on exact pairs (tree queries) from affines A (T, 2, 3).
+
+    Everything is in the frame shifted by ``o`` (the destination centroid);
+    ``similarity`` is a bool or (T,) bools as in :func:`_icp`.  Returns the
+    (T, 2, 3) affines back in the original frame.
+    """
+    xe = pts[_strided(len(pts), n_samples)] - o
+    ye = dst_c[_strided(len(dst_c), n_samples)]
+
+    def forward_tree(X):
+        d, nn = tree.query(X.reshape(-1, 2) + o, workers=workers)
+        return d.reshape(X.shape[:2]), np.take(dst_c, nn, axis=0).reshape(X.shape)
+
+    sim = np.broadcast_to(np.asarray(similarity, dtype=bool), (len(A),))
+
+    def back_tree(A, x, X, y):
+        dd = np.zeros((len(A), len(y)))
+        P = np.zeros((len(A), len(y), 2))
+        for t in np.flatnonzero(sim):  # over the (one or two) trials, not points
+            dd[t], nearest = cKDTree(X[t]).query(y, workers=workers)
+            P[t] = x[nearest]
+        return dd, P
+
+    A, _ = _icp(A, xe, ye, forward_tree, back_tree if sim.any() else None, iterations, tolerance,
+                similarity=sim, max_distance=max_distance, pins=pins)
     # Back from the shifted frame: x -> L (x - o) + t + o.
     out = A.copy()
-    out[:, 2] = A[:, 2] + o - A[:, :2] @ o
+    out[:, :, 2] = A[:, :, 2] + o - np.matmul(A[:, :, :2], o)
     return out
+
+
+def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, n_check_samples=AUTO_CHECK_POINTS,
+                      max_distance=None, pins=None, workers=1, **options):
+    """Rigid or similarity pre-alignment, whichever fits (beyond the paper, §8.2).
+
+    A destination drawn at another size (a character walking away) is
+    matched far better with the scale: on re-stroked fish scaled 0.6-1.6x
+    the rigid pre-alignment ends, after the local phases, 1.1-2.4x farther
+    than the similarity one.  On a destination of the same size the scale
+    estimate only follows the drawing's bends and roughness (0.95 for a
+    bent tail), and keeping it ends up to 1.5x farther than rigid.  So both
+    are computed (one batched search, see :func:`_prealign`) and the scale
+    is kept only when it lowers the mean distance from ``n_check_samples``
+    evenly spread source points to their nearest destination points by at
+    least ``gain`` (10%) relative to the rigid fit; else the rigid fit.
+    That is one-way, like :attr:`Registration.mean_distance`: shrinking the
+    source lowers it a little by itself, which the margin absorbs.
+
+    Parameters
+    ----------
+    points : (N, 2) float64
+        Current source points (N >= 1).
+    destination : cKDTree or (M, 2) array_like
+    gain : float
+        Relative decrease of the mean distance the scale must bring.
+    n_check_samples : int
+        Source samples of the comparison (exact tree queries).
+    max_distance, pins, workers, **options
+        As in :func:`prealignment`.
+
+    Returns
+    -------
+    matrix : (2, 3) float64
+        The affine kept, ``x -> L @ x + t``.
+    mode : str
+        'RIGID' or 'SIMILARITY'.
+    distances : dict of str -> float
+        The mean distance after each candidate.
+    """
+    kwargs = dict(n_trials=PREALIGN_TRIALS, n_samples=128, n_coarse_iterations=10, n_refine_samples=256,
+                  max_iterations=10, n_finalists=2, n_exact_samples=128, n_exact_iterations=4, grid_size=80,
+                  walk=2, tolerance=1e-3)
+    unknown = set(options) - set(kwargs)
+    if unknown:
+        raise RegistrationError(f"unknown pre-alignment option(s): {', '.join(sorted(unknown))}")
+    kwargs.update(options)
+    tree = _as_tree(destination)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    both = _prealign(pts, tree, ("RIGID", "SIMILARITY"), max_distance=max_distance, pins=pins,
+                     workers=workers, **kwargs)
+    x = pts[_strided(len(pts), n_check_samples)]
+    X = np.matmul(_homogeneous(x), both.transpose(0, 2, 1))              # (2, n, 2)
+    d, _ = tree.query(X.reshape(-1, 2), workers=workers)
+    d = d.reshape(2, -1)
+    w = None if max_distance is None else (d <= max_distance).astype(np.float64)
+    d_rigid, d_sim = (float(v) for v in _mean(d, w))
+    keep_scale = d_sim <= (1.0 - float(gain)) * d_rigid
+    mode = "SIMILARITY" if keep_scale else "RIGID"
+    return both[1 if keep_scale else 0], mode, {"RIGID": d_rigid, "SIMILARITY": d_sim}
 
 
 def _mean(d, w):
@@ -1123,6 +1259,7 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
     timings["setup"] = time.perf_counter() - t0
 
     matrix = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    mode, distances = prealign, {}
     positions = None
     if prealign != "NONE":
         # The global fit weighs every source point alike, so it samples all of
@@ -1132,8 +1269,13 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         sub = _strided(len(cell), PREALIGN_POINTS)
         pre_points = bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V
         pin_pairs = None if pins is None else (pins.positions(V, cell_corners), pins.targets)
-        matrix = prealignment(pre_points, tree, prealign, max_distance=max_distance, pins=pin_pairs,
-                              workers=workers, **(prealign_options or {}))
+        if prealign == "AUTO":
+            matrix, mode, distances = auto_prealignment(pre_points, tree, max_distance=max_distance,
+                                                        pins=pin_pairs, workers=workers,
+                                                        **(prealign_options or {}))
+        else:
+            matrix = prealignment(pre_points, tree, prealign, max_distance=max_distance, pins=pin_pairs,
+                                  workers=workers, **(prealign_options or {}))
         V = V @ matrix[:, :2].T + matrix[:, 2]
         timings["prealign"] = time.perf_counter() - t0
 
@@ -1157,7 +1299,8 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         B_all = B if max_points_per_cell is None else bilinear_operator(cell_corners, cell, uv, K)
         return mean_nearest_distance(B_all @ V_final, tree, workers=workers)
 
-    return Registration(V=V, prealign_matrix=matrix, timings=timings, _measure=measure)
+    return Registration(V=V, prealign_matrix=matrix, timings=timings, _measure=measure,
+                        prealign_mode=mode, prealign_distances=distances)
 
 
 def register(lattice, source_points, destination_points, V_init=None, n_regularize=N_REGULARIZE,
@@ -1184,9 +1327,12 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
         bilinear image in ``V_init``.
     n_regularize : int
         N_r, regularize repetitions (default 10; more is more rigid).
-    prealign : {'NONE', 'RIGID', 'SIMILARITY'}
+    prealign : {'NONE', 'RIGID', 'SIMILARITY', 'AUTO'}
         Global ICP alignment of the whole ``V_init`` before the local phases
         (see :func:`prealignment`); its affine is ``Registration.prealign_matrix``.
+        'AUTO' computes both and keeps the scale only when it lowers the
+        mean distance by 10% (:func:`auto_prealignment`); the mode applied
+        is ``Registration.prealign_mode``.
     pins : tuple of ((P, 2), (P, 2)), optional
         ``(pin_points, pin_targets)``: rest-lattice positions and where they
         must end.  Honoured in the push with weight ``pin_weight`` (see
