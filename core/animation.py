@@ -1112,7 +1112,7 @@ class LayerAnimation:
         return self.add_constraint(follower_eid, p, leader=(leader_eid, leader_cid))
 
     # -- matching (§4) ------------------------------------------------------------
-    def register(self, eid, frame, destination, n_regularize=10, prealign="RIGID",
+    def register(self, eid, frame, destination, n_regularize=10, prealign="AUTO",
                  copy="DESTINATION", spacing=None):
         """Pose-to-pose (§4.2): register the strokes of the key of ``eid`` at
         ``frame`` onto ``destination`` (Strokes of the next key drawing).
@@ -1124,7 +1124,7 @@ class LayerAnimation:
         """
         return self.register_many([eid], frame, destination, n_regularize, prealign, copy, spacing)[eid]
 
-    def register_many(self, eids, frame, destination, n_regularize=10, prealign="RIGID",
+    def register_many(self, eids, frame, destination, n_regularize=10, prealign="AUTO",
                       copy="DESTINATION", spacing=None):
         """Register several embeddings keyed at ``frame`` onto one destination.
 

@@ -5,7 +5,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from ..ui import preferences
-from ..ui.properties import COPY_ITEMS, PREALIGN_ITEMS
+from ..ui.properties import COPY_ITEMS, PREALIGN_DESCRIPTION, PREALIGN_ITEMS
 from . import utils
 
 
@@ -22,8 +22,8 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
         default=True)
     rigidity: IntProperty(name="Rigidity", default=10, min=0, soft_max=50,
                           description="Regularize repetitions N_r (more is more rigid)")
-    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='RIGID',
-                           description="Global alignment before the local registration")
+    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='AUTO',
+                           description=PREALIGN_DESCRIPTION)
     copy: EnumProperty(name="End Key Strokes", items=COPY_ITEMS, default='DESTINATION',
                        description="What the end key holds after registration")
     all_embeddings: BoolProperty(

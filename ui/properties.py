@@ -23,7 +23,13 @@ PREALIGN_ITEMS = (
     ('NONE', "None", "Local registration only (as in the paper)"),
     ('RIGID', "Rigid", "Global rigid alignment before the local registration"),
     ('SIMILARITY', "Similarity", "Global rigid alignment with uniform scale before the local registration"),
+    ('AUTO', "Auto", "Rigid, or with uniform scale when the scale lowers the mean distance by 10% or more "
+                     "(a destination drawn at another size)"),
 )
+#: What the Pre-alignment options say when the mouse rests on them.
+PREALIGN_DESCRIPTION = ("Global alignment before the local registration. Auto (the default) tries "
+                        "rigid and with uniform scale and keeps the scale only when it lowers the "
+                        "mean distance by 10% or more")
 COPY_ITEMS = (
     ('DESTINATION', "Destination", "The end key holds the destination strokes (the next key drawing)"),
     ('FORWARD', "Forward", "The end key holds the forward strokes carried by the registered lattice"),
@@ -64,8 +70,8 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
         name="Rigidity",
         description="Regularize repetitions N_r (more is more rigid)",
         default=10, min=0, soft_max=50)
-    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='RIGID',
-                           description="Global alignment before the local registration")
+    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='AUTO',
+                           description=PREALIGN_DESCRIPTION)
     copy: EnumProperty(name="End Key Strokes", items=COPY_ITEMS, default='DESTINATION',
                        description="What the end key holds after registration")
     all_embeddings: BoolProperty(
