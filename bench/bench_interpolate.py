@@ -1,0 +1,195 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Side by side with Blender's own Interpolate, in one run (headless bpy).
+
+Table-1-sized keys (SPEC §5): the 284 rough strokes of
+``tools/drawings.table1_drawing`` at frame 1, and the same fish bent, moved
+and stroked again (284 strokes, none split, so that the built-in can pair
+strokes by index) at frame 11: 9 inbetweens.  Each run starts from a fresh
+file; medians of :data:`RUNS` runs (after one warm-up), printed in ms:
+
+- the built-in: ``bpy.ops.grease_pencil.interpolate_sequence`` (C++),
+  the whole run (9 inbetween drawings written as keyframes);
+- ours: ``transient.animate_layer`` then ``transient.register`` (its
+  default pre-alignment), each split into the engine and the Blender data
+  side (``store.model_form`` encode, ID-property assign, the first refresh);
+  and ``transient.register`` with each pre-alignment;
+- per frame: the built-in's whole run / 9 against our bake of the 9
+  inbetween frames / 9.
+
+Then the two ratios the issue asks for — animate + register over the
+built-in's whole run (target <= 2), our per-frame bake over the built-in's
+per-frame time — and the machine.
+
+Run: ``.venv/py3.13-bpy5.3.0/bin/python bench/bench_interpolate.py`` (and
+with ``.venv/py3.11-bpy5.0.1/bin/python``).
+"""
+
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tools"))
+sys.path.insert(0, HERE)
+import devpkg  # noqa: E402
+
+package = devpkg.load()
+import bpy  # noqa: E402
+import drawings as D  # noqa: E402
+import scipy  # noqa: E402
+
+from transient_embeddings.core import animation  # noqa: E402
+from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
+from transient_embeddings.grease_pencil import runtime, session, store  # noqa: E402
+
+RUNS = 5
+KEY_A, KEY_B = 1, 11
+LAYER = "Lines"
+
+
+def keys():
+    a = D.table1_drawing()
+    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
+    return a, b
+
+
+def fresh_scene(a, b):
+    """A new file with one GP object whose active layer holds the two keys."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    store.invalidate()
+    runtime.clear_all()
+    runtime.register()
+    data = bpy.data.grease_pencils.new("Bench")
+    obj = bpy.data.objects.new("Bench", data)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    layer = data.layers.new(LAYER)
+    data.layers.active = layer
+    dio.write_drawing(layer.frames.new(KEY_A).drawing, a)
+    dio.write_drawing(layer.frames.new(KEY_B).drawing, b)
+    bpy.context.scene.frame_set(KEY_A)
+    return obj
+
+
+class Timed:
+    """Wrap functions of modules or classes to collect the seconds of each call (bench only)."""
+
+    def __init__(self, *targets):
+        self.targets = targets
+        self.times = {name: [] for _, name in targets}
+
+    def __enter__(self):
+        self.saved = []
+        for owner, name in self.targets:
+            raw = vars(owner)[name]           # a classmethod stays a classmethod
+            fn = getattr(owner, name)
+            self.saved.append((owner, name, raw))
+
+            def wrapped(*args, _fn=fn, _name=name, _bound=isinstance(raw, classmethod), **kwargs):
+                t0 = time.perf_counter()
+                try:
+                    return _fn(*args[1:], **kwargs) if _bound else _fn(*args, **kwargs)
+                finally:
+                    self.times[_name].append(time.perf_counter() - t0)
+            setattr(owner, name, classmethod(wrapped) if isinstance(raw, classmethod) else wrapped)
+        return self
+
+    def __exit__(self, *exc):
+        for owner, name, raw in self.saved:
+            setattr(owner, name, raw)
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def machine():
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    extra = f", OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']}" if os.environ.get("OPENBLAS_CORETYPE") else ""
+    return (f"{cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, "
+            f"bpy {bpy.app.version_string}, numpy {np.__version__}, scipy {scipy.__version__}{extra}")
+
+
+def main():
+    package.register()
+    a, b = keys()
+    n_inbetweens = KEY_B - KEY_A - 1
+    rows = {}
+
+    def add(name, seconds):
+        rows.setdefault(name, []).append(seconds)
+
+    parts_timed = ((store, "model_form"), (store, "write_entry"), (runtime, "refresh_entry"),
+                   (animation.LayerAnimation, "from_key_drawings"), (animation.LayerAnimation, "register_many"))
+    for run in range(RUNS + 1):
+        obj = fresh_scene(a, b)
+        with bpy.context.temp_override(object=obj, active_object=obj):
+            t, res = timed(lambda: bpy.ops.grease_pencil.interpolate_sequence())
+        assert res == {'FINISHED'}, res
+        made = sum(1 for f in obj.data.layers[LAYER].frames if KEY_A < f.frame_number < KEY_B)
+        assert made == n_inbetweens, made
+        if run:
+            add("builtin", t)
+
+        obj = fresh_scene(a, b)
+        with Timed(*parts_timed) as parts:
+            t_anim, res = timed(lambda: bpy.ops.transient.animate_layer(cell_size=D.TABLE1_CELL))
+            assert res == {'FINISHED'}, res
+            t_reg, res = timed(lambda: bpy.ops.transient.register())
+            assert res == {'FINISHED'}, res
+        t_bake, n = timed(lambda: session.bake(obj, LAYER, KEY_A + 1, KEY_B - 1))
+        assert n == n_inbetweens, n
+        if run:
+            add("animate", t_anim)
+            add("register", t_reg)
+            add("animate + register", t_anim + t_reg)
+            add("bake", t_bake)
+            fk, enc, assign, refresh = (parts.times[k] for k in
+                                        ("from_key_drawings", "model_form", "write_entry", "refresh_entry"))
+            add("animate: engine (from_key_drawings)", fk[0])
+            add("animate: store encode (model_form)", enc[0])
+            add("animate: first refresh", refresh[0])
+            add("register: engine (register_many)", parts.times["register_many"][0])
+            add("register: store encode (model_form)", enc[1])
+            add("register: ID-property assign", assign[1])
+            add("register: first refresh", refresh[1])
+        for mode in ("RIGID", "SIMILARITY", "AUTO"):
+            obj = fresh_scene(a, b)
+            bpy.ops.transient.animate_layer(cell_size=D.TABLE1_CELL)
+            t, res = timed(lambda: bpy.ops.transient.register(prealign=mode))
+            assert res == {'FINISHED'}, res
+            if run:
+                add(f"register, prealign='{mode}'", t)
+
+    med = {k: 1e3 * float(np.median(v)) for k, v in rows.items()}
+    builtin = med["builtin"]
+    print(f"Table-1-sized keys: {a.n_strokes} + {b.n_strokes} strokes, {a.n_points} + {b.n_points} points, "
+          f"frames {KEY_A} and {KEY_B} ({n_inbetweens} inbetweens); medians of {RUNS} runs, one process")
+    print(f"machine: {machine()}")
+    width = max(len(k) for k in med) + 2
+    print(f"{'measure (median)':<{width}} {'ms':>9}")
+    for k, v in med.items():
+        print(f"{k:<{width}} {v:9.3f}")
+    ratio = med["animate + register"] / builtin
+    per_frame = (med["bake"] / n_inbetweens) / (builtin / n_inbetweens)
+    print(f"ratio animate + register / built-in whole run: {ratio:.2f} (target <= 2)")
+    print(f"ratio our per-frame bake / built-in per frame: {per_frame:.2f} "
+          f"({med['bake'] / n_inbetweens:.3f} ms against {builtin / n_inbetweens:.3f} ms)")
+
+
+if __name__ == "__main__":
+    main()
