@@ -14,9 +14,12 @@ import pytest
 from scipy.spatial import cKDTree
 
 from transient_embeddings.core import registration as reg
+import drawings as D
+from transient_embeddings.core.animation import LayerAnimation
 from transient_embeddings.core.errors import RegistrationError
 from transient_embeddings.core.lattice import Lattice
-from transient_embeddings.core.registration import (Regularizer, bilinear_operator, decimate_per_cell,
+from transient_embeddings.core.registration import (AUTO_SCALE_GAIN, Regularizer, auto_prealignment,
+                                                    bilinear_operator, decimate_per_cell,
                                                     mean_nearest_distance, prealignment, push, register,
                                                     register_arrays, regularize)
 from transient_embeddings.core.strokes import Strokes
@@ -601,3 +604,116 @@ def test_single_point_source_and_destination():
     assert np.all(np.isfinite(r.V))
     assert np.allclose(positions(lattice, np.array([[0.05, 0.05]]), r.V), [[0.08, 0.06]], atol=1e-9)
     assert r.mean_distance < 1e-9
+
+
+# -- automatic pre-alignment (prealign='AUTO') ----------------------------------------
+# AUTO computes the rigid and the similarity pre-alignment and keeps the scale
+# only when it lowers the mean distance by 10% over rigid.  Measured on
+# re-stroked fish scaled 0.6x-1.6x, each with and without a turn and a bend:
+# after the whole registration every scaled case must end within 10% of what
+# 'SIMILARITY' reaches and every unscaled one within 2% of 'RIGID'.
+
+MODES = ("RIGID", "SIMILARITY", "AUTO")
+
+
+def scaled_destination(fish, scale, turn, bend, seed=7):
+    """The fish stroked again, its tail bent ``bend``°, then scaled and turned about its centre."""
+    strokes, _ = fish
+    centre = strokes.points.mean(0)
+    p = restroked_fish(seed).resampled_points(H / 3)
+    if bend:
+        p = tail_flick(p, np.radians(bend))
+    return scale * (p - centre) @ rot(np.radians(turn)).T + centre + [0.3, -0.2]
+
+
+def registrations(fish, dst):
+    strokes, lattice = fish
+    return {m: register(lattice, strokes.points, dst, prealign=m) for m in MODES}
+
+
+TURNS = [(0, 0), (20, 0), (120, 35), (-90, 30)]
+
+
+@pytest.mark.parametrize("scale", [0.6, 0.8, 1.25, 1.6])
+@pytest.mark.parametrize("turn,bend", TURNS)
+def test_auto_keeps_the_scale_of_a_scaled_destination(fish, scale, turn, bend):
+    r = registrations(fish, scaled_destination(fish, scale, turn, bend))
+    auto, sim, rigid = r["AUTO"], r["SIMILARITY"], r["RIGID"]
+    assert auto.prealign_mode == "SIMILARITY"
+    assert auto.mean_distance <= 1.10 * sim.mean_distance, (auto.mean_distance, sim.mean_distance)
+    # the choice is the measured one: the scale lowered the distance by 10% or more
+    d = auto.prealign_distances
+    assert d["SIMILARITY"] <= (1 - AUTO_SCALE_GAIN) * d["RIGID"]
+    # and its scale is the drawing's (the bend pulls the estimate in by a few %;
+    # the global angle then splits the bent tail's turn with the body's)
+    L = auto.prealign_matrix[:, :2]
+    assert np.isclose(np.sqrt(np.linalg.det(L)), scale, rtol=0.06)
+    if not bend:
+        assert np.isclose(np.degrees(np.arctan2(L[1, 0], L[0, 0])), turn, atol=2.0)
+    # rigid does worse on every scaled case
+    assert rigid.mean_distance > sim.mean_distance
+
+
+@pytest.mark.parametrize("turn,bend", TURNS + [(120, 0)])
+def test_auto_stays_rigid_on_a_destination_of_the_same_size(fish, turn, bend):
+    strokes, _ = fish
+    r = registrations(fish, scaled_destination(fish, 1.0, turn, bend))
+    auto, rigid = r["AUTO"], r["RIGID"]
+    assert auto.prealign_mode == "RIGID"
+    assert auto.mean_distance <= 1.02 * rigid.mean_distance, (auto.mean_distance, rigid.mean_distance)
+    L = auto.prealign_matrix[:, :2]
+    assert np.allclose(L @ L.T, np.eye(2), atol=1e-9)            # no scale at all
+    if bend:
+        # here the scale estimate follows the bend (~0.95) and would end farther
+        assert r["SIMILARITY"].mean_distance > 1.2 * rigid.mean_distance
+    else:
+        # large turns keep working: a 120° turn registers to ~0.36% of the size
+        assert np.isclose(np.degrees(np.arctan2(L[1, 0], L[0, 0])), turn, atol=2.0)
+        assert auto.mean_distance < 0.005 * strokes.size()
+
+
+def test_auto_prealignment_on_points_directly():
+    src = restroked_fish(3).points
+    c = src.mean(0)
+    tight = src @ rot(0.5).T * 0.7 + [1.0, 2.0]
+    M, mode, d = auto_prealignment(src, tight)
+    assert mode == "SIMILARITY" and d["SIMILARITY"] < 1e-6 < d["RIGID"]
+    assert np.abs(src @ M[:, :2].T + M[:, 2] - tight).max() < 1e-6
+    moved = (src - c) @ rot(-2.0).T + c + [0.2, 0.1]
+    M, mode, d = auto_prealignment(src, moved)
+    assert mode == "RIGID" and np.abs(src @ M[:, :2].T + M[:, 2] - moved).max() < 1e-6
+    # a gain of 1 never keeps the scale, a gain of 0 keeps it whenever it is no worse
+    assert auto_prealignment(src, tight, gain=1.0)[1] == "RIGID"
+    with pytest.raises(RegistrationError, match="unknown pre-alignment option"):
+        auto_prealignment(src, tight, n_trails=3)
+
+
+def test_registration_records_the_mode_applied(fish):
+    strokes, lattice = fish
+    dst = scaled_destination(fish, 1.0, 20, 0)
+    for mode in ("NONE", "RIGID", "SIMILARITY"):
+        r = register(lattice, strokes.points, dst, prealign=mode, n_push=0)
+        assert r.prealign_mode == mode and r.prealign_distances == {}
+    r = register(lattice, strokes.points, dst, prealign="AUTO", n_push=0)
+    assert r.prealign_mode == "RIGID" and set(r.prealign_distances) == {"RIGID", "SIMILARITY"}
+
+
+def test_pose_to_pose_defaults_to_auto_on_the_table1_drawing():
+    # The paper's Table 1 drawing (284 strokes) as the operator registers it
+    # (LayerAnimation.register, source and destination resampled at h/2): a
+    # character walking away, drawn again 0.6x smaller and turned 20°, lands
+    # ~2.8x farther with a rigid pre-alignment than with the scale.
+    a = D.table1_drawing()
+    c = a.points.mean(0)
+    model = LayerAnimation.from_key_drawings({1: a, 11: a}, 21, D.TABLE1_CELL)
+    eid = model.embeddings_starting(1)[0][0].id
+    away = D.restroke(a.with_points(0.6 * (a.points - c) @ rot(np.radians(20)).T + c + [0.3, 0.1]), seed=5)
+    same = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5)
+    for dst, kept in ((away, "SIMILARITY"), (same, "RIGID")):
+        auto = model.copy().register(eid, 1, dst)                  # the default
+        ref = model.copy().register(eid, 1, dst, prealign=kept)
+        assert auto.prealign_mode == kept
+        assert auto.mean_distance <= (1.10 if kept == "SIMILARITY" else 1.02) * ref.mean_distance
+        if kept == "SIMILARITY":
+            rigid = model.copy().register(eid, 1, dst, prealign="RIGID")
+            assert rigid.mean_distance > 2 * ref.mean_distance
