@@ -95,6 +95,10 @@ AUTO_SCALE_GAIN = 0.10
 #: Source samples on which 'AUTO' compares the two pre-alignments.
 AUTO_CHECK_POINTS = 512
 
+#: Source samples of :meth:`Registration.estimate_mean_distance` (what an
+#: operator reports): ~1 ms where the exact mean over 19k points takes ~10.
+ESTIMATE_POINTS = 2048
+
 #: Default regularize repetitions N_r (§6 "Vector registration").
 N_REGULARIZE = 10
 
@@ -162,6 +166,7 @@ class Registration:
     _mean_distance: object = field(default=None, repr=False, compare=False)
     prealign_mode: str = "NONE"
     prealign_distances: dict = field(default_factory=dict)
+    _estimate: object = field(default=None, repr=False, compare=False)
 
     @property
     def mean_distance(self):
@@ -173,7 +178,25 @@ class Registration:
             self._mean_distance = float(self._measure())
             self.timings["distance"] = time.perf_counter() - t0
             self._measure = None
+            self._estimate = None
         return self._mean_distance
+
+    def estimate_mean_distance(self, n_samples=ESTIMATE_POINTS):
+        """:attr:`mean_distance` over at most ``n_samples`` evenly spread source points.
+
+        The same measure on every ``N / n_samples``-th registered source
+        point (stroke order), so a tenth of the cost for the Table 1 case;
+        it is :attr:`mean_distance` itself when that was already read or
+        when there are no more points than ``n_samples``.  For reports.
+        """
+        if self._mean_distance is not None:
+            return self._mean_distance
+        if self._estimate is None:
+            return self.mean_distance
+        value = self._estimate(int(n_samples))
+        if value is None:            # no more points than samples: the exact mean
+            return self.mean_distance
+        return float(value)
 
 
 # ---------------------------------------------------------------------------
@@ -1299,8 +1322,15 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         B_all = B if max_points_per_cell is None else bilinear_operator(cell_corners, cell, uv, K)
         return mean_nearest_distance(B_all @ V_final, tree, workers=workers)
 
+    def estimate(n_samples):
+        if len(cell) <= n_samples:
+            return None
+        sub = _strided(len(cell), n_samples)
+        return mean_nearest_distance(bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V_final, tree,
+                                     workers=workers)
+
     return Registration(V=V, prealign_matrix=matrix, timings=timings, _measure=measure,
-                        prealign_mode=mode, prealign_distances=distances)
+                        prealign_mode=mode, prealign_distances=distances, _estimate=estimate)
 
 
 def register(lattice, source_points, destination_points, V_init=None, n_regularize=N_REGULARIZE,

@@ -78,9 +78,11 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
         except TransientError as err:
             return utils.cancel(self, err)
         frames = ", ".join(str(f) for f in sorted(groups))
-        dist = max((r.mean_distance for r in results.values()), default=0.0)
+        # estimated on a sample of the source: the exact mean is another ~10 ms query
+        dist = max((r.estimate_mean_distance() for r in results.values()), default=0.0)
+        scaled = sum(r.prealign_mode == 'SIMILARITY' for r in results.values())
         self.report({'INFO'}, f"Registered {len(results)} embedding(s) onto frame {frames} "
-                              f"(mean distance {dist:.3g})")
+                              f"(mean distance {dist:.3g}" + (f", {scaled} with scale)" if scaled else ")"))
         return {'FINISHED'}
 
     def draw(self, context):

@@ -559,6 +559,20 @@ def test_result_fields_and_timings(fish):
     assert skipped.timings["push"] == 0.0
 
 
+def test_estimated_mean_distance(fish):
+    # The operator's report: the same measure on evenly spread source samples.
+    strokes, lattice = fish
+    src = strokes.resampled_points(H / 3)
+    dst = tail_flick(restroked_fish(7).resampled_points(H / 3), np.radians(35))
+    r = register(lattice, src, dst, prealign="RIGID")
+    est = r.estimate_mean_distance(len(src) // 4)
+    assert "distance" not in r.timings                      # no full query
+    assert np.isclose(est, r.mean_distance, rtol=0.05)
+    assert r.estimate_mean_distance(10 ** 6) == r.mean_distance == r.estimate_mean_distance(10)
+    again = register(lattice, src, dst, prealign="RIGID")
+    assert again.estimate_mean_distance(len(src)) == again.mean_distance   # as many samples: exact
+
+
 # -- degenerate input ------------------------------------------------------------------
 @pytest.mark.parametrize("kwargs, match", [
     (dict(source_points=np.zeros((0, 2))), "no stroke points"),
