@@ -782,6 +782,33 @@ def _rigid_fits_of_samples(xcT, c, spp, Q):
     return A
 
 
+def _similarity_sums(xhT, sx2, Q, yhT, sy2, P, k):
+    """Moment sums of :func:`_fit_from_sums` for the pairs of similarity ICP, unit weights.
+
+    The forward pairs are shared samples x -> Q (T, n, 2), the reverse pairs
+    source partners P (T, m, 2) -> shared destination samples y, counted
+    with weight ``k`` (T,) (1 for a similarity trial, 0 drops them for a
+    rigid one).  ``xhT`` (3, n) and ``yhT`` (3, m) hold x and y with a row
+    of ones, ``sx2`` and ``sy2`` their squared norms: two batched products
+    give every cross sum (the general path, :func:`_pair_sums` twice, needs
+    about fifteen operations per iteration).
+    """
+    n_t = len(Q)
+    S1 = np.matmul(xhT, Q)                                          # (T, 3, 2): sum x q^T, sum q
+    S2 = np.matmul(yhT, P)                                          # (T, 3, 2): sum y p^T, sum p
+    Qf, Pf = Q.reshape(n_t, -1), P.reshape(n_t, -1)
+    k2 = k[:, None]
+    sw = xhT.shape[1] + k * yhT.shape[1]
+    sp = xhT[:2].sum(axis=1)[None, :] + k2 * S2[:, 2]
+    sq = S1[:, 2] + k2 * yhT[:2].sum(axis=1)[None, :]
+    sdot = S1[:, 0, 0] + S1[:, 1, 1] + k * (S2[:, 0, 0] + S2[:, 1, 1])
+    # sum p x y = sum (p_x y_y - p_y y_x): S2 holds y p^T, so its transpose's cross term
+    scross = S1[:, 0, 1] - S1[:, 1, 0] + k * (S2[:, 1, 0] - S2[:, 0, 1])
+    spp = sx2 + k * np.einsum("ti,ti->t", Pf, Pf)
+    sqq = np.einsum("ti,ti->t", Qf, Qf) + k * sy2
+    return sw, sp, sq, sdot, scross, spp, sqq
+
+
 def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_distance, pins):
     """Batched ICP of samples x (n, 2) from affines A (T, 2, 3).
 
@@ -817,24 +844,30 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
         m2 = m1[:, None]
     else:
         n_pairs = float(len(x) + len(y)) if any_sim else float(len(x))
+    # similarity (or mixed) trials with unit weights: sums in two products
+    fast = any_sim and max_distance is None and pins is None
+    if fast:
+        xhT = np.ascontiguousarray(xh.T)
+        yhT = np.ascontiguousarray(_homogeneous(y).T)
+        sx2, sy2 = float(np.sum(x * x)), float(np.sum(y * y))
+        k = sim.astype(np.float64)
     for it in range(iterations + 1):
         X = np.matmul(xh, A.transpose(0, 2, 1))                     # (T, n, 2)
         d, Q = forward(X)
         w = None if max_distance is None else (d <= max_distance).astype(np.float64)
         score = _mean(d, w)
-        if not plain:
+        if not plain and not fast:
             sums = [_pair_sums(x, Q, w, n_t)]
         if any_sim:
             dd, back = backward(A, x, X, y)
             wb = None if max_distance is None else (dd <= max_distance).astype(np.float64)
             both = 0.5 * (score + _mean(dd, wb))
-            rev = _pair_sums(back, y, wb, n_t)
-            if mixed:   # rigid trials: one-way score, no reverse pairs
-                score = np.where(sim, both, score)
-                rev = tuple(r * (m1 if np.ndim(r) == 1 else m2) for r in rev)
-            else:
-                score = both
-            sums.append(rev)
+            score = np.where(sim, both, score) if mixed else both   # rigid trials: one-way score
+            if not fast:
+                rev = _pair_sums(back, y, wb, n_t)
+                if mixed:   # rigid trials: no reverse pairs
+                    rev = tuple(r * (m1 if np.ndim(r) == 1 else m2) for r in rev)
+                sums.append(rev)
         better = score < best
         gain = np.where(np.isfinite(best), best - score, np.inf)
         best_A[better] = A[better]
@@ -844,6 +877,8 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
         if plain:
             A = _rigid_fits_of_samples(xcT, c, spp, Q)
             continue
+        if fast:
+            sums = [_similarity_sums(xhT, sx2, Q, yhT, sy2, back, k)]
         if pins is not None:
             # each pin weighs as much as all the pairs together
             wp = np.multiply.outer(n_pairs, np.ones(len(pins[0])))
