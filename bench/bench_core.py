@@ -72,6 +72,14 @@ def measure(scale, repeat):
     out["paper_registration"] = 1e3 * np.median([r.timings["total"] for r in paper])
     out["prealign"] = median_ms(lambda: register(lat, src.points, dst.points, prealign="RIGID"),
                                 repeat) - out["registration"]
+    out["prealign_auto"] = median_ms(lambda: register(lat, src.points, dst.points, prealign="AUTO"),
+                                     repeat) - out["registration"]
+    # what pose-to-pose runs (LayerAnimation.register: both drawings resampled
+    # at h/2, prealign='AUTO' by default)
+    h = drawings.TABLE1_CELL
+    src_h, dst_h = src.resampled_points(h / 2), dst.resampled_points(h / 2)
+    for mode in ("RIGID", "AUTO"):
+        out[f"pose_{mode}"] = median_ms(lambda: register(lat, src_h, dst_h, prealign=mode), repeat)
     V1 = regs[0].V
     # factorization: the ARAP system of this topology, default constraint
     interp = ARAPInterpolation(lat.triangles, lat.corners, V1, V_rest=lat.corners)
@@ -110,6 +118,9 @@ def main():
         ("regularize, default (3 x 10)", "regularize", None, None),
         ("registration total, default", "registration", 10.22, 10.0),
         ("  + RIGID pre-alignment", "prealign", None, None),
+        ("  + AUTO pre-alignment", "prealign_auto", None, None),
+        ("pose-to-pose call, RIGID (h/2 points)", "pose_RIGID", None, None),
+        ("pose-to-pose call, AUTO (the default)", "pose_AUTO", None, None),
         ("factorization", "factorization", 5.55, 5.5),
         ("solve, 10 frames", "solve10", 0.90, 0.9),
         ("  (direct sparse solve, 10 frames)", "direct10", 0.90, None),

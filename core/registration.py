@@ -45,6 +45,11 @@ Also beyond the paper (§8.2):
   starts are tried on a pixel map of the destination, the best two refined,
   the best one finished on exact pairs: see :func:`prealignment`); it
   samples every source point, not the push's decimation;
+* ``prealign='AUTO'`` (what pose-to-pose uses) — rigid, with the uniform
+  scale kept only when it lowers the mean distance by 10%
+  (:func:`auto_prealignment`); the similarity search runs only when the
+  scale estimated from the rigid fit is more than 2.5% away from 1, so a
+  destination of the same size costs about what 'RIGID' does;
 * ``pins`` — pinned correspondences honoured with a large weight;
 * ``max_distance`` — correspondences farther than this are ignored (outlier
   robustness; the paper uses every correspondence, so the default is ``None``);
@@ -92,7 +97,14 @@ PREALIGN_MODES = ("NONE", "RIGID", "SIMILARITY", "AUTO")
 #: at least this fraction below the rigid one's (see :func:`auto_prealignment`).
 AUTO_SCALE_GAIN = 0.10
 
-#: Source samples on which 'AUTO' compares the two pre-alignments.
+#: 'AUTO' runs the similarity search only when the scale estimated from the
+#: rigid fit is more than this relative distance away from 1.
+AUTO_SCALE_TOLERANCE = 0.025
+
+#: Similarity ICP iterations (exact pairs) of that estimate.
+AUTO_PROBE_ITERATIONS = 3
+
+#: Source samples on which 'AUTO' compares the pre-alignments.
 AUTO_CHECK_POINTS = 512
 
 #: Source samples of :meth:`Registration.estimate_mean_distance` (what an
@@ -814,43 +826,29 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
 
     ``forward(X)`` pairs the moved samples X (T, n, 2) with destination
     points: returns distances (T, n) and partners (T, n, 2).  For
-    'SIMILARITY' trials, ``backward(A, x, X, y)`` pairs destination samples
-    y (m, 2) with source points: returns distances (T, m) in the destination
+    'SIMILARITY', ``backward(A, x, X, y)`` pairs destination samples y
+    (m, 2) with source points: returns distances (T, m) in the destination
     frame and the unmoved source partners (T, m, 2).  Every iteration
     scores the current affines (mean pair distance; for similarity the mean
     of both directions) and fits new ones to the pairs (closed form).  Stops after
     ``iterations`` fits or when no trial's score decreased by more than
     ``tolerance`` (relative).  Returns each trial's best affine and score.
-
-    ``similarity`` is a bool for every trial, or a (T,) bool array: rigid
-    and similarity trials then run in one batch (:func:`auto_prealignment`),
-    each scored and fitted as it would be alone (a rigid trial's fit is the
-    similarity fit with its scale set to 1; its reverse pairs are dropped).
     """
     n_t = len(A)
-    sim = np.broadcast_to(np.asarray(similarity, dtype=bool), (n_t,))
-    any_sim, mixed = bool(sim.any()), bool(sim.any() and not sim.all())
     best_A = A.copy()
     best = np.full(n_t, np.inf)
     xh = _homogeneous(x)
-    plain = not any_sim and max_distance is None and pins is None
+    unweighted = max_distance is None and pins is None
+    plain = not similarity and unweighted
     if plain:
         c = _centroid(x)
         xcT = np.ascontiguousarray(_homogeneous(x - c).T)
         spp = float(np.sum(x * x))
-    if mixed:
-        n_pairs = np.where(sim, float(len(x) + len(y)), float(len(x)))
-        m1 = sim.astype(np.float64)
-        m2 = m1[:, None]
-    else:
-        n_pairs = float(len(x) + len(y)) if any_sim else float(len(x))
-    # similarity (or mixed) trials with unit weights: sums in two products
-    fast = any_sim and max_distance is None and pins is None
+    fast = similarity and unweighted    # similarity sums in two products
     if fast:
         xhT = np.ascontiguousarray(xh.T)
         yhT = np.ascontiguousarray(_homogeneous(y).T)
-        sx2, sy2 = float(np.sum(x * x)), float(np.sum(y * y))
-        k = sim.astype(np.float64)
+        sx2, sy2, ones = float(np.sum(x * x)), float(np.sum(y * y)), np.ones(n_t)
     for it in range(iterations + 1):
         X = np.matmul(xh, A.transpose(0, 2, 1))                     # (T, n, 2)
         d, Q = forward(X)
@@ -858,16 +856,14 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
         score = _mean(d, w)
         if not plain and not fast:
             sums = [_pair_sums(x, Q, w, n_t)]
-        if any_sim:
+        n_pairs = len(x)
+        if similarity:
             dd, back = backward(A, x, X, y)
             wb = None if max_distance is None else (dd <= max_distance).astype(np.float64)
-            both = 0.5 * (score + _mean(dd, wb))
-            score = np.where(sim, both, score) if mixed else both   # rigid trials: one-way score
+            score = 0.5 * (score + _mean(dd, wb))
             if not fast:
-                rev = _pair_sums(back, y, wb, n_t)
-                if mixed:   # rigid trials: no reverse pairs
-                    rev = tuple(r * (m1 if np.ndim(r) == 1 else m2) for r in rev)
-                sums.append(rev)
+                sums.append(_pair_sums(back, y, wb, n_t))
+            n_pairs += len(y)
         better = score < best
         gain = np.where(np.isfinite(best), best - score, np.inf)
         best_A[better] = A[better]
@@ -878,16 +874,14 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
             A = _rigid_fits_of_samples(xcT, c, spp, Q)
             continue
         if fast:
-            sums = [_similarity_sums(xhT, sx2, Q, yhT, sy2, back, k)]
+            A = _rows_affine(*_fit_from_sums(*_similarity_sums(xhT, sx2, Q, yhT, sy2, back, ones),
+                                             similarity=True))
+            continue
         if pins is not None:
             # each pin weighs as much as all the pairs together
-            wp = np.multiply.outer(n_pairs, np.ones(len(pins[0])))
-            sums.append(_pair_sums(pins[0], pins[1], wp, n_t))
+            sums.append(_pair_sums(pins[0], pins[1], np.full(len(pins[0]), float(n_pairs)), n_t))
         total = [sum(parts) for parts in zip(*sums)] if len(sums) > 1 else sums[0]
-        cos, sin, scale, p_star, q_star = _fit_from_sums(*total, similarity=any_sim)
-        if mixed:
-            scale = np.where(sim, scale, 1.0)
-        A = _rows_affine(cos, sin, scale, p_star, q_star)
+        A = _rows_affine(*_fit_from_sums(*total, similarity=similarity))
     return best_A, best
 
 
@@ -968,37 +962,15 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
     """
     if mode not in ("RIGID", "SIMILARITY"):
         raise RegistrationError(f"prealign must be 'RIGID' or 'SIMILARITY' here, not {mode!r}")
-    return _prealign(points, destination, (mode,), n_trials=n_trials, n_samples=n_samples,
-                     n_coarse_iterations=n_coarse_iterations, n_refine_samples=n_refine_samples,
-                     max_iterations=max_iterations, n_finalists=n_finalists,
-                     n_exact_samples=n_exact_samples, n_exact_iterations=n_exact_iterations,
-                     grid_size=grid_size, walk=walk, tolerance=tolerance, max_distance=max_distance,
-                     pins=pins, workers=workers)[0]
-
-
-def _prealign(points, destination, modes, *, n_trials, n_samples, n_coarse_iterations,
-              n_refine_samples, max_iterations, n_finalists, n_exact_samples, n_exact_iterations,
-              grid_size, walk, tolerance, max_distance, pins, workers):
-    """:func:`prealignment` for each of ``modes`` at once; returns (len(modes), 2, 3) affines.
-
-    Each mode gets its own trials, finalists and exact refinement, but all
-    of them share the samples and pixel maps and run in the same batched ICP
-    calls (an ICP iteration costs about the same for 13 or 26 trials), so
-    ``('RIGID', 'SIMILARITY')`` costs little more than 'SIMILARITY' alone.
-    """
+    similarity = mode == "SIMILARITY"
     tree = _as_tree(destination)
     dst = tree.data
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         raise RegistrationError("the source has no points to align")
-    sims = np.array([m == "SIMILARITY" for m in modes])
-    any_sim = bool(sims.any())
     o = _centroid(dst)  # numerical origin
     dst_c = dst - o
-    pin_pairs = None
-    if pins is not None and len(pins[0]):
-        pin_pairs = (np.asarray(pins[0], float).reshape(-1, 2) - o,
-                     np.asarray(pins[1], float).reshape(-1, 2) - o)
+    pin_pairs = _shifted_pins(pins, o)
 
     xs = pts[_strided(len(pts), n_samples)] - o
     ys = dst_c[_strided(len(dst_c), n_samples)]
@@ -1006,15 +978,15 @@ def _prealign(points, destination, modes, *, n_trials, n_samples, n_coarse_itera
     yr = dst_c[_strided(len(dst_c), n_refine_samples)]
     c_s, c_d, c_r = _centroid(xs), _centroid(ys), _centroid(xr)
     s0 = 1.0
-    if any_sim:
+    if similarity:
         rs = np.sqrt(np.mean((xs[:, 0] - c_s[0]) ** 2 + (xs[:, 1] - c_s[1]) ** 2))
         rd = np.sqrt(np.mean((ys[:, 0] - c_d[0]) ** 2 + (ys[:, 1] - c_d[1]) ** 2))
         s0 = rd / rs if rs > 0 and rd > 0 else 1.0
 
     # The destination map covers a disc about its centroid holding both
-    # drawings, wherever a trial turns (and scales) the source.
+    # drawings, wherever a trial turns the source.
     r_src, r_dst = _max_radius(xr, c_r), _max_radius(dst_c, c_d)
-    half = 1.1 * max(r_dst, s0 * r_src if any_sim else r_src, r_src if not sims.all() else 0.0)
+    half = 1.1 * max(r_dst, s0 * r_src)
     dmap = _NearestMap(dst_c, c_d, half if half > 0 else 1.0, grid_size)
 
     def forward_map(walk):
@@ -1023,12 +995,12 @@ def _prealign(points, destination, modes, *, n_trials, n_samples, n_coarse_itera
             return _distances(X, Q), Q
         return forward
 
-    if any_sim:
+    if similarity:
         half_s = 1.1 * max(r_src, r_dst / s0)
         smap = _NearestMap(xr, c_r, half_s if half_s > 0 else 1.0, grid_size)
 
     def back_map(walk):
-        if not any_sim:
+        if not similarity:
             return None
 
         def backward(A, x, X, y):
@@ -1041,35 +1013,35 @@ def _prealign(points, destination, modes, *, n_trials, n_samples, n_coarse_itera
 
     theta = 2 * np.pi * np.arange(n_trials) / max(n_trials, 1)
     n_t = len(theta) + 1
-    cos = np.tile(np.concatenate([[1.0], np.cos(theta)]), len(modes))
-    sin = np.tile(np.concatenate([[0.0], np.sin(theta)]), len(modes))
-    scale = np.concatenate([np.concatenate([[1.0], np.full(len(theta), s0 if sim else 1.0)]) for sim in sims])
-    p_star = np.tile(c_s, (n_t * len(modes), 1))
-    q_star = np.tile(np.concatenate([c_s[None], np.tile(c_d, (len(theta), 1))]), (len(modes), 1))
-    A0 = _rows_affine(cos, sin, scale, p_star, q_star)       # trial 0 of each mode: the source as it is
-    group = np.repeat(np.arange(len(modes)), n_t)
-    common = dict(max_distance=max_distance, pins=pin_pairs)
-    A, score = _icp(A0, xs, ys, forward_map(0), back_map(0), n_coarse_iterations, tolerance,
-                    similarity=sims[group], **common)
-    # the finalists of each mode (scores of different modes do not compare)
-    k = max(int(n_finalists), 1)
-    keep = np.concatenate([g * n_t + np.argsort(score[g * n_t:(g + 1) * n_t], kind="stable")[:k]
-                           for g in range(len(modes))])
-    group = group[keep]
-    A, score = _icp(A[keep], xr, yr, forward_map(walk), back_map(walk), max_iterations, tolerance,
-                    similarity=sims[group], **common)
-    best = np.array([np.flatnonzero(group == g)[int(np.argmin(score[group == g]))] for g in range(len(modes))])
-    return _exact_stage(A[best], pts, o, dst_c, tree, sims, n_exact_samples, n_exact_iterations,
+    cos = np.concatenate([[1.0], np.cos(theta)])
+    sin = np.concatenate([[0.0], np.sin(theta)])
+    scale = np.concatenate([[1.0], np.full(len(theta), s0)])
+    p_star = np.tile(c_s, (n_t, 1))
+    q_star = np.concatenate([c_s[None], np.tile(c_d, (len(theta), 1))])
+    A0 = _rows_affine(cos, sin, scale, p_star, q_star)       # trial 0: the source as it is
+    common = dict(similarity=similarity, max_distance=max_distance, pins=pin_pairs)
+    A, score = _icp(A0, xs, ys, forward_map(0), back_map(0), n_coarse_iterations, tolerance, **common)
+    keep = np.argsort(score, kind="stable")[:max(int(n_finalists), 1)]
+    A, score = _icp(A[keep], xr, yr, forward_map(walk), back_map(walk), max_iterations, tolerance, **common)
+    best = int(np.argmin(score))
+    return _exact_stage(A[best], pts, o, dst_c, tree, similarity, n_exact_samples, n_exact_iterations,
                         tolerance, max_distance, pin_pairs, workers)
+
+
+def _shifted_pins(pins, o):
+    """Pin pairs ((P, 2), (P, 2)) moved by ``-o`` (the shifted frame), or None."""
+    if pins is None or not len(pins[0]):
+        return None
+    return (np.asarray(pins[0], float).reshape(-1, 2) - o, np.asarray(pins[1], float).reshape(-1, 2) - o)
 
 
 def _exact_stage(A, pts, o, dst_c, tree, similarity, n_samples, iterations, tolerance, max_distance,
                  pins, workers):
-    """Stage 3 of :func:`prealignment`: ICP on exact pairs (tree queries) from affines A (T, 2, 3).
+    """Stage 3 of :func:`prealignment`: ICP on exact pairs (tree queries) from one affine A (2, 3).
 
-    Everything is in the frame shifted by ``o`` (the destination centroid);
-    ``similarity`` is a bool or (T,) bools as in :func:`_icp`.  Returns the
-    (T, 2, 3) affines back in the original frame.
+    Everything is in the frame shifted by ``o`` (the destination centroid:
+    ``A``, ``dst_c``, ``pins``); ``pts`` and ``tree`` are not shifted.
+    Returns the (2, 3) affine back in the original frame.
     """
     xe = pts[_strided(len(pts), n_samples)] - o
     ye = dst_c[_strided(len(dst_c), n_samples)]
@@ -1078,40 +1050,50 @@ def _exact_stage(A, pts, o, dst_c, tree, similarity, n_samples, iterations, tole
         d, nn = tree.query(X.reshape(-1, 2) + o, workers=workers)
         return d.reshape(X.shape[:2]), np.take(dst_c, nn, axis=0).reshape(X.shape)
 
-    sim = np.broadcast_to(np.asarray(similarity, dtype=bool), (len(A),))
-
     def back_tree(A, x, X, y):
-        dd = np.zeros((len(A), len(y)))
-        P = np.zeros((len(A), len(y), 2))
-        for t in np.flatnonzero(sim):  # over the (one or two) trials, not points
-            dd[t], nearest = cKDTree(X[t]).query(y, workers=workers)
-            P[t] = x[nearest]
-        return dd, P
+        dd, nearest = cKDTree(X[0]).query(y, workers=workers)     # one trial
+        return dd[None], x[nearest][None]
 
-    A, _ = _icp(A, xe, ye, forward_tree, back_tree if sim.any() else None, iterations, tolerance,
-                similarity=sim, max_distance=max_distance, pins=pins)
+    A, _ = _icp(np.asarray(A, dtype=np.float64).reshape(1, 2, 3), xe, ye, forward_tree,
+                back_tree if similarity else None, iterations, tolerance, similarity=similarity,
+                max_distance=max_distance, pins=pins)
+    A = A[0]
     # Back from the shifted frame: x -> L (x - o) + t + o.
     out = A.copy()
-    out[:, :, 2] = A[:, :, 2] + o - np.matmul(A[:, :, :2], o)
+    out[:, 2] = A[:, 2] + o - A[:, :2] @ o
     return out
 
 
-def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, n_check_samples=AUTO_CHECK_POINTS,
-                      max_distance=None, pins=None, workers=1, **options):
+def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, scale_tolerance=AUTO_SCALE_TOLERANCE,
+                      n_check_samples=AUTO_CHECK_POINTS, max_distance=None, pins=None, workers=1, **options):
     """Rigid or similarity pre-alignment, whichever fits (beyond the paper, §8.2).
 
     A destination drawn at another size (a character walking away) is
     matched far better with the scale: on re-stroked fish scaled 0.6-1.6x
-    the rigid pre-alignment ends, after the local phases, 1.1-2.4x farther
+    the rigid pre-alignment ends, after the local phases, 1.1-2.8x farther
     than the similarity one.  On a destination of the same size the scale
     estimate only follows the drawing's bends and roughness (0.95 for a
-    bent tail), and keeping it ends up to 1.5x farther than rigid.  So both
-    are computed (one batched search, see :func:`_prealign`) and the scale
-    is kept only when it lowers the mean distance from ``n_check_samples``
-    evenly spread source points to their nearest destination points by at
-    least ``gain`` (10%) relative to the rigid fit; else the rigid fit.
-    That is one-way, like :attr:`Registration.mean_distance`: shrinking the
-    source lowers it a little by itself, which the margin absorbs.
+    bent tail), and keeping it ends up to 1.5x farther than rigid.  So:
+
+    1. the rigid pre-alignment (:func:`prealignment`, 'RIGID');
+    2. the scale estimated from it: :data:`AUTO_PROBE_ITERATIONS` symmetric
+       similarity ICP iterations on exact pairs, started from the rigid fit
+       (the *probe*, itself a similarity candidate);
+    3. only when that estimate is more than ``scale_tolerance`` (2.5%) away
+       from 1, the whole similarity search (:func:`prealignment`,
+       'SIMILARITY': a rigid fit in the wrong place or turned wrongly — the
+       source laid into part of a larger destination — does not lead the
+       probe to the right scale, but it does move it far from 1: at least
+       5% on every scaled case measured, at most 3% on unscaled ones);
+    4. the scale is kept only when the similarity candidate (the search's
+       when it ran, else the probe) lowers the mean distance from ``n_check_samples`` evenly spread source
+       points to their nearest destination points by at least ``gain``
+       (10%) relative to the rigid fit; else the rigid fit.  The distance
+       is one-way, like :attr:`Registration.mean_distance`: shrinking the
+       source lowers it a little by itself, which the margin absorbs.
+
+    A destination at the same size then costs the rigid pre-alignment and
+    ~1 ms more; a scaled one also the similarity search.
 
     Parameters
     ----------
@@ -1120,6 +1102,9 @@ def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, n_check_samp
     destination : cKDTree or (M, 2) array_like
     gain : float
         Relative decrease of the mean distance the scale must bring.
+    scale_tolerance : float
+        Relative distance of the probe's scale to 1 under which the
+        similarity search is skipped.
     n_check_samples : int
         Source samples of the comparison (exact tree queries).
     max_distance, pins, workers, **options
@@ -1132,28 +1117,43 @@ def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, n_check_samp
     mode : str
         'RIGID' or 'SIMILARITY'.
     distances : dict of str -> float
-        The mean distance after each candidate.
+        The mean distance after the rigid fit and after the similarity
+        candidate (the search's when it ran, else the probe's).
     """
-    kwargs = dict(n_trials=PREALIGN_TRIALS, n_samples=128, n_coarse_iterations=10, n_refine_samples=256,
-                  max_iterations=10, n_finalists=2, n_exact_samples=128, n_exact_iterations=4, grid_size=80,
-                  walk=2, tolerance=1e-3)
-    unknown = set(options) - set(kwargs)
+    unknown = set(options) - _PREALIGN_OPTIONS
     if unknown:
         raise RegistrationError(f"unknown pre-alignment option(s): {', '.join(sorted(unknown))}")
-    kwargs.update(options)
     tree = _as_tree(destination)
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    both = _prealign(pts, tree, ("RIGID", "SIMILARITY"), max_distance=max_distance, pins=pins,
-                     workers=workers, **kwargs)
+    common = dict(max_distance=max_distance, pins=pins, workers=workers, **options)
+    rigid = prealignment(pts, tree, "RIGID", **common)
+    o = _centroid(tree.data)
+    shifted = rigid.copy()
+    shifted[:, 2] = rigid[:, 2] + rigid[:, :2] @ o - o
+    probe = _exact_stage(shifted, pts, o, tree.data - o, tree, True, options.get("n_exact_samples", 128),
+                         AUTO_PROBE_ITERATIONS, options.get("tolerance", 1e-3), max_distance,
+                         _shifted_pins(pins, o), workers)
+    similar = probe
+    scale = np.sqrt(abs(np.linalg.det(probe[:, :2])))
+    if not (abs(scale - 1.0) <= scale_tolerance):
+        # the search, not the probe: the probe may have found a one-way
+        # distance lower by shrinking into part of the destination
+        similar = prealignment(pts, tree, "SIMILARITY", **common)
     x = pts[_strided(len(pts), n_check_samples)]
-    X = np.matmul(_homogeneous(x), both.transpose(0, 2, 1))              # (2, n, 2)
+    X = np.matmul(_homogeneous(x), np.stack([rigid, similar]).transpose(0, 2, 1))     # (2, n, 2)
     d, _ = tree.query(X.reshape(-1, 2), workers=workers)
     d = d.reshape(2, -1)
-    w = None if max_distance is None else (d <= max_distance).astype(np.float64)
-    d_rigid, d_sim = (float(v) for v in _mean(d, w))
+    d_rigid, d_sim = (float(v) for v in _mean(d, None if max_distance is None
+                                              else (d <= max_distance).astype(np.float64)))
     keep_scale = d_sim <= (1.0 - float(gain)) * d_rigid
-    mode = "SIMILARITY" if keep_scale else "RIGID"
-    return both[1 if keep_scale else 0], mode, {"RIGID": d_rigid, "SIMILARITY": d_sim}
+    return (similar if keep_scale else rigid), ("SIMILARITY" if keep_scale else "RIGID"), \
+        {"RIGID": d_rigid, "SIMILARITY": d_sim}
+
+
+#: Keyword options of :func:`prealignment` that :func:`auto_prealignment` passes on.
+_PREALIGN_OPTIONS = frozenset(("n_trials", "n_samples", "n_coarse_iterations", "n_refine_samples",
+                               "max_iterations", "n_finalists", "n_exact_samples", "n_exact_iterations",
+                               "grid_size", "walk", "tolerance"))
 
 
 def _mean(d, w):

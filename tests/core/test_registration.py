@@ -716,6 +716,22 @@ def test_auto_prealignment_on_points_directly():
         auto_prealignment(src, tight, n_trails=3)
 
 
+def test_auto_searches_for_a_scale_only_when_the_rigid_fit_suggests_one(fish, monkeypatch):
+    # The scale estimated from the rigid fit (a few similarity ICP steps)
+    # decides whether the whole similarity search runs at all.
+    strokes, _ = fish
+    calls = []
+    search = reg.prealignment
+    monkeypatch.setattr(reg, "prealignment", lambda *a, **k: calls.append(a[2]) or search(*a, **k))
+    src = strokes.points
+    for scale, turn, bend, searched in ((1.0, 20, 0, False), (1.0, 120, 0, False), (0.8, 20, 0, True),
+                                        (1.25, 120, 35, True)):
+        calls.clear()
+        _, mode, _ = auto_prealignment(src, scaled_destination(fish, scale, turn, bend))
+        assert calls == (["RIGID", "SIMILARITY"] if searched else ["RIGID"]), (scale, turn, bend)
+        assert mode == ("SIMILARITY" if scale != 1.0 else "RIGID")
+
+
 def test_registration_records_the_mode_applied(fish):
     strokes, lattice = fish
     dst = scaled_destination(fish, 1.0, 20, 0)
