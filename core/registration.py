@@ -1145,7 +1145,7 @@ def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, scale_tolera
     d = d.reshape(2, -1)
     d_rigid, d_sim = (float(v) for v in _mean(d, None if max_distance is None
                                               else (d <= max_distance).astype(np.float64)))
-    keep_scale = d_sim <= (1.0 - float(gain)) * d_rigid
+    keep_scale = d_sim <= (1.0 - float(gain)) * d_rigid and d_sim < d_rigid   # (both 0: rigid)
     return (similar if keep_scale else rigid), ("SIMILARITY" if keep_scale else "RIGID"), \
         {"RIGID": d_rigid, "SIMILARITY": d_sim}
 

@@ -628,10 +628,12 @@ def test_destination_tree_must_match_points(fish):
 def test_single_point_source_and_destination():
     # One stroke point, one destination point: a pure translation, no crash.
     lattice = Lattice.from_points(np.array([[0.05, 0.05]]), np.zeros((0, 2), np.int64), H)
-    r = register(lattice, np.array([[0.05, 0.05]]), np.array([[0.08, 0.06]]), prealign="RIGID")
-    assert np.all(np.isfinite(r.V))
-    assert np.allclose(positions(lattice, np.array([[0.05, 0.05]]), r.V), [[0.08, 0.06]], atol=1e-9)
-    assert r.mean_distance < 1e-9
+    for mode in ("RIGID", "AUTO"):
+        r = register(lattice, np.array([[0.05, 0.05]]), np.array([[0.08, 0.06]]), prealign=mode)
+        assert np.all(np.isfinite(r.V))
+        assert np.allclose(positions(lattice, np.array([[0.05, 0.05]]), r.V), [[0.08, 0.06]], atol=1e-9)
+        assert r.mean_distance < 1e-9
+        assert r.prealign_mode == "RIGID"      # AUTO: a scale that gains nothing is not kept
 
 
 # -- automatic pre-alignment (prealign='AUTO') ----------------------------------------
