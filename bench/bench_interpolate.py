@@ -18,7 +18,9 @@ file; medians of :data:`RUNS` runs (after one warm-up), printed in ms:
 
 Then the two ratios the issue asks for — animate + register over the
 built-in's whole run (target <= 2), our per-frame bake over the built-in's
-per-frame time — and the machine.
+per-frame time — the like-for-like one (animate + register + bake of the 9
+inbetweens: the built-in's run writes them all), and the machine with its
+load average (other work on a 2-core machine slows both sides, unequally).
 
 Run: ``.venv/py3.13-bpy5.3.0/bin/python bench/bench_interpolate.py`` (and
 with ``.venv/py3.11-bpy5.0.1/bin/python``).
@@ -120,6 +122,8 @@ def machine():
     except OSError:
         pass
     extra = f", OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']}" if os.environ.get("OPENBLAS_CORETYPE") else ""
+    if hasattr(os, "getloadavg"):   # other work on the machine shows in both columns, not equally
+        extra += ", load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
     return (f"{cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, "
             f"bpy {bpy.app.version_string}, numpy {np.__version__}, scipy {scipy.__version__}{extra}")
 
@@ -158,6 +162,7 @@ def main():
             add("register", t_reg)
             add("animate + register", t_anim + t_reg)
             add("bake", t_bake)
+            add("animate + register + bake (every inbetween written)", t_anim + t_reg + t_bake)
             fk, enc, assign, refresh = (parts.times[k] for k in
                                         ("from_key_drawings", "model_form", "write_entry", "refresh_entry"))
             add("animate: engine (from_key_drawings)", fk[0])
@@ -189,6 +194,10 @@ def main():
     print(f"ratio animate + register / built-in whole run: {ratio:.2f} (target <= 2)")
     print(f"ratio our per-frame bake / built-in per frame: {per_frame:.2f} "
           f"({med['bake'] / n_inbetweens:.3f} ms against {builtin / n_inbetweens:.3f} ms)")
+    # the built-in's run writes all 9 drawings; ours shows one frame until a
+    # bake or the frame changes: the like-for-like whole run adds the bake
+    print(f"ratio animate + register + bake / built-in whole run: "
+          f"{med['animate + register + bake (every inbetween written)'] / builtin:.2f}")
 
 
 if __name__ == "__main__":
