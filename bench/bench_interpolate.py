@@ -130,6 +130,8 @@ def machine():
 
 def main():
     package.register()
+    modes = [m.identifier for m in
+             bpy.ops.transient.register.get_rna_type().properties["prealign"].enum_items if m.identifier != "NONE"]
     a, b = keys()
     n_inbetweens = KEY_B - KEY_A - 1
     rows = {}
@@ -172,7 +174,7 @@ def main():
             add("register: store encode (model_form)", enc[1])
             add("register: ID-property assign", assign[1])
             add("register: first refresh", refresh[1])
-        for mode in ("RIGID", "SIMILARITY", "AUTO"):
+        for mode in modes:
             obj = fresh_scene(a, b)
             bpy.ops.transient.animate_layer(cell_size=D.TABLE1_CELL)
             t, res = timed(lambda: bpy.ops.transient.register(prealign=mode))
