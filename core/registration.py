@@ -70,7 +70,10 @@ regularize repetitions 1.1); the paper's single push on every point ~9.8 ms
 (push 7.2, of which the cKDTree query ~5).  The pose-to-pose operator's call
 (:meth:`LayerAnimation.register`: source and destination resampled at h/2,
 19k and 18k points, ``prealign='RIGID'``) ~13 ms, of which the pre-alignment
-~3.3 ms.  Choices behind these numbers: the destination tree is built
+~3.3 ms; with its default ``prealign='AUTO'`` on a destination of the same
+size ~2-3 ms more (the scale probe and the comparison: 17.5 against 21.0 ms
+measured side by side on a loaded machine), on a scaled one also the
+similarity search (~10 ms).  Choices behind these numbers: the destination tree is built
 unbalanced with loose nodes (twice as fast to build, and its queries were
 faster, not slower); queries run on one thread (with ``workers=-1`` an 11k
 query was no faster and small queries paid ~3 ms of thread start-up); a
