@@ -138,6 +138,9 @@ N_PUSH = 3
 #: Default per-cell source decimation of the push (see :func:`decimate_per_cell`).
 MAX_POINTS_PER_CELL = 4
 
+#: Points per leaf of the destination tree (see :func:`destination_tree_for`).
+TREE_LEAF_SIZE = 32
+
 
 @dataclass
 class Registration:
@@ -258,14 +261,16 @@ def destination_tree_for(destination_points):
     """A :class:`cKDTree` of (M, 2) destination points, built for speed.
 
     ``balanced_tree=False, compact_nodes=False`` builds about twice as fast as
-    the defaults for stroke points with no measurable cost on queries.  Build
-    it once and pass it as ``destination_tree`` to reuse it across calls
-    (continuous registration while the user drags).
+    the defaults for stroke points with no measurable cost on queries, and
+    leaves of :data:`TREE_LEAF_SIZE` points instead of 16 another ~10%
+    (18k points: ~2.7 instead of ~3.0 ms; queries of registered points
+    ~4% faster).  Build it once and pass it as ``destination_tree`` to reuse
+    it across calls (continuous registration while the user drags).
     """
     pts = np.ascontiguousarray(destination_points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         raise RegistrationError("the destination has no stroke points: select destination strokes")
-    return cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    return cKDTree(pts, leafsize=TREE_LEAF_SIZE, balanced_tree=False, compact_nodes=False)
 
 
 def mean_nearest_distance(points, tree_or_points, workers=1):
