@@ -73,8 +73,8 @@ regularize repetitions 1.1); the paper's single push on every point ~9.8 ms
 ~3.3 ms; with its default ``prealign='AUTO'`` on a destination of the same
 size ~2-3 ms more (the scale probe and the comparison: 17.5 against 21.0 ms
 measured side by side on a loaded machine), on a scaled one also the
-similarity search (~10 ms).  Choices behind these numbers: the destination tree is built
-unbalanced with loose nodes (twice as fast to build, and its queries were
+similarity search (~10 ms).  Choices behind these numbers: the destination
+tree is built unbalanced with loose nodes (twice as fast to build, and its queries were
 faster, not slower); queries run on one thread (with ``workers=-1`` an 11k
 query was no faster and small queries paid ~3 ms of thread start-up); a
 regularize repetition is two sparse products of one complex column
@@ -802,30 +802,28 @@ def _rigid_fits_of_samples(xcT, c, spp, Q):
     return A
 
 
-def _similarity_sums(xhT, sx2, Q, yhT, sy2, P, k):
+def _similarity_sums(xhT, sx2, Q, yhT, sy2, P):
     """Moment sums of :func:`_fit_from_sums` for the pairs of similarity ICP, unit weights.
 
     The forward pairs are shared samples x -> Q (T, n, 2), the reverse pairs
-    source partners P (T, m, 2) -> shared destination samples y, counted
-    with weight ``k`` (T,) (1 for a similarity trial, 0 drops them for a
-    rigid one).  ``xhT`` (3, n) and ``yhT`` (3, m) hold x and y with a row
-    of ones, ``sx2`` and ``sy2`` their squared norms: two batched products
-    give every cross sum (the general path, :func:`_pair_sums` twice, needs
-    about fifteen operations per iteration).
+    source partners P (T, m, 2) -> shared destination samples y.  ``xhT``
+    (3, n) and ``yhT`` (3, m) hold x and y with a row of ones, ``sx2`` and
+    ``sy2`` their squared norms: two batched products give every cross sum
+    (the general path, :func:`_pair_sums` twice then adding, takes about
+    fifteen numpy calls an iteration).
     """
     n_t = len(Q)
     S1 = np.matmul(xhT, Q)                                          # (T, 3, 2): sum x q^T, sum q
     S2 = np.matmul(yhT, P)                                          # (T, 3, 2): sum y p^T, sum p
     Qf, Pf = Q.reshape(n_t, -1), P.reshape(n_t, -1)
-    k2 = k[:, None]
-    sw = xhT.shape[1] + k * yhT.shape[1]
-    sp = xhT[:2].sum(axis=1)[None, :] + k2 * S2[:, 2]
-    sq = S1[:, 2] + k2 * yhT[:2].sum(axis=1)[None, :]
-    sdot = S1[:, 0, 0] + S1[:, 1, 1] + k * (S2[:, 0, 0] + S2[:, 1, 1])
+    sw = np.full(n_t, float(xhT.shape[1] + yhT.shape[1]))
+    sp = xhT[:2].sum(axis=1)[None, :] + S2[:, 2]
+    sq = S1[:, 2] + yhT[:2].sum(axis=1)[None, :]
+    sdot = S1[:, 0, 0] + S1[:, 1, 1] + S2[:, 0, 0] + S2[:, 1, 1]
     # sum p x y = sum (p_x y_y - p_y y_x): S2 holds y p^T, so its transpose's cross term
-    scross = S1[:, 0, 1] - S1[:, 1, 0] + k * (S2[:, 1, 0] - S2[:, 0, 1])
-    spp = sx2 + k * np.einsum("ti,ti->t", Pf, Pf)
-    sqq = np.einsum("ti,ti->t", Qf, Qf) + k * sy2
+    scross = S1[:, 0, 1] - S1[:, 1, 0] + S2[:, 1, 0] - S2[:, 0, 1]
+    spp = sx2 + np.einsum("ti,ti->t", Pf, Pf)
+    sqq = np.einsum("ti,ti->t", Qf, Qf) + sy2
     return sw, sp, sq, sdot, scross, spp, sqq
 
 
@@ -856,7 +854,7 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
     if fast:
         xhT = np.ascontiguousarray(xh.T)
         yhT = np.ascontiguousarray(_homogeneous(y).T)
-        sx2, sy2, ones = float(np.sum(x * x)), float(np.sum(y * y)), np.ones(n_t)
+        sx2, sy2 = float(np.sum(x * x)), float(np.sum(y * y))
     for it in range(iterations + 1):
         X = np.matmul(xh, A.transpose(0, 2, 1))                     # (T, n, 2)
         d, Q = forward(X)
@@ -882,7 +880,7 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
             A = _rigid_fits_of_samples(xcT, c, spp, Q)
             continue
         if fast:
-            A = _rows_affine(*_fit_from_sums(*_similarity_sums(xhT, sx2, Q, yhT, sy2, back, ones),
+            A = _rows_affine(*_fit_from_sums(*_similarity_sums(xhT, sx2, Q, yhT, sy2, back),
                                              similarity=True))
             continue
         if pins is not None:
@@ -1094,14 +1092,16 @@ def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, scale_tolera
        probe to the right scale, but it does move it far from 1: at least
        5% on every scaled case measured, at most 3% on unscaled ones);
     4. the scale is kept only when the similarity candidate (the search's
-       when it ran, else the probe) lowers the mean distance from ``n_check_samples`` evenly spread source
-       points to their nearest destination points by at least ``gain``
-       (10%) relative to the rigid fit; else the rigid fit.  The distance
-       is one-way, like :attr:`Registration.mean_distance`: shrinking the
-       source lowers it a little by itself, which the margin absorbs.
+       when it ran, else the probe) lowers the mean distance from
+       ``n_check_samples`` evenly spread source points to their nearest
+       destination points by at least ``gain`` (10%) relative to the rigid
+       fit; else the rigid fit.  The distance is one-way, like
+       :attr:`Registration.mean_distance`: shrinking the source lowers it a
+       little by itself, which the margin absorbs.
 
     A destination at the same size then costs the rigid pre-alignment and
-    ~1 ms more; a scaled one also the similarity search.
+    ~1-2 ms more (the probe and the comparison); a scaled one also the
+    similarity search.
 
     Parameters
     ----------

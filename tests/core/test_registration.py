@@ -166,17 +166,15 @@ def test_rigid_fits_of_shared_samples_match_the_general_fit():
 
 
 def test_similarity_sums_match_the_general_sums():
-    # The fast path of similarity ICP: forward and reverse pair sums in two
-    # products, the reverse pairs weighted per trial (0 for a rigid trial).
+    # The fast path of similarity ICP: forward and reverse pair sums in two products.
     rng = np.random.default_rng(24)
     x, y = rng.normal(size=(50, 2)) + [2.0, 1.0], rng.normal(size=(40, 2))
     Q, P = rng.normal(size=(5, 50, 2)), rng.normal(size=(5, 40, 2))
-    k = np.array([1.0, 0.0, 1.0, 1.0, 0.0])
     fast = reg._similarity_sums(np.ascontiguousarray(reg._homogeneous(x).T), float(np.sum(x * x)), Q,
-                                np.ascontiguousarray(reg._homogeneous(y).T), float(np.sum(y * y)), P, k)
+                                np.ascontiguousarray(reg._homogeneous(y).T), float(np.sum(y * y)), P)
     fwd, rev = reg._pair_sums(x, Q, None, 5), reg._pair_sums(P, y, None, 5)
     for got, f, r in zip(fast, fwd, rev):
-        np.testing.assert_allclose(got, f + (k if np.ndim(r) == 1 else k[:, None]) * r, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(got, f + r, rtol=1e-13, atol=1e-12)
 
 
 def test_strided_samples():
