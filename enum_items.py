@@ -13,7 +13,13 @@ _PREALIGN = {
     "NONE": ("None", "Local registration only (as in the paper)"),
     "RIGID": ("Rigid", "Global rigid alignment before the local registration"),
     "SIMILARITY": ("Similarity", "Global rigid alignment with uniform scale before the local registration"),
+    "AUTO": ("Auto", "Rigid, or with uniform scale when the scale lowers the mean distance by 10% or more "
+                     "(a destination drawn at another size)"),
 }
+#: What the Pre-alignment options say when the mouse rests on them.
+PREALIGN_DESCRIPTION = ("Global alignment before the local registration. Auto (the default) tries "
+                        "rigid and with uniform scale and keeps the scale only when it lowers the "
+                        "mean distance by 10% or more")
 _SPACING = {
     "LINEAR": ("Linear", "Even spacing"),
     "EASE_IN": ("Ease In", "Slow out of the start key, accelerating"),

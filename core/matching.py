@@ -26,7 +26,7 @@ __all__ = ["Matching"]
 class Matching:
     """Registration and tracing of :class:`~.animation.LayerAnimation`."""
 
-    def register(self, eid, frame, destination, n_regularize=10, prealign="RIGID",
+    def register(self, eid, frame, destination, n_regularize=10, prealign="AUTO",
                  copy="DESTINATION", spacing=None):
         """Pose-to-pose (§4.2): register the strokes of the key of ``eid`` at
         ``frame`` onto ``destination`` (Strokes of the next key drawing).
@@ -38,7 +38,7 @@ class Matching:
         """
         return self.register_many([eid], frame, destination, n_regularize, prealign, copy, spacing)[eid]
 
-    def register_many(self, eids, frame, destination, n_regularize=10, prealign="RIGID",
+    def register_many(self, eids, frame, destination, n_regularize=10, prealign="AUTO",
                       copy="DESTINATION", spacing=None):
         """Register several embeddings keyed at ``frame`` onto one destination.
 

@@ -45,6 +45,11 @@ Also beyond the paper (§8.2):
   starts are tried on a pixel map of the destination, the best two refined,
   the best one finished on exact pairs: see :func:`prealignment`); it
   samples every source point, not the push's decimation;
+* ``prealign='AUTO'`` (what pose-to-pose uses) — rigid, with the uniform
+  scale kept only when it lowers the mean distance by 10%
+  (:func:`auto_prealignment`); the similarity search runs only when the
+  scale estimated from the rigid fit is more than 2.5% away from 1, so a
+  destination of the same size costs about what 'RIGID' does;
 * ``pins`` — pinned correspondences honoured with a large weight;
 * ``max_distance`` — correspondences farther than this are ignored (outlier
   robustness; the paper uses every correspondence, so the default is ``None``);
@@ -56,6 +61,10 @@ grouped by cell with :func:`numpy.bincount`, never a Python loop over cells.
 The algorithm works on arrays (``cell_corners`` (C, 4), rest corners (K, 2),
 the source points' cell (N,) and bilinear ``uv`` (N, 2)) through
 :func:`register_arrays`; :func:`register` is the same on a ``Lattice``.
+
+Pre-alignment ``'AUTO'`` (the operator's default) is rigid, keeping a
+uniform scale only when it lowers the mean distance by 10% or more
+(:func:`auto_prealignment`).
 
 Performance: ``bench/bench_core.py`` times the Table 1 case (the numbers
 and the command are in ``docs/performance.md``).  Choices behind them: the
@@ -81,7 +90,25 @@ from .errors import RegistrationError
 from .validate import finite_points
 
 #: Global pre-alignment modes (beyond the paper, §8.2).
-PREALIGN_MODES = ("NONE", "RIGID", "SIMILARITY")
+PREALIGN_MODES = ("NONE", "RIGID", "SIMILARITY", "AUTO")
+
+#: 'AUTO' keeps the similarity pre-alignment only when its mean distance is
+#: at least this fraction below the rigid one's (see :func:`auto_prealignment`).
+AUTO_SCALE_GAIN = 0.10
+
+#: 'AUTO' runs the similarity search only when the scale estimated from the
+#: rigid fit is more than this relative distance away from 1.
+AUTO_SCALE_TOLERANCE = 0.025
+
+#: Similarity ICP iterations (exact pairs) of that estimate.
+AUTO_PROBE_ITERATIONS = 3
+
+#: Source samples on which 'AUTO' compares the pre-alignments.
+AUTO_CHECK_POINTS = 512
+
+#: Source samples of :meth:`Registration.estimate_mean_distance` (what an
+#: operator reports): a sample instead of another full query (docs/performance.md).
+ESTIMATE_POINTS = 2048
 
 #: Default regularize repetitions N_r (§6 "Vector registration").
 N_REGULARIZE = 10
@@ -107,6 +134,9 @@ N_PUSH = 3
 #: Default per-cell source decimation of the push (see :func:`decimate_per_cell`).
 MAX_POINTS_PER_CELL = 4
 
+#: Points per leaf of the destination tree (see :func:`destination_tree_for`).
+TREE_LEAF_SIZE = 32
+
 
 @dataclass
 class Registration:
@@ -128,6 +158,13 @@ class Registration:
         when ``source_embedding`` was passed) and ``'total'`` (the whole
         call).  ``'distance'`` is added when :attr:`mean_distance` is first
         read (it is not part of ``'total'``).
+    prealign_mode : str
+        The pre-alignment applied: 'NONE', 'RIGID' or 'SIMILARITY' (for
+        ``prealign='AUTO'``, the one it chose).
+    prealign_distances : dict of str -> float
+        ``prealign='AUTO'`` only: the mean distance of the source samples
+        after each candidate pre-alignment, ``{'RIGID': d, 'SIMILARITY': d}``
+        (see :func:`auto_prealignment`); empty otherwise.
     mean_distance : float
         Mean distance from every registered source point (all of them, even
         with ``max_points_per_cell``) to its nearest destination point.  It
@@ -141,6 +178,9 @@ class Registration:
     timings: dict = field(default_factory=dict)
     _measure: object = field(default=None, repr=False, compare=False)
     _mean_distance: object = field(default=None, repr=False, compare=False)
+    prealign_mode: str = "NONE"
+    prealign_distances: dict = field(default_factory=dict)
+    _estimate: object = field(default=None, repr=False, compare=False)
 
     @property
     def mean_distance(self):
@@ -152,7 +192,25 @@ class Registration:
             self._mean_distance = float(self._measure())
             self.timings["distance"] = time.perf_counter() - t0
             self._measure = None
+            self._estimate = None
         return self._mean_distance
+
+    def estimate_mean_distance(self, n_samples=ESTIMATE_POINTS):
+        """:attr:`mean_distance` over at most ``n_samples`` evenly spread source points.
+
+        The same measure on every ``N / n_samples``-th registered source
+        point (stroke order), so a tenth of the cost for the Table 1 case;
+        it is :attr:`mean_distance` itself when that was already read or
+        when there are no more points than ``n_samples``.  For reports.
+        """
+        if self._mean_distance is not None:
+            return self._mean_distance
+        if self._estimate is None:
+            return self.mean_distance
+        value = self._estimate(int(n_samples))
+        if value is None:            # no more points than samples: the exact mean
+            return self.mean_distance
+        return float(value)
 
 
 # ---------------------------------------------------------------------------
@@ -168,14 +226,15 @@ def destination_tree_for(destination_points):
     """A :class:`cKDTree` of (M, 2) destination points, built for speed.
 
     ``balanced_tree=False, compact_nodes=False`` builds about twice as fast as
-    the defaults for stroke points with no measurable cost on queries.  Build
-    it once and pass it as ``destination_tree`` to reuse it across calls
-    (continuous registration while the user drags).
+    the defaults for stroke points with no measurable cost on queries, and
+    leaves of :data:`TREE_LEAF_SIZE` points instead of 16 are faster again
+    (numbers in docs/performance.md).  Build it once and pass it as ``destination_tree`` to reuse
+    it across calls (continuous registration while the user drags).
     """
     pts = np.ascontiguousarray(destination_points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         raise RegistrationError("the destination has no stroke points: select destination strokes")
-    return cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    return cKDTree(pts, leafsize=TREE_LEAF_SIZE, balanced_tree=False, compact_nodes=False)
 
 
 def mean_nearest_distance(points, tree_or_points, workers=1):
@@ -706,6 +765,31 @@ def _rigid_fits_of_samples(xcT, c, spp, Q):
     return A
 
 
+def _similarity_sums(xhT, sx2, Q, yhT, sy2, P):
+    """Moment sums of :func:`_fit_from_sums` for the pairs of similarity ICP, unit weights.
+
+    The forward pairs are shared samples x -> Q (T, n, 2), the reverse pairs
+    source partners P (T, m, 2) -> shared destination samples y.  ``xhT``
+    (3, n) and ``yhT`` (3, m) hold x and y with a row of ones, ``sx2`` and
+    ``sy2`` their squared norms: two batched products give every cross sum
+    (the general path, :func:`_pair_sums` twice then adding, takes about
+    fifteen numpy calls an iteration).
+    """
+    n_t = len(Q)
+    S1 = np.matmul(xhT, Q)                                          # (T, 3, 2): sum x q^T, sum q
+    S2 = np.matmul(yhT, P)                                          # (T, 3, 2): sum y p^T, sum p
+    Qf, Pf = Q.reshape(n_t, -1), P.reshape(n_t, -1)
+    sw = np.full(n_t, float(xhT.shape[1] + yhT.shape[1]))
+    sp = xhT[:2].sum(axis=1)[None, :] + S2[:, 2]
+    sq = S1[:, 2] + yhT[:2].sum(axis=1)[None, :]
+    sdot = S1[:, 0, 0] + S1[:, 1, 1] + S2[:, 0, 0] + S2[:, 1, 1]
+    # sum p x y = sum (p_x y_y - p_y y_x): S2 holds y p^T, so its transpose's cross term
+    scross = S1[:, 0, 1] - S1[:, 1, 0] + S2[:, 1, 0] - S2[:, 0, 1]
+    spp = sx2 + np.einsum("ti,ti->t", Pf, Pf)
+    sqq = np.einsum("ti,ti->t", Qf, Qf) + sy2
+    return sw, sp, sq, sdot, scross, spp, sqq
+
+
 def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_distance, pins):
     """Batched ICP of samples x (n, 2) from affines A (T, 2, 3).
 
@@ -723,24 +807,31 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
     best_A = A.copy()
     best = np.full(n_t, np.inf)
     xh = _homogeneous(x)
-    plain = not similarity and max_distance is None and pins is None
+    unweighted = max_distance is None and pins is None
+    plain = not similarity and unweighted
     if plain:
         c = _centroid(x)
         xcT = np.ascontiguousarray(_homogeneous(x - c).T)
         spp = float(np.sum(x * x))
+    fast = similarity and unweighted    # similarity sums in two products
+    if fast:
+        xhT = np.ascontiguousarray(xh.T)
+        yhT = np.ascontiguousarray(_homogeneous(y).T)
+        sx2, sy2 = float(np.sum(x * x)), float(np.sum(y * y))
     for it in range(iterations + 1):
         X = np.matmul(xh, A.transpose(0, 2, 1))                     # (T, n, 2)
         d, Q = forward(X)
         w = None if max_distance is None else (d <= max_distance).astype(np.float64)
         score = _mean(d, w)
-        if not plain:
+        if not plain and not fast:
             sums = [_pair_sums(x, Q, w, n_t)]
         n_pairs = len(x)
         if similarity:
             dd, back = backward(A, x, X, y)
             wb = None if max_distance is None else (dd <= max_distance).astype(np.float64)
             score = 0.5 * (score + _mean(dd, wb))
-            sums.append(_pair_sums(back, y, wb, n_t))
+            if not fast:
+                sums.append(_pair_sums(back, y, wb, n_t))
             n_pairs += len(y)
         better = score < best
         gain = np.where(np.isfinite(best), best - score, np.inf)
@@ -750,6 +841,10 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
             break
         if plain:
             A = _rigid_fits_of_samples(xcT, c, spp, Q)
+            continue
+        if fast:
+            A = _rows_affine(*_fit_from_sums(*_similarity_sums(xhT, sx2, Q, yhT, sy2, back),
+                                             similarity=True))
             continue
         if pins is not None:
             # each pin weighs as much as all the pairs together
@@ -843,10 +938,7 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
         raise RegistrationError("the source has no points to align")
     o = _centroid(dst)  # numerical origin
     dst_c = dst - o
-    pin_pairs = None
-    if pins is not None and len(pins[0]):
-        pin_pairs = (np.asarray(pins[0], float).reshape(-1, 2) - o,
-                     np.asarray(pins[1], float).reshape(-1, 2) - o)
+    pin_pairs = _shifted_pins(pins, o)
 
     xs = pts[_strided(len(pts), n_samples)] - o
     ys = dst_c[_strided(len(dst_c), n_samples)]
@@ -871,10 +963,6 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
             return _distances(X, Q), Q
         return forward
 
-    def forward_tree(X):
-        d, nn = tree.query(X.reshape(-1, 2) + o, workers=workers)
-        return d.reshape(X.shape[:2]), np.take(dst_c, nn, axis=0).reshape(X.shape)
-
     if similarity:
         half_s = 1.1 * max(r_src, r_dst / s0)
         smap = _NearestMap(xr, c_r, half_s if half_s > 0 else 1.0, grid_size)
@@ -891,16 +979,6 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
             return s[:, None] * _distances(Y, P), P
         return backward
 
-    back_tree = None
-    if similarity:
-        def back_tree(A, x, X, y):
-            dd = np.empty((len(A), len(y)))
-            P = np.empty((len(A), len(y), 2))
-            for t in range(len(A)):  # over the (one) trial, not points
-                dd[t], nearest = cKDTree(X[t]).query(y, workers=workers)
-                P[t] = x[nearest]
-            return dd, P
-
     theta = 2 * np.pi * np.arange(n_trials) / max(n_trials, 1)
     n_t = len(theta) + 1
     cos = np.concatenate([[1.0], np.cos(theta)])
@@ -914,14 +992,138 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
     keep = np.argsort(score, kind="stable")[:max(int(n_finalists), 1)]
     A, score = _icp(A[keep], xr, yr, forward_map(walk), back_map(walk), max_iterations, tolerance, **common)
     best = int(np.argmin(score))
-    xe = pts[_strided(len(pts), n_exact_samples)] - o
-    ye = dst_c[_strided(len(dst_c), n_exact_samples)]
-    A, _ = _icp(A[best:best + 1], xe, ye, forward_tree, back_tree, n_exact_iterations, tolerance, **common)
+    return _exact_stage(A[best], pts, o, dst_c, tree, similarity, n_exact_samples, n_exact_iterations,
+                        tolerance, max_distance, pin_pairs, workers)
+
+
+def _shifted_pins(pins, o):
+    """Pin pairs ((P, 2), (P, 2)) moved by ``-o`` (the shifted frame), or None."""
+    if pins is None or not len(pins[0]):
+        return None
+    return (np.asarray(pins[0], float).reshape(-1, 2) - o, np.asarray(pins[1], float).reshape(-1, 2) - o)
+
+
+def _exact_stage(A, pts, o, dst_c, tree, similarity, n_samples, iterations, tolerance, max_distance,
+                 pins, workers):
+    """Stage 3 of :func:`prealignment`: ICP on exact pairs (tree queries) from one affine A (2, 3).
+
+    Everything is in the frame shifted by ``o`` (the destination centroid:
+    ``A``, ``dst_c``, ``pins``); ``pts`` and ``tree`` are not shifted.
+    Returns the (2, 3) affine back in the original frame.
+    """
+    xe = pts[_strided(len(pts), n_samples)] - o
+    ye = dst_c[_strided(len(dst_c), n_samples)]
+
+    def forward_tree(X):
+        d, nn = tree.query(X.reshape(-1, 2) + o, workers=workers)
+        return d.reshape(X.shape[:2]), np.take(dst_c, nn, axis=0).reshape(X.shape)
+
+    def back_tree(A, x, X, y):
+        dd, nearest = cKDTree(X[0]).query(y, workers=workers)     # one trial
+        return dd[None], x[nearest][None]
+
+    A, _ = _icp(np.asarray(A, dtype=np.float64).reshape(1, 2, 3), xe, ye, forward_tree,
+                back_tree if similarity else None, iterations, tolerance, similarity=similarity,
+                max_distance=max_distance, pins=pins)
     A = A[0]
     # Back from the shifted frame: x -> L (x - o) + t + o.
     out = A.copy()
     out[:, 2] = A[:, 2] + o - A[:, :2] @ o
     return out
+
+
+def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, scale_tolerance=AUTO_SCALE_TOLERANCE,
+                      n_check_samples=AUTO_CHECK_POINTS, max_distance=None, pins=None, workers=1, **options):
+    """Rigid or similarity pre-alignment, whichever fits (beyond the paper, §8.2).
+
+    A destination drawn at another size (a character walking away) is
+    matched far better with the scale: on re-stroked fish scaled 0.6-1.6x
+    the rigid pre-alignment ends, after the local phases, 1.1-2.8x farther
+    than the similarity one.  On a destination of the same size the scale
+    estimate only follows the drawing's bends and roughness (0.95 for a
+    bent tail), and keeping it ends up to 1.5x farther than rigid.  So:
+
+    1. the rigid pre-alignment (:func:`prealignment`, 'RIGID');
+    2. the scale estimated from it: :data:`AUTO_PROBE_ITERATIONS` symmetric
+       similarity ICP iterations on exact pairs, started from the rigid fit
+       (the *probe*, itself a similarity candidate);
+    3. only when that estimate is more than ``scale_tolerance`` (2.5%) away
+       from 1, the whole similarity search (:func:`prealignment`,
+       'SIMILARITY': a rigid fit in the wrong place or turned wrongly — the
+       source laid into part of a larger destination — does not lead the
+       probe to the right scale, but it does move it far from 1: at least
+       5% on every scaled case measured, at most 3% on unscaled ones);
+    4. the scale is kept only when the similarity candidate (the search's
+       when it ran, else the probe) lowers the mean distance from
+       ``n_check_samples`` evenly spread source points to their nearest
+       destination points by at least ``gain`` (10%) relative to the rigid
+       fit; else the rigid fit.  The distance is one-way, like
+       :attr:`Registration.mean_distance`: shrinking the source lowers it a
+       little by itself, which the margin absorbs.
+
+    A destination at the same size then costs the rigid pre-alignment plus
+    the probe and the comparison; a scaled one also the similarity search
+    (``bench/bench_core.py`` prints both).
+
+    Parameters
+    ----------
+    points : (N, 2) float64
+        Current source points (N >= 1).
+    destination : cKDTree or (M, 2) array_like
+    gain : float
+        Relative decrease of the mean distance the scale must bring.
+    scale_tolerance : float
+        Relative distance of the probe's scale to 1 under which the
+        similarity search is skipped.
+    n_check_samples : int
+        Source samples of the comparison (exact tree queries).
+    max_distance, pins, workers, **options
+        As in :func:`prealignment`.
+
+    Returns
+    -------
+    matrix : (2, 3) float64
+        The affine kept, ``x -> L @ x + t``.
+    mode : str
+        'RIGID' or 'SIMILARITY'.
+    distances : dict of str -> float
+        The mean distance after the rigid fit and after the similarity
+        candidate (the search's when it ran, else the probe's).
+    """
+    unknown = set(options) - _PREALIGN_OPTIONS
+    if unknown:
+        raise RegistrationError(f"unknown pre-alignment option(s): {', '.join(sorted(unknown))}")
+    tree = _as_tree(destination)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    common = dict(max_distance=max_distance, pins=pins, workers=workers, **options)
+    rigid = prealignment(pts, tree, "RIGID", **common)
+    o = _centroid(tree.data)
+    shifted = rigid.copy()
+    shifted[:, 2] = rigid[:, 2] + rigid[:, :2] @ o - o
+    probe = _exact_stage(shifted, pts, o, tree.data - o, tree, True, options.get("n_exact_samples", 128),
+                         AUTO_PROBE_ITERATIONS, options.get("tolerance", 1e-3), max_distance,
+                         _shifted_pins(pins, o), workers)
+    similar = probe
+    scale = np.sqrt(abs(np.linalg.det(probe[:, :2])))
+    if not (abs(scale - 1.0) <= scale_tolerance):
+        # the search, not the probe: the probe may have found a one-way
+        # distance lower by shrinking into part of the destination
+        similar = prealignment(pts, tree, "SIMILARITY", **common)
+    x = pts[_strided(len(pts), n_check_samples)]
+    X = np.matmul(_homogeneous(x), np.stack([rigid, similar]).transpose(0, 2, 1))     # (2, n, 2)
+    d, _ = tree.query(X.reshape(-1, 2), workers=workers)
+    d = d.reshape(2, -1)
+    d_rigid, d_sim = (float(v) for v in _mean(d, None if max_distance is None
+                                              else (d <= max_distance).astype(np.float64)))
+    keep_scale = d_sim <= (1.0 - float(gain)) * d_rigid and d_sim < d_rigid   # (both 0: rigid)
+    return (similar if keep_scale else rigid), ("SIMILARITY" if keep_scale else "RIGID"), \
+        {"RIGID": d_rigid, "SIMILARITY": d_sim}
+
+
+#: Keyword options of :func:`prealignment` that :func:`auto_prealignment` passes on.
+_PREALIGN_OPTIONS = frozenset(("n_trials", "n_samples", "n_coarse_iterations", "n_refine_samples",
+                               "max_iterations", "n_finalists", "n_exact_samples", "n_exact_iterations",
+                               "grid_size", "walk", "tolerance"))
 
 
 def _mean(d, w):
@@ -1074,6 +1276,7 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
     timings["setup"] = time.perf_counter() - t0
 
     matrix = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    mode, distances = prealign, {}
     positions = None
     if prealign != "NONE":
         # The global fit weighs every source point alike, so it samples all of
@@ -1083,8 +1286,13 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         sub = _strided(len(cell), PREALIGN_POINTS)
         pre_points = bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V
         pin_pairs = None if pins is None else (pins.positions(V, cell_corners), pins.targets)
-        matrix = prealignment(pre_points, tree, prealign, max_distance=max_distance, pins=pin_pairs,
-                              workers=workers, **(prealign_options or {}))
+        if prealign == "AUTO":
+            matrix, mode, distances = auto_prealignment(pre_points, tree, max_distance=max_distance,
+                                                        pins=pin_pairs, workers=workers,
+                                                        **(prealign_options or {}))
+        else:
+            matrix = prealignment(pre_points, tree, prealign, max_distance=max_distance, pins=pin_pairs,
+                                  workers=workers, **(prealign_options or {}))
         V = V @ matrix[:, :2].T + matrix[:, 2]
         timings["prealign"] = time.perf_counter() - t0
 
@@ -1108,7 +1316,15 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         B_all = B if max_points_per_cell is None else bilinear_operator(cell_corners, cell, uv, K)
         return mean_nearest_distance(B_all @ V_final, tree, workers=workers)
 
-    return Registration(V=V, prealign_matrix=matrix, timings=timings, _measure=measure)
+    def estimate(n_samples):
+        if len(cell) <= n_samples:
+            return None
+        sub = _strided(len(cell), n_samples)
+        return mean_nearest_distance(bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V_final, tree,
+                                     workers=workers)
+
+    return Registration(V=V, prealign_matrix=matrix, timings=timings, _measure=measure,
+                        prealign_mode=mode, prealign_distances=distances, _estimate=estimate)
 
 
 def register(lattice, source_points, destination_points, V_init=None, n_regularize=N_REGULARIZE,
@@ -1135,9 +1351,12 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
         bilinear image in ``V_init``.
     n_regularize : int
         N_r, regularize repetitions (default 10; more is more rigid).
-    prealign : {'NONE', 'RIGID', 'SIMILARITY'}
+    prealign : {'NONE', 'RIGID', 'SIMILARITY', 'AUTO'}
         Global ICP alignment of the whole ``V_init`` before the local phases
         (see :func:`prealignment`); its affine is ``Registration.prealign_matrix``.
+        'AUTO' computes both and keeps the scale only when it lowers the
+        mean distance by 10% (:func:`auto_prealignment`); the mode applied
+        is ``Registration.prealign_mode``.
     pins : tuple of ((P, 2), (P, 2)), optional
         ``(pin_points, pin_targets)``: rest-lattice positions and where they
         must end.  Honoured in the push with weight ``pin_weight`` (see

@@ -5,7 +5,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from .. import preferences
-from ..enum_items import COPY_ITEMS, PREALIGN_ITEMS
+from ..enum_items import COPY_ITEMS, PREALIGN_DESCRIPTION, PREALIGN_ITEMS
 from . import utils
 
 
@@ -22,8 +22,8 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
         default=True)
     rigidity: IntProperty(name="Rigidity", default=10, min=0, soft_max=50, max=utils.MAX_RIGIDITY,
                           description="Regularize repetitions N_r (more is more rigid)")
-    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='RIGID',
-                           description="Global alignment before the local registration")
+    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='AUTO',
+                           description=PREALIGN_DESCRIPTION)
     copy: EnumProperty(name="End Key Strokes", items=COPY_ITEMS, default='DESTINATION',
                        description="What the end key holds after registration")
     all_embeddings: BoolProperty(
@@ -78,9 +78,11 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
         except TransientError as err:
             return utils.cancel(self, err)
         frames = ", ".join(str(f) for f in sorted(groups))
-        dist = max((r.mean_distance for r in results.values()), default=0.0)
+        # estimated on a sample of the source: the exact mean is another ~10 ms query
+        dist = max((r.estimate_mean_distance() for r in results.values()), default=0.0)
+        scaled = sum(r.prealign_mode == 'SIMILARITY' for r in results.values())
         self.report({'INFO'}, f"Registered {len(results)} embedding(s) onto frame {frames} "
-                              f"(mean distance {dist:.3g})")
+                              f"(mean distance {dist:.3g}" + (f", {scaled} with scale)" if scaled else ")"))
         return {'FINISHED'}
 
     def draw(self, context):

@@ -19,8 +19,8 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
-from ..enum_items import (COPY_ITEMS, FADE_ITEMS, PLANE_ITEMS, PREALIGN_ITEMS,  # noqa: E402,F401
-                          SPACING_ITEMS, TRACE_ITEMS)
+from ..enum_items import (COPY_ITEMS, FADE_ITEMS, PLANE_ITEMS, PREALIGN_DESCRIPTION,  # noqa: E402,F401
+                          PREALIGN_ITEMS, SPACING_ITEMS, TRACE_ITEMS)
 
 
 class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
@@ -35,8 +35,8 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
         name="Rigidity",
         description="Regularize repetitions N_r (more is more rigid)",
         default=10, min=0, soft_max=50, max=200)
-    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='RIGID',
-                           description="Global alignment before the local registration")
+    prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='AUTO',
+                           description=PREALIGN_DESCRIPTION)
     copy: EnumProperty(name="End Key Strokes", items=COPY_ITEMS, default='DESTINATION',
                        description="What the end key holds after registration")
     all_embeddings: BoolProperty(
