@@ -143,19 +143,30 @@ def retime(model, moved):
     return model
 
 
-def apply_sync(model, report, strokes_at, cell_size):
+def apply_sync(model, report, drawings, cell_size, types=None):
     """Bring ``model``'s boundaries in line with the keys of ``report`` (in place).
 
     In this order: moved keys retime their boundaries; deleted keys remove
     their interval (an embedding starting there is deleted); added keys,
-    earliest first, split the interval they fall in (before the first
-    boundary an interval is added in front; at or after the end the end
-    moves to the key and a new last interval follows, one
-    previous-interval-length long); then each key drawing of ``strokes_at``
-    ({frame: Strokes}) becomes a new static embedding starting there.
+    earliest first (``drawings``: {frame: Strokes} of their key drawings,
+    ``types``: {frame: keyframe type}):
+
+    - inside an interval, so that the key shows exactly its drawing
+      (:mod:`.key_drawings`): a ``BREAKDOWN`` key splits the embeddings
+      spanning it there (their new breakdown keys take the drawing's
+      strokes); any other key splits with end keys — the embeddings end
+      there and new ones start from the drawing, inheriting the remaining
+      transformation (SPEC F2); strokes no lattice covers become a new
+      static embedding;
+    - before the first boundary an interval is added in front, at or after
+      the end the end moves to the key and a new last interval follows (one
+      previous-interval-length long); a non-empty drawing becomes a new
+      static embedding there.
 
     Returns ``{'removed_embeddings': [ids], 'created_embeddings': [ids]}``.
     """
+    from .key_drawings import feed   # key_drawings builds on this module's neighbours
+    types = types or {}
     out = {"removed_embeddings": [], "created_embeddings": []}
     retime(model, report["moved"])
     for f in sorted(report["deleted"], reverse=True):
@@ -164,14 +175,27 @@ def apply_sync(model, report, strokes_at, cell_size):
         out["removed_embeddings"] += sorted(before - {e.id for e in model.embeddings})
     for f in sorted(report["added"]):
         b = model.boundaries
-        if f < b[0]:
-            model.add_interval(b[0] - f, before=True)
-        elif f >= b[-1]:
-            if f > b[-1]:
-                model.move_boundary(b[-1], f)
-            model.add_interval(f - model.boundaries[-2])
-        elif f not in b:
-            model.split_interval(f)
-        if f in strokes_at:
-            out["created_embeddings"].append(model.add_embedding(f, strokes_at[f], cell_size))
+        drawing = drawings.get(f)
+        before = {e.id for e in model.embeddings}
+        if b[0] < f < b[-1] and f not in b:
+            if types.get(f) == "BREAKDOWN":
+                model.split_interval(f)
+                if drawing is not None:
+                    feed(model, f, drawing, end_keys="NONE", cell_size=cell_size)
+            else:
+                model.split_interval(f, make_end_keys=True)
+                if drawing is not None:
+                    feed(model, f, drawing, end_keys="ALL", cell_size=cell_size)
+        else:
+            if f < b[0]:
+                model.add_interval(b[0] - f, before=True)
+            elif f >= b[-1]:
+                if f > b[-1]:
+                    model.move_boundary(b[-1], f)
+                model.add_interval(f - model.boundaries[-2])
+            if drawing is not None and drawing.n_points:
+                model.add_embedding(f, drawing, cell_size)
+        after = {e.id for e in model.embeddings}
+        out["created_embeddings"] += sorted(after - before)
+        out["removed_embeddings"] += sorted(before - after)
     return out

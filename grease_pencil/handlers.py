@@ -92,12 +92,22 @@ def on_load(*_args):
     _notify()
 
 
+def _after_undo():
+    """Undo and redo may bring back a key drawing the restored model does not hold
+    (an undo step pushed before the live update ran): the drawing is the truth."""
+    scene = bpy.context.scene
+    if scene is not None:
+        for obj in runtime.animated_objects(scene):
+            session.follow_key_drawings(obj)
+    _refresh_all()
+
+
 @persistent
 def on_undo_redo(*_args):
     state.forget_synced()
     state.forget_held_drawings()
     runtime.verify_all()
-    _guarded("refresh", _refresh_all)
+    _guarded("refresh", _after_undo)
     _notify()
 
 

@@ -201,7 +201,7 @@ def paused(grease_pencil, key, entry):
     return state.failure(grease_pencil, key, store.token(entry))
 
 
-def _objects(scene):
+def animated_objects(scene):
     """GP objects of the scene with a stored animation, one per data-block."""
     seen = set()
     for obj in scene.objects:
@@ -220,7 +220,7 @@ def _objects(scene):
 def update_scene(scene, frame=None, full=False):
     """Write every live animated layer of ``scene`` at ``frame`` (never raises)."""
     frame = scene.frame_current if frame is None else frame
-    for obj in _objects(scene):
+    for obj in animated_objects(scene):
         update_object(obj, frame, full=full)
 
 

@@ -674,16 +674,16 @@ def apply_sync(obj, layer_name):
        the last key);
     2. deleted keys: ``remove_interval`` at that boundary (an embedding
        starting there is deleted — listed in ``removed_embeddings``);
-    3. added keys, earliest first: inside an interval, ``split_interval``
-       there (breakdowns keep the motion as it was). Before the first
-       boundary, a new interval is added in front. At or after the end, the
-       end moves to the key and a new last interval follows it (one
-       previous-interval-length long). Then the key drawing's strokes become
-       a new static embedding starting there — unless the key is a
-       BREAKDOWN keyframe (the breakdowns already hold what shows there), its
-       drawing is empty, or it is an unchanged copy of the key drawing
-       before it (Blender's duplicate-keyframe); new ids are listed in
-       ``created_embeddings``.
+    3. added keys, earliest first, each showing exactly its drawing (see
+       :func:`..core.key_sync.apply_sync`): inside an interval a
+       ``BREAKDOWN`` key splits the embeddings spanning it (their breakdowns
+       take the drawing), any other key splits them with end keys (new
+       embeddings start from the drawing, inheriting the remaining
+       transformation); strokes no lattice covers become a new static
+       embedding. Before the first boundary a new interval is added in
+       front; at or after the end the end moves to the key and a new last
+       interval follows it (one previous-interval-length long), the
+       drawing's strokes a new static embedding there.
 
     Returns the report with ``removed_embeddings`` and ``created_embeddings``
     added. Raises (changing nothing) when a step is impossible, e.g. deleting
@@ -696,22 +696,18 @@ def apply_sync(obj, layer_name):
     plane = _plane(entry, model)
     rep = sync.report(grease_pencil, key, entry, source, model)
     types = {f: t for f, _, t in sync.source_keys(source)}
-    strokes_at = {}
+    drawings = {}
     for f in rep["added"]:
-        if types.get(f) == "BREAKDOWN" or sync.same_as_previous(source, f):
-            continue
         try:
-            s = drawing_io.read_drawing(layers.frame_at(source, f).drawing, plane)
+            drawings[f] = drawing_io.read_drawing(layers.frame_at(source, f).drawing, plane)
         except TransientError as err:
             raise SessionError(f"layer '{layer_name}', key drawing at frame {f}: {err}") from None
-        if s.n_points:
-            strokes_at[f] = s
     cell = (model.embeddings[0].lattice.cell_size if model.embeddings
-            else default_cell_size(list(strokes_at.values())) or 0.05)
+            else default_cell_size([d for d in drawings.values() if d.n_points]) or 0.05)
     result = dict(rep, removed_embeddings=[], created_embeddings=[])
 
     def fn(m):
-        result.update(key_sync.apply_sync(m, rep, strokes_at, cell))
+        result.update(key_sync.apply_sync(m, rep, drawings, cell, types))
         return result
 
     if not (rep["moved"] or rep["added"] or rep["deleted"]):

@@ -412,11 +412,16 @@ def test_apply_sync_added_and_deleted_keys(scene):
     rep = session.apply_sync(obj, "Lines")
     m = session.get_model(obj, "Lines")
     assert m.boundaries == (1, 7, 13, 25)
-    assert len(rep["created_embeddings"]) == 1
-    new = m.embedding(rep["created_embeddings"][0])
-    assert (new.start_frame, new.end_frame) == (7, 13)
+    assert rep["created_embeddings"]          # the drawing's strokes, by the lattices covering them
+    for eid in rep["created_embeddings"]:
+        new = m.embedding(eid)
+        assert (new.start_frame, new.end_frame) == (7, 13)
     e0 = m.embedding(0)
-    assert e0.key_frames == [1, 7, 13] and e0.keys[1].kind == "BREAKDOWN"
+    # a KEYFRAME drawn inside an interval ends the embeddings spanning it there (their
+    # end keys take the drawing): frame 7 shows the drawing and nothing else
+    assert e0.key_frames == [1, 7] and e0.keys[1].kind == "END"
+    bpy.context.scene.frame_set(7)
+    assert shown_equals_key(obj, 7)
     # a breakdown key adds no embedding
     add_key(obj, "Lines", 4, m.evaluate(4), "BREAKDOWN")
     rep = session.apply_sync(obj, "Lines")
@@ -436,11 +441,24 @@ def test_apply_sync_added_and_deleted_keys(scene):
     assert session.layer_status(obj, "Lines")["unsynced"] == {"added": [], "deleted": []}
 
 
-def test_duplicated_key_adds_no_embedding(scene):
+def shown_equals_key(obj, frame):
+    """The output at ``frame`` shows exactly the source key drawing there (any stroke order)."""
+    def keys(s):
+        pts = np.ascontiguousarray(s.points, dtype=np.float32)
+        return sorted(pts[a:b].tobytes() for a, b in zip(s.offsets[:-1], s.offsets[1:]))
+    return keys(output_strokes(obj, frame)) == keys(session.key_strokes(obj, "Lines", frame))
+
+
+def test_duplicated_key_shows_its_drawing(scene):
     obj = pose_to_pose(new_gp())
-    obj.data.layers["Lines"].frames.copy(1, 5)   # an unchanged copy of key 1
+    obj.data.layers["Lines"].frames.copy(1, 5)   # an unchanged copy of key 1 (a KEYFRAME)
     rep = session.apply_sync(obj, "Lines")
-    assert rep["added"] == [5] and rep["created_embeddings"] == []
+    assert rep["added"] == [5]
+    m = session.get_model(obj, "Lines")
+    assert m.embedding(0).end_frame == 5 and all(m.embedding(i).start_frame == 5
+                                                  for i in rep["created_embeddings"])
+    bpy.context.scene.frame_set(5)
+    assert shown_equals_key(obj, 5)
 
 
 # -- the source is never written ----------------------------------------------------------------
