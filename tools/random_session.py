@@ -11,6 +11,8 @@ After every step it checks what SPEC §6 promises:
   interval), the retime that moves a key (move boundary, dope-sheet sync),
   the hand edits themselves, undo/redo and reload;
 - every output layer holds finite strokes;
+- after a hand edit of a key drawing (and the update a tool's edit sends),
+  every live animated layer in sync shows exactly its drawing at each key;
 - at the end (and at every reload step) the file saves and reloads.
 
 Run it headless (``make soak`` runs 2,000 steps; the test suite 200)::
@@ -194,6 +196,10 @@ class RandomSession:
             scene.frame_set(rng.randint(-2, 40))
         elif kind.startswith("hand_") and kind != "hand_property":
             self.hand_edit(kind)
+            self.obj.data.update_tag()          # what a Grease Pencil tool's edit sends
+            bpy.context.view_layer.update()
+            if kind == "hand_stroke":
+                self.check_live_keys(i)
         elif kind == "hand_property":
             self.hand_property()
         elif kind == "rename":
@@ -295,6 +301,38 @@ class RandomSession:
         except (TypeError, KeyError, AttributeError):
             pass
 
+    def check_live_keys(self, i):
+        """Every live, in-sync animated layer shows exactly its key drawing at each key."""
+        from transient_embeddings.grease_pencil import session
+        bpy = self.bpy
+        obj = self.obj
+        try:
+            names = session.animated_layers(obj)
+        except Exception:  # noqa: BLE001 - unreadable stored data: nothing is live
+            return
+        for name in names:
+            try:
+                status = session.layer_status(obj, name)
+                model = session.get_model(obj, name)
+            except Exception:  # noqa: BLE001 - not readable: nothing is live
+                continue
+            unsynced = status["unsynced"]
+            if status["error"] or status["baked"] or unsynced["added"] or unsynced["deleted"]:
+                continue
+            entry = self.ownership.find_entry(obj.data, name)[1]
+            out = self.ownership.output_layer(obj.data, entry)
+            if out is None or out.hide:
+                continue
+            for f in model.boundaries[:-1]:
+                if any(e.segments[e.segment_at(f)].fade == "IN" for e, _ in model.embeddings_at(f)):
+                    continue   # a fade-in starts at zero thickness: the key shows nothing
+                bpy.context.scene.frame_set(f)
+                shown = self.dio.read_drawing(out.frames[0].drawing, validate=False)
+                drawn = session.key_strokes(obj, name, f)
+                if _signature(shown) != _signature(drawn):
+                    raise SessionFailure(f"step {i}: layer '{name}' at key {f} shows "
+                                         f"{shown.n_strokes} strokes, its drawing has {drawn.n_strokes}")
+
     def reload(self):
         bpy = self.bpy
         path = os.path.join(self.tmp, "soak.blend")
@@ -331,6 +369,11 @@ class RandomSession:
         self.reload()
         self.check(steps, "final reload", self.hand_layers())
         return kinds
+
+
+def _signature(s):
+    pts = np.round(np.asarray(s.points, dtype=np.float64), 5) + 0.0
+    return sorted(pts[a:b].tobytes() for a, b in zip(s.offsets[:-1], s.offsets[1:]))
 
 
 def run(seed, steps, log=None):
