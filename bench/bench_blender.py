@@ -48,7 +48,7 @@ import drawings as D  # noqa: E402
 
 from transient_embeddings.core import storage  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import handlers, session, state, store  # noqa: E402
+from transient_embeddings.grease_pencil import handlers, runtime, session, state, store  # noqa: E402
 
 RUNS = 101
 

@@ -201,13 +201,19 @@ def set_keyframe_type(layer, frame_number, keyframe_type):
 # -- layer identity ----------------------------------------------------------------
 
 def layer_ids(grease_pencil):
-    """(L,) int32 identities of the layers in ``grease_pencil.layers`` order (0: none)."""
+    """[int] identities of the layers in ``grease_pencil.layers`` order (0: none).
+
+    One bulk read (~3 us); a list, since the few layers of an object are
+    searched faster in Python than through numpy's per-call overhead (this
+    runs on every frame change).
+    """
     n = len(grease_pencil.layers)
-    ids = np.zeros(n, np.int32)
     attr = grease_pencil.attributes.get(LAYER_ID)
-    if attr is not None and n:
-        attr.data.foreach_get("value", ids)
-    return ids
+    if attr is None or not n:
+        return [0] * n
+    ids = np.zeros(n, np.int32)
+    attr.data.foreach_get("value", ids)
+    return ids.tolist()
 
 
 def layer_index(grease_pencil, layer):
@@ -240,7 +246,7 @@ def set_layer_id(grease_pencil, layer, value):
 
 def new_layer_id(grease_pencil, taken=()):
     """A fresh positive int32 identity no layer of ``grease_pencil`` carries."""
-    used = set(layer_ids(grease_pencil).tolist()) | set(taken)
+    used = set(layer_ids(grease_pencil)) | set(taken)
     while True:
         value = 1 + secrets.randbelow(2 ** 31 - 2)
         if value not in used:
@@ -257,15 +263,16 @@ def find_layer(grease_pencil, value, name=None, ids=None):
     if not value:
         return None
     ids = layer_ids(grease_pencil) if ids is None else ids
-    hits = np.flatnonzero(ids == value)
-    if len(hits) == 1:
-        return grease_pencil.layers[int(hits[0])]
-    if not len(hits):
+    count = ids.count(value)
+    if count == 1:
+        return grease_pencil.layers[ids.index(value)]
+    if not count:
         return None
-    named = [int(i) for i in hits if grease_pencil.layers[int(i)].name == name]
+    hits = [i for i, v in enumerate(ids) if v == value]
+    named = [i for i in hits if grease_pencil.layers[i].name == name]
     if len(named) == 1:
         return grease_pencil.layers[named[0]]
-    names = ", ".join(f"'{grease_pencil.layers[int(i)].name}'" for i in hits)
+    names = ", ".join(f"'{grease_pencil.layers[i].name}'" for i in hits)
     raise LayerError(f"layers {names} all carry the identity of one animated layer (one was "
                      f"duplicated from the other); rename the original back to '{name}' or delete the copy")
 
@@ -273,8 +280,10 @@ def find_layer(grease_pencil, value, name=None, ids=None):
 def copies_of(grease_pencil, value, original, ids=None):
     """Layers other than ``original`` carrying identity ``value`` (duplicates of it)."""
     ids = layer_ids(grease_pencil) if ids is None else ids
-    return [grease_pencil.layers[int(i)] for i in np.flatnonzero(ids == value)
-            if grease_pencil.layers[int(i)] != original]
+    if not value or ids.count(value) < 2:
+        return []
+    return [grease_pencil.layers[i] for i, v in enumerate(ids)
+            if v == value and grease_pencil.layers[i] != original]
 
 
 def unique_layer_name(grease_pencil, name):

@@ -38,7 +38,7 @@ import bpy
 
 from ..core.errors import TransientError
 from . import drawing_io, layers, ownership, state, store
-from .errors import MissingSourceError, SessionError
+from .errors import MissingSourceError, OwnershipError, SessionError
 from .ownership import GENERATED
 
 # -- output layer ------------------------------------------------------------------
@@ -54,7 +54,10 @@ def ensure_output(obj, entry, source, full=False, live=None, out=None):
     ``out`` is the output layer found by identity (None: look it up; missing:
     a new one is made, never an existing layer adopted). Raises
     :class:`~.ownership.OwnershipError` before anything is written when the
-    layer holds a frame that is not ``GENERATED``. Display settings are
+    layer holds a frame that is not ``GENERATED``: checked whole on a full
+    refresh; on a frame change the one live frame is checked where it is
+    written (:func:`_live_drawing`), and every frame before any is added,
+    moved or removed (:func:`_fix_live_frames`). Display settings are
     copied from the source (assignments only where they differ), so an
     animated source transform or opacity is followed; while the preview dims
     the source, the output gets the source's original opacity, and it renders
@@ -71,8 +74,11 @@ def ensure_output(obj, entry, source, full=False, live=None, out=None):
         drawing_io.check_editable(grease_pencil, "Grease Pencil data")
         out = ownership.new_output(obj, entry, source)
         full = True
-    ownership.check_output(out, source)
+    if out == source:
+        raise OwnershipError(f"the output layer of '{source.name}' is the source layer itself; "
+                             "nothing was written")
     if full:
+        ownership.check_output(out, source)
         if not layers.is_directly_above(out, source):
             layers.move_layer_above(grease_pencil, out, source)
         if not out.lock:
@@ -105,6 +111,8 @@ def _live_drawing(out, model, fix=True):
     if len(frames) == 1:
         frame = frames[0] if hasattr(frames, "__getitem__") else next(iter(frames))
         if frame.frame_number == b0 and frame.drawing is not None:
+            if frame.keyframe_type != GENERATED:   # the one frame written: never a drawn key
+                ownership.check_output(out)
             return frame.drawing, False
     if not fix:
         return None, False
@@ -112,7 +120,8 @@ def _live_drawing(out, model, fix=True):
 
 
 def _fix_live_frames(out, b0):
-    """Keep one frame at ``b0`` (``check_output`` has made sure all are GENERATED)."""
+    """Keep one frame at ``b0``; refuses (OwnershipError) when a frame is not GENERATED."""
+    ownership.check_output(out)
     frames = out.frames
     drawing_io.check_editable(out, "layer")
     numbers = [f.frame_number for f in frames]
