@@ -12,7 +12,9 @@ After every step it checks what SPEC §6 promises:
   the hand edits themselves, undo/redo and reload;
 - every output layer holds finite strokes;
 - after a hand edit of a key drawing (and the update a tool's edit sends),
-  every live animated layer in sync shows exactly its drawing at each key;
+  every live animated layer in sync shows exactly its drawing at each key
+  (keys starting a segment tagged fade in/out excepted: those tags are
+  linear fades of both stroke sets, see ``core/crossfade.py``);
 - at the end (and at every reload step) the file saves and reloads.
 
 Run it headless (``make soak`` runs 2,000 steps; the test suite 200)::
@@ -324,8 +326,8 @@ class RandomSession:
             if out is None or out.hide:
                 continue
             for f in model.boundaries[:-1]:
-                if any(e.segments[e.segment_at(f)].fade == "IN" for e, _ in model.embeddings_at(f)):
-                    continue   # a fade-in starts at zero thickness: the key shows nothing
+                if any(e.segments[e.segment_at(f)].fade != "NONE" for e, _ in model.embeddings_at(f)):
+                    continue   # fade tags are linear fades of both sets (core/crossfade.py)
                 bpy.context.scene.frame_set(f)
                 shown = self.dio.read_drawing(out.frames[0].drawing, validate=False)
                 drawn = session.key_strokes(obj, name, f)
