@@ -111,17 +111,6 @@ def owner(scene, grease_pencil):
     return None
 
 
-def same_as_previous(layer, frame):
-    """True when the key drawing at ``frame`` is an unchanged copy of the key before it."""
-    prev = [f.frame_number for f in layer.frames if f.frame_number < frame and f.drawing is not None
-            and f.keyframe_type != "GENERATED"]
-    if not prev:
-        return False
-    a = layers.frame_at(layer, frame).drawing
-    b = layers.frame_at(layer, prev[-1]).drawing
-    return drawing_io.drawing_fingerprint(a) == drawing_io.drawing_fingerprint(b)
-
-
 def changed_key_drawings(grease_pencil, key, entry, layer, model, plane):
     """[(frame, Strokes)] of the key drawings at boundaries that differ from what the
     model holds there (:func:`..core.key_drawings.same_strokes`).
