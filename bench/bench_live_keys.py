@@ -30,7 +30,7 @@ import bpy  # noqa: E402
 
 import drawings as D  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import ownership, session, state, store, sync  # noqa: E402
+from transient_embeddings.grease_pencil import ownership, session, sync  # noqa: E402
 
 
 def median_ms(fn, runs=51, warm=2, setup=None):

@@ -16,8 +16,6 @@ previous frame is copied and overwritten, which keeps the stroke layout
 (``write_drawing`` then only overwrites values, no reallocation).
 """
 
-import numpy as np
-
 from . import drawing_io, layers, store
 from .errors import SessionError
 from .ownership import GENERATED, check_output

@@ -61,7 +61,7 @@ import hashlib
 import bpy
 import numpy as np
 
-from ..core.errors import StrokeError, TransientError
+from ..core.errors import StrokeError
 from .errors import DrawingError
 from ..core.strokes import Strokes
 from . import compat

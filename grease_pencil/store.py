@@ -73,7 +73,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ..core import storage
-from ..core.errors import StorageError, TransientError
+from ..core.errors import StorageError
 from ..core.strokes import Strokes
 from . import state
 from .errors import NewerDataError, StoreError, StoredDataError

@@ -13,7 +13,6 @@ Operators stay thin: they gather input here, call :mod:`..grease_pencil.session`
 
 import numpy as np
 
-from ..core.errors import TransientError
 from ..grease_pencil import session
 from ..grease_pencil.context import (active_embedding, active_index, animated_layer_name,  # noqa: F401
                                      current_frame, gp_object, layer_matrix, layer_name,

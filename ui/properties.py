@@ -19,8 +19,7 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
-from ..enum_items import (COPY_ITEMS, FADE_ITEMS, PLANE_ITEMS, PREALIGN_DESCRIPTION,  # noqa: E402,F401
-                          PREALIGN_ITEMS, SPACING_ITEMS, TRACE_ITEMS)
+from ..enum_items import COPY_ITEMS, PREALIGN_DESCRIPTION, PREALIGN_ITEMS, SPACING_ITEMS, TRACE_ITEMS
 
 
 class TRANSIENT_PG_settings(bpy.types.PropertyGroup):

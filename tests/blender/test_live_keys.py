@@ -41,16 +41,7 @@ def model():
 
 
 def new_scene(keys=(1, 13)):
-    obj = scenes.new_gp_object()
-    layer = obj.data.layers.new(LAYER)
-    obj.data.layers.active = layer
-    balls = {1: drawings.rough_ball((0.0, 0.0), 0.5, seed=0),
-             13: drawings.rough_ball((1.0, 0.3), 0.5, squash=0.8, seed=1)}
-    for f in keys:
-        dio.write_drawing(layer.frames.new(f).drawing, balls[f])
-    bpy.context.scene.frame_set(1)
-    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
-    return obj
+    return scenes.animated_balls(keys, LAYER)
 
 
 def key(frame):

@@ -37,14 +37,7 @@ def extension():
 
 
 def new_scene():
-    obj = scenes.new_gp_object()
-    layer = obj.data.layers.new("Lines")
-    obj.data.layers.active = layer
-    dio.write_drawing(layer.frames.new(1).drawing, drawings.rough_ball((0.0, 0.0), 0.5, seed=0))
-    dio.write_drawing(layer.frames.new(13).drawing,
-                      drawings.rough_ball((1.0, 0.3), 0.5, squash=0.8, seed=1))
-    bpy.context.scene.frame_set(1)
-    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    obj = scenes.animated_balls()
     bpy.context.scene.frame_set(7)
     return obj
 
