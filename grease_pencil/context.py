@@ -72,6 +72,13 @@ def active_embedding(obj, model, frame):
     return shown[i]
 
 
+def reset_active_embedding(obj):
+    """Make the first embedding shown the active one (a new animation)."""
+    state = getattr(obj, "transient_state", None)
+    if state is not None and state.active_embedding != 0:
+        state.active_embedding = 0
+
+
 def set_active_embedding(obj, model, frame, eid):
     """Make embedding ``eid`` the active one if it is shown at ``frame``."""
     ids = [e.id for e, _ in shown_embeddings(model, frame)]

@@ -47,7 +47,7 @@ class TRANSIENT_OT_animate_layer(bpy.types.Operator):
             model = session.animate_layer(obj, layer, cell_size=cell, plane=self.plane)
         except TransientError as err:
             return utils.cancel(self, err)
-        obj.transient_state.active_embedding = 0
+        utils.reset_active_embedding(obj)
         self.report({'INFO'}, f"Animated '{name}': {len(model.embeddings)} embedding(s) over "
                               f"{len(model.boundaries) - 1} interval(s)")
         return {'FINISHED'}

@@ -248,6 +248,12 @@ def test_the_source_is_kept_out_of_renders_and_restored():
     obj.data.layers[OUT].hide = True
     assert _render_alpha(obj) == 0                   # and nothing of the dimmed source
     obj.data.layers[OUT].hide = False
+    assert bpy.ops.transient.bake() == {'FINISHED'}  # baked: the same
+    bpy.context.scene.frame_set(7)
+    assert _render_alpha(obj) > 0
+    obj.data.layers[OUT].hide = True
+    assert _render_alpha(obj) == 0
+    obj.data.layers[OUT].hide = False
     assert bpy.ops.transient.remove_animation('EXEC_DEFAULT') == {'FINISHED'}
     assert obj.data.layers["Lines"].viewlayer_render == "ViewLayer"
 
