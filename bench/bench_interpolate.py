@@ -45,7 +45,7 @@ import scipy  # noqa: E402
 
 from transient_embeddings.core import animation  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import runtime, session, store  # noqa: E402
+from transient_embeddings.grease_pencil import handlers, runtime, session, state, store  # noqa: E402
 
 RUNS = 5
 KEY_A, KEY_B = 1, 11
@@ -58,12 +58,13 @@ def keys():
     return a, b
 
 
-def fresh_scene(a, b):
-    """A new file with one GP object whose active layer holds the two keys."""
+def fresh_scene(a, b, key_a=KEY_A, key_b=KEY_B):
+    """A new file with one GP object whose active layer holds the two keys
+    (at frames ``key_a`` and ``key_b``; the scene at ``key_a``)."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
-    runtime.clear_all()
-    runtime.register()
+    state.clear_all()
+    handlers.register()
     data = bpy.data.grease_pencils.new("Bench")
     obj = bpy.data.objects.new("Bench", data)
     bpy.context.scene.collection.objects.link(obj)
@@ -71,9 +72,9 @@ def fresh_scene(a, b):
     obj.select_set(True)
     layer = data.layers.new(LAYER)
     data.layers.active = layer
-    dio.write_drawing(layer.frames.new(KEY_A).drawing, a)
-    dio.write_drawing(layer.frames.new(KEY_B).drawing, b)
-    bpy.context.scene.frame_set(KEY_A)
+    dio.write_drawing(layer.frames.new(key_a).drawing, a)
+    dio.write_drawing(layer.frames.new(key_b).drawing, b)
+    bpy.context.scene.frame_set(key_a)
     return obj
 
 
