@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 # `make demo`, `make test` and `make build` do all set-up themselves (virtual
 # environments under .venv/ with bpy, numpy, scipy and pytest from PyPI).
-.PHONY: demo test bench build clean soak
+.PHONY: demo test bench build clean soak benchmarks growth
 
 demo:
 	@tools/demo.sh
@@ -11,6 +11,18 @@ test:
 
 bench:
 	@$$(tools/venv.sh) bench/bench_core.py
+
+# Quality against Blender's Interpolate Sequence on known motions, and speed /
+# growth (docs/benchmarks.md); SMALL=1 for the reduced CI-sized run (< 1 min,
+# no pictures). matplotlib draws the pictures: a development-only dependency,
+# installed here into the project venv, never into the extension.
+benchmarks:
+	@py=$$(tools/venv.sh) && "$$py" -m pip install --quiet --disable-pip-version-check matplotlib && \
+	  "$$py" bench/bench_quality.py $${SMALL:+--small}
+
+growth:
+	@py=$$(tools/venv.sh) && "$$py" -m pip install --quiet --disable-pip-version-check matplotlib && \
+	  "$$py" bench/bench_growth.py $${SMALL:+--small}
 
 # 2,000 random steps of operators, hand edits, renames, undo and reloads
 # (tools/random_session.py); prints its seed (SEED=n replays one).
