@@ -17,7 +17,8 @@
    over log size.
 3. The paper's Table 1 numbers next to ours at the Table 1 size.
 
-Prints Markdown tables with the machine, the bpy version, the load average
+Every time is the best of :data:`RUNS` runs after a warm-up (other work on
+a shared 2-core machine only adds time, and not evenly).  Prints Markdown tables with the machine, the bpy version, the load average
 and the date; writes ``docs/images/benchmarks/growth.png`` (matplotlib,
 development only; skipped with a note when it is missing).
 
@@ -25,6 +26,7 @@ development only; skipped with a note when it is missing).
 """
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -52,16 +54,26 @@ INBETWEENS, INBETWEENS_SMALL = (9, 49, 99), (9,)
 #: The paper's Table 1 (ms; single-threaded C++, i7-4790K 4 GHz).
 PAPER = {"registration": 10.22, "factorization": 5.55, "solve, 10 frames": 0.90,
          "stroke rendering, 10 frames": 0.22, "total": 16.89}
+#: Timed runs of each measure (the best is kept; one more run warms up first).
+RUNS = 7
 MEASURES = ("registration", "factorization", "per-frame update", "bake, 9 frames")
+#: The bake in the growth tables runs after every frame was shown once (caches built);
+#: the side-by-side bake is the first one after Register, what a user waits for.
 
 
-def median_ms(fn, runs):
+def best_ms(fn, runs):
+    """The fastest of ``runs`` calls, ms: other work on a shared machine only ever adds time."""
     ts = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
+    gc.collect()
+    gc.disable()                              # as timeit: no collection pause inside a timing
+    try:
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+    finally:
+        gc.enable()
+    return 1e3 * float(np.min(ts))
 
 
 # -- the drawings ----------------------------------------------------------------------------
@@ -98,14 +110,14 @@ def measure(a, b, cell, runs):
     """Registration, factorization, solve (engine); frame update and bake (Blender), ms."""
     lat = Lattice.from_strokes(a, cell)
     out = {"strokes": a.n_strokes, "points": a.n_points, "cells": lat.n_cells, "cell size": cell}
-    regs = [register(lat, a.points, b.points, n_regularize=10) for _ in range(runs)]
-    out["registration"] = 1e3 * float(np.median([r.timings["total"] for r in regs]))
+    regs = [register(lat, a.points, b.points, n_regularize=10) for _ in range(runs + 1)][1:]  # 1 warm-up
+    out["registration"] = 1e3 * float(np.min([r.timings["total"] for r in regs]))
     interp = ARAPInterpolation(lat.triangles, lat.corners, regs[0].V, V_rest=lat.corners)
-    out["factorization"] = median_ms(
+    out["factorization"] = best_ms(
         lambda: ARAPFactor(lat.triangles, interp.weights, None, n_corners=lat.n_corners), runs)
     ts = np.linspace(0.05, 0.95, 10)
     interp(0.5)
-    out["solve, 10 frames"] = median_ms(lambda: [interp(t) for t in ts], runs)
+    out["solve, 10 frames"] = best_ms(lambda: [interp(t) for t in ts], runs)
 
     obj = B.fresh_scene(a, b, key_b=11)
     assert bpy.ops.transient.animate_layer(cell_size=cell) == {'FINISHED'}
@@ -114,15 +126,18 @@ def measure(a, b, cell, runs):
     frames = iter(range(10 ** 6))
     scene = bpy.context.scene
     scene.frame_set(3)                       # the first inbetween after an edit builds caches
-    out["per-frame update"] = median_ms(lambda: scene.frame_set(2 + next(frames) % 9), 3 * runs)
+    out["per-frame update"] = best_ms(lambda: scene.frame_set(2 + next(frames) % 9), 3 * runs)
     bake = []
-    for _ in range(runs):
+    for _ in range(runs + 1):
         session.clear_bake(obj, B.LAYER)
+        gc.collect()
+        gc.disable()                          # as timeit: no collection pause inside a timing
         t0 = time.perf_counter()
         n = session.bake(obj, B.LAYER, 2, 10)
         bake.append(time.perf_counter() - t0)
+        gc.enable()
         assert n == 9, n
-    out["bake, 9 frames"] = 1e3 * float(np.median(bake))
+    out["bake, 9 frames"] = 1e3 * float(np.min(bake[1:]))
     return out
 
 
@@ -132,7 +147,7 @@ def exponent(x, y):
 
 
 def growth(small, log=print):
-    runs = 1 if small else 3
+    runs = 1 if small else RUNS
     by_strokes, by_cells = [], []
     for n in (STROKES_SMALL if small else STROKES):
         a = fish_with(n)
@@ -152,23 +167,24 @@ def side_by_side(small, log=print):
     a, b = B.keys()
     rows = []
     for n in (INBETWEENS_SMALL if small else INBETWEENS):
-        runs = 1 if small else 3
+        runs = 1 if small else RUNS
         builtin, ours, bake = [], [], []
-        for _ in range(runs):
+        for run in range(runs + 1):               # the first run warms up, and is dropped
             obj = B.fresh_scene(a, b, key_b=B.KEY_A + n + 1)
             with bpy.context.temp_override(object=obj, active_object=obj):
                 t, res = B.timed(lambda: bpy.ops.grease_pencil.interpolate_sequence())
             assert res == {'FINISHED'}, res
-            builtin.append(t)
             obj = B.fresh_scene(a, b, key_b=B.KEY_A + n + 1)
             t_anim, _ = B.timed(lambda: bpy.ops.transient.animate_layer(cell_size=D.TABLE1_CELL))
             t_reg, _ = B.timed(lambda: bpy.ops.transient.register())
             t_bake, made = B.timed(lambda: session.bake(obj, B.LAYER, B.KEY_A + 1, B.KEY_A + n))
             assert made == n, made
-            ours.append(t_anim + t_reg)
-            bake.append(t_bake)
-        row = {"N": n, "built-in": 1e3 * np.median(builtin), "animate + register": 1e3 * np.median(ours),
-               "bake": 1e3 * np.median(bake)}
+            if run:
+                ours.append(t_anim + t_reg)
+                bake.append(t_bake)
+                builtin.append(t)
+        row = {"N": n, "built-in": 1e3 * np.min(builtin), "animate + register": 1e3 * np.min(ours),
+               "bake": 1e3 * np.min(bake)}
         row["ours total"] = row["animate + register"] + row["bake"]
         rows.append(row)
         log(f"  N = {n}: built-in {row['built-in']:.1f} ms, ours {row['ours total']:.1f} ms")
@@ -178,7 +194,7 @@ def side_by_side(small, log=print):
 # -- output ----------------------------------------------------------------------------------
 
 def tables(speed, by_strokes, by_cells):
-    lines = ["Generating N inbetweens on the Table-1-sized keys (284 strokes), ms (medians):", "",
+    lines = [f"Generating N inbetweens on the Table-1-sized keys (284 strokes), ms (best of {RUNS} runs):", "",
              "| N | built-in interpolate_sequence | ours: animate + register | ours: bake of N frames "
              "| ours total | ours / built-in | bake per frame | built-in per frame |",
              "|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -188,7 +204,7 @@ def tables(speed, by_strokes, by_cells):
                      f"{r['bake'] / r['N']:.2f} | {r['built-in'] / r['N']:.2f} |")
     for title, rows, key in (("strokes grow (cell size 0.054)", by_strokes, "strokes"),
                              ("cells grow (284 strokes)", by_cells, "cells")):
-        lines += ["", f"Growth as {title}, ms:", "",
+        lines += ["", f"Growth as {title}, ms (best of {RUNS} runs):", "",
                   "| strokes | points | cells | " + " | ".join(MEASURES) + " |",
                   "|---:|---:|---:|" + "---:|" * len(MEASURES)]
         for r in rows:
@@ -197,6 +213,10 @@ def tables(speed, by_strokes, by_cells):
         x = [r[key] for r in rows]
         lines.append(f"| exponent (slope of log ms over log {key}) | | | "
                      + " | ".join(f"**{exponent(x, [r[k] for r in rows]):.2f}**" for k in MEASURES) + " |")
+        if len(rows) > 3:   # fixed costs flatten the small sizes: the slope where the size dominates
+            lines.append(f"| exponent over the three largest | | | "
+                         + " | ".join(f"{exponent(x[-3:], [r[k] for r in rows[-3:]]):.2f}" for k in MEASURES)
+                         + " |")
     t1 = next((r for r in by_strokes if r["strokes"] == 284), None)
     if t1 is not None:
         lines += ["", f"The paper's Table 1 next to ours ({t1['strokes']} strokes, {t1['cells']} cells; "
@@ -215,6 +235,7 @@ def plot(by_strokes, by_cells, path, stamp, log=print):
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        import matplotlib.ticker
     except ImportError:
         log(f"(no plot: matplotlib is not installed in {sys.executable}; `python -m pip install matplotlib`)")
         return None
@@ -225,9 +246,14 @@ def plot(by_strokes, by_cells, path, stamp, log=print):
         x = np.array([r[key] for r in rows], float)
         for k in MEASURES:
             y = np.array([r[k] for r in rows])
-            ax.loglog(x, y, marker=markers[k], label=f"{k}: exponent {exponent(x, y):.2f}")
+            tail = f", {exponent(x[-3:], y[-3:]):.2f} over the 3 largest" if len(x) > 3 else ""
+            ax.loglog(x, y, marker=markers[k], label=f"{k}: exponent {exponent(x, y):.2f}{tail}")
+        y0 = min(r[k] for r in rows for k in MEASURES)
+        ax.loglog(x, y0 * x / x[0], "k--", lw=0.8, alpha=0.5, label="slope 1 (linear), for reference")
+        ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(label)
-        ax.set_ylabel("ms (median)")
+        ax.set_ylabel(f"ms (best of {RUNS} runs)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"Growth — {stamp}", fontsize=8)
