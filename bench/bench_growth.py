@@ -41,6 +41,7 @@ import bench_interpolate as B  # noqa: E402  (loads the package, imports bpy)
 
 import bpy  # noqa: E402
 import drawings as D  # noqa: E402
+import figures  # noqa: E402
 
 from transient_embeddings.core.arap import ARAPFactor, ARAPInterpolation  # noqa: E402
 from transient_embeddings.core.lattice import Lattice  # noqa: E402
@@ -214,7 +215,7 @@ def tables(speed, by_strokes, by_cells):
         lines.append(f"| exponent (slope of log ms over log {key}) | | | "
                      + " | ".join(f"**{exponent(x, [r[k] for r in rows]):.2f}**" for k in MEASURES) + " |")
         if len(rows) > 3:   # fixed costs flatten the small sizes: the slope where the size dominates
-            lines.append(f"| exponent over the three largest | | | "
+            lines.append("| exponent over the three largest | | | "
                          + " | ".join(f"{exponent(x[-3:], [r[k] for r in rows[-3:]]):.2f}" for k in MEASURES)
                          + " |")
     t1 = next((r for r in by_strokes if r["strokes"] == 284), None)
@@ -231,14 +232,10 @@ def tables(speed, by_strokes, by_cells):
 
 
 def plot(by_strokes, by_cells, path, stamp, log=print):
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        import matplotlib.ticker
-    except ImportError:
-        log(f"(no plot: matplotlib is not installed in {sys.executable}; `python -m pip install matplotlib`)")
+    plt = figures.pyplot("plot", log)
+    if plt is None:
         return None
+    import matplotlib.ticker
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), dpi=90)
     markers = dict(zip(MEASURES, "osD^"))
     for ax, rows, key, label in ((axes[0], by_strokes, "strokes", "strokes (cell size 0.054, ~750 cells)"),
@@ -257,12 +254,7 @@ def plot(by_strokes, by_cells, path, stamp, log=print):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"Growth — {stamp}", fontsize=8)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    log(f"plot: {path}")
-    return path
+    return figures.save(fig, path, "plot", log)
 
 
 def run(small=False, plot_path=PLOT, log=print):

@@ -67,8 +67,8 @@ import bench_interpolate as B  # noqa: E402  (loads the package, imports bpy)
 
 import bpy  # noqa: E402
 import drawings as D  # noqa: E402
+import figures  # noqa: E402
 
-from transient_embeddings.core.strokes import Strokes  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 
 IMAGES = os.path.join(ROOT, "docs", "images", "benchmarks")
@@ -379,15 +379,10 @@ def table(results):
 
 def picture(case, shown, frames, path, log=print):
     """Both tools' inbetweens at t = 1/4, 1/2, 3/4 (nearest frames) over the truth."""
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from matplotlib.collections import LineCollection
-    except ImportError:
-        log(f"  (no picture for '{case.name}': matplotlib is not installed in {sys.executable}; "
-            "`python -m pip install matplotlib`)")
+    plt = figures.pyplot(f"picture for '{case.name}'", log)
+    if plt is None:
         return None
+    from matplotlib.collections import LineCollection
     ts = (0.25, 0.5, 0.75)
     fs = [1 + int(round(t * frames)) for t in ts]
     everything = [case.a.points, case.b.points] + [np.concatenate(case.truth(t)) for t in ts]
@@ -442,12 +437,7 @@ def picture(case, shown, frames, path, log=print):
                                      case.diag / 400)["fit"]
             ax.set_title(f"{SHORT[tool]}, t = {(f - 1) / frames:.2f}: error {err:.2f} %", fontsize=9,
                          color=colors[tool])
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    log(f"  picture: {path}")
-    return path
+    return figures.save(fig, path, "picture", log)
 
 
 def parse_args(argv=None):
