@@ -88,9 +88,12 @@ class Timed:
     def __enter__(self):
         self.saved = []
         for owner, name in self.targets:
-            raw = vars(owner)[name]           # a classmethod stays a classmethod
+            # a classmethod stays a classmethod; a method a mixin defines is
+            # shadowed on ``owner`` and the shadow removed on exit
+            own = name in vars(owner)
+            raw = next(vars(c)[name] for c in getattr(owner, "__mro__", (owner,)) if name in vars(c))
             fn = getattr(owner, name)
-            self.saved.append((owner, name, raw))
+            self.saved.append((owner, name, raw if own else None))
 
             def wrapped(*args, _fn=fn, _name=name, _bound=isinstance(raw, classmethod), **kwargs):
                 t0 = time.perf_counter()
@@ -103,7 +106,10 @@ class Timed:
 
     def __exit__(self, *exc):
         for owner, name, raw in self.saved:
-            setattr(owner, name, raw)
+            if raw is None:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, raw)
 
 
 def timed(fn):
