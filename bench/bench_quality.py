@@ -437,6 +437,9 @@ def picture(case, shown, frames, path, log=print):
                                      case.diag / 400)["fit"]
             ax.set_title(f"{SHORT[tool]}, t = {(f - 1) / frames:.2f}: error {err:.2f} %", fontsize=9,
                          color=colors[tool])
+    fig.text(0.995, 0.005, f"bench/bench_quality.py: {B.machine()}; "
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}", fontsize=6, ha="right", va="bottom",
+             color="#666666")
     return figures.save(fig, path, "picture", log)
 
 
