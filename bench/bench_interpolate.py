@@ -45,7 +45,7 @@ import scipy  # noqa: E402
 
 from transient_embeddings.core import animation  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import runtime, session, store  # noqa: E402
+from transient_embeddings.grease_pencil import handlers, runtime, session, state, store  # noqa: E402
 
 RUNS = 5
 KEY_A, KEY_B = 1, 11
@@ -58,12 +58,13 @@ def keys():
     return a, b
 
 
-def fresh_scene(a, b):
-    """A new file with one GP object whose active layer holds the two keys."""
+def fresh_scene(a, b, key_a=KEY_A, key_b=KEY_B):
+    """A new file with one GP object whose active layer holds the two keys
+    (at frames ``key_a`` and ``key_b``; the scene at ``key_a``)."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
-    runtime.clear_all()
-    runtime.register()
+    state.clear_all()
+    handlers.register()
     data = bpy.data.grease_pencils.new("Bench")
     obj = bpy.data.objects.new("Bench", data)
     bpy.context.scene.collection.objects.link(obj)
@@ -71,9 +72,9 @@ def fresh_scene(a, b):
     obj.select_set(True)
     layer = data.layers.new(LAYER)
     data.layers.active = layer
-    dio.write_drawing(layer.frames.new(KEY_A).drawing, a)
-    dio.write_drawing(layer.frames.new(KEY_B).drawing, b)
-    bpy.context.scene.frame_set(KEY_A)
+    dio.write_drawing(layer.frames.new(key_a).drawing, a)
+    dio.write_drawing(layer.frames.new(key_b).drawing, b)
+    bpy.context.scene.frame_set(key_a)
     return obj
 
 
@@ -87,9 +88,12 @@ class Timed:
     def __enter__(self):
         self.saved = []
         for owner, name in self.targets:
-            raw = vars(owner)[name]           # a classmethod stays a classmethod
+            # a classmethod stays a classmethod; a method a mixin defines is
+            # shadowed on ``owner`` and the shadow removed on exit
+            own = name in vars(owner)
+            raw = next(vars(c)[name] for c in getattr(owner, "__mro__", (owner,)) if name in vars(c))
             fn = getattr(owner, name)
-            self.saved.append((owner, name, raw))
+            self.saved.append((owner, name, raw if own else None))
 
             def wrapped(*args, _fn=fn, _name=name, _bound=isinstance(raw, classmethod), **kwargs):
                 t0 = time.perf_counter()
@@ -102,7 +106,10 @@ class Timed:
 
     def __exit__(self, *exc):
         for owner, name, raw in self.saved:
-            setattr(owner, name, raw)
+            if raw is None:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, raw)
 
 
 def timed(fn):
