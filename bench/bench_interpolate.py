@@ -43,9 +43,9 @@ import bpy  # noqa: E402
 import drawings as D  # noqa: E402
 import scipy  # noqa: E402
 
-from transient_embeddings.core import animation  # noqa: E402
+from transient_embeddings.core import edits, matching  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import runtime, session, store  # noqa: E402
+from transient_embeddings.grease_pencil import handlers, runtime, session, state, store  # noqa: E402
 
 RUNS = 5
 KEY_A, KEY_B = 1, 11
@@ -62,8 +62,8 @@ def fresh_scene(a, b):
     """A new file with one GP object whose active layer holds the two keys."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
-    runtime.clear_all()
-    runtime.register()
+    state.clear_all()
+    handlers.register()
     data = bpy.data.grease_pencils.new("Bench")
     obj = bpy.data.objects.new("Bench", data)
     bpy.context.scene.collection.objects.link(obj)
@@ -88,13 +88,13 @@ class Timed:
         self.saved = []
         for owner, name in self.targets:
             raw = vars(owner)[name]           # a classmethod stays a classmethod
-            fn = getattr(owner, name)
+            fn = raw.__func__ if isinstance(raw, classmethod) else raw   # called with the caller's cls
             self.saved.append((owner, name, raw))
 
-            def wrapped(*args, _fn=fn, _name=name, _bound=isinstance(raw, classmethod), **kwargs):
+            def wrapped(*args, _fn=fn, _name=name, **kwargs):
                 t0 = time.perf_counter()
                 try:
-                    return _fn(*args[1:], **kwargs) if _bound else _fn(*args, **kwargs)
+                    return _fn(*args, **kwargs)
                 finally:
                     self.times[_name].append(time.perf_counter() - t0)
             setattr(owner, name, classmethod(wrapped) if isinstance(raw, classmethod) else wrapped)
@@ -140,7 +140,7 @@ def main():
         rows.setdefault(name, []).append(seconds)
 
     parts_timed = ((store, "model_form"), (store, "write_entry"), (runtime, "refresh_entry"),
-                   (animation.LayerAnimation, "from_key_drawings"), (animation.LayerAnimation, "register_many"))
+                   (edits.Edits, "from_key_drawings"), (matching.Matching, "register_many"))
     for run in range(RUNS + 1):
         obj = fresh_scene(a, b)
         with bpy.context.temp_override(object=obj, active_object=obj):
