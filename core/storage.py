@@ -46,31 +46,36 @@ MIGRATIONS = {}
 
 
 # -- writing -------------------------------------------------------------------
-def _array(a):
+def _flat(a, lists):
+    """A numeric array flattened: a list of Python numbers, or (``lists`` False) a
+    flat numpy array of the same values and dtype (what an encoder that takes
+    arrays stores without the list round trip)."""
+    a = np.asarray(a).reshape(-1)
+    return a.tolist() if lists else a
+
+
+def _array(a, lists=True):
     a = np.asarray(a)
-    if a.dtype == np.bool_:
-        data = a.astype(np.int32).reshape(-1).tolist()
-    else:
-        data = a.reshape(-1).tolist()
-    return {"dtype": a.dtype.str, "shape": list(a.shape[1:]), "data": data}
+    data = a.astype(np.int32) if a.dtype == np.bool_ else a
+    return {"dtype": a.dtype.str, "shape": list(a.shape[1:]), "data": _flat(data, lists)}
 
 
-def strokes_to_dict(s):
-    return {"points": s.points.reshape(-1).tolist(),
-            "offsets": s.offsets.tolist(),
-            "point_attrs": {k: _array(v) for k, v in s.point_attrs.items()},
-            "stroke_attrs": {k: _array(v) for k, v in s.stroke_attrs.items()}}
+def strokes_to_dict(s, lists=True):
+    return {"points": _flat(s.points, lists),
+            "offsets": _flat(s.offsets, lists),
+            "point_attrs": {k: _array(v, lists) for k, v in s.point_attrs.items()},
+            "stroke_attrs": {k: _array(v, lists) for k, v in s.stroke_attrs.items()}}
 
 
-def _embedding_to_dict(e):
+def _embedding_to_dict(e, lists=True):
     lat = e.lattice
     return {
         "id": e.id, "name": e.name, "color": list(e.color),
         "lattice": {"cell_size": float(lat.cell_size), "origin": lat.origin.tolist(),
-                    "cells": lat.cells.reshape(-1).tolist(),
-                    "corner_grid": lat.corner_grid.reshape(-1).tolist()},
-        "keys": [{"frame": k.frame, "kind": k.kind, "V": k.V.reshape(-1).tolist(),
-                  "strokes": strokes_to_dict(k.strokes)} for k in e.keys],
+                    "cells": _flat(lat.cells, lists),
+                    "corner_grid": _flat(lat.corner_grid, lists)},
+        "keys": [{"frame": k.frame, "kind": k.kind, "V": _flat(k.V, lists),
+                  "strokes": strokes_to_dict(k.strokes, lists)} for k in e.keys],
         "segments": [{"spacing": sg.spacing.to_dict(), "fade": sg.fade} for sg in e.segments],
         "constraints": [{"id": c.id, "cell": c.cell, "uv": c.uv.tolist(),
                          "active": [int(a) for a in c.active],
@@ -80,11 +85,18 @@ def _embedding_to_dict(e):
     }
 
 
-def to_dict(model):
-    """Plain-value stored form of a LayerAnimation (see module docstring)."""
+def to_dict(model, lists=True):
+    """Plain-value stored form of a LayerAnimation (see module docstring).
+
+    ``lists=False`` gives the same form with the long numeric arrays (points,
+    offsets, attribute data, cells, corner grid, key lattices) left as flat
+    numpy arrays of the same values and dtypes instead of lists: for an
+    encoder that stores arrays directly (``grease_pencil/store.py``), which
+    saves the conversion to Python numbers and back.
+    """
     return {"schema": SCHEMA, "plane": model.plane, "next_id": model.next_id,
             "boundaries": list(model.boundaries),
-            "embeddings": [_embedding_to_dict(e) for e in model.embeddings]}
+            "embeddings": [_embedding_to_dict(e, lists) for e in model.embeddings]}
 
 
 # -- reading -------------------------------------------------------------------

@@ -434,7 +434,7 @@ def model_form(model):
     todo = [e for e in embeddings if forms[id(e)] is None]
     views = [_EmbeddingView(e) for e in todo]
     try:
-        plain = storage.to_dict(_ModelView(model, views))
+        plain = storage.to_dict(_ModelView(model, views), lists=False)
         fresh = plain.pop("embeddings")
         if len(fresh) != len(todo):
             raise IndexError("embeddings")
@@ -449,7 +449,7 @@ def model_form(model):
             forms[id(e)] = enc
     except (AttributeError, KeyError, IndexError, TypeError):
         # core's stored form reads or holds more than these views know: no reuse
-        return encode(storage.to_dict(model))
+        return encode(storage.to_dict(model, lists=False))
     for e in embeddings:
         _remember_form(e, forms[id(e)])
     while len(_FORMS) > FORM_CACHE:

@@ -90,6 +90,26 @@ def test_reused_embedding_forms_match_a_fresh_encoding(data):
     assert store.decode(data["third"]) == storage.to_dict(m3)
 
 
+def _stored(v):
+    """(typecode, values) of every ID-property array of a stored subtree, nested like it."""
+    if hasattr(v, "typecode"):
+        return v.typecode, list(v)
+    if hasattr(v, "keys"):
+        return {k: _stored(v[k]) for k in v.keys()}
+    if isinstance(v, (list, tuple)) or (hasattr(v, "__len__") and not isinstance(v, str)):
+        return [_stored(x) for x in v]
+    return v
+
+
+def test_model_form_stores_what_the_plain_form_stores(data):
+    # model_form encodes core's array form (no lists); the ID properties must be
+    # those of the plain list form: same array types (float32, double, int32), same values
+    m = rich_model()
+    data["arrays"] = store.model_form(m)
+    data["lists"] = store.encode(storage.to_dict(m))
+    assert _stored(data["arrays"]) == _stored(data["lists"])
+
+
 def test_round_trip_through_a_file(data, tmp_path):
     m = rich_model()
     key = store.new_key(data)

@@ -49,6 +49,30 @@ def test_round_trip_keeps_dtypes():
                 assert kb.strokes.point_attrs[k].dtype == v.dtype
 
 
+def _as_lists(v):
+    if isinstance(v, dict):
+        return {k: _as_lists(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_as_lists(x) for x in v]
+    return v.tolist() if isinstance(v, np.ndarray) else v
+
+
+def test_array_form_holds_the_same_values():
+    # lists=False (what the Blender store encodes) differs only in holding
+    # flat numpy arrays where the plain form holds lists; bools become int32
+    model = populated_model()
+    arrays = storage.to_dict(model, lists=False)
+    assert _as_lists(arrays) == storage.to_dict(model)
+    for e in arrays["embeddings"]:
+        for k in e["keys"]:
+            st = k["strokes"]
+            assert st["points"].dtype == np.float64 and st["offsets"].dtype == np.int64
+            for a in list(st["point_attrs"].values()) + list(st["stroke_attrs"].values()):
+                assert a["data"].ndim == 1
+                assert a["data"].dtype == (np.int32 if a["dtype"] == "|b1" else np.dtype(a["dtype"]))
+    assert storage.to_dict(storage.from_dict(arrays)) == storage.to_dict(model)
+
+
 def _corruptions(d):
     """(description, mutate(d)) pairs; each must raise StorageError."""
     def setp(path, value):
