@@ -170,6 +170,49 @@ def traverse(a, b, lo_k, n):
         Claimed cells, with repetitions.
     """
     m = len(a)
+    # Pieces of a segment are the gaps between its sorted crossing times t in
+    # [0, 1] (with 0 and 1 as ends).  Most segments of a drawing cross no grid
+    # line or one: their pieces are known without sorting ((0, 1), or (0, t)
+    # and (t, 1)); only segments crossing two lines or more are sorted (one
+    # lexsort by segment, then t).  The pieces and their midpoints are exactly
+    # those of sorting every segment.
+    cnt = n[:, 0] + n[:, 1]
+    parts = []
+    zero = cnt == 0
+    if zero.any():
+        z = np.flatnonzero(zero)
+        parts.append(_midpoints(a, b, z, np.zeros(len(z)), np.ones(len(z))))
+    one = np.flatnonzero(cnt == 1)
+    if len(one):
+        axis = (n[one, 1] == 1).astype(np.int64)            # the one axis crossed
+        ax = np.take(a.reshape(-1), 2 * one + axis)
+        bx = np.take(b.reshape(-1), 2 * one + axis)
+        k = np.take(lo_k.reshape(-1), 2 * one + axis)
+        t1 = (k - ax) / (bx - ax)
+        lo_t, hi_t = np.zeros(len(one)), np.ones(len(one))
+        first, second = t1 > lo_t, hi_t > t1                # t1 in [0, 1]: 0 <= t1 <= 1
+        parts.append(_midpoints(a, b, one[first], lo_t[first], t1[first]))
+        parts.append(_midpoints(a, b, one[second], t1[second], hi_t[second]))
+    many = np.flatnonzero(cnt >= 2)
+    if len(many):
+        parts.append(_traverse_sorted(a, b, lo_k, n, many))
+    if not parts:
+        return np.zeros((0, 2), np.int64)
+    return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
+
+def _midpoints(a, b, s, t0, t1):
+    """(P, 2) int64 cells holding the pieces t0..t1 of segments ``s``."""
+    tm = 0.5 * (t0 + t1)
+    a_s = np.take(a, s, axis=0)
+    mid = a_s + tm[:, None] * (np.take(b, s, axis=0) - a_s)
+    return np.floor(mid).astype(np.int64)
+
+
+def _traverse_sorted(a, b, lo_k, n, which):
+    """:func:`traverse` of the segments ``which`` by sorting every crossing time."""
+    a, b, lo_k, n = a[which], b[which], lo_k[which], n[which]
+    m = len(a)
     seg_ids = [np.arange(m, dtype=np.int64), np.arange(m, dtype=np.int64)]
     ts = [np.zeros(m), np.ones(m)]
     for axis in (0, 1):
@@ -275,6 +318,29 @@ def clip_for_query(p, tree):
     return np.clip(p, lo - 1e6 * span, hi + 1e6 * span)
 
 
+def sorted_unique(keys):
+    """Sorted unique values of a 1-D int64 array (``np.unique``, ~3x faster on
+    cell keys: a sort and a comparison of neighbours)."""
+    k = np.sort(keys)
+    if len(k) < 2:
+        return k
+    keep = np.empty(len(k), bool)
+    keep[0] = True
+    np.not_equal(k[1:], k[:-1], out=keep[1:])
+    return k[keep]
+
+
+def column_min(p):
+    """(2,) minimum of each column of p (N, 2), N >= 1 (the same values as
+    ``p.min(axis=0)``, which numpy computes ~30x slower on two columns)."""
+    return np.array([p[:, 0].min(), p[:, 1].min()])
+
+
+def column_max(p):
+    """(2,) maximum of each column of p (N, 2), N >= 1 (see :func:`column_min`)."""
+    return np.array([p[:, 0].max(), p[:, 1].max()])
+
+
 def check_extent(q, cell_size, max_cells, extra=None):
     """Refuse, from the extent alone, drawings a connected lattice cannot hold.
 
@@ -282,7 +348,7 @@ def check_extent(q, cell_size, max_cells, extra=None):
     W + H - 1 cells.
     """
     ext = q if extra is None else np.concatenate([q, np.asarray(extra, dtype=np.float64)])
-    extent = np.maximum(np.ceil(ext.max(axis=0)) - np.floor(ext.min(axis=0)), 1.0)
+    extent = np.maximum(np.ceil(column_max(ext)) - np.floor(column_min(ext)), 1.0)
     lower = float(extent.sum() - 1)
     if lower > max_cells:
         raise too_many_cells(int(min(lower, 2.0 ** 62)), cell_size, max_cells, at_least=True)
@@ -300,16 +366,16 @@ def covered_cells(q, segments, isolated, cell_size, max_cells, connect, extent_p
         check_extent(q, cell_size, max_cells, extent_points)
     keys = [encode(np.floor(q[isolated]).astype(np.int64))] if np.any(isolated) else []
     if len(segments):
-        a = q[segments[:, 0]]
-        b = q[segments[:, 1]]
+        a = np.take(q, segments[:, 0], axis=0)      # take: several times faster than q[idx]
+        b = np.take(q, segments[:, 1], axis=0)
         lo = np.minimum(a, b)
         lo_k = np.floor(lo) + 1
         n = np.maximum(np.ceil(np.maximum(a, b)) - 1 - lo_k + 1, 0).astype(np.int64)
         # a straight segment visits distinct cells: >= max(nx, ny) + 1 of them
-        lower = int(n.max(axis=1).max()) + 1
+        lower = int(max(n[:, 0].max(), n[:, 1].max())) + 1
         if lower > max_cells:
             raise too_many_cells(lower, cell_size, max_cells, at_least=True)
-        per = n.sum(axis=1) + 1
+        per = n[:, 0] + n[:, 1] + 1
         total = int(per.sum())
         if total > MAX_TRAVERSAL:
             raise LatticeError(
@@ -319,14 +385,14 @@ def covered_cells(q, segments, isolated, cell_size, max_cells, connect, extent_p
         cum = np.cumsum(per)
         cuts = np.searchsorted(cum, np.arange(CHUNK, total, CHUNK), side="right")
         bounds = np.unique(np.concatenate([[0], cuts, [len(segments)]]))
-        acc = np.unique(np.concatenate(keys)) if keys else np.zeros(0, np.int64)
+        acc = sorted_unique(np.concatenate(keys)) if keys else np.zeros(0, np.int64)
         for s0, s1 in zip(bounds[:-1], bounds[1:]):
             part = encode(traverse(a[s0:s1], b[s0:s1], lo_k[s0:s1], n[s0:s1]))
-            acc = np.union1d(acc, part)
+            acc = sorted_unique(np.concatenate([acc, part]))
             if len(acc) > max_cells:
                 raise too_many_cells(len(acc), cell_size, max_cells, at_least=True)
         return acc
-    acc = np.unique(np.concatenate(keys))
+    acc = sorted_unique(np.concatenate(keys))
     if len(acc) > max_cells:
         raise too_many_cells(len(acc), cell_size, max_cells, at_least=True)
     return acc

@@ -407,7 +407,7 @@ class Lattice:
         p = _check_points(points)
         if len(p) == 0:
             raise LatticeError("there are no points to place a lattice around")
-        lo, hi = p.min(axis=0), p.max(axis=0)
+        lo, hi = grid.column_min(p), grid.column_max(p)
         n = np.maximum(np.ceil((hi - lo) / h + 0.5), 1.0)
         return 0.5 * (lo + hi) - 0.5 * n * h
 

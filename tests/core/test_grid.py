@@ -67,3 +67,47 @@ def test_cell_lookup_table_and_sorted_keys_agree():
         q = np.concatenate([cells, rng.integers(-10, 420, (2000, 2)), [[2 ** 40, 0], [-2 ** 40, 7]]])
         got = index.find(q)
         assert got.tolist() == [want.get(tuple(c), -1) for c in q.tolist()]
+
+
+def _reference_traverse(a, b):
+    """Cells of every piece between sorted crossing times, every segment sorted (the
+    plain supercover :func:`grid.traverse` reproduces)."""
+    lo_k = np.floor(np.minimum(a, b)) + 1
+    n = np.maximum(np.ceil(np.maximum(a, b)) - 1 - lo_k + 1, 0).astype(np.int64)
+    out = []
+    for i in range(len(a)):
+        ts = [0.0, 1.0]
+        for axis in (0, 1):
+            for r in range(n[i, axis]):
+                k = lo_k[i, axis] + r
+                ts.append((k - a[i, axis]) / (b[i, axis] - a[i, axis]))
+        ts.sort()
+        for t0, t1 in zip(ts, ts[1:]):
+            if t1 > t0:
+                tm = 0.5 * (t0 + t1)
+                out.append(np.floor(a[i] + tm * (b[i] - a[i])).astype(np.int64))
+    return np.array(out, np.int64).reshape(-1, 2), lo_k, n
+
+
+def test_traverse_claims_the_cells_of_sorting_every_segment():
+    # short segments (no or one crossing: the unsorted paths), long ones, segments
+    # along and ending on grid lines, through corners, of length zero
+    rng = np.random.default_rng(7)
+    a = rng.uniform(-4, 4, (600, 2))
+    b = a + rng.normal(0, 1, (600, 2)) * rng.choice([0.05, 0.4, 3.0], (600, 1))
+    a[:40], b[:40] = np.round(a[:40]), np.round(a[:40]) + rng.integers(-3, 4, (40, 2))
+    a[40:60, 1] = b[40:60, 1] = np.round(a[40:60, 1])
+    b[60:80] = np.round(b[60:80])
+    b[80:90] = a[80:90]
+    a[90:100], b[90:100] = [0.5, 0.5], [1.5, 1.5]
+    want, lo_k, n = _reference_traverse(a, b)
+    got = gm.traverse(a, b, lo_k, n)
+    key = lambda c: np.sort(gm.encode(c))   # noqa: E731 - the multiset of claimed cells
+    assert np.array_equal(key(got), key(want))
+    assert np.array_equal(gm.sorted_unique(gm.encode(got)), np.unique(gm.encode(want)))
+
+
+def test_column_reductions_are_numpys():
+    p = np.random.default_rng(3).normal(size=(50, 2))
+    assert np.array_equal(gm.column_min(p), p.min(axis=0))
+    assert np.array_equal(gm.column_max(p), p.max(axis=0))
