@@ -16,7 +16,7 @@ import numpy as np
 from .edits import static_trajectory
 from .embedding import BREAKDOWN, END, START, Key, Segment, frame_number
 from .errors import AnimationError, TransientError
-from .registration import register as register_lattice
+from .registration import destination_tree_for, register as register_lattice
 from .spacing import SpacingChart
 from .strokes import Strokes
 
@@ -45,7 +45,9 @@ class Matching:
         Each destination stroke goes to the end key of the one embedding whose
         registered lattice covers it best (largest share of its points inside
         the lattice; ties to the nearest registered source) — never to two
-        (SPEC F4).  Returns {embedding id: Registration}.
+        (SPEC F4).  The destination is resampled and its tree built once per
+        resampling spacing, for every embedding alike.  Returns {embedding id:
+        Registration}.
         """
         frame = self._check_boundary(frame)
         if copy not in ("DESTINATION", "FORWARD"):
@@ -56,22 +58,29 @@ class Matching:
         if not embs:
             raise AnimationError("no embedding to register")
         results, sources, idx = {}, {}, {}
+        trees = {}   # resampling spacing -> (destination points, their tree): one per spacing
         for e in embs:
             i = e.key_index(frame)
             if i is None or e.keys[i].kind == END:
                 raise AnimationError(f"embedding {e.id} has no start or breakdown key at frame {frame}")
             k, nk = e.keys[i], e.keys[i + 1]
             h = e.lattice.cell_size
-            dest = destination.resampled_points(h / 2 if spacing is None else spacing)
+            step = h / 2 if spacing is None else spacing
             src_strokes = k.strokes
             if src_strokes.n_points == 0:
                 raise AnimationError(f"embedding {e.id} has no stroke at frame {frame} to register")
-            src = src_strokes.resampled_points(h / 2 if spacing is None else spacing)
+            src = src_strokes.resampled_points(step)
             if k.kind != START:  # rest-lattice coordinates of a breakdown's strokes
                 src = e.lattice.apply(e.lattice.embed_deformed(src, k.V), e.lattice.corners)
             try:
+                if step not in trees:
+                    dest = destination.resampled_points(step)
+                    # register_lattice refuses non-finite points itself (no tree then)
+                    trees[step] = (dest, destination_tree_for(dest) if np.isfinite(dest).all() else None)
+                dest, tree = trees[step]
                 results[e.id] = register_lattice(e.lattice, src, dest, V_init=nk.V,
-                                                 n_regularize=n_regularize, prealign=prealign)
+                                                 n_regularize=n_regularize, prealign=prealign,
+                                                 destination_tree=tree)
             except TransientError as err:
                 raise AnimationError(f"registration of embedding {e.id} failed: {err}") from None
             sources[e.id] = e

@@ -478,6 +478,24 @@ def test_register_many_gives_each_stroke_to_one_embedding():
         model.embedding(eb).keys[1].strokes.points[:, 0].mean()
 
 
+def test_register_many_shares_one_destination_but_registers_each_as_alone():
+    # one resampled destination and one tree for every embedding: the same
+    # registered lattices as registering each embedding by itself
+    left, right = ball(-1.0, seed=1), ball(1.0, seed=2)
+    dest = Strokes.concatenate([ball(-0.8, 0.5, seed=3), ball(1.2, 0.4, seed=4)])
+    model = LayerAnimation.from_key_drawings({0: Strokes.concatenate([left, right]), 10: dest},
+                                             end_frame=20, cell_size=H)
+    ea = model.embeddings_starting(0)[0][0].id
+    eb = model.separate_strokes(ea, np.arange(left.n_strokes, left.n_strokes + right.n_strokes))
+    alone = {}
+    for eid in (ea, eb):
+        m = model.copy()
+        alone[eid] = m.register(eid, 0, dest).V
+    together = model.register_many([ea, eb], 0, dest)
+    for eid in (ea, eb):
+        assert np.array_equal(together[eid].V, alone[eid])
+
+
 def test_trace_breakdown_and_new_embedding():
     model = LayerAnimation.from_key_drawings({0: ball()}, end_frame=8, cell_size=H)
     eid = model.embeddings[0].id
