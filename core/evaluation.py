@@ -82,7 +82,7 @@ class Evaluation:
         V, t = self.lattice_at(e, s, frame, t)
         seg = e.segments[s]
         fwd, Bf, rf = e._carrier(s, "fwd")
-        bwd, Bb, rb = e._carrier(s, "bwd")
+        bwd = e.keys[s + 1].strokes
         wf, wb = crossfade_weights(t, seg.fade, bwd.n_strokes > 0)
         wf, wb = float(wf), float(wb)
         if e._backward_is_copy(s):
@@ -95,6 +95,10 @@ class Evaluation:
             parts.append(Strokes(Bf @ V, fwd.offsets, {**fwd.point_attrs, RADIUS: rf * wf},
                                  fwd.stroke_attrs, validate=False))
         if wb > 0 and bwd.n_strokes:
+            # the backward carrier (embedding the end key's strokes in its
+            # lattice) is built on the first frame that shows them, not at the
+            # start key where an edit leaves the user
+            bwd, Bb, rb = e._carrier(s, "bwd")
             parts.append(Strokes(Bb @ V, bwd.offsets, {**bwd.point_attrs, RADIUS: rb * wb},
                                  bwd.stroke_attrs, validate=False))
         if not parts:
