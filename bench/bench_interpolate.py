@@ -23,7 +23,9 @@ inbetweens: the built-in's run writes them all), and the machine with its
 load average (other work on a 2-core machine slows both sides, unequally).
 
 Run: ``.venv/py3.13-bpy5.3.0/bin/python bench/bench_interpolate.py`` (and
-with ``.venv/py3.11-bpy5.0.1/bin/python``).
+with ``.venv/py3.11-bpy5.0.1/bin/python``).  ``BENCH_RUNS=11`` takes medians
+of more runs; ``BENCH_CLOCK=process`` measures the CPU time of the process
+instead of the wall clock (steadier while other work shares the machine).
 """
 
 import os
@@ -47,7 +49,11 @@ from transient_embeddings.core import edits, matching  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import handlers, runtime, session, state, store  # noqa: E402
 
-RUNS = 5
+RUNS = int(os.environ.get("BENCH_RUNS", "5"))   # BENCH_RUNS=11 on a busy machine
+#: BENCH_CLOCK=process times the CPU of this process instead of the wall clock:
+#: much steadier while other work shares the cores (both sides run on one thread).
+CLOCK_NAME = "process" if os.environ.get("BENCH_CLOCK") == "process" else "wall"
+clock = time.process_time if CLOCK_NAME == "process" else time.perf_counter
 KEY_A, KEY_B = 1, 11
 LAYER = "Lines"
 
@@ -92,11 +98,11 @@ class Timed:
             self.saved.append((owner, name, raw))
 
             def wrapped(*args, _fn=fn, _name=name, **kwargs):
-                t0 = time.perf_counter()
+                t0 = clock()
                 try:
                     return _fn(*args, **kwargs)
                 finally:
-                    self.times[_name].append(time.perf_counter() - t0)
+                    self.times[_name].append(clock() - t0)
             setattr(owner, name, classmethod(wrapped) if isinstance(raw, classmethod) else wrapped)
         return self
 
@@ -106,9 +112,9 @@ class Timed:
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    t0 = clock()
     out = fn()
-    return time.perf_counter() - t0, out
+    return clock() - t0, out
 
 
 def machine():
@@ -185,7 +191,8 @@ def main():
     med = {k: 1e3 * float(np.median(v)) for k, v in rows.items()}
     builtin = med["builtin"]
     print(f"Table-1-sized keys: {a.n_strokes} + {b.n_strokes} strokes, {a.n_points} + {b.n_points} points, "
-          f"frames {KEY_A} and {KEY_B} ({n_inbetweens} inbetweens); medians of {RUNS} runs, one process")
+          f"frames {KEY_A} and {KEY_B} ({n_inbetweens} inbetweens); medians of {RUNS} runs, one process, "
+          f"{CLOCK_NAME} clock")
     print(f"machine: {machine()}")
     width = max(len(k) for k in med) + 2
     print(f"{'measure (median)':<{width}} {'ms':>9}")
