@@ -16,9 +16,8 @@ W3 does not remove work: it moves it to the first inbetween frame shown
 (one frame update of several ms instead of < 1 ms, once per edit), so this
 script also prints the bake, which then pays it.  And it changes the output
 at t = 0 by rounding (on the Table 1 lattice the ARAP solve at t = 0 is V0
-only to ~1e-13): the
-outputs are checked equal to the unpatched ones within 1e-9 at every frame,
-not bit for bit — one reason it is not in the product.
+only to ~1e-13): the outputs are checked equal to the unpatched ones within
+1e-9 at every frame, not bit for bit — one reason it is not in the product.
 
 Run: ``.venv/py3.13-bpy5.3.0/bin/python bench/whatif_interpolate.py [W3]``.
 """
