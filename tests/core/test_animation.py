@@ -463,13 +463,20 @@ def test_register_pose_to_pose_aligns_with_next_key():
     assert nearest(carried, dst.points).mean() < 0.02 * src.size()
 
 
-def test_register_many_gives_each_stroke_to_one_embedding():
+def two_balls():
+    """(model, ea, eb, dest): two embeddings keyed at frame 0 (a ball each), and a
+    destination drawing of two moved balls."""
     left, right = ball(-1.0, seed=1), ball(1.0, seed=2)
     dest = Strokes.concatenate([ball(-0.8, 0.5, seed=3), ball(1.2, 0.4, seed=4)])
     model = LayerAnimation.from_key_drawings({0: Strokes.concatenate([left, right]), 10: dest},
                                              end_frame=20, cell_size=H)
     ea = model.embeddings_starting(0)[0][0].id
     eb = model.separate_strokes(ea, np.arange(left.n_strokes, left.n_strokes + right.n_strokes))
+    return model, ea, eb, dest
+
+
+def test_register_many_gives_each_stroke_to_one_embedding():
+    model, ea, eb, dest = two_balls()
     model.register_many([ea, eb], 0, dest)
     na = model.embedding(ea).keys[1].strokes.n_strokes
     nb = model.embedding(eb).keys[1].strokes.n_strokes
@@ -481,12 +488,7 @@ def test_register_many_gives_each_stroke_to_one_embedding():
 def test_register_many_shares_one_destination_but_registers_each_as_alone():
     # one resampled destination and one tree for every embedding: the same
     # registered lattices as registering each embedding by itself
-    left, right = ball(-1.0, seed=1), ball(1.0, seed=2)
-    dest = Strokes.concatenate([ball(-0.8, 0.5, seed=3), ball(1.2, 0.4, seed=4)])
-    model = LayerAnimation.from_key_drawings({0: Strokes.concatenate([left, right]), 10: dest},
-                                             end_frame=20, cell_size=H)
-    ea = model.embeddings_starting(0)[0][0].id
-    eb = model.separate_strokes(ea, np.arange(left.n_strokes, left.n_strokes + right.n_strokes))
+    model, ea, eb, dest = two_balls()
     alone = {}
     for eid in (ea, eb):
         m = model.copy()
