@@ -48,7 +48,7 @@ import drawings as D  # noqa: E402
 
 from transient_embeddings.core import storage  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
-from transient_embeddings.grease_pencil import session, state, store  # noqa: E402
+from transient_embeddings.grease_pencil import handlers, runtime, session, state, store  # noqa: E402
 
 RUNS = 101
 
@@ -68,7 +68,7 @@ def scene_with_table1(key_b_frame=51):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
     state.clear_all()
-    runtime.register()
+    handlers.register()
     data = bpy.data.grease_pencils.new("Bench")
     obj = bpy.data.objects.new("Bench", data)
     bpy.context.scene.collection.objects.link(obj)
@@ -170,13 +170,13 @@ def main():
 
     # what re-evaluating the data-block costs (copy-on-evaluation copies every
     # custom property, the stored model included)
-    runtime.unregister()
+    handlers.unregister()
     grease_pencil = obj.data
     bpy.app.handlers.frame_change_pre.append(lambda *_: grease_pencil.update_tag())
     rows.append(("frame_set re-evaluating the data-block only (no write)", median_ms(frame_update, runs=301), ""))
     bpy.app.handlers.frame_change_pre.clear()
     rows.append(("frame_set with the handlers removed", median_ms(frame_update), ""))
-    runtime.register()
+    handlers.register()
 
     rows.append(("bake 100 frames", median_ms(lambda: session.bake(obj, "Lines", 1, 100), runs=5, warm=1), "<= 500"))
     session.clear_bake(obj, "Lines")
