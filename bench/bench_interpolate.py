@@ -23,7 +23,9 @@ inbetweens: the built-in's run writes them all), and the machine with its
 load average (other work on a 2-core machine slows both sides, unequally).
 
 Run: ``.venv/py3.13-bpy5.3.0/bin/python bench/bench_interpolate.py`` (and
-with ``.venv/py3.11-bpy5.0.1/bin/python``).
+with ``.venv/py3.11-bpy5.0.1/bin/python``).  ``BENCH_RUNS=11`` takes medians
+of more runs; ``BENCH_CLOCK=process`` measures the CPU time of the process
+instead of the wall clock (steadier while other work shares the machine).
 """
 
 import os
@@ -43,11 +45,15 @@ import bpy  # noqa: E402
 import drawings as D  # noqa: E402
 import scipy  # noqa: E402
 
-from transient_embeddings.core import animation  # noqa: E402
+from transient_embeddings.core import edits, matching  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import handlers, runtime, session, state, store  # noqa: E402
 
-RUNS = 5
+RUNS = int(os.environ.get("BENCH_RUNS", "5"))   # BENCH_RUNS=11 on a busy machine
+#: BENCH_CLOCK=process times the CPU of this process instead of the wall clock:
+#: much steadier while other work shares the cores (both sides run on one thread).
+CLOCK_NAME = "process" if os.environ.get("BENCH_CLOCK") == "process" else "wall"
+clock = time.process_time if CLOCK_NAME == "process" else time.perf_counter
 KEY_A, KEY_B = 1, 11
 LAYER = "Lines"
 
@@ -58,9 +64,8 @@ def keys():
     return a, b
 
 
-def fresh_scene(a, b, key_a=KEY_A, key_b=KEY_B):
-    """A new file with one GP object whose active layer holds the two keys
-    (at frames ``key_a`` and ``key_b``; the scene at ``key_a``)."""
+def fresh_scene(a, b):
+    """A new file with one GP object whose active layer holds the two keys."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
     state.clear_all()
@@ -72,9 +77,9 @@ def fresh_scene(a, b, key_a=KEY_A, key_b=KEY_B):
     obj.select_set(True)
     layer = data.layers.new(LAYER)
     data.layers.active = layer
-    dio.write_drawing(layer.frames.new(key_a).drawing, a)
-    dio.write_drawing(layer.frames.new(key_b).drawing, b)
-    bpy.context.scene.frame_set(key_a)
+    dio.write_drawing(layer.frames.new(KEY_A).drawing, a)
+    dio.write_drawing(layer.frames.new(KEY_B).drawing, b)
+    bpy.context.scene.frame_set(KEY_A)
     return obj
 
 
@@ -88,34 +93,28 @@ class Timed:
     def __enter__(self):
         self.saved = []
         for owner, name in self.targets:
-            # a classmethod stays a classmethod; a method a mixin defines is
-            # shadowed on ``owner`` and the shadow removed on exit
-            own = name in vars(owner)
-            raw = next(vars(c)[name] for c in getattr(owner, "__mro__", (owner,)) if name in vars(c))
-            fn = getattr(owner, name)
-            self.saved.append((owner, name, raw if own else None))
+            raw = vars(owner)[name]           # a classmethod stays a classmethod
+            fn = raw.__func__ if isinstance(raw, classmethod) else raw   # called with the caller's cls
+            self.saved.append((owner, name, raw))
 
-            def wrapped(*args, _fn=fn, _name=name, _bound=isinstance(raw, classmethod), **kwargs):
-                t0 = time.perf_counter()
+            def wrapped(*args, _fn=fn, _name=name, **kwargs):
+                t0 = clock()
                 try:
-                    return _fn(*args[1:], **kwargs) if _bound else _fn(*args, **kwargs)
+                    return _fn(*args, **kwargs)
                 finally:
-                    self.times[_name].append(time.perf_counter() - t0)
+                    self.times[_name].append(clock() - t0)
             setattr(owner, name, classmethod(wrapped) if isinstance(raw, classmethod) else wrapped)
         return self
 
     def __exit__(self, *exc):
         for owner, name, raw in self.saved:
-            if raw is None:
-                delattr(owner, name)
-            else:
-                setattr(owner, name, raw)
+            setattr(owner, name, raw)
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    t0 = clock()
     out = fn()
-    return time.perf_counter() - t0, out
+    return clock() - t0, out
 
 
 def machine():
@@ -147,7 +146,7 @@ def main():
         rows.setdefault(name, []).append(seconds)
 
     parts_timed = ((store, "model_form"), (store, "write_entry"), (runtime, "refresh_entry"),
-                   (animation.LayerAnimation, "from_key_drawings"), (animation.LayerAnimation, "register_many"))
+                   (edits.Edits, "from_key_drawings"), (matching.Matching, "register_many"))
     for run in range(RUNS + 1):
         obj = fresh_scene(a, b)
         with bpy.context.temp_override(object=obj, active_object=obj):
@@ -192,7 +191,8 @@ def main():
     med = {k: 1e3 * float(np.median(v)) for k, v in rows.items()}
     builtin = med["builtin"]
     print(f"Table-1-sized keys: {a.n_strokes} + {b.n_strokes} strokes, {a.n_points} + {b.n_points} points, "
-          f"frames {KEY_A} and {KEY_B} ({n_inbetweens} inbetweens); medians of {RUNS} runs, one process")
+          f"frames {KEY_A} and {KEY_B} ({n_inbetweens} inbetweens); medians of {RUNS} runs, one process, "
+          f"{CLOCK_NAME} clock")
     print(f"machine: {machine()}")
     width = max(len(k) for k in med) + 2
     print(f"{'measure (median)':<{width}} {'ms':>9}")
