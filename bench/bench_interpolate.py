@@ -64,8 +64,9 @@ def keys():
     return a, b
 
 
-def fresh_scene(a, b):
-    """A new file with one GP object whose active layer holds the two keys."""
+def fresh_scene(a, b, key_a=KEY_A, key_b=KEY_B):
+    """A new file with one GP object whose active layer holds the two keys
+    (at frames ``key_a`` and ``key_b``; the scene at ``key_a``)."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     store.invalidate()
     state.clear_all()
@@ -77,9 +78,9 @@ def fresh_scene(a, b):
     obj.select_set(True)
     layer = data.layers.new(LAYER)
     data.layers.active = layer
-    dio.write_drawing(layer.frames.new(KEY_A).drawing, a)
-    dio.write_drawing(layer.frames.new(KEY_B).drawing, b)
-    bpy.context.scene.frame_set(KEY_A)
+    dio.write_drawing(layer.frames.new(key_a).drawing, a)
+    dio.write_drawing(layer.frames.new(key_b).drawing, b)
+    bpy.context.scene.frame_set(key_a)
     return obj
 
 

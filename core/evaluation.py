@@ -67,6 +67,10 @@ class Evaluation:
         if t is None:
             t = float(seg.spacing(frame))
         active = tuple(c.id for c in e.constraints if c.active[s])
+        if t == 0.0 and not active:
+            # the interpolation's endpoint (§5: V(0) = V_s), exactly and without
+            # building it: a key frame shown right after an edit needs no factorization
+            return e.keys[s].V, t
         interp = e.interpolation(s, active)
         return interp(t, self._targets(e, s, t, frame, active)), t
 

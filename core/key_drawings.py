@@ -75,7 +75,19 @@ def same_strokes(model, frame, drawing):
         return drawing.n_strokes == 0
     if held.n_points != drawing.n_points or held.n_strokes != drawing.n_strokes:
         return False
+    if np.array_equal(held.offsets, drawing.offsets) and _same_f32(held, drawing):
+        return True     # the same strokes in the same order (one embedding, or unchanged)
     return _signature(held) == _signature(drawing)
+
+
+def _same_f32(a, b):
+    """Positions and radii equal as float32 (what a drawing holds), in order."""
+    if not np.array_equal(a.points.astype(np.float32), b.points.astype(np.float32)):
+        return False
+    ra, rb = a.point_attrs.get("radius"), b.point_attrs.get("radius")
+    if ra is None or rb is None:
+        return ra is None and rb is None
+    return np.array_equal(np.asarray(ra, np.float32), np.asarray(rb, np.float32))
 
 
 def _coverage(entries, drawing):

@@ -35,7 +35,8 @@ _UNEXPECTED = []
 _LIVE = {}
 # (uid, key) -> (token, ((frame, drawing pointer), ...))
 _SYNCED = {}
-# (uid, key, frame) -> (token, drawing pointer, shape arrays) of a key drawing the model holds
+# (uid, key, frame) -> (shown keys' Strokes, drawing pointer, shape arrays) of a key drawing
+# last seen equal to what the model holds
 _DRAWINGS = {}
 # uids of data-blocks the frame handler wrote since the last depsgraph update
 _OWN_WRITES = set()
@@ -169,12 +170,14 @@ def forget_synced():
 # -- key drawings the model holds (live key drawings) ---------------------------------------
 
 def held_drawing(grease_pencil, key, frame):
-    """(token, drawing pointer, shape arrays) last seen equal to the model, or None."""
+    """(shown keys' Strokes objects, drawing pointer, shape arrays) last seen equal, or None."""
     return _DRAWINGS.get((uid(grease_pencil), key, frame))
 
 
-def record_held_drawing(grease_pencil, key, frame, token, pointer, arrays):
-    _DRAWINGS[(uid(grease_pencil), key, frame)] = (token, pointer, arrays)
+def record_held_drawing(grease_pencil, key, frame, holder, pointer, arrays):
+    """Remember that the drawing (``pointer``, ``arrays``) equals the Strokes of ``holder``
+    (kept by reference: immutable, and an edit that leaves them alone keeps them)."""
+    _DRAWINGS[(uid(grease_pencil), key, frame)] = (holder, pointer, arrays)
 
 
 def forget_held_drawings():

@@ -115,26 +115,29 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane):
     """[(frame, Strokes)] of the key drawings at boundaries that differ from what the
     model holds there (:func:`..core.key_drawings.same_strokes`).
 
-    A drawing last seen equal (:func:`.state.held_drawing`: same token, same
-    drawing, same positions, radii and offsets) costs three bulk reads and a
-    comparison; another one is read whole and compared stroke by stroke once.
-    Only for layers whose keys are in sync with the boundaries.
+    A drawing last seen equal to the same stroke sets of the model
+    (:func:`.state.held_drawing`: the shown keys' Strokes objects, which an
+    edit that leaves them alone keeps; the same drawing; the same positions,
+    radii and offsets) costs three bulk reads and a comparison; another one
+    is read whole and compared once. Only for layers whose keys are in sync
+    with the boundaries.
     """
-    tok = store.token(entry)
     frames = {k[0]: k[1] for k in source_keys(layer)}
     out = []
     for f in model.boundaries[:-1]:
         pointer = frames.get(f)
         if pointer is None:
             continue
+        holder = tuple(e.keys[i].strokes for e, i in key_drawings.shown_keys(model, f))
         drawing = layers.frame_at(layer, f).drawing
         arrays = drawing_io.shape_arrays(drawing)
         held = state.held_drawing(grease_pencil, key, f)
-        if held is not None and held[0] == tok and held[1] == pointer and _same_arrays(held[2], arrays):
+        if held is not None and held[1] == pointer and len(held[0]) == len(holder) and \
+                all(a is b for a, b in zip(held[0], holder)) and _same_arrays(held[2], arrays):
             continue
         strokes = drawing_io.read_drawing(drawing, plane)
         if key_drawings.same_strokes(model, f, strokes):
-            state.record_held_drawing(grease_pencil, key, f, tok, pointer, arrays)
+            state.record_held_drawing(grease_pencil, key, f, holder, pointer, arrays)
         else:
             out.append((f, strokes))
     return out
