@@ -6,7 +6,7 @@ A root module: operators and the interface both use it; neither owns it.
 """
 
 from .core.animation import FADES
-from .core.registration import PREALIGN_MODES
+from .core.prealign import PREALIGN_MODES
 from .core.spacing import PRESETS
 
 _PREALIGN = {

@@ -13,12 +13,14 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from transient_embeddings.core import nearest, prealign as pre
 from transient_embeddings.core import registration as reg
 import drawings as D
 from transient_embeddings.core.animation import LayerAnimation
 from transient_embeddings.core.errors import RegistrationError
 from transient_embeddings.core.lattice import Lattice
-from transient_embeddings.core.registration import (AUTO_SCALE_GAIN, Regularizer, auto_prealignment,
+from transient_embeddings.core.prealign import AUTO_SCALE_GAIN
+from transient_embeddings.core.registration import (Regularizer, auto_prealignment,
                                                     bilinear_operator, decimate_per_cell,
                                                     mean_nearest_distance, prealignment, push, register,
                                                     register_arrays, regularize)
@@ -135,7 +137,7 @@ def test_fit_from_sums_is_the_closed_form_rigid_and_similarity_fit():
         sums = (w.sum(), (w[:, None] * p).sum(0), (w[:, None] * q).sum(0),
                 (w * (p * q).sum(1)).sum(), (w * (p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0])).sum())
         sums = sums + ((w * (p * p).sum(1)).sum(), (w * (q * q).sum(1)).sum())
-        cos, sin, scale, ps, qs = reg._fit_from_sums(*[np.atleast_1d(x) if np.ndim(x) == 0 else x[None]
+        cos, sin, scale, ps, qs = nearest.fit_from_sums(*[np.atleast_1d(x) if np.ndim(x) == 0 else x[None]
                                                       for x in sums], similarity=True)
         assert np.isclose(np.arctan2(sin[0], cos[0]), theta, atol=1e-9)
         assert np.isclose(scale[0], s, rtol=1e-9)
@@ -148,7 +150,7 @@ def test_fit_never_reflects():
     p = rng.normal(size=(40, 2))
     q = p * [-1.0, 1.0]
     P = p[None]
-    A = reg._fit_batched(P, q[None], np.ones((1, 40)), similarity=False)[0]
+    A = pre._fit_batched(P, q[None], np.ones((1, 40)), similarity=False)[0]
     assert np.isclose(np.linalg.det(A[:, :2]), 1.0, atol=1e-12)
 
 
@@ -157,10 +159,10 @@ def test_rigid_fits_of_shared_samples_match_the_general_fit():
     x = rng.normal(size=(50, 2)) + [3.0, -2.0]
     Q = rng.normal(size=(7, 50, 2)) + x @ rot(0.4).T
     Q[3] = x[0]                                                 # all targets coincide: identity rotation
-    c = reg._centroid(x)
-    xcT = np.ascontiguousarray(reg._homogeneous(x - c).T)
-    fast = reg._rigid_fits_of_samples(xcT, c, float(np.sum(x * x)), Q)
-    general = reg._fit_batched(np.broadcast_to(x, Q.shape), Q, None, similarity=False)
+    c = pre._centroid(x)
+    xcT = np.ascontiguousarray(pre._homogeneous(x - c).T)
+    fast = pre._rigid_fits_of_samples(xcT, c, float(np.sum(x * x)), Q)
+    general = pre._fit_batched(np.broadcast_to(x, Q.shape), Q, None, similarity=False)
     np.testing.assert_allclose(fast, general, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fast[3, :, :2], np.eye(2), atol=1e-12)
 
@@ -170,16 +172,16 @@ def test_similarity_sums_match_the_general_sums():
     rng = np.random.default_rng(24)
     x, y = rng.normal(size=(50, 2)) + [2.0, 1.0], rng.normal(size=(40, 2))
     Q, P = rng.normal(size=(5, 50, 2)), rng.normal(size=(5, 40, 2))
-    fast = reg._similarity_sums(np.ascontiguousarray(reg._homogeneous(x).T), float(np.sum(x * x)), Q,
-                                np.ascontiguousarray(reg._homogeneous(y).T), float(np.sum(y * y)), P)
-    fwd, rev = reg._pair_sums(x, Q, None, 5), reg._pair_sums(P, y, None, 5)
+    fast = pre._similarity_sums(np.ascontiguousarray(pre._homogeneous(x).T), float(np.sum(x * x)), Q,
+                                np.ascontiguousarray(pre._homogeneous(y).T), float(np.sum(y * y)), P)
+    fwd, rev = pre._pair_sums(x, Q, None, 5), pre._pair_sums(P, y, None, 5)
     for got, f, r in zip(fast, fwd, rev):
         np.testing.assert_allclose(got, f + r, rtol=1e-13, atol=1e-12)
 
 
 def test_strided_samples():
     for n, k in ((10, 3), (1000, 128), (129, 128), (128, 128), (5, 10), (7, 1), (0, 4)):
-        idx = reg._strided(n, k)
+        idx = pre.strided(n, k)
         assert len(idx) == min(n, k) and np.all(np.diff(idx) > 0)
         if n and k > 1:
             assert idx[0] == 0 and idx[-1] == n - 1
@@ -190,7 +192,7 @@ def test_nearest_map_lookups():
     strokes = rough_fish(3)
     pts = strokes.points - strokes.points.mean(0)
     half = 1.1 * np.abs(pts).max()
-    m = reg._NearestMap(pts, np.zeros(2), half, 64)
+    m = pre._NearestMap(pts, np.zeros(2), half, 64)
     pixel = 2 * half / 64
     q = np.concatenate([pts + rng.normal(0, 0.05, pts.shape), rng.uniform(-3, 3, (200, 2)) * half])
     exact = cKDTree(pts).query(q)[0]
@@ -721,8 +723,8 @@ def test_auto_searches_for_a_scale_only_when_the_rigid_fit_suggests_one(fish, mo
     # decides whether the whole similarity search runs at all.
     strokes, _ = fish
     calls = []
-    search = reg.prealignment
-    monkeypatch.setattr(reg, "prealignment", lambda *a, **k: calls.append(a[2]) or search(*a, **k))
+    search = pre.prealignment
+    monkeypatch.setattr(pre, "prealignment", lambda *a, **k: calls.append(a[2]) or search(*a, **k))
     src = strokes.points
     for scale, turn, bend, searched in ((1.0, 20, 0, False), (1.0, 120, 0, False), (0.8, 20, 0, True),
                                         (1.25, 120, 35, True)):
