@@ -389,7 +389,7 @@ class Edits:
         k = e.keys[i]
         strokes = k.strokes
         if carry_strokes and strokes.n_points:
-            emb = e.lattice.embed_deformed(strokes.points, k.V)
+            emb = e.lattice.embed_deformed(strokes.points, k.V, offsets=strokes.offsets)
             strokes = strokes.with_points(e.lattice.apply(emb, V))
         keys = e.keys[:i] + (k.replace(V=V, strokes=strokes),) + e.keys[i + 1:]
         cons = []

@@ -274,7 +274,7 @@ class Embedding:
             if k.kind == START:
                 emb = self.lattice.embed(k.strokes.points)
             else:
-                emb = self.lattice.embed_deformed(k.strokes.points, k.V)
+                emb = self.lattice.embed_deformed(k.strokes.points, k.V, offsets=k.strokes.offsets)
             hit = self._cache.put("carrier", inputs, (), (
                 k.strokes, self.lattice.bilinear_matrix(emb).tocsr(), np.asarray(
                     k.strokes.point_attrs.get(RADIUS, np.full(k.strokes.n_points, 0.01)), float)))
