@@ -732,9 +732,10 @@ class Lattice:
         boxes a point), not from tree radius queries (several times
         slower); points outside every cell cost more
         (:meth:`_extrapolate`: nearest cells by centre, 8 then 64; with
-        ``offsets``, a pass over the positions in the runs: 1,517 points of
-        which 394 outside, the squash benchmark's end key, take 6 ms
-        instead of 2.5 ms).  Times: ``docs/performance.md``.
+        ``offsets``, one vectorized step per position in the longest run:
+        the squash benchmark's end key, 1,517 points of which 394 outside,
+        takes 6 ms instead of 2.5 ms, a 20,000-point stroke wholly outside
+        1.1 s instead of 0.04 s).  Times: ``docs/performance.md``.
 
         Parameters
         ----------

@@ -54,3 +54,22 @@ def test_input_cache_keeps_entries_whose_inputs_are_live():
     assert cache.get("x", (a,)) == "from a" and cache.get("x", (a, b), (2,)) is None
     kept = cache.kept({id(a)})
     assert len(kept) == 1 and kept.get("x", (a,)) == "from a"
+
+
+def test_backward_strokes_are_embedded_as_strokes():
+    # end key strokes partly outside the end key's lattice: the carrier embeds
+    # them with their stroke offsets (runs of outside points, core/lattice.py)
+    model, eid = two_key_model()
+    e = model.embedding(eid)
+    k = e.keys[1]
+    c = k.V.mean(axis=0)
+    wide = k.strokes.with_points(c + (k.strokes.points - c) * [1.5, 1.0])
+    model.set_key_strokes(eid, k.frame, wide)
+    e = model.embedding(eid)
+    emb = e.lattice.embed_deformed(wide.points, e.keys[1].V, offsets=wide.offsets)
+    alone = e.lattice.embed_deformed(wide.points, e.keys[1].V)
+    assert emb.n_outside > 0 and np.any(emb.cell != alone.cell)
+    _, B, _ = e._carrier(0, "bwd")
+    want = e.lattice.bilinear_matrix(emb)
+    assert np.array_equal(B.indices, want.indices) and np.array_equal(B.data, want.data)
+    assert np.abs(B @ e.keys[1].V - wide.points).max() < 1e-9
