@@ -67,7 +67,10 @@ MAX_CELLS = 250_000
 
 #: Weight of a point's distance from its cell (cell units) against the rest
 #: length of a stroke (grid units) when the cells of a run of outside points
-#: are chosen (:meth:`Lattice._extrapolate_runs`).
+#: are chosen (:meth:`Lattice._extrapolate_runs`).  On the squash benchmark
+#: (``bench/bench_quality.py``) the strokes keep their shape for any weight
+#: from 0.05 to 1; at 4 the tail tears again (the distance wins over the
+#: rest length, as point by point).
 RUN_REACH = 0.25
 
 
