@@ -65,14 +65,6 @@ __all__ = ["MAX_CELLS", "INSIDE_TOL", "Lattice", "LatticeEmbedding",
 #: cell size.
 MAX_CELLS = 250_000
 
-#: Weight of a point's distance from its cell (cell units) against the rest
-#: length of a stroke (grid units) when the cells of a run of outside points
-#: are chosen (:meth:`Lattice._extrapolate_runs`).  On the squash benchmark
-#: (``bench/bench_quality.py``) the strokes keep their shape for any weight
-#: from 0.05 to 1; at 4 the tail tears again (the distance wins over the
-#: rest length, as point by point).
-RUN_REACH = 0.25
-
 
 # --------------------------------------------------------------------------
 # Embedding
@@ -844,7 +836,7 @@ class Lattice:
             uv[todo] = least_squares_uv(p[todo], co[c0])
         return cell, uv
 
-    def _extrapolate_runs(self, p, outside, offsets, cell, uv, co, ctree, k=8):
+    def _extrapolate_runs(self, p, outside, offsets, cell, uv, co, ctree, k=8, reach_weight=0.25):
         """Embed the outside points of strokes run by run, in place in ``cell``, ``uv``.
 
         Each maximal run of consecutive outside points of a stroke
@@ -852,7 +844,7 @@ class Lattice:
         ``k`` cells with the nearest deformed centres of each point, by
         dynamic programming along the run (Viterbi), minimizing
 
-            sum_i  RUN_REACH * reach_i  +  sum_i |X_i - X_{i+1}|,
+            sum_i  reach_weight * reach_i  +  sum_i |X_i - X_{i+1}|,
 
         ``reach_i`` the distance (L-infinity, cell units) of point i's (u, v)
         from its cell's unit square, ``X_i = cells[cell_i] + uv_i`` its
@@ -867,6 +859,11 @@ class Lattice:
         :meth:`apply` reproduces the points as :meth:`_extrapolate` does; a
         run with a point no candidate reaches is extrapolated point by point
         (:meth:`_extrapolate`).
+
+        On the squash benchmark (``bench/bench_quality.py``) the strokes keep
+        their shape for any ``reach_weight`` from 0.05 to 1; at 4 the tail
+        tears again (the distance wins over the rest length, as point by
+        point).
         """
         first, last, before, after = self._outside_runs(outside, offsets)
         length = last - first + 1
@@ -892,7 +889,7 @@ class Lattice:
         for j, m in enumerate(going):
             r = order[:m]
             a = start[r] + j
-            node = RUN_REACH * reach[a]
+            node = reach_weight * reach[a]
             if j == 0:
                 step = np.zeros((m, k))
                 b = before[r] >= 0
