@@ -154,7 +154,7 @@ class Embedding:
     name : str
     """
 
-    __slots__ = ("id", "color", "lattice", "keys", "segments", "constraints", "name", "_cache")
+    __slots__ = ("id", "color", "lattice", "keys", "segments", "constraints", "name", "_cache", "_memo")
 
     def __init__(self, id, color, lattice, keys, segments, constraints=(), name=""):
         self.id = int(id)
@@ -165,6 +165,9 @@ class Embedding:
         self.constraints = tuple(constraints)
         self.name = str(name)
         self._cache = InputCache()
+        # per-segment results of this object (its inputs never change): what a
+        # frame update looks up, without building the input-cache keys
+        self._memo = {}
 
     def replace(self, **kw):
         """A new embedding with some fields changed.
@@ -175,7 +178,7 @@ class Embedding:
         changes a key's lattice or strokes recomputes what depends on that
         key only, and a new lattice recomputes everything.
         """
-        d = {k: getattr(self, k) for k in self.__slots__ if k != "_cache"}
+        d = {k: getattr(self, k) for k in self.__slots__ if k not in ("_cache", "_memo")}
         d.update(kw)
         new = Embedding(**d)
         new._cache = self._cache.kept(new._inputs())
@@ -246,6 +249,9 @@ class Embedding:
         """
         if active_ids is None:
             active_ids = tuple(c.id for c in self.constraints if c.active[s])
+        memo = self._memo.get(("arap", s, active_ids))
+        if memo is not None:
+            return memo
         cons = [self.constraint(i) for i in active_ids]
         where = tuple((c.cell, float(c.uv[0]), float(c.uv[1])) for c in cons)
         lat, V0, V1 = self.lattice, self.keys[s].V, self.keys[s + 1].V
@@ -257,6 +263,7 @@ class Embedding:
                                        factor=self._cache.get("factor", (lat,), where))
             self._cache.put("factor", (lat,), where, interp.factor)
             self._cache.put("arap", (lat, V0, V1), where, interp)
+        self._memo[("arap", s, active_ids)] = interp
         return interp
 
     def _carrier_inputs(self, k):
@@ -267,6 +274,9 @@ class Embedding:
         """(strokes, B, radius) of a segment: 'fwd' (key s) or 'bwd' (key s+1)
         strokes, their bilinear matrix (N, K) in that key's lattice and their
         radius (N,)."""
+        memo = self._memo.get((which, s))
+        if memo is not None:
+            return memo
         k = self.keys[s] if which == "fwd" else self.keys[s + 1]
         inputs = self._carrier_inputs(k)
         hit = self._cache.get("carrier", inputs)
@@ -278,6 +288,7 @@ class Embedding:
             hit = self._cache.put("carrier", inputs, (), (
                 k.strokes, self.lattice.bilinear_matrix(emb).tocsr(), np.asarray(
                     k.strokes.point_attrs.get(RADIUS, np.full(k.strokes.n_points, 0.01)), float)))
+        self._memo[(which, s)] = hit
         return hit
 
     def _backward_is_copy(self, s):
@@ -285,6 +296,9 @@ class Embedding:
         key s+1's lattice (same strokes and attributes, positions within
         1e-9 cell sizes)."""
         nxt = self.keys[s + 1]
+        memo = self._memo.get(("copy", s))
+        if memo is not None:
+            return memo
         inputs = self._carrier_inputs(self.keys[s]) + (nxt.strokes, nxt.V)
         hit = self._cache.get("copy", inputs)
         if hit is None:
@@ -293,6 +307,7 @@ class Embedding:
             hit = self._cache.put("copy", inputs, (), (
                 fwd.n_points > 0 and fwd.equals(bwd, points=False)
                 and bool(np.abs(Bf @ nxt.V - bwd.points).max() <= 1e-9 * self.lattice.cell_size)))
+        self._memo[("copy", s)] = hit
         return hit
 
 

@@ -182,13 +182,13 @@ def refresh_entry(obj, key, entry, frame, full=True):
     of its last write.
     """
     grease_pencil = obj.data
-    source, out = ownership.pair(grease_pencil, entry)
+    live = state.live(grease_pencil, key, reset=full)
+    source, out = _layers(grease_pencil, entry, live)
     if source is None:
         raise missing_source_error(entry)
-    if full or source.name != entry.get("name") or (out is not None and out.name != entry.get("output")):
+    if full:
         ownership.resolve(grease_pencil, entry, source, out)
     model = store.load(grease_pencil, key, entry)
-    live = state.live(grease_pencil, key, reset=full)
     out = ensure_output(obj, entry, source, full=full, live=live, out=out)
     if store.int_field(entry, "baked"):
         live.written = None
@@ -197,6 +197,22 @@ def refresh_entry(obj, key, entry, frame, full=True):
     write_frame(out, model, frame, store.str_field(entry, "plane") or model.plane, live,
                 store.token(entry))
     return model
+
+
+def _layers(grease_pencil, entry, live):
+    """(source, output) by identity; on a frame change, where the identities read as
+    at the last write, straight from the positions found then (no search)."""
+    ids = layers.layer_ids(grease_pencil)
+    wanted = (store.int_field(entry, "source_id"), store.int_field(entry, "output_id"))
+    found = live.layers
+    if found is not None and found[0] == ids and found[1] == wanted:
+        return grease_pencil.layers[found[2]], grease_pencil.layers[found[3]]
+    source, out = ownership.pair(grease_pencil, entry)
+    live.layers = None
+    if source is not None and out is not None and all(wanted):
+        live.layers = (ids, wanted, layers.layer_index(grease_pencil, source),
+                       layers.layer_index(grease_pencil, out))
+    return source, out
 
 
 def pause(grease_pencil, key, entry, err):

@@ -66,16 +66,20 @@ class Live:
     same again means the drawing already holds that frame; ``record``: the
     :class:`~.drawing_io.WriteRecord` of the live drawing (only changed
     values are sent); ``settings``: the source's display settings as last
-    copied to the output layer. Reset by every full refresh (edits, undo,
-    redo, file load), so nothing survives a change the handler did not make.
+    copied to the output layer; ``layers``: (layer identities, (source id,
+    output id), source position, output position) as last found — the same
+    identities in the same places mean the same two layers. Reset by every
+    full refresh (edits, undo, redo, file load), so nothing survives a
+    change the handler did not make.
     """
 
-    __slots__ = ("written", "record", "settings")
+    __slots__ = ("written", "record", "settings", "layers")
 
     def __init__(self):
         self.written = None
         self.record = WriteRecord()
         self.settings = None
+        self.layers = None
 
 
 def live(grease_pencil, key, reset=False):
@@ -135,13 +139,14 @@ def failure(grease_pencil, key, token):
 
 def skip(grease_pencil, key, token):
     """True while a layer is paused by a failure that is not retried at every update."""
-    if failure(grease_pencil, key, token) is None:
+    if not _STATUS or failure(grease_pencil, key, token) is None:
         return False
     return not _STATUS[_k(grease_pencil, key)]["retry"]
 
 
 def clear_failure(grease_pencil, key):
-    _STATUS.pop(_k(grease_pencil, key), None)
+    if _STATUS:
+        _STATUS.pop(_k(grease_pencil, key), None)
 
 
 def clear_failures(grease_pencil):
