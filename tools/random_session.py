@@ -126,6 +126,10 @@ class RandomSession:
             if "Traceback" in str(err):
                 raise SessionFailure(f"{name}({kwargs}) raised a traceback:\n{err}") from None
             return "refused"
+        except (TypeError, ValueError) as err:
+            if "Converting py args to operator properties" in str(err):
+                return "refused"      # Blender's RNA refused the value before the operator ran
+            raise
 
     def frame(self):
         return _extreme(self.rng, [self.rng.randint(-3, 40)] * 6 + [-2 ** 31, 2 ** 31 - 1, 10 ** 7, 0])
