@@ -42,6 +42,9 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools"))
 import devpkg  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from timing import Timed  # noqa: E402
+
 devpkg.load()
 import bpy  # noqa: E402
 import drawings as D  # noqa: E402
@@ -79,36 +82,6 @@ def scene_with_table1(key_b_frame=51):
     dio.write_drawing(layer.frames.new(key_b_frame).drawing, b)
     session.animate_layer(obj, "Lines", cell_size=D.TABLE1_CELL)
     return obj, a, b
-
-
-class Timed:
-    """Wrap module functions to collect the seconds of each call (bench only)."""
-
-    def __init__(self, *targets):
-        self.targets = targets
-        self.times = {name: [] for _, name in targets}
-
-    def __enter__(self):
-        self.saved = []
-        for module, name in self.targets:
-            fn = getattr(module, name)
-            self.saved.append((module, name, fn))
-
-            def wrapped(*args, _fn=fn, _name=name, **kwargs):
-                t0 = time.perf_counter()
-                try:
-                    return _fn(*args, **kwargs)
-                finally:
-                    self.times[_name].append(time.perf_counter() - t0)
-            setattr(module, name, wrapped)
-        return self
-
-    def __exit__(self, *exc):
-        for module, name, fn in self.saved:
-            setattr(module, name, fn)
-
-    def median_ms(self, name):
-        return 1e3 * float(np.median(self.times[name])) if self.times[name] else 0.0
 
 
 def main():

@@ -39,6 +39,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tools"))
 sys.path.insert(0, HERE)
 import devpkg  # noqa: E402
+from timing import Timed as _Timed  # noqa: E402
 
 package = devpkg.load()
 import bpy  # noqa: E402
@@ -84,32 +85,9 @@ def fresh_scene(a, b, key_a=KEY_A, key_b=KEY_B):
     return obj
 
 
-class Timed:
-    """Wrap functions of modules or classes to collect the seconds of each call (bench only)."""
-
-    def __init__(self, *targets):
-        self.targets = targets
-        self.times = {name: [] for _, name in targets}
-
-    def __enter__(self):
-        self.saved = []
-        for owner, name in self.targets:
-            raw = vars(owner)[name]           # a classmethod stays a classmethod
-            fn = raw.__func__ if isinstance(raw, classmethod) else raw   # called with the caller's cls
-            self.saved.append((owner, name, raw))
-
-            def wrapped(*args, _fn=fn, _name=name, **kwargs):
-                t0 = clock()
-                try:
-                    return _fn(*args, **kwargs)
-                finally:
-                    self.times[_name].append(clock() - t0)
-            setattr(owner, name, classmethod(wrapped) if isinstance(raw, classmethod) else wrapped)
-        return self
-
-    def __exit__(self, *exc):
-        for owner, name, raw in self.saved:
-            setattr(owner, name, raw)
+def Timed(*targets):
+    """:class:`timing.Timed` on this script's clock (``BENCH_CLOCK``)."""
+    return _Timed(*targets, clock=clock)
 
 
 def timed(fn):

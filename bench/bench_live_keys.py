@@ -22,13 +22,10 @@ import time
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tools"))
-import devpkg  # noqa: E402
-
-package = devpkg.load()
+sys.path.insert(0, HERE)
+import bench_blender  # noqa: E402  (loads the checkout and Blender)
 import bpy  # noqa: E402
 
-import drawings as D  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import ownership, session, sync  # noqa: E402
 
@@ -49,20 +46,10 @@ def median_ms(fn, runs=51, warm=2, setup=None):
 
 
 def main():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    package.register()
-    data = bpy.data.grease_pencils.new("Bench")
-    obj = bpy.data.objects.new("Bench", data)
-    bpy.context.scene.collection.objects.link(obj)
-    a = D.table1_drawing()
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5)
-    layer = data.layers.new("Lines")
-    dio.write_drawing(layer.frames.new(1).drawing, a)
-    dio.write_drawing(layer.frames.new(11).drawing, b)
-    session.animate_layer(obj, "Lines", cell_size=D.TABLE1_CELL)
+    obj, a, b = bench_blender.scene_with_table1(key_b_frame=11)
+    data = obj.data
     scene = bpy.context.scene
     scene.frame_set(5)
-    assert bpy.ops.transient.register.poll() or True
     session.edit_model(obj, "Lines", lambda m: m.register(m.embeddings[0].id, 1, b))
     frames = iter(range(10 ** 9))
 
@@ -94,7 +81,6 @@ def main():
     print(f"{'check of both key drawings after an update, nothing changed':58s} {t_check:8.3f}")
     print(f"{'  ... as a share of the frame update':58s} {100 * t_check / t_frame:7.1f}%")
     print(f"{'one stroke of key 1 edited: detect + re-assign + store':58s} {t_follow:8.3f}")
-    package.unregister()
 
 
 if __name__ == "__main__":
