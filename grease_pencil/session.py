@@ -81,7 +81,10 @@ def _entry(obj, layer_name, check=True):
     the entry's fields are checked (StoredDataError naming the path).
     """
     grease_pencil = _check_object(obj)
-    ownership.migrate(grease_pencil)
+    try:
+        ownership.migrate(grease_pencil)
+    except (AttributeError, RuntimeError):
+        pass   # no writing here (a panel's draw): layout 1 is read by name until a handler upgrades it
     key, entry = ownership.find_entry(grease_pencil, layer_name)
     if entry is None:
         raise SessionError(f"layer '{layer_name}' of '{obj.name}' is not animated; "

@@ -429,3 +429,26 @@ def test_a_file_saved_by_0_1_loads_migrates_and_scrubs_identically():
         assert np.array_equal(s.offsets, expected[f"offsets_{f}"]), f
         assert np.array_equal(s.point_attrs["radius"], expected[f"radius_{f}"]), f
     assert fingerprint(obj.data.layers["Sketch"]) == sketch
+
+
+def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
+    """Enabled after the file loaded (no load handler ran) and asked from a panel's
+    draw, where Blender refuses writes: the layout-1 entry is read by name."""
+    from transient_embeddings.grease_pencil import handlers
+    handlers.unregister()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "legacy_ed21b7b.blend"))
+    finally:
+        handlers.register()
+    obj = gp()
+    assert store.layout_version(obj.data) == 1
+
+    def refuse(*_a, **_k):
+        raise AttributeError("Writing to ID classes in this context is not allowed")
+    monkeypatch.setattr(store, "set_fields", refuse)
+    status = session.layer_status(obj, "Lines")
+    assert status["error"] is None and session.get_model(obj, "Lines").boundaries == (1, 13, 25)
+    assert store.layout_version(obj.data) == 1          # nothing was written
+    monkeypatch.undo()
+    session.refresh(obj, "Lines")                       # where writing is allowed: upgraded
+    assert store.layout_version(obj.data) == 2
