@@ -169,7 +169,6 @@ def traverse(a, b, lo_k, n):
     (P, 2) int64
         Claimed cells, with repetitions.
     """
-    m = len(a)
     # Pieces of a segment are the gaps between its sorted crossing times t in
     # [0, 1] (with 0 and 1 as ends).  Most segments of a drawing cross no grid
     # line or one: their pieces are known without sorting ((0, 1), or (0, t)

@@ -25,7 +25,6 @@ import sys
 import bpy
 from bpy.app.handlers import persistent
 
-from ..core.errors import TransientError
 from . import runtime, session, state, store, sync
 
 _busy = False
@@ -162,4 +161,4 @@ def handlers_registered():
 
 
 __all__ = ["subscribe", "unsubscribe", "register", "unregister", "handlers_registered",
-           "on_frame_change", "on_load", "on_undo_redo", "on_depsgraph_update", "TransientError"]
+           "on_frame_change", "on_load", "on_undo_redo", "on_depsgraph_update"]
