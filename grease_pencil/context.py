@@ -59,11 +59,42 @@ def active_index(obj):
     return 0 if state is None else int(state.active_embedding)
 
 
+def active_id(obj):
+    """The active embedding's id (-1: none chosen yet, the list position decides)."""
+    state = getattr(obj, "transient_state", None)
+    return -1 if state is None else int(getattr(state, "active_embedding_id", -1))
+
+
+_SYNCING = [False]
+
+
+def syncing():
+    """True while the list position is being set to follow the active id (the
+    position's update callback must then leave the id alone)."""
+    return _SYNCING[0]
+
+
 def active_embedding(obj, model, frame):
-    """(embedding, segment index) of the object's active embedding at ``frame``."""
+    """(embedding, segment index) of the object's active embedding at ``frame``.
+
+    The active embedding is an identity (its id), which follows it across
+    frames; an operator whose active embedding is not shown at ``frame`` is
+    refused. Before one was ever chosen (or once it is gone) the position in
+    the embedding list decides.
+    """
     shown = shown_embeddings(model, frame)
     if not shown:
         raise OperatorInputError(f"no embedding is shown at frame {frame}")
+    eid = active_id(obj)
+    if eid >= 0:
+        for e, s in shown:
+            if e.id == eid:
+                return e, s
+        if any(e.id == eid for e in model.embeddings):
+            ids = ", ".join(str(e.id) for e, _ in shown)
+            raise OperatorInputError(f"the active embedding {eid} is not shown at frame {frame} "
+                                     f"(shown: {ids}); pick one shown here (Pick Embedding, or the "
+                                     "Transient sidebar's embedding list)")
     i = active_index(obj)
     if not 0 <= i < len(shown):
         raise OperatorInputError(f"the active embedding index {i} is out of range: "
@@ -73,18 +104,74 @@ def active_embedding(obj, model, frame):
 
 
 def reset_active_embedding(obj):
-    """Make the first embedding shown the active one (a new animation)."""
+    """No active embedding chosen: the first one shown acts (a new animation)."""
     state = getattr(obj, "transient_state", None)
-    if state is not None and state.active_embedding != 0:
-        state.active_embedding = 0
+    if state is None:
+        return
+    if getattr(state, "active_embedding_id", -1) != -1:
+        state.active_embedding_id = -1
+    if state.active_embedding != 0:
+        _set_index(state, 0)
 
 
 def set_active_embedding(obj, model, frame, eid):
-    """Make embedding ``eid`` the active one if it is shown at ``frame``."""
-    ids = [e.id for e, _ in shown_embeddings(model, frame)]
+    """Make embedding ``eid`` the active one (and its row, when it is shown at ``frame``)."""
     state = getattr(obj, "transient_state", None)
-    if state is not None and eid in ids and state.active_embedding != ids.index(eid):
-        state.active_embedding = ids.index(eid)
+    if state is None:
+        return
+    if getattr(state, "active_embedding_id", -1) != eid:
+        state.active_embedding_id = eid
+    follow_active_row(obj, model, frame)
+
+
+def follow_active_row(obj, model, frame):
+    """Put the list position on the active embedding's row at ``frame`` (if shown there)."""
+    state = getattr(obj, "transient_state", None)
+    eid = active_id(obj)
+    if state is None or eid < 0:
+        return
+    ids = [e.id for e, _ in shown_embeddings(model, frame)]
+    if eid in ids and state.active_embedding != ids.index(eid):
+        _set_index(state, ids.index(eid))
+
+
+def adopt_row(obj, frame):
+    """The list position was set (a click in the list, a script): its embedding
+    becomes the active one (or none, when the position names no row)."""
+    state = getattr(obj, "transient_state", None)
+    if state is None or syncing():
+        return
+    name = animated_layer_name(obj)
+    eid = -1
+    if name is not None:
+        try:
+            shown = shown_embeddings(session.get_model(obj, name), frame)
+        except TransientError:
+            shown = []
+        i = int(state.active_embedding)
+        if 0 <= i < len(shown):
+            eid = shown[i][0].id
+    if getattr(state, "active_embedding_id", -1) != eid:
+        state.active_embedding_id = eid
+
+
+def _set_index(state, i):
+    _SYNCING[0] = True
+    try:
+        state.active_embedding = i
+    finally:
+        _SYNCING[0] = False
+
+
+def embeddings_under(model, frame, location):
+    """[embedding] shown at ``frame`` whose lattice there covers ``location``, by id."""
+    p = np.asarray(location, dtype=np.float64).reshape(1, 2)
+    out = []
+    for e, s in shown_embeddings(model, frame):
+        V, _ = model.lattice_at(e, s, frame)
+        if not e.lattice.embed_deformed(p, V).outside[0]:
+            out.append(e)
+    return out
 
 
 # -- drawing plane <-> world -----------------------------------------------------

@@ -16,6 +16,7 @@ from .bake import TRANSIENT_OT_bake
 from .clear_bake import TRANSIENT_OT_clear_bake
 from .move_boundary import TRANSIENT_OT_move_boundary
 from .new_embedding import TRANSIENT_OT_new_embedding
+from .pick_embedding import TRANSIENT_OT_pick_embedding
 from .register_embeddings import TRANSIENT_OT_register
 from .remove_animation import TRANSIENT_OT_remove_animation
 from .remove_constraint import TRANSIENT_OT_remove_constraint
@@ -34,6 +35,7 @@ classes = (
     TRANSIENT_PG_warp_step,
     TRANSIENT_OT_animate_layer,
     TRANSIENT_OT_new_embedding,
+    TRANSIENT_OT_pick_embedding,
     TRANSIENT_OT_register,
     TRANSIENT_OT_shift,
     TRANSIENT_OT_warp_lattice,

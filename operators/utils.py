@@ -14,10 +14,10 @@ Operators stay thin: they gather input here, call :mod:`..grease_pencil.session`
 import numpy as np
 
 from ..grease_pencil import session
-from ..grease_pencil.context import (active_embedding, active_index, animated_layer_name,  # noqa: F401
-                                     current_frame, gp_object, layer_matrix, layer_name,
-                                     plane_to_world, reset_active_embedding, set_active_embedding,
-                                     shown_embeddings, world_to_plane)
+from ..grease_pencil.context import (active_embedding, active_id, active_index,  # noqa: F401
+                                     animated_layer_name, current_frame, embeddings_under, gp_object,
+                                     layer_matrix, layer_name, plane_to_world, reset_active_embedding,
+                                     set_active_embedding, shown_embeddings, world_to_plane)
 from ..grease_pencil.errors import OperatorInputError
 from ..grease_pencil.layers import FRAME_MAX, FRAME_MIN
 

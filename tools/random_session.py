@@ -151,7 +151,7 @@ class RandomSession:
         kind = rng.choice(["register", "shift", "trace", "split_interval", "remove_interval",
                            "move_boundary", "set_spacing", "set_tick", "set_fade", "add_constraint",
                            "remove_constraint", "preview", "bake", "clear_bake", "sync_dopesheet",
-                           "new_embedding", "warp", "scrub", "scrub", "scrub", "hand_stroke",
+                           "new_embedding", "pick_embedding", "warp", "scrub", "scrub", "scrub", "hand_stroke",
                            "hand_key", "hand_delete_key", "hand_move_key", "rename", "move_layer",
                            "duplicate", "undo", "redo", "reload", "animate_layer", "remove_animation",
                            "hand_property"])
@@ -196,6 +196,8 @@ class RandomSession:
             self.op("sync_dopesheet")
         elif kind == "new_embedding":
             self.op("new_embedding", cell_size=rng.choice([0.0, 0.1, 1e-6, 1e30]))
+        elif kind == "pick_embedding":
+            self.op("pick_embedding", location=(self.number(), self.number()))
         elif kind == "warp":
             self.warp()
         elif kind == "scrub":

@@ -36,6 +36,17 @@ def rows(obj, frame):
     return out
 
 
+def _follow_active(obj, frame):
+    """The list position follows the active embedding (an identity) across frames."""
+    name = gp_context.animated_layer_name(obj) if obj is not None else None
+    if name is None:
+        return
+    try:
+        gp_context.follow_active_row(obj, session.get_model(obj, name), frame)
+    except (TransientError, AttributeError, RuntimeError):
+        pass
+
+
 def _current(collection):
     return [(r.eid, tuple(round(c, 6) for c in r.color), r.n_strokes, r.segment, r.fade, r.kinds)
             for r in collection]
@@ -50,6 +61,7 @@ def refresh(context=None):
     if ui is None or scene is None:
         return False
     obj = gp_context.gp_object(context)
+    _follow_active(obj, scene.frame_current)
     want = rows(obj, scene.frame_current)
     rounded = [(r[0], tuple(round(c, 6) for c in r[1])) + r[2:] for r in want]
     if _current(ui.embeddings) == rounded:

@@ -176,7 +176,9 @@ class VIEW3D_PT_transient_embeddings(_AnimatedPanel, bpy.types.Panel):
                              obj.transient_state, "active_embedding", rows=3)
         settings = context.scene.transient_settings
         col = layout.column(align=True)
-        col.operator("transient.new_embedding", icon='ADD')
+        row = col.row(align=True)
+        row.operator("transient.new_embedding", icon='ADD')
+        row.operator("transient.pick_embedding", text="Pick at Cursor", icon='RESTRICT_SELECT_OFF')
         row = col.row(align=True)
         row.operator("transient.shift", icon='ORIENTATION_GLOBAL')
         row.operator("transient.warp_lattice", icon='MOD_LATTICE')

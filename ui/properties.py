@@ -19,6 +19,7 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
+from ..grease_pencil import context as gp_context
 from ..enum_items import COPY_ITEMS, PREALIGN_DESCRIPTION, PREALIGN_ITEMS, SPACING_ITEMS, TRACE_ITEMS
 
 
@@ -63,13 +64,23 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
                                  description="Opacity of the nearest onion skin")
 
 
+def _row_changed(state, context):
+    scene = getattr(context, "scene", None)
+    if scene is not None:
+        gp_context.adopt_row(state.id_data, scene.frame_current)
+
+
 class TRANSIENT_PG_object(bpy.types.PropertyGroup):
     """Per-object interface state."""
 
     active_embedding: IntProperty(
         name="Active Embedding",
-        description="Index of the active embedding among those shown at the current frame",
-        default=0, min=0)
+        description="Row of the active embedding among those shown at the current frame",
+        default=0, min=0, update=lambda self, context: _row_changed(self, context))
+    active_embedding_id: IntProperty(
+        name="Active Embedding Id",
+        description="The active embedding (its id: it stays active across frames); -1: none chosen",
+        default=-1, min=-1)
 
 
 def _row_color(item):

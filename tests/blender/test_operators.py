@@ -40,7 +40,7 @@ import scenes  # noqa: E402  (tests/blender/scenes.py)
 
 LAYER = "Lines"
 
-OPERATORS = ("animate_layer", "new_embedding", "register", "shift", "warp_lattice", "trace",
+OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "shift", "warp_lattice", "trace",
              "split_interval", "remove_interval", "move_boundary", "set_spacing", "set_tick",
              "set_fade", "add_constraint", "remove_constraint", "set_preview", "bake",
              "clear_bake", "sync_dopesheet", "remove_animation")
@@ -773,7 +773,8 @@ def test_every_operator_is_undoable_and_covered():
     assert sorted(c.bl_idname.split(".")[1] for c in ops) == sorted(OPERATORS)
     for cls in ops:
         assert {'REGISTER', 'UNDO'} <= set(cls.bl_options), cls.bl_idname
-    assert {c[0] for c in UNDO_CASES} | {"animate_layer"} == set(OPERATORS)   # undo tested for each
+    # undo tested for each (pick_embedding changes no data: tests/blender/test_active_embedding.py)
+    assert {c[0] for c in UNDO_CASES} | {"animate_layer", "pick_embedding"} == set(OPERATORS)
 
 
 @pytest.mark.parametrize("name,setup,kwargs", UNDO_CASES, ids=[c[0] for c in UNDO_CASES])
