@@ -7,7 +7,7 @@ from ..grease_pencil import session
 from . import utils
 
 
-class TRANSIENT_OT_add_constraint(utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_add_constraint(utils.CursorLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Constrain a point of the active embedding: its trajectory becomes an editable
     curve fitted to its current path (default location: the 3D cursor)"""
     bl_idname = "transient.add_constraint"
@@ -15,18 +15,6 @@ class TRANSIENT_OT_add_constraint(utils.AnimatedLayerOperator, bpy.types.Operato
 
     location: FloatVectorProperty(name="Location", size=2, subtype='XYZ', options={'SKIP_SAVE'},
                                   description="Point in the drawing plane, at the embedding's start key")
-
-    def invoke(self, context, event):
-        if not self.properties.is_property_set("location"):
-            obj = utils.gp_object(context)
-            name = utils.animated_layer_name(obj)
-            try:
-                plane = session.get_model(obj, name).plane
-            except TransientError as err:
-                return utils.cancel(self, err)
-            self.location = utils.world_to_plane(obj, obj.data.layers[name], plane,
-                                                 context.scene.cursor.location)
-        return self.execute(context)
 
     def execute(self, context):
         try:

@@ -7,7 +7,7 @@ from ..grease_pencil import session
 from . import utils
 
 
-class TRANSIENT_OT_pick_embedding(utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_pick_embedding(utils.CursorLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Make the embedding under a point of the drawing plane (at the current frame)
     the active one; picking again at the same place cycles through overlapping ones
     (default location: the 3D cursor)"""
@@ -16,18 +16,6 @@ class TRANSIENT_OT_pick_embedding(utils.AnimatedLayerOperator, bpy.types.Operato
 
     location: FloatVectorProperty(name="Location", size=2, subtype='XYZ', options={'SKIP_SAVE'},
                                   description="Point in the drawing plane, as seen at the current frame")
-
-    def invoke(self, context, event):
-        if not self.properties.is_property_set("location"):
-            obj = utils.gp_object(context)
-            name = utils.animated_layer_name(obj)
-            try:
-                plane = session.get_model(obj, name).plane
-            except TransientError as err:
-                return utils.cancel(self, err)
-            self.location = utils.world_to_plane(obj, obj.data.layers[name], plane,
-                                                 context.scene.cursor.location)
-        return self.execute(context)
 
     def execute(self, context):
         try:

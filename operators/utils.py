@@ -13,6 +13,8 @@ Operators stay thin: they gather input here, call :mod:`..grease_pencil.session`
 
 import numpy as np
 
+from ..core.errors import TransientError
+
 from ..grease_pencil import session
 from ..grease_pencil.context import (active_embedding, active_id, active_index,  # noqa: F401
                                      animated_layer_name, current_frame, embeddings_under, gp_object,
@@ -90,6 +92,21 @@ def poll_animated(cls, context):
         cls.poll_message_set("The active layer is not animated; use Animate Layer first")
         return False
     return True
+
+
+class CursorLocationInvoke:
+    """Mixin: ``invoke`` fills an unset ``location`` with the 3D cursor in the drawing plane."""
+
+    def invoke(self, context, event):
+        if not self.properties.is_property_set("location"):
+            obj = gp_object(context)
+            name = animated_layer_name(obj)
+            try:
+                plane = session.get_model(obj, name).plane
+            except TransientError as err:
+                return cancel(self, err)
+            self.location = world_to_plane(obj, obj.data.layers[name], plane, context.scene.cursor.location)
+        return self.execute(context)
 
 
 class AnimatedLayerOperator:

@@ -2,6 +2,7 @@
 """Scenes the Blender tests build: a Grease Pencil object and key drawings."""
 
 import bpy
+import numpy as np
 
 from transient_embeddings.grease_pencil import drawing_io
 
@@ -23,6 +24,31 @@ def add_key_layer(obj, name, keys):
     for frame, strokes in keys.items():
         drawing_io.write_drawing(layer.frames.new(frame).drawing, strokes)
     return layer
+
+
+def registered_extension():
+    """Module fixture body: an empty file with the extension registered."""
+    import transient_embeddings as package
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    package.register()
+    yield
+    package.unregister()
+
+
+def select_strokes(obj, layer_name, frame, indices):
+    """Select strokes ``indices`` of the key drawing shown at ``frame`` (``.selection``)."""
+    drawing = obj.data.layers[layer_name].get_frame_at(frame).drawing
+    n = drawing.attributes.domain_size("CURVE")
+    attr = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'CURVE')
+    sel = np.zeros(drawing.attributes.domain_size(attr.domain), bool)
+    if attr.domain == 'CURVE':
+        sel[list(indices)] = True
+    else:
+        offsets = np.zeros(n + 1, np.int32)
+        drawing.curve_offsets.foreach_get("value", offsets)
+        for i in indices:
+            sel[offsets[i]:offsets[i + 1]] = True
+    attr.data.foreach_set("value", sel)
 
 
 def ball_keys(frames=(1, 13)):

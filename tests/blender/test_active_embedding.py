@@ -13,19 +13,13 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import scenes  # noqa: E402
-import transient_embeddings as package  # noqa: E402
 from transient_embeddings.grease_pencil import context as gp_context  # noqa: E402
 from transient_embeddings.grease_pencil import session  # noqa: E402
 
 LAYER = "Lines"
 
 
-@pytest.fixture(scope="module", autouse=True)
-def extension():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    package.register()
-    yield
-    package.unregister()
+extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
 
 
 def gp():
@@ -36,27 +30,12 @@ def model():
     return session.get_model(gp(), LAYER)
 
 
-def select(frame, indices):
-    drawing = gp().data.layers[LAYER].get_frame_at(frame).drawing
-    n = drawing.attributes.domain_size("CURVE")
-    attr = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'CURVE')
-    sel = np.zeros(drawing.attributes.domain_size(attr.domain), bool)
-    offsets = np.zeros(n + 1, np.int32)
-    drawing.curve_offsets.foreach_get("value", offsets)
-    for i in indices:
-        if attr.domain == 'CURVE':
-            sel[i] = True
-        else:
-            sel[offsets[i]:offsets[i + 1]] = True
-    attr.data.foreach_set("value", sel)
-
-
 @pytest.fixture
 def separated():
     """Keys at 1 and 13; strokes 0 and 2 of key 1 separated into embedding 2 (active)."""
     scenes.animated_balls()
     bpy.context.scene.frame_set(1)
-    select(1, [0, 2])
+    scenes.select_strokes(gp(), LAYER, 1, [0, 2])
     assert bpy.ops.transient.new_embedding() == {'FINISHED'}
     new = model().embeddings[-1]
     assert gp().transient_state.active_embedding_id == new.id

@@ -15,7 +15,6 @@ bpy = pytest.importorskip("bpy")
 
 import drawings  # noqa: E402
 import scenes  # noqa: E402
-import transient_embeddings as package  # noqa: E402
 from transient_embeddings.core.strokes import Strokes  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import session, state  # noqa: E402
@@ -24,12 +23,7 @@ LAYER = "Lines"
 OUT = "Lines (inbetweens)"
 
 
-@pytest.fixture(scope="module", autouse=True)
-def extension():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    package.register()
-    yield
-    package.unregister()
+extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
 
 
 def obj_():

@@ -86,18 +86,7 @@ def model():
 
 
 def select_strokes(obj, frame, indices):
-    drawing = obj.data.layers[LAYER].get_frame_at(frame).drawing
-    n = drawing.attributes.domain_size("CURVE")
-    attr = drawing.attributes.get(".selection") or drawing.attributes.new(".selection", 'BOOLEAN', 'CURVE')
-    sel = np.zeros(drawing.attributes.domain_size(attr.domain), bool)
-    if attr.domain == 'CURVE':
-        sel[list(indices)] = True
-    else:
-        offsets = np.zeros(n + 1, np.int32)
-        drawing.curve_offsets.foreach_get("value", offsets)
-        for i in indices:
-            sel[offsets[i]:offsets[i + 1]] = True
-    attr.data.foreach_set("value", sel)
+    scenes.select_strokes(obj, LAYER, frame, indices)
 
 
 def _plain(value):

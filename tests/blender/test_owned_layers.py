@@ -18,7 +18,6 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import drawings  # noqa: E402
-import transient_embeddings as package  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import layers as gl  # noqa: E402
 from transient_embeddings.grease_pencil import ownership, session, state, store  # noqa: E402
@@ -28,12 +27,7 @@ FIXTURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 OUT = "Lines (inbetweens)"
 
 
-@pytest.fixture(scope="module", autouse=True)
-def extension():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    package.register()
-    yield
-    package.unregister()
+extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
 
 
 def new_scene():
