@@ -7,10 +7,10 @@ from ..grease_pencil import session
 from . import utils
 
 
-class TRANSIENT_OT_pick_embedding(utils.CursorLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_pick_embedding(utils.MouseLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Make the embedding under a point of the drawing plane (at the current frame)
     the active one; picking again at the same place cycles through overlapping ones
-    (default location: the 3D cursor)"""
+    (default location: the point under the mouse in the viewport, else the 3D cursor)"""
     bl_idname = "transient.pick_embedding"
     bl_label = "Pick Embedding"
 

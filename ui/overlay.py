@@ -1,18 +1,38 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Viewport overlay (F9): lattices in their embedding's colour, onion skin of inbetweens.
+"""Viewport overlay (F6, F7, F9): lattices, onion skin, constraints and their
+trajectories, chains across keys and followers, drawn from the stored model.
 
 Drawn with the ``gpu`` module from a ``SpaceView3D`` POST_VIEW draw handler,
-for the active Grease Pencil object's active animated layer, and only when
-the Overlay panel's switches are on (``Scene.transient_settings``). While a
-tool draws a layer's lattice itself (``transient.warp_lattice`` with its own
-draw handler, :func:`..viewport_draw.lattice_claimed`), the stored lattices
-of that layer are left out.
+for the active Grease Pencil object's active animated layer only. The overlay
+is a stack of *layers* (:data:`LAYERS`), each a pure function of the model at
+the current frame with its own switch in the Overlay panel
+(``Scene.transient_settings``); with every switch off :func:`geometry`
+returns before reading the model, so a hidden overlay costs nothing.
+
+- lattices in their embedding's colour; the onion skin of the inbetweens;
+- constraint points (§5.2) of every shown embedding where the lattice puts
+  them at the current frame (the active embedding's larger; a constraint
+  switched off on the shown segment hollow);
+- the active embedding's trajectories ``D(t)`` on the shown segment, with the
+  Bézier handles (the endpoints stay; only tangents are edited) and a tick at
+  each inbetween's position ``D(S(f))`` (Fig. 11–12);
+- chains across keys (Fig. 12): the other segments of the active embedding's
+  constrained trajectories solid, the chained trajectories of neighbouring
+  embeddings dashed;
+- followers tied to their leaders (Fig. 13): a line from each follower's
+  constraint to its leader's point, and a ring in the leader's colour.
+
+While a tool draws a layer's lattice itself (``transient.warp_lattice`` with
+its own draw handler, :func:`..viewport_draw.lattice_claimed`), the stored
+lattices of that layer are left out. Running tools draw their in-progress
+geometry themselves; this overlay only draws what is stored.
 
 :func:`geometry` gathers world-space line segments and points (pure numpy,
-tested headless); :func:`..viewport_draw.draw_geometry` draws them with the current view
-matrices (tested into an off-screen buffer where ``gpu.init()`` exists, i.e.
-the bpy 5.3 module); :func:`draw`, the handler, is a no-op in background
-mode and turns itself off (one message on stderr) if drawing ever fails.
+tested headless); :func:`..viewport_draw.draw_geometry` draws them with the
+current view matrices (tested into an off-screen buffer where ``gpu.init()``
+exists, i.e. the bpy 5.3 module); :func:`draw`, the handler, is a no-op in
+background mode and turns itself off (one message on stderr) if drawing ever
+fails.
 """
 
 import sys
@@ -31,22 +51,131 @@ ONION_BEFORE = (0.15, 0.75, 0.25)
 ONION_AFTER = (0.25, 0.45, 0.95)
 LATTICE_WIDTH = 1.5
 ONION_WIDTH = 1.0
+#: Trajectory, handle, chain and tie line widths (pixels).
+TRAJECTORY_WIDTH = 2.5
+HANDLE_WIDTH = 1.0
+CHAIN_WIDTH = 1.5
+TIE_WIDTH = 1.5
+#: Point sizes (pixels): a constraint of the active embedding, of another, a handle.
+ACTIVE_POINT_SIZE = 11.0
+POINT_SIZE = 8.0
+HANDLE_SIZE = 6.0
+#: Colours of handles, ticks and of the outline under points.
+HANDLE_COLOR = (0.95, 0.95, 0.95, 0.9)
+TICK_COLOR = (0.05, 0.05, 0.05, 0.9)
+OUTLINE = (0.0, 0.0, 0.0, 0.9)
+INACTIVE_COLOR = (0.55, 0.55, 0.55, 0.9)
+#: Samples of a drawn trajectory curve, per Bézier segment.
+CURVE_SAMPLES = 48
+#: Tick half-length, dash length, ring radius (in lattice cell sizes).
+TICK_CELLS = 0.3
+DASH_CELLS = 0.25
+RING_CELLS = 0.45
 
 _handle = None
 _broken = None
 # (frame) -> strokes segment endpoints in the plane, per model object.
 _onion_cache = {"model": None, "frames": {}}
+# (model, frame) -> {embedding id: (segment, V)}; models are values (an edit stores a new one).
+_lattice_cache = {"key": None, "lattices": {}}
 
 
-def _segments_2d(strokes):
-    """(2M, 2) endpoints and (2M,) depths of every stroke segment."""
-    seg = strokes.segments()
-    if len(seg) == 0:
-        return np.zeros((0, 2)), np.zeros(0)
-    depth = strokes.point_attrs.get("depth")
-    d = np.zeros(len(seg) * 2) if depth is None else np.asarray(depth, dtype=np.float64)[seg].reshape(-1)
-    return strokes.points[seg].reshape(-1, 2), d
+# -- the model at the current frame ------------------------------------------------
 
+class ShownFrame:
+    """What every overlay layer reads: the active object's animated layer and
+    its model at ``frame``, the active embedding, plane -> world."""
+
+    __slots__ = ("obj", "layer", "model", "frame", "active_id")
+
+    def __init__(self, obj, layer, model, frame, active_id):
+        self.obj, self.layer, self.model, self.frame, self.active_id = obj, layer, model, frame, active_id
+
+    def world(self, pts2):
+        """(N, 3) float32 world positions of drawing-plane points (N, 2)."""
+        pts2 = np.asarray(pts2, dtype=np.float64).reshape(-1, 2)
+        return gp_context.plane_to_world(self.obj, self.layer, self.model.plane, pts2).astype(np.float32)
+
+    def shown(self):
+        """[(embedding, segment, V (K, 2))] shown at the frame, by id (V cached per model and frame)."""
+        key = (id(self.model), self.frame)
+        if _lattice_cache["key"] != key or _lattice_cache.get("model") is not self.model:
+            _lattice_cache.update(key=key, model=self.model, lattices={})
+        cache = _lattice_cache["lattices"]
+        out = []
+        for e, s in gp_context.shown_embeddings(self.model, self.frame):
+            if e.id not in cache:
+                cache[e.id] = self.model.lattice_at(e, s, self.frame)[0]
+            out.append((e, s, cache[e.id]))
+        return out
+
+    def active(self):
+        """(embedding, segment, V) of the active embedding if it is shown, else None."""
+        shown = self.shown()
+        for item in shown:
+            if item[0].id == self.active_id:
+                return item
+        return shown[0] if shown and self.active_id < 0 else None
+
+
+def _pairs(poly):
+    """(2(N-1), k) segment endpoints of a polyline (N, k)."""
+    poly = np.asarray(poly)
+    if len(poly) < 2:
+        return poly[:0]
+    return np.stack([poly[:-1], poly[1:]], axis=1).reshape(-1, poly.shape[1])
+
+
+def curve_points(trajectory, samples=CURVE_SAMPLES):
+    """(n, 2) polyline of a trajectory, uniform in its arc length (§5.2)."""
+    n = max(2, samples * trajectory.n_segments)
+    return trajectory(np.linspace(0.0, 1.0, n))
+
+
+def dashes(poly, dash):
+    """(2M, 2) endpoints of dashes along a polyline (N, 2): pieces ``dash`` long
+    (measured along it) with gaps of ``dash`` between them."""
+    poly = np.asarray(poly, dtype=np.float64)
+    if len(poly) < 2 or dash <= 0:
+        return poly[:0]
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    if cum[-1] <= 0:
+        return poly[:0]
+    starts = np.arange(0.0, cum[-1], 2.0 * dash)
+    ends = np.minimum(starts + dash, cum[-1])
+
+    def at(s):
+        return np.stack([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])], axis=1)
+    return np.stack([at(starts), at(ends)], axis=1).reshape(-1, 2)
+
+
+def ring(center, radius, n=16):
+    """(2n, 2) endpoints of a closed circle of ``radius`` around ``center``."""
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    return _pairs(np.asarray(center, float) + radius * np.stack([np.cos(a), np.sin(a)], axis=1))
+
+
+def inbetween_ticks(e, s, trajectory, half):
+    """(2F, 2) tick endpoints across ``trajectory`` at each inbetween frame of
+    segment ``s``: at ``D(S(f))`` (§5.1–5.2), ``half`` long on either side."""
+    f0, f1 = e.keys[s].frame, e.keys[s + 1].frame
+    frames = np.arange(f0 + 1, f1, dtype=np.float64)
+    if not len(frames) or trajectory.length <= 0:
+        return np.zeros((0, 2))
+    chart = e.segments[s].spacing
+    t = np.clip(np.asarray(chart(frames), dtype=np.float64), 0.0, 1.0)
+    eps = 1e-3
+    p = trajectory(t)
+    tangent = trajectory(np.minimum(t + eps, 1.0)) - trajectory(np.maximum(t - eps, 0.0))
+    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
+    tangent = np.where(norm > 0, tangent / np.where(norm > 0, norm, 1.0), [[1.0, 0.0]])
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) * half
+    return np.stack([p - normal, p + normal], axis=1).reshape(-1, 2)
+
+
+# -- the layers ---------------------------------------------------------------------
+# Each layer is ``fn(scene, settings) -> (lines, points)`` in the drawing plane's
+# world: lines [(rgba, (2M, 3) float32, width)], points [(rgba, (P, 3) float32, size)].
 
 def lattice_lines(obj, layer, model, frame):
     """[(rgb, (2E, 3) float32 world endpoints)] of the lattices shown at ``frame``."""
@@ -86,6 +215,164 @@ def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35):
     return out
 
 
+def _segments_2d(strokes):
+    """(2M, 2) endpoints and (2M,) depths of every stroke segment."""
+    seg = strokes.segments()
+    if len(seg) == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    depth = strokes.point_attrs.get("depth")
+    d = np.zeros(len(seg) * 2) if depth is None else np.asarray(depth, dtype=np.float64)[seg].reshape(-1)
+    return strokes.points[seg].reshape(-1, 2), d
+
+
+def onion_layer(scene, settings):
+    lines = [(rgba, pts, ONION_WIDTH) for rgba, pts in
+             onion_lines(scene.obj, scene.layer, scene.model, scene.frame,
+                         settings.onion_frames, settings.onion_opacity)]
+    return lines, []
+
+
+def lattice_layer(scene, settings):
+    if viewport_draw.lattice_claimed(scene.obj.name, scene.layer.name):
+        return [], []
+    lines = []
+    for e, _, V in scene.shown():
+        lines.append((tuple(e.color) + (0.8,), scene.world(V[e.lattice.edges()].reshape(-1, 2)),
+                      LATTICE_WIDTH))
+    return lines, []
+
+
+def constraint_positions(scene):
+    """[(embedding, segment, constraint, (2,) position)] of the constraints shown at the frame:
+    where the lattice puts each constrained point now (§5.2)."""
+    out = []
+    for e, s, V in scene.shown():
+        for c in e.constraints:
+            out.append((e, s, c, e.constraint_position(c, V)))
+    return out
+
+
+def constraint_layer(scene, settings):
+    """Constraint points: outlined, in their embedding's colour (hollow when the
+    constraint is switched off on the shown segment)."""
+    items = constraint_positions(scene)
+    if not items:
+        return [], []
+    points = []
+    for active in (False, True):
+        sel = [it for it in items if (it[0].id == scene.active_id) == active]
+        if not sel:
+            continue
+        size = ACTIVE_POINT_SIZE if active else POINT_SIZE
+        points.append((OUTLINE, scene.world([p for *_, p in sel]), size + 3.0))
+        for e, s, c, p in sel:
+            rgba = tuple(e.color) + (1.0,) if c.active[s] else INACTIVE_COLOR
+            points.append((rgba, scene.world(p), size))
+    return [], points
+
+
+def trajectory_layer(scene, settings):
+    """The active embedding's trajectories on the shown segment: the curve, its
+    Bézier handles and a tick at each inbetween (§5.2, Fig. 12)."""
+    act = scene.active()
+    if act is None:
+        return [], []
+    e, s, _ = act
+    lines, points = [], []
+    half = TICK_CELLS * e.lattice.cell_size
+    for c in e.constraints:
+        tr = c.trajectories[s]
+        rgba = tuple(e.color) + (1.0,) if c.active[s] else INACTIVE_COLOR
+        lines.append((rgba, scene.world(_pairs(curve_points(tr))), TRAJECTORY_WIDTH))
+        if tr.length <= 0:
+            continue
+        cp = tr.control_points
+        handles = cp[:, [0, 1, 3, 2]].reshape(-1, 2)
+        lines.append((HANDLE_COLOR, scene.world(handles), HANDLE_WIDTH))
+        points.append((HANDLE_COLOR, scene.world(cp[:, [1, 2]].reshape(-1, 2)), HANDLE_SIZE))
+        ticks = inbetween_ticks(e, s, tr, half)
+        if len(ticks):
+            lines.append((TICK_COLOR, scene.world(ticks), HANDLE_WIDTH + 0.5))
+    return lines, points
+
+
+def chain_links(model, e, c):
+    """[(embedding, constraint)] along the chain through constraint ``c`` of ``e``
+    (§5.2 chaining: ``chain_prev`` back, the constraints chained to it forward), ``c`` excluded."""
+    by_id = {x.id: x for x in model.embeddings}
+    out, seen = [], {(e.id, c.id)}
+    ref = c.chain_prev
+    while ref is not None and ref not in seen and ref[0] in by_id:
+        seen.add(ref)
+        pe = by_id[ref[0]]
+        try:
+            pc = pe.constraint(ref[1])
+        except TransientError:
+            break
+        out.append((pe, pc))
+        ref = pc.chain_prev
+    front = [(e.id, c.id)]
+    while front:
+        ref = front.pop()
+        for x in model.embeddings:
+            for xc in x.constraints:
+                if xc.chain_prev == ref and (x.id, xc.id) not in seen:
+                    seen.add((x.id, xc.id))
+                    out.append((x, xc))
+                    front.append((x.id, xc.id))
+    return out
+
+
+def chain_layer(scene, settings):
+    """Chains across keys (Fig. 12): the active embedding's trajectories on its
+    other segments solid, those of chained neighbouring embeddings dashed."""
+    act = scene.active()
+    if act is None:
+        return [], []
+    e, s, _ = act
+    lines = []
+    dash = DASH_CELLS * e.lattice.cell_size
+    for c in e.constraints:
+        rgba = tuple(e.color) + (0.6,)
+        own = [_pairs(curve_points(tr)) for k, tr in enumerate(c.trajectories) if k != s]
+        if own:
+            lines.append((rgba, scene.world(np.concatenate(own)), CHAIN_WIDTH))
+        for ne, nc in chain_links(scene.model, e, c):
+            pts = [dashes(curve_points(tr), dash) for tr in nc.trajectories]
+            pts = [p for p in pts if len(p)]
+            if pts:
+                lines.append((tuple(ne.color) + (0.8,), scene.world(np.concatenate(pts)), CHAIN_WIDTH))
+    return lines, []
+
+
+def follower_layer(scene, settings):
+    """Followers tied to their leaders (§5.2 hierarchical constraints, Fig. 13): a
+    line from each shown follower constraint to its leader's point, and a ring
+    in the leader's colour around the follower's point."""
+    where = {(e.id, c.id): (e, p) for e, _, c, p in constraint_positions(scene)}
+    lines = []
+    for (eid, cid), (e, p) in where.items():
+        c = e.constraint(cid)
+        if c.leader is None or c.leader not in where:
+            continue
+        le, lp = where[c.leader]
+        lines.append((tuple(le.color) + (0.9,), scene.world(np.stack([p, lp])), TIE_WIDTH))
+        lines.append((tuple(le.color) + (0.9,), scene.world(ring(p, RING_CELLS * e.lattice.cell_size)),
+                      TIE_WIDTH))
+    return lines, []
+
+
+#: (switch in Scene.transient_settings, layer), drawn in this order (later on top).
+LAYERS = (
+    ("show_onion", onion_layer),
+    ("show_lattice", lattice_layer),
+    ("show_chains", chain_layer),
+    ("show_trajectories", trajectory_layer),
+    ("show_followers", follower_layer),
+    ("show_constraints", constraint_layer),
+)
+
+
 def _target(context):
     obj = gp_context.gp_object(context)
     name = gp_context.animated_layer_name(obj) if obj is not None else None
@@ -100,21 +387,26 @@ def _target(context):
 
 def geometry(context):
     """(lines [(rgba, (2M, 3) float32, width)], points [(rgba, (P, 3) float32, size)]) to draw
-    for the active object in ``context``, following the Overlay settings."""
+    for the active object in ``context``, following the Overlay settings.
+
+    With every layer's switch off nothing is read (no model, no evaluation).
+    """
     settings = getattr(context.scene, "transient_settings", None) if context.scene else None
-    if settings is None or not (settings.show_lattice or settings.show_onion):
+    if settings is None:
+        return [], []
+    layers = [fn for switch, fn in LAYERS if getattr(settings, switch, False)]
+    if not layers:
         return [], []
     target = _target(context)
     if target is None:
         return [], []
     obj, layer, model = target
-    frame = context.scene.frame_current
+    scene = ShownFrame(obj, layer, model, int(context.scene.frame_current), gp_context.active_id(obj))
     lines, points = [], []
-    if settings.show_onion:
-        lines += [(rgba, pts, ONION_WIDTH) for rgba, pts in
-                  onion_lines(obj, layer, model, frame, settings.onion_frames, settings.onion_opacity)]
-    if settings.show_lattice and not viewport_draw.lattice_claimed(obj.name, layer.name):
-        lines += [(rgb + (0.8,), pts, LATTICE_WIDTH) for rgb, pts in lattice_lines(obj, layer, model, frame)]
+    for fn in layers:
+        ln, pt = fn(scene, settings)
+        lines += ln
+        points += pt
     return lines, points
 
 
@@ -146,3 +438,4 @@ def unregister():
         bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
         _handle = None
     _onion_cache["model"], _onion_cache["frames"] = None, {}
+    _lattice_cache.update(key=None, model=None, lattices={})

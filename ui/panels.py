@@ -296,6 +296,11 @@ class VIEW3D_PT_transient_display(_AnimatedPanel, bpy.types.Panel):
         sub = layout.row()
         sub.active = settings.show_onion
         sub.prop(settings, "onion_opacity")
+        col = layout.column(heading="Constraints", align=True)
+        col.prop(settings, "show_constraints", text="Points")
+        col.prop(settings, "show_trajectories")
+        col.prop(settings, "show_chains")
+        col.prop(settings, "show_followers")
 
 
 class VIEW3D_PT_transient_bake(_AnimatedPanel, bpy.types.Panel):

@@ -62,6 +62,16 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
                               description="Inbetweens drawn before and after the current frame")
     onion_opacity: FloatProperty(name="Opacity", default=0.35, min=0.0, max=1.0, subtype='FACTOR',
                                  description="Opacity of the nearest onion skin")
+    show_constraints: BoolProperty(name="Constraints", default=True,
+                                   description="Draw the constrained points of the shown embeddings")
+    show_trajectories: BoolProperty(name="Trajectories", default=True,
+                                    description="Draw the active embedding's trajectories with their "
+                                                "handles and a tick at each inbetween")
+    show_chains: BoolProperty(name="Chains", default=True,
+                              description="Draw the active embedding's trajectories across its keys "
+                                          "(solid) and the chained ones of its neighbours (dashed)")
+    show_followers: BoolProperty(name="Followers", default=True,
+                                 description="Tie each follower's constraint to its leader's point")
 
 
 def _row_changed(state, context):

@@ -1,0 +1,423 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The persistent overlays (constraints, trajectories, chains, followers), the
+toolbar tools and the mouse-location invoke (issues 10 and 11).
+
+Geometry is checked on both Blenders against the model (positions, ticks at
+``D(S(f))``, dashes on the curve); the drawing itself into an off-screen
+buffer on bpy 5.3, where ``gpu.init()`` exists.
+"""
+
+import os
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import drawings  # noqa: E402  (tools/)
+import scenes  # noqa: E402
+from transient_embeddings.grease_pencil import session  # noqa: E402
+from transient_embeddings.operators import utils  # noqa: E402
+from transient_embeddings.operators.pick_embedding import TRANSIENT_OT_pick_embedding  # noqa: E402
+from transient_embeddings.ui import overlay, tools  # noqa: E402
+
+LAYER = "Lines"
+SWITCHES = [switch for switch, _ in overlay.LAYERS]
+
+extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
+
+
+def gp():
+    return bpy.data.objects["GP"]
+
+
+def model():
+    return session.get_model(gp(), LAYER)
+
+
+def settings():
+    return bpy.context.scene.transient_settings
+
+
+def only(*switches):
+    for switch in SWITCHES:
+        setattr(settings(), switch, switch in switches)
+
+
+def bouncing_ball():
+    """A ball at 1, 13 (lower, squashed) and 25, registered key to key; a
+    constraint on the ball's top in embedding 0 chained (G1) into embedding 1."""
+    obj = scenes.new_gp_object()
+    scenes.add_key_layer(obj, LAYER, {1: drawings.rough_ball((0.0, 0.0), 0.5, seed=0),
+                                      13: drawings.rough_ball((1.2, -0.5), 0.5, squash=0.8, seed=1),
+                                      25: drawings.rough_ball((2.4, 0.0), 0.5, seed=2)})
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    assert bpy.ops.transient.register() == {'FINISHED'}
+    bpy.context.scene.frame_set(13)
+    assert bpy.ops.transient.register() == {'FINISHED'}
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.add_constraint(location=(0.0, 0.3)) == {'FINISHED'}
+    session.edit_model(obj, LAYER, lambda m: m.chain_constraint(0, 0, 1, g1=True))
+    return obj
+
+
+@pytest.fixture
+def ball():
+    obj = bouncing_ball()
+    for switch in SWITCHES:
+        settings().property_unset(switch)
+    yield obj
+    for switch in SWITCHES:
+        settings().property_unset(switch)
+
+
+def frame_geometry(frame, active_id=0):
+    bpy.context.scene.frame_set(frame)
+    gp().transient_state.active_embedding_id = active_id
+    return overlay.geometry(bpy.context)
+
+
+def to_plane(pts):
+    """Front plane, untransformed object: (u, v) = world (x, z)."""
+    return np.asarray(pts, dtype=np.float64)[:, [0, 2]]
+
+
+def test_new_files_show_constraints_trajectories_chains_and_followers(ball):
+    s = settings()
+    assert (s.show_constraints, s.show_trajectories, s.show_chains, s.show_followers) == (True,) * 4
+    assert (s.show_lattice, s.show_onion) == (False, False)
+
+
+def test_hidden_overlays_read_no_model(ball, monkeypatch):
+    """Every switch off: nothing is read, not even the stored model."""
+    bpy.context.scene.frame_set(7)
+    only()
+    calls = []
+    monkeypatch.setattr(overlay.session, "get_model", lambda *a: calls.append(a))
+    monkeypatch.setattr(overlay.gp_context, "animated_layer_name", lambda *a: calls.append(a))
+    assert overlay.geometry(bpy.context) == ([], [])
+    assert calls == []
+    only("show_constraints")
+    assert overlay.geometry(bpy.context) == ([], [])     # the stand-ins are reached once a layer is on
+    assert calls
+
+
+def test_each_layer_has_its_own_switch(ball):
+    drawn = {}
+    for switch in SWITCHES:
+        only(switch)
+        lines, points = frame_geometry(7)
+        drawn[switch] = len(lines) + len(points)
+    assert all(drawn[s] > 0 for s in SWITCHES if s != "show_followers"), drawn
+    assert drawn["show_followers"] == 0          # no follower in this scene
+    only()
+    assert frame_geometry(7) == ([], [])
+
+
+def test_constraint_points_are_where_the_lattice_puts_them(ball):
+    only("show_constraints")
+    m = model()
+    e = m.embedding(0)
+    V, _ = m.lattice_at(e, 0, 7)
+    expect = e.constraint_position(e.constraints[0], V)
+    lines, points = frame_geometry(7)
+    assert lines == []
+    outline, point = points
+    assert outline[0] == overlay.OUTLINE and outline[2] > point[2] == overlay.ACTIVE_POINT_SIZE
+    assert point[0] == e.color + (1.0,)
+    assert np.allclose(to_plane(point[1]), [expect], atol=1e-6)
+    # on a constrained trajectory the point is D(S(f)) (§5.2)
+    assert np.allclose(expect, e.constraints[0].trajectories[0](e.segments[0].spacing(7)), atol=1e-6)
+    # a constraint switched off on the shown segment is drawn grey
+    session.edit_model(gp(), LAYER, lambda m: m.set_constraint_active(0, 0, 0, False))
+    _, points = frame_geometry(7)
+    assert points[1][0] == overlay.INACTIVE_COLOR
+
+
+def test_trajectory_curve_handles_and_a_tick_per_inbetween(ball):
+    only("show_trajectories")
+    e = model().embedding(0)
+    tr = e.constraints[0].trajectories[0]
+    lines, points = frame_geometry(7)
+    curve, handles, ticks = lines
+    assert curve[0] == e.color + (1.0,) and curve[2] == overlay.TRAJECTORY_WIDTH
+    c = to_plane(curve[1])
+    assert np.allclose(c[0], tr.start, atol=1e-6) and np.allclose(c[-1], tr.end, atol=1e-6)
+    assert np.allclose(c[1::2][:-1], c[2::2], atol=0)            # one connected polyline
+    cp = tr.control_points
+    assert np.allclose(to_plane(handles[1]), cp[:, [0, 1, 3, 2]].reshape(-1, 2), atol=1e-6)
+    assert np.allclose(to_plane(points[0][1]), cp[:, [1, 2]].reshape(-1, 2), atol=1e-6)
+    # frames 2..12: a tick centred on D(S(f)), across the curve, TICK_CELLS cells each side
+    t = to_plane(ticks[1]).reshape(-1, 2, 2)
+    assert len(t) == 11
+    f = np.arange(2, 13)
+    assert np.allclose(t.mean(axis=1), tr(e.segments[0].spacing(f)), atol=1e-6)
+    half = np.linalg.norm(t[:, 1] - t[:, 0], axis=1) / 2
+    assert np.allclose(half, overlay.TICK_CELLS * e.lattice.cell_size, rtol=1e-5)
+    eps = 1e-3
+    tangent = tr(np.minimum(e.segments[0].spacing(f) + eps, 1)) - tr(e.segments[0].spacing(f) - eps)
+    cos = np.abs(np.sum(tangent * (t[:, 1] - t[:, 0]), axis=1)) / np.linalg.norm(tangent, axis=1) / (2 * half)
+    assert cos.max() < 1e-3
+    # only the active embedding's trajectories: embedding 1 is active at 15
+    lines, _ = frame_geometry(15, active_id=1)
+    assert lines[0][0] == model().embedding(1).color + (1.0,)
+    assert np.allclose(to_plane(lines[0][1])[0], model().embedding(1).constraints[0].trajectories[0].start,
+                       atol=1e-6)
+
+
+def test_chains_dashed_for_neighbours_solid_for_the_active_embedding(ball):
+    only("show_chains")
+    m = model()
+    e0, e1 = m.embedding(0), m.embedding(1)
+    lines, points = frame_geometry(7)
+    assert points == [] and len(lines) == 1            # embedding 0 has one segment: only the neighbour
+    rgba, pts, _ = lines[0]
+    assert rgba[:3] == e1.color
+    tr1 = e1.constraints[0].trajectories[0]
+    d = to_plane(pts).reshape(-1, 2, 2)
+    # short dashes on the neighbour's curve, with gaps between them
+    dense = tr1(np.linspace(0, 1, 4000))
+    dist = np.min(np.linalg.norm(d.reshape(-1, 1, 2) - dense[None], axis=2), axis=1)
+    assert dist.max() < 1e-3 * tr1.length
+    dash = overlay.DASH_CELLS * e0.lattice.cell_size
+    assert np.all(np.linalg.norm(d[:, 1] - d[:, 0], axis=1) <= dash * (1 + 1e-6))
+    assert np.all(np.linalg.norm(d[1:, 0] - d[:-1, 1], axis=1) > 0.5 * dash)
+    assert len(d) >= 0.8 * tr1.length / (2 * dash)
+    # from embedding 1 (frame 15) the chain goes back to embedding 0
+    lines, _ = frame_geometry(15, active_id=1)
+    assert [rgba[:3] for rgba, _, _ in lines] == [e0.color]
+    # a breakdown: the active embedding's other segment is drawn solid
+    bpy.context.scene.frame_set(7)
+    assert bpy.ops.transient.split_interval() == {'FINISHED'}
+    e0 = model().embedding(0)
+    assert e0.n_segments == 2
+    lines, _ = frame_geometry(3)
+    own = [pts for rgba, pts, _ in lines if rgba[:3] == e0.color]
+    assert len(own) == 1
+    c = to_plane(own[0])
+    assert np.allclose(c[1::2][:-1], c[2::2]) and np.allclose(c[0], e0.constraints[0].trajectories[1].start)
+
+
+def test_a_follower_is_tied_to_its_leader(ball):
+    only("show_followers")
+    bpy.context.scene.frame_set(1)
+    scenes.select_strokes(gp(), LAYER, 1, [0, 2])
+    assert bpy.ops.transient.new_embedding() == {'FINISHED'}
+    m = model()
+    f_id = m.embeddings[-1].id
+    fe = m.embedding(f_id)
+    p = fe.lattice.corners[fe.lattice.cell_corners[len(fe.lattice.cell_corners) // 2]].mean(axis=0)
+    cid = session.edit_model(gp(), LAYER, lambda m: m.add_constraint(0, p))
+    session.edit_model(gp(), LAYER, lambda m: m.add_follower(0, cid, f_id))
+    m = model()
+    le, fe = m.embedding(0), m.embedding(f_id)
+    lines, _ = frame_geometry(7, active_id=f_id)
+    tie, circle = lines
+    assert tie[0][:3] == circle[0][:3] == le.color
+    lp = le.constraint_position(le.constraint(cid), m.lattice_at(le, 0, 7)[0])
+    fc = [c for c in fe.constraints if c.leader == (0, cid)][0]
+    fp = fe.constraint_position(fc, m.lattice_at(fe, 0, 7)[0])
+    assert np.allclose(to_plane(tie[1]), [fp, lp], atol=1e-6)
+    r = np.linalg.norm(to_plane(circle[1]) - fp, axis=1)
+    assert np.allclose(r, overlay.RING_CELLS * fe.lattice.cell_size, rtol=1e-5)
+
+
+def test_dashes_and_ring_helpers():
+    poly = np.array([[0.0, 0.0], [1.0, 0.0]])
+    d = overlay.dashes(poly, 0.2).reshape(-1, 2, 2)
+    assert np.allclose(d[:, 0, 0], [0.0, 0.4, 0.8]) and np.allclose(d[:, 1, 0], [0.2, 0.6, 1.0])
+    assert overlay.dashes(poly[:1], 0.2).shape == (0, 2)
+    assert overlay.dashes(np.zeros((3, 2)), 0.2).shape == (0, 2)
+    r = overlay.ring((1.0, 2.0), 0.5, n=8)
+    assert r.shape == (16, 2) and np.allclose(np.linalg.norm(r - (1.0, 2.0), axis=1), 0.5)
+
+
+# -- toolbar tools ------------------------------------------------------------------
+
+def toolbar_ids(mode):
+    from bl_ui.space_toolsystem_common import ToolSelectPanelHelper
+    cls = ToolSelectPanelHelper._tool_class_from_space_type('VIEW_3D')
+    return {t.idname: t for t in ToolSelectPanelHelper._tools_flatten(cls.tools_from_context(bpy.context, mode=mode))
+            if t is not None and t.idname.startswith("transient.")}
+
+
+def test_tools_are_in_the_grease_pencil_toolbars_with_their_keymaps():
+    registered = [spec for spec in tools.TOOLS if tools.operator_exists(spec[2])]
+    assert {"transient.pick_embedding", "transient.add_constraint", "transient.warp_lattice"} <= \
+        {spec[2] for spec in registered}
+    kc = bpy.context.window_manager.keyconfigs.addon
+    for mode in tools.MODES:
+        shown = toolbar_ids(mode)
+        assert sorted(shown) == sorted(f"transient.{spec[0]}_tool" for spec in registered)
+        for suffix, label, operator, _, _ in registered:
+            km = kc.keymaps[shown[f"transient.{suffix}_tool"].keymap[0]]
+            assert [(k.idname, k.type, k.value) for k in km.keymap_items] == [(operator, 'LEFTMOUSE', 'PRESS')]
+
+
+def test_tools_unregister_and_register_again_cleanly(monkeypatch):
+    n = len(tools._registered)
+    tools.unregister()
+    try:
+        assert tools._registered == []
+        assert all(toolbar_ids(mode) == {} for mode in tools.MODES)
+        # a tool whose operator is not registered is left out, the others still register
+        monkeypatch.setattr(tools, "TOOLS", tools.TOOLS + (
+            ("no_such_tool", "Nothing", "transient.no_such_operator", "ops.generic.select", "None"),))
+        tools.register()
+        assert len(tools._registered) == n
+        assert "transient.no_such_tool_tool" not in toolbar_ids('EDIT_GREASE_PENCIL')
+    finally:
+        tools.unregister()
+        monkeypatch.undo()
+        tools.register()
+    assert len(tools._registered) == n
+
+
+# -- the click location -------------------------------------------------------------
+
+def front_view(width=200, height=100, scale=0.01):
+    """A stand-in orthographic front view (looking along +Y): region pixel (x, y)
+    shows world (scale (x - width/2), *, scale (y - height/2))."""
+    from mathutils import Matrix
+    view = Matrix(((1, 0, 0, 0), (0, 0, 1, 0), (0, -1, 0, -10), (0, 0, 0, 1)))
+    window = Matrix.Diagonal((2 / (scale * width), 2 / (scale * height), -0.01, 1.0))
+    rv3d = SimpleNamespace(view_matrix=view, window_matrix=window, perspective_matrix=window @ view,
+                           is_perspective=False, view_perspective='ORTHO')
+    region = SimpleNamespace(type='WINDOW', width=width, height=height)
+    return region, rv3d
+
+
+class StandIn:
+    """Stands in for an operator instance (see tests/blender/test_operators.py FakeOperator)."""
+
+    def __init__(self, cls, **props):
+        import types
+        self._cls, self.reports, self._set = cls, [], set(props)
+        for k, v in props.items():
+            setattr(self, k, v)
+        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
+        self._types = types
+
+    def report(self, kind, message):
+        self.reports.append((set(kind), message))
+
+    def __getattr__(self, name):
+        attr = getattr(self._cls, name)
+        return self._types.MethodType(attr, self) if callable(attr) and not isinstance(attr, type) else attr
+
+
+def test_pick_embedding_at_the_mouse_in_the_viewport(ball):
+    bpy.context.scene.frame_set(7)
+    m = model()
+    e = m.embedding(0)
+    V, _ = m.lattice_at(e, 0, 7)
+    target = V[e.lattice.cell_corners[0]].mean(axis=0)
+    region, rv3d = front_view()
+    px = (target[0] / 0.01 + 100, target[1] / 0.01 + 50)
+    context = SimpleNamespace(region=region, region_data=rv3d, space_data=SimpleNamespace(type='VIEW_3D'),
+                              scene=bpy.context.scene, object=gp(), active_object=gp())
+    event = SimpleNamespace(mouse_region_x=px[0], mouse_region_y=px[1], type='LEFTMOUSE', value='PRESS')
+    assert utils.in_viewport(context)
+    point = utils.mouse_to_plane(context, event, gp(), gp().data.layers[LAYER], "FRONT")
+    assert np.allclose(point, target, atol=1e-5)
+    gp().transient_state.active_embedding_id = -1
+    op = StandIn(TRANSIENT_OT_pick_embedding, location=(0.0, 0.0))
+    op._set.clear()
+    op.execute = lambda context: TRANSIENT_OT_pick_embedding.execute(op, bpy.context)
+    assert op.invoke(context, event) == {'FINISHED'}
+    assert np.allclose(op.location, target, atol=1e-5)
+    assert gp().transient_state.active_embedding_id == 0
+    # from a sidebar button (not the viewport's region) the 3D cursor decides, as before
+    bpy.context.scene.cursor.location = (0.25, 0.0, -0.1)
+    op = StandIn(TRANSIENT_OT_pick_embedding, location=(0.0, 0.0))
+    op._set.clear()
+    op.execute = lambda context: {'FINISHED'}
+    sidebar = SimpleNamespace(region=SimpleNamespace(type='UI'), region_data=rv3d,
+                              space_data=SimpleNamespace(type='VIEW_3D'), scene=bpy.context.scene,
+                              object=gp(), active_object=gp())
+    assert op.invoke(sidebar, event) == {'FINISHED'}
+    assert np.allclose(op.location, (0.25, -0.1), atol=1e-6)
+
+
+# -- drawing, off-screen (bpy 5.3) ---------------------------------------------------
+
+OFFSCREEN_SCRIPT = r"""
+import sys
+sys.path.insert(0, __TESTS__)
+sys.path.insert(0, __HERE__)
+import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
+import bpy, gpu, mathutils, numpy as np
+import transient_embeddings as package
+from transient_embeddings.ui import overlay
+gpu.init()
+package.register()
+import test_overlays as t
+t.bouncing_ball()
+S = 128
+
+def render(switches, frame=7, active=0, lines_only=None):
+    t.only(*switches)
+    bpy.context.scene.frame_set(frame)
+    bpy.data.objects["GP"].transient_state.active_embedding_id = active
+    lines, points = overlay.geometry(bpy.context)
+    if lines_only is not None:
+        lines, points = lines_only, []
+    M = mathutils.Matrix(((0.6, 0, 0, -0.72), (0, 0, 0.6, 0.0), (0, 0.01, 0, 0), (0, 0, 0, 1)))
+    off = gpu.types.GPUOffScreen(S, S)
+    with off.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+        with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+            gpu.matrix.load_matrix(M)
+            gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
+            overlay.draw_geometry(lines, points, (S, S))
+        px = np.array(fb.read_color(0, 0, S, S, 4, 0, 'FLOAT').to_list()).reshape(-1, 4)
+    off.free()
+    return px[px[:, 3] > 0.05]
+
+def count(px, kind):
+    r, g, b = px[:, 0], px[:, 1], px[:, 2]
+    solid = px[:, 3] > 0.5
+    return int(np.sum({"red": (r > 2 * g) & (r > 2 * b), "green": (g > 1.5 * r) & (g > 1.5 * b),
+                       "white": solid & (np.minimum(np.minimum(r, g), b) > 0.7),
+                       "dark": solid & (np.maximum(np.maximum(r, g), b) < 0.15)}[kind]))
+
+m = package.grease_pencil.session.get_model(bpy.data.objects["GP"], "Lines")
+red, green = m.embedding(0).color, m.embedding(1).color
+none = render([])
+tr = render(["show_trajectories"])
+cons = render(["show_constraints"])
+chain = render(["show_chains"])
+layer = bpy.data.objects["GP"].data.layers["Lines"]
+solid = overlay.ShownFrame(bpy.data.objects["GP"], layer, m, 7, 0).world(
+    overlay._pairs(overlay.curve_points(m.embedding(1).constraints[0].trajectories[0])))
+full = render([], lines_only=[(green + (0.8,), solid, overlay.CHAIN_WIDTH)])
+print("PIXELS", len(none), len(tr), count(tr, "red"), count(tr, "white"), count(tr, "dark"),
+      len(cons), count(cons, "red"), count(cons, "dark"), count(chain, "green"), count(full, "green"))
+"""
+
+
+def test_overlays_draw_into_an_offscreen_buffer(tmp_path):
+    """The real gpu path in a separate process (``gpu.init()``, bpy 5.3 module)."""
+    if not hasattr(__import__("gpu"), "init"):
+        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless (bpy 5.0.1)")
+    here = os.path.dirname(os.path.abspath(__file__))
+    script = tmp_path / "offscreen_overlays.py"
+    script.write_text(OFFSCREEN_SCRIPT.replace("__TESTS__", repr(os.path.dirname(here))).replace("__HERE__", repr(here)))
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
+    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
+        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
+    assert run.returncode == 0 and line, run.stderr[-2000:]
+    print(line[0])
+    none, tr, tr_red, tr_handles, tr_ticks, cons, cons_red, cons_outline, chain, full = \
+        (int(x) for x in line[0].split()[1:])
+    assert none == 0                                        # switches off: nothing drawn
+    assert tr_red > 50 and tr_handles > 50 and tr_ticks > 8     # curve, handles, ticks
+    assert cons_red > 20 and cons_outline > 20 and cons < 600   # one outlined point
+    # the neighbour's chained trajectory dashed: about half of its solid line's pixels
+    assert 0.25 * full < chain < 0.75 * full, (chain, full)
