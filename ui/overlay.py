@@ -9,7 +9,8 @@ the current frame with its own switch in the Overlay panel
 (``Scene.transient_settings``); with every switch off :func:`geometry`
 returns before reading the model, so a hidden overlay costs nothing.
 
-- lattices in their embedding's colour; the onion skin of the inbetweens;
+- lattices in their embedding's colour (the active one's more opaque); the
+  onion skin of the inbetweens;
 - constraint points (§5.2) of every shown embedding where the lattice puts
   them at the current frame (the active embedding's larger; a constraint
   switched off on the shown segment hollow);
@@ -50,6 +51,8 @@ from ..viewport_draw import draw_geometry
 ONION_BEFORE = (0.15, 0.75, 0.25)
 ONION_AFTER = (0.25, 0.45, 0.95)
 LATTICE_WIDTH = 1.5
+#: Opacity of the lattices of embeddings other than the active one (the active one's: 0.8).
+LATTICE_OTHER_ALPHA = 0.35
 ONION_WIDTH = 1.0
 #: Trajectory, handle, chain and tie line widths (pixels).
 TRAJECTORY_WIDTH = 2.5
@@ -60,8 +63,9 @@ TIE_WIDTH = 1.5
 ACTIVE_POINT_SIZE = 11.0
 POINT_SIZE = 8.0
 HANDLE_SIZE = 6.0
-#: Colours of handles, ticks and of the outline under points.
-HANDLE_COLOR = (0.95, 0.95, 0.95, 0.9)
+#: Colours of handle lines, handle points (filled, on an outline), ticks and of the outline under points.
+HANDLE_COLOR = (0.12, 0.12, 0.12, 0.9)
+HANDLE_POINT_COLOR = (0.95, 0.95, 0.95, 1.0)
 TICK_COLOR = (0.05, 0.05, 0.05, 0.9)
 OUTLINE = (0.0, 0.0, 0.0, 0.9)
 INACTIVE_COLOR = (0.55, 0.55, 0.55, 0.9)
@@ -70,7 +74,7 @@ CURVE_SAMPLES = 48
 #: Tick half-length, dash length, ring radius (in lattice cell sizes).
 TICK_CELLS = 0.3
 DASH_CELLS = 0.25
-RING_CELLS = 0.45
+RING_CELLS = 1.0
 
 _handle = None
 _broken = None
@@ -235,9 +239,11 @@ def onion_layer(scene, settings):
 def lattice_layer(scene, settings):
     if viewport_draw.lattice_claimed(scene.obj.name, scene.layer.name):
         return [], []
+    act = scene.active()
     lines = []
     for e, _, V in scene.shown():
-        lines.append((tuple(e.color) + (0.8,), scene.world(V[e.lattice.edges()].reshape(-1, 2)),
+        alpha = 0.8 if act is not None and e.id == act[0].id else LATTICE_OTHER_ALPHA
+        lines.append((tuple(e.color) + (alpha,), scene.world(V[e.lattice.edges()].reshape(-1, 2)),
                       LATTICE_WIDTH))
     return lines, []
 
@@ -289,7 +295,8 @@ def trajectory_layer(scene, settings):
         cp = tr.control_points
         handles = cp[:, [0, 1, 3, 2]].reshape(-1, 2)
         lines.append((HANDLE_COLOR, scene.world(handles), HANDLE_WIDTH))
-        points.append((HANDLE_COLOR, scene.world(cp[:, [1, 2]].reshape(-1, 2)), HANDLE_SIZE))
+        knobs = scene.world(cp[:, [1, 2]].reshape(-1, 2))
+        points += [(OUTLINE, knobs, HANDLE_SIZE + 2.0), (HANDLE_POINT_COLOR, knobs, HANDLE_SIZE)]
         ticks = inbetween_ticks(e, s, tr, half)
         if len(ticks):
             lines.append((TICK_COLOR, scene.world(ticks), HANDLE_WIDTH + 0.5))

@@ -150,7 +150,9 @@ def test_trajectory_curve_handles_and_a_tick_per_inbetween(ball):
     assert np.allclose(c[1::2][:-1], c[2::2], atol=0)            # one connected polyline
     cp = tr.control_points
     assert np.allclose(to_plane(handles[1]), cp[:, [0, 1, 3, 2]].reshape(-1, 2), atol=1e-6)
-    assert np.allclose(to_plane(points[0][1]), cp[:, [1, 2]].reshape(-1, 2), atol=1e-6)
+    outline, knobs = points
+    assert outline[0] == overlay.OUTLINE and knobs[0] == overlay.HANDLE_POINT_COLOR
+    assert np.allclose(to_plane(knobs[1]), cp[:, [1, 2]].reshape(-1, 2), atol=1e-6)
     # frames 2..12: a tick centred on D(S(f)), across the curve, TICK_CELLS cells each side
     t = to_plane(ticks[1]).reshape(-1, 2, 2)
     assert len(t) == 11
