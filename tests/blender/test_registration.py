@@ -19,7 +19,7 @@ from transient_embeddings import blender_registration, cli, preferences  # noqa:
 from transient_embeddings import operators, ui  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import handlers, preview, session, store  # noqa: E402
-from transient_embeddings.ui import (embedding_list, keymaps, menus, overlay, panels,  # noqa: E402
+from transient_embeddings.ui import (embedding_list, keymaps, menus, overlay, panels, tools,  # noqa: E402
                                      properties)
 
 HAS_CLI = hasattr(bpy.utils, "register_cli_command")
@@ -72,9 +72,14 @@ def test_enable_and_disable_three_times(capfd):
         on = enabled_state()
         assert all(on["classes"]) and on["ops"] and all(on["props"])
         assert on["runtime"] and on["list_handlers"] == 1
-        assert sorted(k[0] for k in on["keymaps"]) == sorted(km.name for km, _ in keymaps.addon_keymaps)
-        assert all(k[1:] == ("transient.warp_lattice", 'W', True, True) for k in on["keymaps"])
-        assert len(on["keymaps"]) == 2
+        # the toolbar tools' keymaps ("3D View Tool: <mode>, <tool>": a click) and the W shortcut
+        tool_keys = [k for k in on["keymaps"] if k[0].startswith("3D View Tool: ")]
+        shortcuts = [k for k in on["keymaps"] if k not in tool_keys]
+        assert sorted(k[0] for k in shortcuts) == sorted(km.name for km, _ in keymaps.addon_keymaps)
+        assert all(k[1:] == ("transient.warp_lattice", 'W', True, True) for k in shortcuts)
+        assert len(shortcuts) == 2
+        assert len(tool_keys) == len(tools._registered) > 0
+        assert all(k[2:] == ('LEFTMOUSE', False, False) for k in tool_keys)
         assert on["cli"] == HAS_CLI
         assert on["overlay"] and on["menus"] == len(menus.MENUS)
 
