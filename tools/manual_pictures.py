@@ -159,7 +159,6 @@ class Pictures:
         obj = self.new_scene({1: drawings.rough_ball((0.0, 0.0), 0.5, seed=0),
                               13: drawings.rough_ball((1.2, -0.3), 0.5, squash=0.8, seed=1)})
         self.op("register")
-        from transient_embeddings.grease_pencil import drawing_io  # noqa: F401
         self._select(obj, 1, [0, 2])
         self.op("new_embedding")
         eid = self.model().embeddings[-1].id
