@@ -14,6 +14,7 @@ from .add_constraint import TRANSIENT_OT_add_constraint
 from .animate_layer import TRANSIENT_OT_animate_layer
 from .bake import TRANSIENT_OT_bake
 from .clear_bake import TRANSIENT_OT_clear_bake
+from .edit_spacing import TRANSIENT_OT_edit_spacing, TRANSIENT_PG_spacing_tick
 from .move_boundary import TRANSIENT_OT_move_boundary
 from .new_embedding import TRANSIENT_OT_new_embedding
 from .pick_embedding import TRANSIENT_OT_pick_embedding
@@ -53,6 +54,8 @@ classes = (
     TRANSIENT_OT_clear_bake,
     TRANSIENT_OT_sync_dopesheet,
     TRANSIENT_OT_remove_animation,
+    TRANSIENT_PG_spacing_tick,
+    TRANSIENT_OT_edit_spacing,
 )
 
 

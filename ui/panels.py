@@ -242,6 +242,11 @@ class VIEW3D_PT_transient_spacing(_AnimatedPanel, bpy.types.Panel):
         op = row.operator("transient.set_spacing", text="", icon='CHECKMARK')
         op.preset = settings.spacing_preset
         op.strength = settings.spacing_strength
+        op.all_embeddings = settings.spacing_all_embeddings
+        layout.prop(settings, "spacing_all_embeddings")
+        op = layout.operator("transient.edit_spacing", text="Edit Spacing", icon='IPO_EASE_IN_OUT')
+        op.strength = settings.spacing_strength
+        op.all_embeddings = settings.spacing_all_embeddings
         row = layout.row(align=True)
         for mode, label in (('NONE', "No Fade"), ('IN', "Fade In"), ('OUT', "Fade Out")):
             row.operator("transient.set_fade", text=label, depress=seg.fade == mode).mode = mode

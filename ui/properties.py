@@ -48,6 +48,10 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
                                  description="Spacing preset of the active embedding's segment")
     spacing_strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=4.0,
                                     description="Strength of the spacing preset (0 is linear)")
+    spacing_all_embeddings: BoolProperty(
+        name="All Embeddings",
+        description="Give the spacing to every embedding shown at the current frame, not only the active one",
+        default=False)
 
     trace_mode: EnumProperty(name="Trace", items=TRACE_ITEMS, default='BREAKDOWN',
                              description="What the traced strokes become")

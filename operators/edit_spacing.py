@@ -1,0 +1,272 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""``transient.edit_spacing``: the spacing chart in the viewport (§5.1, Fig. 11; §6).
+
+Interactive: the chart of the active embedding's segment at the current frame
+is drawn beside its lattice (own draw handler, :mod:`..spacing_chart`); a
+tick is dragged up and down with ``S(f-1) < S(f) < S(f+1)`` enforced (clamped
+by :meth:`~..core.spacing.SpacingChart.set_tick`'s rule), the scene jumps to
+the dragged frame and its inbetween is rewritten while the mouse moves.
+Presets are one key away. Enter/Space confirms (one undo step for the whole
+run, as Blender's modal tools push one step when they finish); Esc or
+right-click restores the stored spacing exactly (and the frame).
+
+From a script, the same edit is ``preset`` (``'NONE'`` keeps the chart) then
+``ticks`` (``(frame, value)`` pairs), on the active embedding's segment at the
+current frame; ``all_embeddings`` gives the resulting spacing, retimed to
+each one's keys, to every embedding shown at the current frame.
+"""
+
+import bpy
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty
+
+from .. import spacing_chart, viewport_draw
+from ..core.errors import TransientError
+from ..core.spacing import MAX_EASE_STRENGTH
+from ..enum_items import SPACING_ITEMS
+from ..grease_pencil import session
+from . import utils, warp_lattice
+from .set_spacing import ALL_EMBEDDINGS_DESCRIPTION, install_spacing, spacing_targets
+
+#: The chart being edited (one at a time), drawn by the operator's own draw handler:
+#: {'object', 'layer', 'plane', 'eid', 'segment', 'bbox', 'frame', 'active_frame'} or None.
+preview = None
+
+#: Keys of the presets in the modal: (event type, shift) -> preset.
+PRESET_KEYS = {
+    ('ONE', False): 'LINEAR', ('NUMPAD_1', False): 'LINEAR',
+    ('TWO', False): 'EASE_IN', ('NUMPAD_2', False): 'EASE_IN',
+    ('THREE', False): 'EASE_OUT', ('NUMPAD_3', False): 'EASE_OUT',
+    ('FOUR', False): 'EASE_IN_OUT', ('NUMPAD_4', False): 'EASE_IN_OUT',
+    ('H', False): 'HALVES_END', ('H', True): 'HALVES_START',
+}
+#: Strength step of +/- in the modal.
+STRENGTH_STEP = 0.5
+
+STATUS = ("Edit Spacing: drag a tick, 1 linear, 2 ease in, 3 ease out, 4 ease in-out, "
+          "H/Shift+H halves to end/start, +/- strength, Enter confirm, Esc/right-click cancel")
+
+
+class TRANSIENT_PG_spacing_tick(bpy.types.PropertyGroup):
+    """One tick set by ``transient.edit_spacing``: S(frame) = value."""
+
+    frame: IntProperty(name="Frame", **utils.FRAME_BOUNDS, description="Frame strictly between the keys")
+    value: FloatProperty(name="Value", min=0.0, max=1.0, precision=4,
+                         description="S(frame): 0 at the earlier key, 1 at the later one")
+
+
+def preview_geometry():
+    """(lines, points) of the chart being edited for :func:`..viewport_draw.draw_geometry`,
+    computed from the stored model now."""
+    state = preview
+    obj = bpy.data.objects.get(state["object"]) if state is not None else None
+    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    if layer is None:
+        return [], []
+    e = session.get_model(obj, state["layer"]).embedding(state["eid"])
+    sp = e.segments[state["segment"]].spacing
+    geom = spacing_chart.chart_geometry(sp.ticks, sp.frames, state["bbox"], state["frame"],
+                                        state["active_frame"])
+    return spacing_chart.draw_lists(
+        geom, lambda p: utils.plane_to_world(obj, layer, state["plane"], p), e.color)
+
+
+def _draw_preview():
+    """The operator's POST_VIEW draw handler (never raises)."""
+    try:
+        region = bpy.context.region
+        if region is not None:
+            viewport_draw.draw_geometry(*preview_geometry(), (region.width, region.height))
+    except Exception:  # noqa: BLE001 - a draw handler must not raise
+        pass
+
+
+class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator):
+    """Edit the active embedding's spacing chart in the viewport: drag its ticks
+    (each stays between its neighbours), 1-4 and H/Shift+H for presets; Enter
+    confirms, right-click or Esc cancels"""
+    bl_idname = "transient.edit_spacing"
+    bl_label = "Edit Spacing"
+    bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
+
+    preset: EnumProperty(name="Preset", items=(('NONE', "Keep", "Start from the current chart"),) + SPACING_ITEMS,
+                         default='NONE', description="Preset applied before the ticks")
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=4.0,
+                            description="Strength of the preset (0 is linear; eases at most 4)")
+    ticks: CollectionProperty(type=TRANSIENT_PG_spacing_tick, name="Ticks",
+                              description="Ticks set after the preset: S(frame) = value")
+    all_embeddings: BoolProperty(name="All Embeddings", default=False,
+                                 description=ALL_EMBEDDINGS_DESCRIPTION)
+
+    # -- the edit (also what a script or the redo panel runs) -------------------------
+    def _charts(self, model, frame, e, s, preset, strength, ticks, bases=None):
+        """[(eid, segment, chart)] to install: the edited chart on the active segment and,
+        with all_embeddings, that spacing retimed to each other target's keys."""
+        bases = bases or {}
+        targets = spacing_targets(model, frame, e, s, self.all_embeddings)
+        base = bases.get(e.id, e.segments[s].spacing)
+        chart = spacing_chart.edited_chart(base, preset, strength, ticks)
+        out = [(e.id, s, chart)]
+        for t, ts in targets[1:]:
+            sp = t.segments[ts].spacing
+            out.append((t.id, ts, chart.retimed(sp.f0, sp.f1)))
+        return out
+
+    def execute(self, context):
+        try:
+            obj, name, model, e, s = utils.active_segment(context)
+            ticks = [(t.frame, t.value) for t in self.ticks]
+            charts = self._charts(model, utils.current_frame(context), e, s, self.preset,
+                                  self.strength, ticks)
+            session.edit_model(obj, name, lambda m: install_spacing(m, charts))
+        except TransientError as err:
+            return utils.cancel(self, err)
+        sp = e.segments[s].spacing
+        self.report({'INFO'}, f"Embedding {e.id}, frames {sp.f0}-{sp.f1}: spacing edited "
+                              f"({len(ticks)} tick(s){', ' + self.preset.lower() if self.preset != 'NONE' else ''})")
+        return {'FINISHED'}
+
+    # -- interactive --------------------------------------------------------------
+    def invoke(self, context, event):
+        if context.area is None or context.area.type != 'VIEW_3D' or context.region_data is None:
+            self.report({'ERROR'}, "Edit Spacing runs in the 3D viewport")
+            return {'CANCELLED'}
+        try:
+            obj, name, model, e, s = utils.active_segment(context)
+            if session.layer_status(obj, name)["baked"]:
+                raise utils.OperatorInputError("the layer is baked: Clear Bake first, then edit its spacing "
+                                               "(the chart shows on the live inbetweens)")
+            sp = e.segments[s].spacing
+            if sp.f1 - sp.f0 < 2:
+                raise utils.OperatorInputError(f"embedding {e.id} has no frame between its keys "
+                                               f"{sp.f0} and {sp.f1}: no tick to edit")
+            frame = utils.current_frame(context)
+            values, frames, bbox = spacing_chart.embedding_chart(model, e, s, frame)
+        except TransientError as err:
+            return utils.cancel(self, err)
+        self._obj, self._name, self._layer = obj, name, obj.data.layers[name]
+        self._plane, self._eid, self._segment = model.plane, e.id, s
+        self._frame0 = frame
+        self._bbox = bbox            # fixed for the run: the chart stays put while its ticks move
+        targets = spacing_targets(model, frame, e, s, self.all_embeddings)
+        self._originals = [(t.id, ts, t.segments[ts].spacing) for t, ts in targets]
+        self._bases = {eid: chart for eid, _, chart in self._originals}
+        self._preset, self._ticks = 'NONE', {}
+        self._drag = None
+        self._edited = False
+        global preview
+        preview = {"object": obj.name, "layer": name, "plane": self._plane, "eid": e.id, "segment": s,
+                   "bbox": bbox, "frame": frame, "active_frame": None}
+        self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
+        context.window_manager.modal_handler_add(self)
+        if context.workspace is not None:
+            context.workspace.status_text_set(STATUS)
+        self._redraw(context)
+        return {'RUNNING_MODAL'}
+
+    def _redraw(self, context):
+        if preview is not None:
+            preview["active_frame"] = self._drag
+            preview["frame"] = context.scene.frame_current
+        if context.area is not None:
+            context.area.tag_redraw()
+
+    def _chart(self):
+        """The chart the run has built so far (from the stored one at invoke)."""
+        return spacing_chart.edited_chart(self._bases[self._eid], self._preset, self.strength,
+                                          sorted(self._ticks.items()))
+
+    def _store(self, context):
+        """Install the run's chart now (the inbetweens follow while dragging)."""
+        model = session.get_model(self._obj, self._name)
+        e = model.embedding(self._eid)
+        charts = self._charts(model, self._frame0, e, self._segment, self._preset, self.strength,
+                              sorted(self._ticks.items()), self._bases)
+        session.edit_model(self._obj, self._name, lambda m: install_spacing(m, charts))
+        self._edited = True
+
+    def _finish(self, context, cancelled):
+        global preview
+        preview = None
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle is not None:
+            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        if context.area is not None:
+            context.area.tag_redraw()
+        if cancelled or not self._edited:
+            if self._edited:
+                # back to the stored charts themselves: the stored form is the one before, bit for bit
+                session.edit_model(self._obj, self._name, lambda m: install_spacing(m, self._originals))
+            if context.scene.frame_current != self._frame0:
+                context.scene.frame_set(self._frame0)
+            return {'CANCELLED'}
+        # what the redo panel and a script repeat: the same edit from the stored chart
+        self.preset = self._preset
+        self.ticks.clear()
+        for f, v in sorted(self._ticks.items()):
+            item = self.ticks.add()
+            item.frame, item.value = f, v
+        return {'FINISHED'}
+
+    def modal(self, context, event):
+        try:
+            return self._modal(context, event)
+        except TransientError as err:
+            self.report({'WARNING'}, str(err))
+            return {'RUNNING_MODAL'}
+
+    def _modal(self, context, event):
+        if event.type in {'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'}:
+            return {'PASS_THROUGH'}
+        if event.type in {'ESC', 'RIGHTMOUSE'} and event.value == 'PRESS':
+            return self._finish(context, cancelled=True)
+        if event.type in {'RET', 'NUMPAD_ENTER', 'SPACE'} and event.value == 'PRESS':
+            return self._finish(context, cancelled=False)
+        if event.value == 'PRESS' and (event.type, bool(getattr(event, "shift", False))) in PRESET_KEYS:
+            self._preset = PRESET_KEYS[(event.type, bool(getattr(event, "shift", False)))]
+            self._ticks.clear()
+            self._store(context)
+            self._redraw(context)
+            return {'RUNNING_MODAL'}
+        if event.value == 'PRESS' and event.type in {'NUMPAD_PLUS', 'EQUAL', 'NUMPAD_MINUS', 'MINUS'}:
+            step = STRENGTH_STEP if event.type in {'NUMPAD_PLUS', 'EQUAL'} else -STRENGTH_STEP
+            self.strength = min(max(self.strength + step, 0.0), MAX_EASE_STRENGTH)
+            if self._preset != 'NONE':
+                self._ticks.clear()
+                self._store(context)
+            self._redraw(context)
+            return {'RUNNING_MODAL'}
+        if event.type == 'LEFTMOUSE':
+            point = warp_lattice.mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+            if event.value == 'PRESS':
+                chart = self._chart()
+                frame = None if point is None else spacing_chart.pick_tick(
+                    chart.ticks, chart.frames, self._bbox, point)
+                if frame is None:
+                    self.report({'WARNING'}, "Click a tick of the spacing chart to drag it")
+                    return {'RUNNING_MODAL'}
+                self._drag = frame
+                if context.scene.frame_current != frame:
+                    context.scene.frame_set(frame)      # show the inbetween being timed
+                self._redraw(context)
+                return {'RUNNING_MODAL'}
+            if event.value == 'RELEASE' and self._drag is not None:
+                if point is not None:
+                    self._drag_to(context, point)
+                self._drag = None
+                self._redraw(context)
+            return {'RUNNING_MODAL'}
+        if event.type == 'MOUSEMOVE' and self._drag is not None:
+            point = warp_lattice.mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+            if point is not None:
+                self._drag_to(context, point)
+        return {'RUNNING_MODAL'}
+
+    def _drag_to(self, context, point):
+        chart = self._chart()
+        value = spacing_chart.clamped_value(chart, self._drag, spacing_chart.value_at(self._bbox, point[1]))
+        if value != float(chart(self._drag)):
+            self._ticks[self._drag] = value
+            self._store(context)
+        self._redraw(context)
