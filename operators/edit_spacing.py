@@ -13,7 +13,12 @@ right-click restores the stored spacing exactly (and the frame).
 From a script, the same edit is ``preset`` (``'NONE'`` keeps the chart) then
 ``ticks`` (``(frame, value)`` pairs), on the active embedding's segment at the
 current frame; ``all_embeddings`` gives the resulting spacing, retimed to
-each one's keys, to every embedding shown at the current frame.
+each one's keys, to every embedding shown at the current frame::
+
+    bpy.ops.transient.edit_spacing(preset='EASE_IN', ticks=[{"name": "", "frame": 4, "value": 0.1}])
+
+(RNA wants every field of a collection item, ``name`` included.) Values are
+single precision, as every float property.
 """
 
 import bpy

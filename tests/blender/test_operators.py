@@ -43,7 +43,7 @@ LAYER = "Lines"
 OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "shift", "warp_lattice", "trace",
              "split_interval", "remove_interval", "move_boundary", "set_spacing", "set_tick",
              "set_fade", "add_constraint", "remove_constraint", "set_preview", "bake",
-             "clear_bake", "sync_dopesheet", "remove_animation")
+             "clear_bake", "sync_dopesheet", "remove_animation", "edit_spacing")
 
 
 # -- scene ------------------------------------------------------------------------
@@ -711,6 +711,7 @@ UNDO_CASES = [
     ("clear_bake", _setup_bake, {}),
     ("sync_dopesheet", _setup_new_key, {}),
     ("remove_animation", _setup_none, {}),
+    ("edit_spacing", _setup_none, {"preset": 'EASE_IN', "ticks": [{"name": "", "frame": 6, "value": 0.2}]}),
 ]
 
 
