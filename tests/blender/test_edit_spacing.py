@@ -361,3 +361,82 @@ def test_moving_keys_redraws_the_chart(balls):
     finally:
         edit_module.preview = None
     store.invalidate(gp().data)
+
+
+# -- the modal's own drawing, off-screen (bpy 5.3: gpu.init()) -------------------------
+
+OFFSCREEN_SCRIPT = r"""
+import sys
+sys.path.insert(0, {tests!r})
+import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
+import bpy, gpu, mathutils, numpy as np
+import scenes
+import transient_embeddings as package
+from transient_embeddings import spacing_chart, viewport_draw
+from transient_embeddings.grease_pencil import session
+from transient_embeddings.operators import edit_spacing
+gpu.init()
+package.register()
+scenes.animated_balls()
+bpy.ops.transient.register()
+bpy.ops.transient.set_spacing(preset='EASE_IN_OUT')
+bpy.context.scene.frame_set(7)
+obj = bpy.data.objects["GP"]
+m = session.get_model(obj, "Lines")
+e, s = m.embeddings_at(7)[0]
+_, _, bbox = spacing_chart.embedding_chart(m, e, s, 7)
+edit_spacing.preview = {{"object": "GP", "layer": "Lines", "plane": m.plane, "eid": e.id, "segment": s,
+                        "bbox": bbox, "frame": 7, "active_frame": None}}
+lines, points = edit_spacing.preview_geometry()
+allpts = np.concatenate([p for _, p, _ in lines])
+lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+sc = 1.6 / max(hi[0] - lo[0], hi[2] - lo[2])
+M = mathutils.Matrix(((sc, 0, 0, -sc * (lo[0] + hi[0]) / 2), (0, 0, sc, -sc * (lo[2] + hi[2]) / 2),
+                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
+N = 128
+off = gpu.types.GPUOffScreen(N, N)
+with off.bind():
+    fb = gpu.state.active_framebuffer_get()
+    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+        gpu.matrix.load_matrix(M)
+        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
+        viewport_draw.draw_geometry(lines, points, (N, N))
+    px = np.array(fb.read_color(0, 0, N, N, 4, 0, 'FLOAT').to_list()).reshape(N, N, 4)
+off.free()
+drawn = px[..., 3] > 0.05
+rgb = px[..., :3]
+red = drawn & (rgb[..., 0] > 2 * rgb[..., 1]) & (rgb[..., 0] > 2 * rgb[..., 2])
+white = drawn & np.all(rgb > 0.9, axis=-1)
+blue = drawn & (rgb[..., 2] > 0.8) & (rgb[..., 0] < 0.5)
+# rows (image y) holding red tick pixels away from the bar's column
+cols = np.flatnonzero(red.any(axis=0))
+rows = np.flatnonzero(red.any(axis=1))
+blue_rows = np.flatnonzero(blue.any(axis=1))
+print("PIXELS", int(drawn.sum()), int(red.sum()), int(white.sum()), int(blue.sum()),
+      int(rows.max() - rows.min()), int(cols.max() - cols.min()),
+      int(blue_rows.mean()) if len(blue_rows) else -1)
+"""
+
+
+def test_the_chart_draws_into_an_offscreen_buffer(tmp_path):
+    """The modal's draw path (preview_geometry -> draw_geometry) in a separate process."""
+    import os
+    import subprocess
+    import sys
+    if not hasattr(__import__("gpu"), "init"):
+        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless")
+    script = tmp_path / "offscreen_chart.py"
+    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180)
+    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
+    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
+        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
+    assert run.returncode == 0, run.stderr[-2000:]
+    drawn, red, white, blue, height, width, blue_row = (int(x) for x in line[0].split()[1:])
+    print(line[0])
+    # a tall chart (the bar is 1.6 / 2 of the buffer high, ticks short) in the embedding's red,
+    # white key ends, the current frame's tick in blue halfway down (S(7) = 1/2 for ease in-out)
+    assert height > 90 and width < 20
+    assert red > 150 and white > 20 and blue > 4
+    assert abs(blue_row - 64) <= 4

@@ -188,6 +188,9 @@ def test_every_panel_draws_on_an_animated_layer(gp):
     spacing = drawn["VIEW3D_PT_transient_spacing"]
     assert spacing.operators().count("transient.set_tick") == 11  # frames 2..12
     assert ("set", "transient.set_tick", "frame", 7) in spacing.log
+    assert "transient.edit_spacing" in spacing.operators()
+    assert ("prop", "TRANSIENT_PG_settings", "spacing_all_embeddings") in spacing.log
+    assert ("set", "transient.set_spacing", "all_embeddings", False) in spacing.log
     cons = drawn["VIEW3D_PT_transient_constraints"]
     assert "transient.remove_constraint" in cons.operators()
     assert {"transient.bake", "transient.clear_bake"} <= set(drawn["VIEW3D_PT_transient_bake"].operators())
