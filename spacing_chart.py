@@ -98,8 +98,9 @@ def chart_layout(bbox):
 def tick_y(bbox, t):
     """Plane height of tick value(s) ``t`` (start key at the top)."""
     lay = chart_layout(bbox)
-    return lay.y_top - np.asarray(t, dtype=np.float64) * lay.length if np.ndim(t) \
-        else lay.y_top - float(t) * lay.length
+    if np.ndim(t):
+        return lay.y_top - np.asarray(t, dtype=np.float64) * lay.length
+    return lay.y_top - float(t) * lay.length
 
 
 def value_at(bbox, y):
