@@ -172,8 +172,18 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
         if preview is not None:
             preview["active_frame"] = self._drag
             preview["frame"] = context.scene.frame_current
-        if context.area is not None:
-            context.area.tag_redraw()
+        area = context.area
+        if area is not None:
+            header = getattr(area, "header_text_set", None)
+            if header is not None:
+                header(self._header() if self._drag is not None else None)
+            area.tag_redraw()
+
+    def _header(self):
+        """The dragged tick's value and its open range, like Blender's tools show theirs."""
+        chart, f = self._chart(), self._drag
+        return (f"Frame {f}: S = {chart(f):.4f}  (between S({f - 1}) = {chart(f - 1):.4f} "
+                f"and S({f + 1}) = {chart(f + 1):.4f})")
 
     def _chart(self):
         """The chart the run has built so far (from the stored one at invoke)."""
@@ -198,6 +208,8 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
         if context.workspace is not None:
             context.workspace.status_text_set(None)
         if context.area is not None:
+            if hasattr(context.area, "header_text_set"):
+                context.area.header_text_set(None)
             context.area.tag_redraw()
         if cancelled or not self._edited:
             if self._edited:

@@ -244,7 +244,9 @@ class VIEW3D_PT_transient_spacing(_AnimatedPanel, bpy.types.Panel):
         op.strength = settings.spacing_strength
         op.all_embeddings = settings.spacing_all_embeddings
         layout.prop(settings, "spacing_all_embeddings")
-        op = layout.operator("transient.edit_spacing", text="Edit Spacing", icon='IPO_EASE_IN_OUT')
+        row = layout.row()
+        row.operator_context = 'INVOKE_REGION_WIN'   # the modal runs in the viewport, not the sidebar
+        op = row.operator("transient.edit_spacing", text="Edit Spacing", icon='IPO_EASE_IN_OUT')
         op.strength = settings.spacing_strength
         op.all_embeddings = settings.spacing_all_embeddings
         row = layout.row(align=True)

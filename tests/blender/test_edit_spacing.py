@@ -99,8 +99,10 @@ def _event(kind, value='PRESS', at=(0.0, 0.0), shift=False):
 @pytest.fixture
 def ctx(balls, monkeypatch):
     monkeypatch.setattr(warp_module, "mouse_to_plane", lambda context, event, *a: np.array([event.x, event.y]))
+    headers = []
     return SimpleNamespace(
-        area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None), region_data=object(),
+        area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None, header_text_set=headers.append,
+                             headers=headers), region_data=object(),
         window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
         scene=bpy.context.scene, object=balls, active_object=balls)
 
@@ -175,6 +177,8 @@ def test_drag_moves_the_tick_and_the_inbetween_follows(ctx):
     assert not np.array_equal(shown, at5)
     op.modal(ctx, _event('LEFTMOUSE', 'RELEASE', at_value(op, target)))
     assert op._drag is None and edit_module.preview["active_frame"] is None
+    # the header said the dragged tick's value while dragging, and is cleared after
+    assert any(h and h.startswith("Frame 5: S = ") for h in ctx.area.headers) and ctx.area.headers[-1] is None
     assert op.modal(ctx, _event('RET')) == {'FINISHED'}
     assert edit_module.preview is None
     assert op.preset == 'NONE' and [(t.frame, t.value) for t in op.ticks] == [(5, float(np.float32(target)))]
