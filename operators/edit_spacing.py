@@ -214,7 +214,10 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
         if cancelled or not self._edited:
             if self._edited:
                 # back to the stored charts themselves: the stored form is the one before, bit for bit
-                session.edit_model(self._obj, self._name, lambda m: install_spacing(m, self._originals))
+                try:
+                    session.edit_model(self._obj, self._name, lambda m: install_spacing(m, self._originals))
+                except TransientError as err:
+                    self.report({'ERROR'}, f"could not restore the spacing: {err}; use Undo")
             if context.scene.frame_current != self._frame0:
                 context.scene.frame_set(self._frame0)
             return {'CANCELLED'}
