@@ -239,14 +239,15 @@ class Edits:
                 keys = e.keys[:s + 1] + (Key(frame, BREAKDOWN, V_split, shown),) + e.keys[s + 1:]
                 segs = e.segments[:s] + (left_seg, right_seg) + e.segments[s + 1:]
                 cons = tuple(c.replace(active=c.active[:s] + (c.active[s],) * 2 + c.active[s + 1:],
-                                       trajectories=c.trajectories[:s] + h + c.trajectories[s + 1:])
+                                       trajectories=c.trajectories[:s] + h + c.trajectories[s + 1:],
+                                       edited=c.edited[:s] + (c.edited[s],) * 2 + c.edited[s + 1:])
                              for c, h in zip(e.constraints, halves))
                 embs.append(e.replace(keys=keys, segments=segs, constraints=cons))
                 continue
             # breakdown -> end key of e + a new embedding from frame on
             keys = e.keys[:s + 1] + (Key(frame, END, V_split, shown),)
             cons = tuple(c.replace(active=c.active[:s + 1],
-                                   trajectories=c.trajectories[:s] + (h[0],))
+                                   trajectories=c.trajectories[:s] + (h[0],), edited=c.edited[:s + 1])
                          for c, h in zip(e.constraints, halves))
             embs.append(e.replace(keys=keys, segments=e.segments[:s] + (left_seg,), constraints=cons))
             if shown.n_points == 0:
@@ -265,7 +266,7 @@ class Edits:
                     continue  # the constrained point left the drawing shown at the split
                 ncons.append(Constraint(c.id, pe.cell[0], pe.uv[0], c.active[s:],
                                         (h[1],) + c.trajectories[s + 1:], chain_prev=(e.id, c.id),
-                                        leader=c.leader))
+                                        leader=c.leader, edited=c.edited[s:]))
             new_embs.append(Embedding(nid, PALETTE[nid % len(PALETTE)], new_lat, nkeys, nsegs,
                                       ncons))
             nid += 1
@@ -325,7 +326,8 @@ class Edits:
         segs = e.segments[:i - 1] + (Segment(spacing, fade),) + e.segments[i + 1:]
         placeholder = [c.replace(active=c.active[:i - 1] + (c.active[i - 1] or c.active[i],) + c.active[i + 1:],
                                  trajectories=c.trajectories[:i - 1] + (c.trajectories[i - 1],)
-                                 + c.trajectories[i + 1:])
+                                 + c.trajectories[i + 1:],
+                                 edited=c.edited[:i - 1] + (False,) + c.edited[i + 1:])
                        for c in e.constraints]
         new = e.replace(keys=keys, segments=segs, constraints=placeholder)
         if placeholder:
@@ -376,8 +378,9 @@ class Edits:
         """Set the lattice target of a breakdown or end key (shift / registration, §4).
 
         With ``carry_strokes`` the key's strokes move with its lattice.
-        Trajectory endpoints of the segments meeting at the key follow the
-        constrained points (handles keep their shape).
+        Edited trajectories of the segments meeting at the key keep their
+        shape, their endpoints following the constrained points; unedited
+        ones are refit to the new default paths.
         """
         e = self.embedding(eid)
         i = e.key_index(self._check_boundary(frame))
@@ -400,8 +403,7 @@ class Edits:
             if i < len(tr):
                 tr[i] = _with_endpoints(tr[i], p, None)
             cons.append(c.replace(trajectories=tr))
-        self._install(self.boundaries, self._replace_embedding(
-            self.embeddings, e.replace(keys=keys, constraints=cons)))
+        self._install_refit(e.replace(keys=keys, constraints=cons))
         return self
 
     def set_key_strokes(self, eid, frame, strokes):
@@ -431,8 +433,10 @@ class Edits:
                         for k in keys]
                 keys[0] = keys[0].replace(V=lat.corners)
         keys[i] = keys[i].replace(strokes=strokes)
-        self._install(self.boundaries, self._replace_embedding(
-            self.embeddings, e.replace(lattice=lat, keys=keys)))
+        new = e.replace(lattice=lat, keys=keys)
+        if lat is not e.lattice:   # a grown lattice: the default paths change
+            new = self._refit(new)
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
         return self
 
     def set_spacing(self, eid, segment, chart):
@@ -471,36 +475,90 @@ class Edits:
         return s
 
     # -- constraints (§5.2) ----------------------------------------------------
-    def add_constraint(self, eid, location, leader=None, chain_prev=None):
-        """Constrain the point at ``location`` (drawing plane, at the start key).
+    # Every trajectory the user has not shaped (``Constraint.edited`` False on
+    # its segment) is the fit of its point's default ARAP path with the edited
+    # active constraints held; every edit of an embedding's constraints or keys
+    # refits them all (``_refit``), so the result never depends on the order
+    # the constraints were added in.
+    @staticmethod
+    def _refit(e, segments=None):
+        """``e`` with every unedited trajectory refit (Schneider) to the default
+        ARAP path of its point, on ``segments`` (default: all).
 
-        Its trajectory on every segment is a Bézier fit (Schneider) to the
-        point's current default ARAP path.  Returns the constraint id.
+        The path of segment ``s`` is computed with the *edited* active
+        constraints held on their trajectories; the unedited ones are fitted
+        together to that one path, so holding any of them would not change it
+        (they sit on it): the fits are the same whatever the order of the
+        constraints (§5.2).
         """
-        e = self.embedding(eid)
+        if not e.constraints:
+            return e
+        trajs = {c.id: list(c.trajectories) for c in e.constraints}
+        for s in (range(e.n_segments) if segments is None else segments):
+            free = [c for c in e.constraints if not c.edited[s]]
+            if free:
+                for c, tr in zip(free, _default_trajectories(e, s, free)):
+                    trajs[c.id][s] = tr
+        return e.replace(constraints=[c.replace(trajectories=trajs[c.id]) for c in e.constraints])
+
+    def _install_refit(self, *embeddings):
+        """Install edited embeddings (each refit first); one validated install."""
+        embs = self.embeddings
+        for e in embeddings:
+            embs = self._replace_embedding(embs, self._refit(e))
+        self._install(self.boundaries, embs)
+
+    def _location(self, e, location):
+        """(cell, uv) of a start-key point of ``e``, or AnimationError."""
         loc = np.asarray(location, dtype=np.float64).reshape(-1)
         if loc.shape != (2,) or not np.all(np.isfinite(loc)):
             raise AnimationError("a constraint location is two finite coordinates")
         pe = e.lattice.embed(loc[None])
         if pe.outside[0]:
             raise AnimationError(f"({loc[0]:.4g}, {loc[1]:.4g}) is outside the lattice of "
-                                 f"embedding {eid}; add cells there first")
+                                 f"embedding {e.id}; add cells there first")
+        return pe.cell[0], pe.uv[0]
+
+    def add_constraint(self, eid, location, leader=None, chain_prev=None):
+        """Constrain the point at ``location`` (drawing plane, at the start key).
+
+        Its trajectory on every segment is a Bézier fit (Schneider) to the
+        point's default ARAP path; the embedding's other unedited
+        trajectories are refit with it held.  Returns the constraint id.
+        """
+        e = self.embedding(eid)
+        cell, uv = self._location(e, location)
         cid = max([c.id for c in e.constraints], default=-1) + 1
-        c = Constraint(cid, pe.cell[0], pe.uv[0], (True,) * e.n_segments,
+        c = Constraint(cid, cell, uv, (True,) * e.n_segments,
                        (None,) * e.n_segments, chain_prev=chain_prev, leader=leader)
-        trajs = [_default_trajectories(e, s, [c])[0] for s in range(e.n_segments)]
-        c = c.replace(trajectories=trajs)
-        new = e.replace(constraints=e.constraints + (c,))
-        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        self._install_refit(e.replace(constraints=e.constraints + (c,)))
         return cid
 
     def remove_constraint(self, eid, cid):
+        """Remove a constraint; the other unedited trajectories are refit without it."""
         e = self.embedding(eid)
         e.constraint(cid)
-        new = e.replace(constraints=[c for c in e.constraints if c.id != cid])
+        new = self._refit(e.replace(constraints=[c for c in e.constraints if c.id != cid]))
         embs = self._replace_embedding(self.embeddings, new)
         embs = [self._drop_constraint_refs(x, (eid, cid)) for x in embs]
         self._install(self.boundaries, embs)
+        return self
+
+    def move_constraint(self, eid, cid, location):
+        """Move a constraint to another point (drawing plane, at the start key).
+
+        Unedited trajectories are refit; an edited one keeps its handles,
+        which move with its endpoints.
+        """
+        e = self.embedding(eid)
+        c = e.constraint(cid)
+        cell, uv = self._location(e, location)
+        moved = c.replace(cell=cell, uv=uv)
+        ends = [e.constraint_position(moved, k.V) for k in e.keys]
+        tr = tuple(_with_endpoints(t, ends[s], ends[s + 1]) if c.edited[s] else None
+                   for s, t in enumerate(c.trajectories))
+        moved = moved.replace(trajectories=tr)
+        self._install_refit(e.replace(constraints=[moved if x.id == cid else x for x in e.constraints]))
         return self
 
     @staticmethod
@@ -511,42 +569,153 @@ class Edits:
                                                 leader=None if c.leader == ref else c.leader)
                                       for c in e.constraints])
 
-    def set_constraint_active(self, eid, cid, segment, active):
+    def set_constraint_active(self, eid, cid, segment, active, onwards=False):
+        """Switch a constraint on or off on ``segment`` (and every later one with
+        ``onwards``); the unedited trajectories are refit."""
         e = self.embedding(eid)
         s = self._segment_index(e, segment)
         c = e.constraint(cid)
         act = list(c.active)
-        act[s] = bool(active)
-        new = e.replace(constraints=[x.replace(active=act) if x.id == cid else x for x in e.constraints])
-        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        for k in range(s, e.n_segments if onwards else s + 1):
+            act[k] = bool(active)
+        self._install_refit(e.replace(constraints=[x.replace(active=act) if x.id == cid else x
+                                                   for x in e.constraints]))
         return self
 
     def set_trajectory(self, eid, cid, segment, trajectory):
         """Replace a constraint's trajectory on one segment; its endpoints must
-        stay on the constrained point at the two keys (only tangents change)."""
+        stay on the constrained point at the two keys (only tangents change).
+        It becomes an edited trajectory (kept by later refits); the
+        embedding's unedited ones are refit with it held."""
+        self.set_trajectories({(eid, cid, self._segment_index(self.embedding(eid), segment)): trajectory})
+        return self
+
+    def set_trajectories(self, trajectories):
+        """Several :meth:`set_trajectory` edits in one install.
+
+        Parameters
+        ----------
+        trajectories : dict of (embedding id, constraint id, segment) -> BezierTrajectory
+        """
+        changed = {}
+        for (eid, cid, s), trajectory in trajectories.items():
+            e = changed.get(eid) or self.embedding(eid)
+            s = self._segment_index(e, s)
+            c = e.constraint(cid)
+            p0 = e.constraint_position(c, e.keys[s].V)
+            p1 = e.constraint_position(c, e.keys[s + 1].V)
+            tol = 1e-6 * max(1.0, e.lattice.cell_size)
+            if not isinstance(trajectory, BezierTrajectory):
+                raise AnimationError("a trajectory must be a BezierTrajectory")
+            if np.abs(trajectory.start - p0).max() > tol or np.abs(trajectory.end - p1).max() > tol:
+                raise AnimationError("a trajectory must start and end on the constrained point at its keys")
+            tr, ed = list(c.trajectories), list(c.edited)
+            tr[s], ed[s] = trajectory, True
+            changed[eid] = e.replace(constraints=[x.replace(trajectories=tr, edited=ed) if x.id == cid else x
+                                                  for x in e.constraints])
+        self._install_refit(*changed.values())
+        return self
+
+    def reset_trajectory(self, eid, cid, segment):
+        """Back to the default path: the trajectory of ``segment`` is unedited
+        again and refit (with every other unedited one)."""
         e = self.embedding(eid)
         s = self._segment_index(e, segment)
         c = e.constraint(cid)
-        p0 = e.constraint_position(c, e.keys[s].V)
-        p1 = e.constraint_position(c, e.keys[s + 1].V)
-        tol = 1e-6 * max(1.0, e.lattice.cell_size)
-        if not isinstance(trajectory, BezierTrajectory):
-            raise AnimationError("a trajectory must be a BezierTrajectory")
-        if np.abs(trajectory.start - p0).max() > tol or np.abs(trajectory.end - p1).max() > tol:
-            raise AnimationError("a trajectory must start and end on the constrained point at its keys")
-        tr = list(c.trajectories)
-        tr[s] = trajectory
-        new = e.replace(constraints=[x.replace(trajectories=tr) if x.id == cid else x
-                                     for x in e.constraints])
-        self._install(self.boundaries, self._replace_embedding(self.embeddings, new))
+        ed = list(c.edited)
+        ed[s] = False
+        self._install_refit(e.replace(constraints=[x.replace(edited=ed) if x.id == cid else x
+                                                   for x in e.constraints]))
         return self
 
-    def chain_constraint(self, from_eid, from_cid, to_eid, g1=False):
+    def trajectory_neighbours(self, eid, cid, segment):
+        """The trajectories meeting constraint ``cid``'s trajectory of ``segment``
+        at its two keys: the previous segment of the same constraint (or the
+        last one of the constraint it is chained from), and the next segment
+        (or the first one of each constraint chained from it).
+
+        Returns
+        -------
+        (list, list) of (embedding id, constraint id, segment)
+            Incoming at the segment's start, outgoing at its end.
+        """
+        e = self.embedding(eid)
+        s = self._segment_index(e, segment)
+        c = e.constraint(cid)
+        inc, out = [], []
+        if s > 0:
+            inc.append((eid, cid, s - 1))
+        elif c.chain_prev is not None:
+            a = self.embedding(c.chain_prev[0])
+            inc.append((a.id, c.chain_prev[1], a.n_segments - 1))
+        if s + 1 < e.n_segments:
+            out.append((eid, cid, s + 1))
+        else:
+            out += [(b.id, x.id, 0) for b in self.embeddings for x in b.constraints
+                    if x.chain_prev == (eid, cid)]
+        return inc, out
+
+    def set_handles(self, eid, cid, segment, start_handle=None, end_handle=None, aligned=False):
+        """Move the Bézier handles of a constraint's trajectory on one segment (§5.2).
+
+        The endpoints stay; ``start_handle`` is the new position of the first
+        handle (``P1`` of the first piece), ``end_handle`` of the last
+        (``P2`` of the last piece), drawing-plane points.  With ``aligned``
+        the trajectories meeting it at a key (a breakdown of the same
+        constraint, or a chain across embeddings, see
+        :meth:`trajectory_neighbours`) turn their handle there to keep the
+        join G1 (each keeps its length).  Every changed trajectory becomes
+        edited; one install.
+        """
+        e = self.embedding(eid)
+        s = self._segment_index(e, segment)
+        tr = e.constraint(cid).trajectories[s]
+        cp = tr.control_points
+        st = None if start_handle is None else _point(start_handle, "the start handle") - cp[0, 0]
+        et = None if end_handle is None else cp[-1, 3] - _point(end_handle, "the end handle")
+        with _as_animation_error():
+            new = tr.with_tangents(st, et)
+        edits = {(eid, cid, s): new}
+        if aligned:
+            inc, out = self.trajectory_neighbours(eid, cid, s)
+            key_tol = 1e-6 * max(1.0, e.lattice.cell_size)
+            for ref, at_start, tangent in ([(r, True, st) for r in inc] + [(r, False, et) for r in out]):
+                u = None if tangent is None else _unit(tangent)
+                if u is None:
+                    continue
+                other = self.embedding(ref[0]).constraint(ref[1]).trajectories[ref[2]]
+                ocp = other.control_points
+                if at_start:   # the incoming trajectory ends where this one starts
+                    if np.abs(ocp[-1, 3] - cp[0, 0]).max() > key_tol:
+                        continue
+                    length = np.hypot(*(ocp[-1, 3] - ocp[-1, 2])) or np.hypot(*(ocp[-1, 3] - ocp[-1, 0])) / 3
+                    edits[ref] = other.with_tangents(end_tangent=length * u)
+                else:
+                    if np.abs(ocp[0, 0] - cp[-1, 3]).max() > key_tol:
+                        continue
+                    length = np.hypot(*(ocp[0, 1] - ocp[0, 0])) or np.hypot(*(ocp[0, 3] - ocp[0, 0])) / 3
+                    edits[ref] = other.with_tangents(start_tangent=length * u)
+        return self.set_trajectories(edits)
+
+    def constraint_near(self, eid, location, tolerance):
+        """Id of the constraint of ``eid`` whose start-key point is nearest to
+        ``location`` within ``tolerance`` (drawing plane), or None."""
+        e = self.embedding(eid)
+        best, cid = float(tolerance), None
+        for c in e.constraints:
+            d = float(np.hypot(*(e.constraint_position(c, e.lattice.corners) - np.asarray(location, float))))
+            if d <= best:
+                best, cid = d, c.id
+        return cid
+
+    def chain_constraint(self, from_eid, from_cid, to_eid, g1=False, tolerance=None):
         """Continue a constraint into a later embedding (§5.2 chaining).
 
-        The new constraint of ``to_eid`` sits where the first one's trajectory
-        ends (D1(0) = D0(1)); with ``g1`` both tangents are aligned at the key.
-        Returns the new constraint id.
+        The constraint of ``to_eid`` is the one at the point where the first
+        one's trajectory ends (D1(0) = D0(1)): an existing one there (within
+        ``tolerance``, default 1e-3 cell sizes, and not chained yet) is
+        linked, else a new one is added.  With ``g1`` both tangents are
+        aligned at the key.  Returns the constraint id.
         """
         a = self.embedding(from_eid)
         ca = a.constraint(from_cid)
@@ -554,37 +723,55 @@ class Edits:
         if b.start_frame != a.end_frame:
             raise AnimationError(f"embedding {to_eid} must start where embedding {from_eid} ends "
                                  f"(frame {a.end_frame})")
+        if any(x.chain_prev == (from_eid, from_cid) for x in b.constraints):
+            raise AnimationError(f"constraint {from_cid} of embedding {from_eid} is already chained "
+                                 f"into embedding {to_eid}")
+        p = ca.trajectories[-1].end
+        tol = 1e-3 * b.lattice.cell_size if tolerance is None else float(tolerance)
         with self._transaction():
-            cid = self.add_constraint(to_eid, ca.trajectories[-1].end, chain_prev=(from_eid, from_cid))
+            cid = self.constraint_near(to_eid, p, tol)
+            if cid is not None and b.constraint(cid).chain_prev is None:
+                self.set_chain(to_eid, cid, (from_eid, from_cid))
+            else:
+                cid = self.add_constraint(to_eid, p, chain_prev=(from_eid, from_cid))
             if g1:
                 self.align_chain_g1(to_eid, cid)
         return cid
 
+    def set_chain(self, eid, cid, chain_prev):
+        """Link (or, with None, unlink) a constraint to the one it continues."""
+        e = self.embedding(eid)
+        e.constraint(cid)
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, e.replace(
+            constraints=[x.replace(chain_prev=chain_prev) if x.id == cid else x for x in e.constraints])))
+        return self
+
     def align_chain_g1(self, eid, cid, mode="AVERAGE"):
-        """Make a chained constraint G1 at the key where its chain meets (§5.2)."""
+        """Make a chained constraint G1 at the key where its chain meets (§5.2);
+        both trajectories become edited."""
         b = self.embedding(eid)
         cb = b.constraint(cid)
         if cb.chain_prev is None:
             raise AnimationError(f"constraint {cid} of embedding {eid} is not chained")
         a = self.embedding(cb.chain_prev[0])
         ca = a.constraint(cb.chain_prev[1])
-        inc, out = align_g1(ca.trajectories[-1], cb.trajectories[0], mode=mode)
-        na = a.replace(constraints=[x.replace(trajectories=x.trajectories[:-1] + (inc,))
-                                    if x.id == ca.id else x for x in a.constraints])
-        nb = b.replace(constraints=[x.replace(trajectories=(out,) + x.trajectories[1:])
-                                    if x.id == cb.id else x for x in b.constraints])
-        embs = self._replace_embedding(self._replace_embedding(self.embeddings, na), nb)
-        self._install(self.boundaries, embs)
+        with _as_animation_error():
+            inc, out = align_g1(ca.trajectories[-1], cb.trajectories[0], mode=mode)
+        with self._transaction():
+            self.set_trajectories({(a.id, ca.id, a.n_segments - 1): inc})
+            self.set_trajectories({(b.id, cb.id, 0): out})
         return self
 
-    def add_follower(self, leader_eid, leader_cid, follower_eid):
-        """Hierarchical constraint (§5.2, Fig. 13): the follower's lattice point
-        under the leader's constrained point (at the follower's start key)
-        follows the leader's trajectory with the leader's spacing.  The
-        constraint is hard: at the follower's later keys the point goes where
-        the leader's is, even if the follower's key lattice put it elsewhere;
-        deactivate it on a segment to release the follower there.  Returns
-        the follower's constraint id."""
+    def add_follower(self, leader_eid, leader_cid, follower_eid, location=None):
+        """Hierarchical constraint (§5.2, Fig. 13): a point of the follower
+        follows the leader's trajectory with the leader's spacing.
+
+        The point is ``location`` (the follower's start-key coordinates), by
+        default the one under the leader's constrained point at the
+        follower's start key.  The constraint is hard: at the follower's
+        later keys the point goes where the leader's is, even if the
+        follower's key lattice put it elsewhere; deactivate it on a segment
+        to release the follower there.  Returns the follower's constraint id."""
         self.embedding(leader_eid).constraint(leader_cid)   # both must exist
         fe = self.embedding(follower_eid)
         if leader_eid == follower_eid:
@@ -592,7 +779,64 @@ class Edits:
         p = self._leader_position((leader_eid, leader_cid), fe.start_frame)
         if p is None:
             raise AnimationError(f"the leader does not cover frame {fe.start_frame} where the follower starts")
+        if location is not None:
+            p = location
         return self.add_constraint(follower_eid, p, leader=(leader_eid, leader_cid))
+
+    def set_leader(self, eid, cid, leader):
+        """Make constraint ``cid`` of ``eid`` follow another leader constraint
+        ``(embedding id, constraint id)``, or none (None)."""
+        e = self.embedding(eid)
+        e.constraint(cid)
+        if leader is not None:
+            leader = (int(leader[0]), int(leader[1]))
+            if leader[0] == eid:
+                raise AnimationError("an embedding cannot follow itself")
+            self.embedding(leader[0]).constraint(leader[1])
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, e.replace(
+            constraints=[x.replace(leader=leader) if x.id == cid else x for x in e.constraints])))
+        return self
+
+    # -- points of an embedding at a frame -----------------------------------------
+    def rest_point(self, eid, frame, location):
+        """(2,) start-key position of the point of ``eid`` shown at ``location``
+        at ``frame`` (drawing plane), or None when its lattice there does not
+        cover it.  At the start key it is ``location`` itself."""
+        e = self.embedding(eid)
+        s = e.segment_at(frame)
+        if s is None:
+            if frame != e.end_frame:
+                return None
+            V = e.keys[-1].V
+        else:
+            V, _ = self.lattice_at(e, s, frame)
+        p = np.asarray(location, dtype=np.float64).reshape(1, 2)
+        emb = e.lattice.embed_deformed(p, V)
+        if emb.outside[0]:
+            return None
+        if V is e.lattice.corners or np.array_equal(V, e.lattice.corners):
+            return p[0].copy()
+        return e.lattice.apply(emb, e.lattice.corners)[0]
+
+    def constraint_point(self, eid, cid, frame):
+        """(2,) drawing-plane position of a constraint's point at ``frame``."""
+        e = self.embedding(eid)
+        c = e.constraint(cid)
+        s = e.segment_at(frame)
+        V = e.keys[-1].V if s is None else self.lattice_at(e, s, frame)[0]
+        return e.constraint_position(c, V)
+
+
+def _point(value, what):
+    p = np.asarray(value, dtype=np.float64).reshape(-1)
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise AnimationError(f"{what} must be two finite coordinates")
+    return p
+
+
+def _unit(v):
+    n = float(np.hypot(*v))
+    return None if n <= 0 else np.asarray(v, float) / n
 
 
 def static_trajectory(p):

@@ -122,11 +122,17 @@ class Constraint(_Value):
     leader : (embedding id, constraint id) or None
         Hierarchical constraint: this point follows the leader's trajectory
         at the leader's spacing while the leader covers the frame.
+    edited : tuple of bool, one per segment, optional
+        Whether the user shaped the trajectory of each segment (tangents
+        dragged, a sketch, a G1 alignment).  An unedited trajectory is the
+        fit of the point's default ARAP path and is refit whenever the
+        embedding's constraints or keys change (``Edits._refit``); an
+        edited one keeps its handles.  Default: none edited.
     """
 
-    __slots__ = ("id", "cell", "uv", "active", "trajectories", "chain_prev", "leader")
+    __slots__ = ("id", "cell", "uv", "active", "trajectories", "chain_prev", "leader", "edited")
 
-    def __init__(self, id, cell, uv, active, trajectories, chain_prev=None, leader=None):
+    def __init__(self, id, cell, uv, active, trajectories, chain_prev=None, leader=None, edited=None):
         self.id = int(id)
         self.cell = int(cell)
         self.uv = np.asarray(uv, dtype=np.float64).reshape(2)
@@ -134,6 +140,7 @@ class Constraint(_Value):
         self.trajectories = tuple(trajectories)
         self.chain_prev = None if chain_prev is None else (int(chain_prev[0]), int(chain_prev[1]))
         self.leader = None if leader is None else (int(leader[0]), int(leader[1]))
+        self.edited = (False,) * len(self.active) if edited is None else tuple(bool(x) for x in edited)
 
 
 class Embedding:
@@ -393,9 +400,10 @@ def check_embedding(e, bset, by_id):
     for c in e.constraints:
         if not 0 <= c.cell < e.lattice.n_cells or not np.all(np.isfinite(c.uv)):
             raise AnimationError(f"{where}: constraint {c.id} location is not in the lattice")
-        if len(c.active) != len(e.segments) or len(c.trajectories) != len(e.segments):
-            raise AnimationError(f"{where}: constraint {c.id} needs one flag and one "
-                                 f"trajectory per segment")
+        if len(c.active) != len(e.segments) or len(c.trajectories) != len(e.segments) \
+                or len(c.edited) != len(e.segments):
+            raise AnimationError(f"{where}: constraint {c.id} needs one flag, one edited "
+                                 f"flag and one trajectory per segment")
         for ref, what in ((c.chain_prev, "chained"), (c.leader, "leader")):
             if ref is None:
                 continue

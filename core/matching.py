@@ -131,7 +131,8 @@ class Matching:
         holding the embedded strokes carried to it, and the embedding extends
         to a new end key (static) at the next boundary.  'NEW_EMBEDDING': the
         carried strokes are copied to the end key and the start key of a new
-        static embedding.  Returns (traced Strokes, embedding id holding them).
+        static embedding, and each constraint is chained into it (as a split
+        with end keys does, §5.2).  Returns (traced Strokes, embedding id holding them).
         """
         if mode not in ("BREAKDOWN", "NEW_EMBEDDING"):
             raise AnimationError("trace mode must be 'BREAKDOWN' or 'NEW_EMBEDDING'")
@@ -164,10 +165,25 @@ class Matching:
                 for c in e.constraints:
                     p = e.constraint_position(c, last.V)
                     cons.append(c.replace(active=c.active + (c.active[-1],),
-                                          trajectories=c.trajectories + (static_trajectory(p),)))
+                                          trajectories=c.trajectories + (static_trajectory(p),),
+                                          edited=c.edited + (False,)))
                 self._install(self.boundaries, self._replace_embedding(
                     self.embeddings, e.replace(keys=keys, segments=segs, constraints=cons)))
                 return traced, eid
             self.set_key_strokes(eid, end, traced)
             new_id = self.add_embedding(end, traced, e.lattice.cell_size)
+            self._chain_into(eid, new_id)
             return traced, new_id
+
+    def _chain_into(self, eid, new_id):
+        """Chain each constraint of ``eid`` into ``new_id`` (which starts at its
+        end) at the point where its trajectory ends, as a split does (§5.2);
+        a point outside the new lattice is left unchained."""
+        e, b = self.embedding(eid), self.embedding(new_id)
+        for c in e.constraints:
+            p = c.trajectories[-1].end
+            if b.lattice.embed(p[None]).outside[0]:
+                continue
+            cid = self.add_constraint(new_id, p, leader=c.leader, chain_prev=(eid, c.id))
+            if not c.active[-1]:
+                self.set_constraint_active(new_id, cid, 0, False)

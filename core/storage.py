@@ -20,7 +20,8 @@ Layout (schema 1)::
                      "segments": [{"spacing": SPACING, "fade"}],
                      "constraints": [{"id", "cell", "uv": [u, v], "active": [0/1, ...],
                                       "trajectories": [TRAJECTORY, ...],
-                                      "chain_prev": [eid, cid] or [], "leader": [...] or []}]}]}
+                                      "chain_prev": [eid, cid] or [], "leader": [...] or [],
+                                      "edited": [0/1, ...] (optional, default none)}]}]}
     STROKES = {"points": [...], "offsets": [...],
                "point_attrs": {name: ARRAY}, "stroke_attrs": {name: ARRAY}}
     ARRAY = {"dtype": "<f4", "shape": [trailing dims], "data": [...]}
@@ -80,7 +81,8 @@ def _embedding_to_dict(e, lists=True):
         "constraints": [{"id": c.id, "cell": c.cell, "uv": c.uv.tolist(),
                          "active": [int(a) for a in c.active],
                          "trajectories": [t.to_dict() for t in c.trajectories],
-                         "chain_prev": list(c.chain_prev or ()), "leader": list(c.leader or ())}
+                         "chain_prev": list(c.chain_prev or ()), "leader": list(c.leader or ()),
+                         "edited": [int(x) for x in c.edited]}
                         for c in e.constraints],
     }
 
@@ -269,9 +271,16 @@ def _embedding_from(d, path):
                 raise StorageError(f"{cp}.trajectories[{t}]", str(err)) from None
             except (TypeError, ValueError, KeyError, IndexError, AttributeError) as err:
                 raise StorageError(f"{cp}.trajectories[{t}]", f"unreadable ({err})") from None
+        # "edited" came after the first files: an entry without it has no edited trajectory
+        edited = cd.get("edited") if hasattr(cd, "get") else None
+        if edited is not None:
+            edited = _numbers(edited, f"{cp}.edited", np.int64)
+            if len(edited) != len(active):
+                raise StorageError(f"{cp}.edited", f"needs {len(active)} flags, got {len(edited)}")
+            edited = edited.astype(bool)
         cons.append(Constraint(int(_get(cd, "id", cp, "int")), cell, uv, active.astype(bool), trajs,
                                _ref(_get(cd, "chain_prev", cp), f"{cp}.chain_prev"),
-                               _ref(_get(cd, "leader", cp), f"{cp}.leader")))
+                               _ref(_get(cd, "leader", cp), f"{cp}.leader"), edited))
     return Embedding(eid, color, lat, keys, segs, cons, name)
 
 
