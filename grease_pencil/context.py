@@ -163,6 +163,42 @@ def _set_index(state, i):
         _SYNCING[0] = False
 
 
+def active_constraint_id(obj, eid):
+    """The active constraint's id of embedding ``eid`` (-1: none chosen)."""
+    state = getattr(obj, "transient_state", None)
+    for item in getattr(state, "active_constraints", ()):
+        if item.eid == eid:
+            return int(item.cid)
+    return -1
+
+
+def set_active_constraint(obj, eid, cid):
+    """Make constraint ``cid`` the active constraint of embedding ``eid`` (one per embedding)."""
+    state = getattr(obj, "transient_state", None)
+    items = getattr(state, "active_constraints", None)
+    if items is None:
+        return
+    for item in items:
+        if item.eid == eid:
+            if item.cid != cid:
+                item.cid = cid
+            return
+    item = items.add()
+    item.eid, item.cid = eid, cid
+
+
+def active_constraint(obj, e):
+    """The active constraint of embedding ``e``: the one chosen (a click in the
+    list, a pick, the last one added), else its last constraint."""
+    if not e.constraints:
+        raise OperatorInputError(f"embedding {e.id} has no constraint; add one first (Add Constraint)")
+    cid = active_constraint_id(obj, e.id)
+    for c in e.constraints:
+        if c.id == cid:
+            return c
+    return e.constraints[-1]
+
+
 def embeddings_under(model, frame, location):
     """[embedding] shown at ``frame`` whose lattice there covers ``location``, by id."""
     p = np.asarray(location, dtype=np.float64).reshape(1, 2)

@@ -844,3 +844,21 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
             sync.note_synced(grease_pencil, key, entry, source, store.load(grease_pencil, key, entry))
         except TransientError:
             pass
+
+
+def preview_model(obj, layer_name, model, frame=None):
+    """Show ``model`` (an edited copy, not stored) in the output layer at ``frame``.
+
+    What a modal tool shows while the user drags; nothing is stored. The
+    next refresh (:func:`refresh`, a frame change, the edit stored at
+    confirm) writes the stored model again, so cancelling restores exactly.
+    """
+    grease_pencil, key, entry = _entry(obj, layer_name)
+    if store.int_field(entry, "baked"):
+        return
+    out = runtime.output_layer(grease_pencil, entry)
+    if out is None:
+        return
+    model.validate()
+    live = state.live(grease_pencil, key, reset=False)
+    runtime.write_frame(out, model, _current_frame(obj, frame), _plane(entry, model), live, None)

@@ -30,6 +30,14 @@ from .split_interval import TRANSIENT_OT_split_interval
 from .sync_dopesheet import TRANSIENT_OT_sync_dopesheet
 from .trace import TRANSIENT_OT_trace
 from .warp_lattice import TRANSIENT_OT_warp_lattice, TRANSIENT_PG_warp_step
+from .select_constraint import TRANSIENT_OT_select_constraint
+from .set_leader import TRANSIENT_OT_set_leader
+from .set_constraint_active import TRANSIENT_OT_set_constraint_active
+from .edit_trajectory import TRANSIENT_OT_edit_trajectory
+from .sketch_trajectory import TRANSIENT_OT_sketch_trajectory
+from .chain_constraint import TRANSIENT_OT_chain_constraint
+from .reset_trajectory import TRANSIENT_OT_reset_trajectory
+from .move_constraint import TRANSIENT_OT_move_constraint
 
 classes = (
     TRANSIENT_PG_warp_step,
@@ -53,6 +61,14 @@ classes = (
     TRANSIENT_OT_clear_bake,
     TRANSIENT_OT_sync_dopesheet,
     TRANSIENT_OT_remove_animation,
+    TRANSIENT_OT_select_constraint,
+    TRANSIENT_OT_set_leader,
+    TRANSIENT_OT_set_constraint_active,
+    TRANSIENT_OT_edit_trajectory,
+    TRANSIENT_OT_sketch_trajectory,
+    TRANSIENT_OT_chain_constraint,
+    TRANSIENT_OT_reset_trajectory,
+    TRANSIENT_OT_move_constraint,
 )
 
 

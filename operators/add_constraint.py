@@ -1,31 +1,56 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 import bpy
-from bpy.props import FloatVectorProperty
+from bpy.props import BoolProperty, FloatVectorProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
+from . import trajectory_utils as tu
 from . import utils
 
 
 class TRANSIENT_OT_add_constraint(utils.CursorLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Constrain a point of the active embedding: its trajectory becomes an editable
-    curve fitted to its current path (default location: the 3D cursor)"""
+    curve fitted to its current path; with Follow, the point follows the embedding
+    under it (its leader) instead (default location: the 3D cursor)"""
     bl_idname = "transient.add_constraint"
     bl_label = "Add Constraint"
 
     location: FloatVectorProperty(name="Location", size=2, subtype='XYZ', options={'SKIP_SAVE'},
-                                  description="Point in the drawing plane, at the embedding's start key")
+                                  description="Point in the drawing plane, as seen at the current frame")
+    follow: BoolProperty(name="Follow", default=False, options={'SKIP_SAVE'},
+                         description="The point follows the other embedding whose lattice covers it "
+                                     "(the finest there), at that embedding's spacing (§5.2 hierarchical "
+                                     "constraint)")
 
     def execute(self, context):
         try:
             obj, name = utils.target(context)
             model = session.get_model(obj, name)
-            e, _ = utils.active_embedding(obj, model, utils.current_frame(context))
+            frame = utils.current_frame(context)
+            e, _ = utils.active_embedding(obj, model, frame)
             location = utils.plane_vector(self.location, "the constraint location",
                                           utils.drawing_size(e.keys[0].V))
-            cid = session.edit_model(obj, name, lambda m: m.add_constraint(e.id, location))
+            rest = tu.rest_point(model, e, frame, location, "the constraint location")
+            leader = None
+            if self.follow:
+                found = tu.leader_candidates(model, e, frame, location)
+                if not found:
+                    raise utils.OperatorInputError(
+                        f"no other embedding shown at frame {frame} covers ({location[0]:.4g}, "
+                        f"{location[1]:.4g}); a follower needs a leader under its point")
+                leader = found[0]
+
+            def edit(m):
+                if leader is None:
+                    return m.add_constraint(e.id, rest), None
+                lc = tu.leader_constraint(m, leader, frame, location)
+                return m.add_follower(leader.id, lc, e.id, location=rest), lc
+
+            cid, lc = session.edit_model(obj, name, edit)
+            utils.set_active_constraint(obj, e.id, cid)
         except TransientError as err:
             return utils.cancel(self, err)
+        follows = "" if leader is None else f", following embedding {leader.id} (its constraint {lc})"
         self.report({'INFO'}, f"Embedding {e.id}: constraint {cid} at "
-                              f"({location[0]:.4g}, {location[1]:.4g})")
+                              f"({location[0]:.4g}, {location[1]:.4g}){follows}")
         return {'FINISHED'}

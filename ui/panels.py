@@ -259,25 +259,74 @@ class VIEW3D_PT_transient_spacing(_AnimatedPanel, bpy.types.Panel):
 
 
 class VIEW3D_PT_transient_constraints(_AnimatedPanel, bpy.types.Panel):
+    """The active embedding's constraints (§5.2): the list (a click makes one the
+    active constraint), and for the active one its leader, on/off from the
+    current key, handles, sketch, chain, reset and move."""
     bl_label = "Constraints"
     bl_options = {'DEFAULT_CLOSED'}
 
     def draw(self, context):
         layout = self.layout
-        _, _, e, s = _active(context)
+        obj, model, e, s = _active(context)
         if e is None:
             layout.label(text="No active embedding at this frame", icon='INFO')
             return
+        frame = gp_context.current_frame(context)
+        active = gp_context.active_constraint(obj, e) if e.constraints else None
         col = layout.column(align=True)
         for i, c in enumerate(e.constraints):
             p = e.constraint_position(c, e.lattice.corners)
             row = col.row(align=True)
-            state = "" if c.active[s] else " (inactive here)"
-            row.label(text=f"{c.id}: ({p[0]:.3g}, {p[1]:.3g}){state}", icon='CON_TRACKTO')
+            notes = ("" if c.active[s] else " off here") + (" edited" if c.edited[s] else "")
+            if c.leader is not None:
+                notes += f" → {c.leader[0]}"
+            op = row.operator("transient.select_constraint", text=f"{c.id}: ({p[0]:.3g}, {p[1]:.3g}){notes}",
+                              icon='CON_TRACKTO', depress=c is active)
+            op.constraint_id = c.id
             row.operator("transient.remove_constraint", text="", icon='X').index = i
         if not e.constraints:
             col.label(text="No constraint")
-        layout.operator("transient.add_constraint", text="Add at 3D Cursor", icon='ADD')
+        row = layout.row(align=True)
+        row.operator("transient.add_constraint", text="Add at 3D Cursor", icon='ADD')
+        row.operator("transient.add_constraint", text="Follow at 3D Cursor", icon='LINKED').follow = True
+        if active is None:
+            return
+        VIEW3D_PT_transient_constraints._draw_active(layout.box(), model, e, s, active, frame)
+
+    @staticmethod
+    def _draw_active(box, model, e, s, c, frame):
+        box.label(text=f"Constraint {c.id} (frames {e.keys[s].frame} – {e.keys[s + 1].frame})",
+                  icon='CON_TRACKTO')
+        followers = [(x.id, y.id) for x in model.embeddings for y in x.constraints if y.leader == (e.id, c.id)]
+        if followers:
+            box.label(text="Leads " + ", ".join(f"embedding {f} ({k})" for f, k in followers), icon='LINKED')
+        if c.chain_prev is not None:
+            box.label(text=f"Continues embedding {c.chain_prev[0]} ({c.chain_prev[1]})", icon='LINKED')
+        # leader choice: the other embeddings covering the point here, finest first
+        try:
+            point = model.constraint_point(e.id, c.id, frame)
+            found = sorted((x for x in gp_context.embeddings_under(model, frame, point) if x.id != e.id),
+                           key=lambda x: (x.lattice.cell_size, x.id))
+        except TransientError:
+            found = []
+        if found or c.leader is not None:
+            row = box.row(align=True)
+            row.label(text="Leader:")
+            row.operator("transient.set_leader", text="None", depress=c.leader is None).leader_id = -1
+            for x in found:
+                row.operator("transient.set_leader", text=str(x.id),
+                             depress=c.leader is not None and c.leader[0] == x.id).leader_id = x.id
+        row = box.row(align=True)
+        on = c.active[s]
+        row.operator("transient.set_constraint_active", text="Off from Here" if on else "On from Here",
+                     icon='HIDE_ON' if on else 'HIDE_OFF').active = not on
+        row.operator("transient.move_constraint", text="Move to Cursor", icon='PIVOT_CURSOR')
+        row = box.row(align=True)
+        row.operator("transient.edit_trajectory", text="Edit Handles", icon='HANDLE_ALIGNED')
+        row.operator("transient.reset_trajectory", text="Reset", icon='LOOP_BACK')
+        row = box.row(align=True)
+        row.operator("transient.sketch_trajectory", text="Sketch", icon='GREASEPENCIL')
+        row.operator("transient.chain_constraint", text="Chain", icon='CONSTRAINT')
 
 
 class VIEW3D_PT_transient_display(_AnimatedPanel, bpy.types.Panel):

@@ -8,7 +8,9 @@
   embedding* of a Grease Pencil object, an index among the embeddings shown
   at the current frame (sorted by id), like ``active_material_index``.
   ``transient.shift``, ``set_spacing``, ``set_fade``, ``add_constraint``,
-  ``remove_constraint``, ``warp_lattice`` and ``trace`` act on it.
+  ``remove_constraint``, ``warp_lattice`` and ``trace`` act on it; and the
+  *active constraint* of each embedding (``active_constraints``), which the
+  trajectory operators act on.
 - ``WindowManager.transient_ui`` (:class:`TRANSIENT_PG_ui`): rows of the
   embedding list, a copy of what the model holds (a UIList can only show an
   RNA collection). Runtime only: never saved, refreshed by
@@ -70,6 +72,13 @@ def _row_changed(state, context):
         gp_context.adopt_row(state.id_data, scene.frame_current)
 
 
+class TRANSIENT_PG_active_constraint(bpy.types.PropertyGroup):
+    """The active constraint of one embedding (Object.transient_state.active_constraints)."""
+
+    eid: IntProperty(name="Embedding")
+    cid: IntProperty(name="Constraint")
+
+
 class TRANSIENT_PG_object(bpy.types.PropertyGroup):
     """Per-object interface state."""
 
@@ -81,6 +90,9 @@ class TRANSIENT_PG_object(bpy.types.PropertyGroup):
         name="Active Embedding Id",
         description="The active embedding (its id: it stays active across frames); -1: none chosen",
         default=-1, min=-1)
+    active_constraints: CollectionProperty(
+        type=TRANSIENT_PG_active_constraint,
+        description="The active constraint of each embedding (the one trajectory tools act on)")
 
 
 def _row_color(item):
@@ -108,6 +120,7 @@ class TRANSIENT_PG_ui(bpy.types.PropertyGroup):
 
 classes = (
     TRANSIENT_PG_settings,
+    TRANSIENT_PG_active_constraint,
     TRANSIENT_PG_object,
     TRANSIENT_PG_embedding_item,
     TRANSIENT_PG_ui,

@@ -67,3 +67,44 @@ def animated_balls(frames=(1, 13), layer_name="Lines"):
     bpy.context.scene.frame_set(1)
     assert bpy.ops.transient.animate_layer() == {'FINISHED'}
     return obj
+
+
+#: The arm's second pose (Fig. 13): turned at the shoulder and bent at the elbow.
+ARM_POSE = (np.radians(50.0), np.radians(60.0))
+
+
+def articulated_arm(layer_name="Arm", pose=ARM_POSE, register=True):
+    """A fresh file: the articulated arm of Fig. 13 built through the operators
+    (the extension must be registered).
+
+    Layer ``layer_name`` holds the straight arm at frame 1 and the arm turned
+    at the shoulder and bent at the elbow (``pose``: radians) at frame 13
+    (``tools/arm.py``); it is animated, the forearm's strokes are separated
+    into their own embedding at frame 1 (the active one), and with
+    ``register`` both embeddings are registered pose to pose onto frame 13.
+
+    Returns
+    -------
+    (object, upper arm's embedding id, forearm's embedding id, number of upper-arm strokes)
+    """
+    import arm  # tools/
+    from transient_embeddings.grease_pencil import session
+    straight, n_upper = arm.arm_pose(0.0, 0.0, seed=0)
+    bent, _ = arm.arm_pose(*pose, seed=1)
+    obj = new_gp_object()
+    add_key_layer(obj, layer_name, {1: straight, 13: bent})
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    select_strokes(obj, layer_name, 1, range(n_upper, straight.n_strokes))
+    assert bpy.ops.transient.new_embedding() == {'FINISHED'}
+    select_strokes(obj, layer_name, 1, [])
+    model = session.get_model(obj, layer_name)
+    upper, fore = _arm_ids(model)
+    if register:
+        assert bpy.ops.transient.register(all_embeddings=True, use_selection=False) == {'FINISHED'}
+    return obj, upper, fore, n_upper
+
+
+def _arm_ids(model):
+    ids = sorted(e.id for e, _ in model.embeddings_starting(1))
+    return ids[0], ids[-1]

@@ -43,7 +43,9 @@ LAYER = "Lines"
 OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "shift", "warp_lattice", "trace",
              "split_interval", "remove_interval", "move_boundary", "set_spacing", "set_tick",
              "set_fade", "add_constraint", "remove_constraint", "set_preview", "bake",
-             "clear_bake", "sync_dopesheet", "remove_animation")
+             "clear_bake", "sync_dopesheet", "remove_animation",
+             "select_constraint", "set_leader", "set_constraint_active", "edit_trajectory",
+             "sketch_trajectory", "chain_constraint", "reset_trajectory", "move_constraint")
 
 
 # -- scene ------------------------------------------------------------------------
@@ -691,6 +693,11 @@ def _setup_split():
     bpy.ops.transient.split_interval(frame=7)
 
 
+def _setup_edited():
+    _setup_constraint()
+    bpy.ops.transient.edit_trajectory(start_handle=(0.3, 0.4))
+
+
 UNDO_CASES = [
     ("new_embedding", _setup_selection, {}),
     ("register", _setup_none, {}),
@@ -711,7 +718,15 @@ UNDO_CASES = [
     ("clear_bake", _setup_bake, {}),
     ("sync_dopesheet", _setup_new_key, {}),
     ("remove_animation", _setup_none, {}),
+    ("set_constraint_active", _setup_constraint, {"active": False}),
+    ("edit_trajectory", _setup_constraint, {"start_handle": (0.3, 0.4)}),
+    ("reset_trajectory", _setup_edited, {}),
+    ("move_constraint", _setup_constraint, {"location": (0.1, 0.1)}),
 ]
+
+#: Undo of these is tested in tests/blender/test_trajectories.py (they need two
+#: embeddings, a guide layer, or change only the interface state).
+UNDO_ELSEWHERE = {"select_constraint", "set_leader", "sketch_trajectory", "chain_constraint"}
 
 
 #: Operators that write source key drawings (SPEC §6), and what they do to the keys.
@@ -763,7 +778,7 @@ def test_every_operator_is_undoable_and_covered():
     for cls in ops:
         assert {'REGISTER', 'UNDO'} <= set(cls.bl_options), cls.bl_idname
     # undo tested for each (pick_embedding changes no data: tests/blender/test_active_embedding.py)
-    assert {c[0] for c in UNDO_CASES} | {"animate_layer", "pick_embedding"} == set(OPERATORS)
+    assert {c[0] for c in UNDO_CASES} | {"animate_layer", "pick_embedding"} | UNDO_ELSEWHERE == set(OPERATORS)
 
 
 @pytest.mark.parametrize("name,setup,kwargs", UNDO_CASES, ids=[c[0] for c in UNDO_CASES])

@@ -1,0 +1,44 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+import bpy
+from bpy.props import BoolProperty
+
+from ..core.errors import TransientError
+from ..grease_pencil import session
+from . import trajectory_utils as tu
+from . import utils
+
+
+class TRANSIENT_OT_chain_constraint(utils.AnimatedLayerOperator, bpy.types.Operator):
+    """Link the active constraint to the one it meets where its embedding ends: the
+    constraint of the embedding starting there at the same point (added when
+    there is none), so the trajectories join (D1(0) = D0(1)); optionally G1"""
+    bl_idname = "transient.chain_constraint"
+    bl_label = "Chain Constraint"
+
+    use_g1: BoolProperty(name="G1", default=True,
+                         description="Align both tangents where the trajectories meet")
+
+    def execute(self, context):
+        try:
+            obj, name, model, e, _, c, _ = tu.active_constraint(context)
+            end = c.trajectories[-1].end
+            taken = [b for b in model.embeddings if any(x.chain_prev == (e.id, c.id) for x in b.constraints)]
+            if taken:
+                raise utils.OperatorInputError(f"constraint {c.id} of embedding {e.id} is already chained "
+                                               f"into embedding {taken[0].id}")
+            nxt = [b for b in model.embeddings if b.start_frame == e.end_frame and b.id != e.id
+                   and not b.lattice.embed(end[None]).outside[0]]
+            if not nxt:
+                raise utils.OperatorInputError(
+                    f"no embedding starts at frame {e.end_frame} (where embedding {e.id} ends) under "
+                    f"the constraint's end point ({end[0]:.4g}, {end[1]:.4g}); trace or add one there")
+            # prefer one that already has a constraint there, then the finest
+            near = [b for b in nxt if model.constraint_near(b.id, end, 1e-3 * b.lattice.cell_size) is not None]
+            b = sorted(near or nxt, key=lambda x: (x.lattice.cell_size, x.id))[0]
+            cid = session.edit_model(obj, name, lambda m: m.chain_constraint(e.id, c.id, b.id, g1=self.use_g1))
+        except TransientError as err:
+            return utils.cancel(self, err)
+        g1 = " (G1)" if self.use_g1 else ""
+        self.report({'INFO'}, f"Embedding {e.id}: constraint {c.id} continues as constraint {cid} of "
+                              f"embedding {b.id} at frame {e.end_frame}{g1}")
+        return {'FINISHED'}

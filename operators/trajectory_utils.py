@@ -1,0 +1,46 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""What the constraint and trajectory operators share: the active constraint
+at the current frame, points seen at the current frame, leader candidates."""
+
+from ..grease_pencil import context as gp_context
+from ..grease_pencil import session
+from . import utils
+
+
+def active_constraint(context):
+    """(object, layer name, model, active embedding, its segment here, its active
+    constraint, frame), or OperatorInputError."""
+    obj, name = utils.target(context)
+    model = session.get_model(obj, name)
+    frame = utils.current_frame(context)
+    e, s = utils.active_embedding(obj, model, frame)
+    return obj, name, model, e, s, gp_context.active_constraint(obj, e), frame
+
+
+def rest_point(model, e, frame, location, what="the point"):
+    """Start-key position of the point of ``e`` seen at ``location`` at ``frame``."""
+    p = model.rest_point(e.id, frame, location)
+    if p is None:
+        raise utils.OperatorInputError(
+            f"{what} ({location[0]:.4g}, {location[1]:.4g}) is outside the lattice of embedding {e.id} "
+            f"at frame {frame}")
+    return p
+
+
+def leader_candidates(model, e, frame, location):
+    """Embeddings other than ``e`` shown at ``frame`` whose lattice covers
+    ``location`` there, finest first (smallest cell size, then id)."""
+    under = [x for x in utils.embeddings_under(model, frame, location) if x.id != e.id]
+    return sorted(under, key=lambda x: (x.lattice.cell_size, x.id))
+
+
+def leader_constraint(m, leader, frame, location):
+    """Id of ``leader``'s constraint at the point seen at ``location`` at
+    ``frame`` (within a quarter cell there), added when it has none; runs on
+    the model being edited ``m``."""
+    rest = m.rest_point(leader.id, frame, location)
+    if rest is None:
+        raise utils.OperatorInputError(f"embedding {leader.id} does not cover "
+                                       f"({location[0]:.4g}, {location[1]:.4g}) at frame {frame}")
+    cid = m.constraint_near(leader.id, rest, 0.25 * leader.lattice.cell_size)
+    return m.add_constraint(leader.id, rest) if cid is None else cid
