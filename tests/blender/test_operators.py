@@ -469,7 +469,7 @@ class FakeSteps(list):
 def test_add_constraint_at_the_3d_cursor(gp):
     # Front plane: (u, v) = world (x, z) for an untransformed object and layer.
     bpy.context.scene.cursor.location = (0.2, 5.0, -0.1)
-    op = FakeOperator(TRANSIENT_OT_add_constraint, location=(0.0, 0.0))
+    op = FakeOperator(TRANSIENT_OT_add_constraint, location=(0.0, 0.0), follow=False)
     op._set.clear()  # not set by the caller: the invoke takes the cursor
     assert op.invoke(bpy.context, None) == {'FINISHED'}
     assert np.allclose(op.location, (0.2, -0.1), atol=1e-6)
