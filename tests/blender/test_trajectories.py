@@ -324,6 +324,7 @@ def test_edit_trajectory_modal_cancel_restores_exactly(arm_scene, modal_context)
     op = FakeOperator(TRANSIENT_OT_edit_trajectory, aligned=True)
     op._set.clear()
     op.invoke(modal_context, _event('NONE'))
+    assert op.modal(modal_context, _event('A')) == {'RUNNING_MODAL'} and op.aligned is False
     op.modal(modal_context, _event('LEFTMOUSE', 'PRESS', (9.0, 9.0)))
     assert op.reports and "Press on a handle" in op.reports[-1][1]
     assert op.modal(modal_context, _event('ESC')) == {'CANCELLED'}
