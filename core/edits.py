@@ -762,6 +762,18 @@ class Edits:
             self.set_trajectories({(b.id, cb.id, 0): out})
         return self
 
+    def align_breakdown_g1(self, eid, cid, frame, mode="AVERAGE"):
+        """Make a constraint's trajectory G1 at its embedding's breakdown key at
+        ``frame``, where its two segments meet (§5.2); both become edited."""
+        e = self.embedding(eid)
+        c = e.constraint(cid)
+        i = e.key_index(self._check_boundary(frame))
+        if i is None or e.keys[i].kind != BREAKDOWN:
+            raise AnimationError(f"embedding {eid} has no breakdown key at frame {frame}")
+        with _as_animation_error():
+            inc, out = align_g1(c.trajectories[i - 1], c.trajectories[i], mode=mode)
+        return self.set_trajectories({(eid, cid, i - 1): inc, (eid, cid, i): out})
+
     def add_follower(self, leader_eid, leader_cid, follower_eid, location=None):
         """Hierarchical constraint (§5.2, Fig. 13): a point of the follower
         follows the leader's trajectory with the leader's spacing.

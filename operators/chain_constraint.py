@@ -9,9 +9,10 @@ from . import utils
 
 
 class TRANSIENT_OT_chain_constraint(utils.AnimatedLayerOperator, bpy.types.Operator):
-    """Link the active constraint to the one it meets where its embedding ends: the
-    constraint of the embedding starting there at the same point (added when
-    there is none), so the trajectories join (D1(0) = D0(1)); optionally G1"""
+    """Link the active constraint to the one it meets at the next key: where its
+    embedding ends, the constraint of the embedding starting there at the same
+    point (added when there is none), so the trajectories join (D1(0) = D0(1));
+    optionally G1 (at a breakdown, where it goes on already, it aligns them)"""
     bl_idname = "transient.chain_constraint"
     bl_label = "Chain Constraint"
 
@@ -20,7 +21,10 @@ class TRANSIENT_OT_chain_constraint(utils.AnimatedLayerOperator, bpy.types.Opera
 
     def execute(self, context):
         try:
-            obj, name, model, e, _, c, _ = tu.active_constraint(context)
+            obj, name, model, e, s, c, _ = tu.active_constraint(context)
+            if s + 1 < e.n_segments:
+                # the next key is a breakdown: the constraint already goes on across it
+                return self._breakdown(obj, name, e, c, e.keys[s + 1].frame)
             end = c.trajectories[-1].end
             taken = [b for b in model.embeddings if any(x.chain_prev == (e.id, c.id) for x in b.constraints)]
             if taken:
@@ -41,4 +45,13 @@ class TRANSIENT_OT_chain_constraint(utils.AnimatedLayerOperator, bpy.types.Opera
         g1 = " (G1)" if self.use_g1 else ""
         self.report({'INFO'}, f"Embedding {e.id}: constraint {c.id} continues as constraint {cid} of "
                               f"embedding {b.id} at frame {e.end_frame}{g1}")
+        return {'FINISHED'}
+
+    def _breakdown(self, obj, name, e, c, frame):
+        if not self.use_g1:
+            raise utils.OperatorInputError(
+                f"constraint {c.id} already goes on across the breakdown at frame {frame}; "
+                "use G1 to align its tangents there")
+        session.edit_model(obj, name, lambda m: m.align_breakdown_g1(e.id, c.id, frame))
+        self.report({'INFO'}, f"Embedding {e.id}: constraint {c.id} is G1 at the breakdown at frame {frame}")
         return {'FINISHED'}

@@ -452,3 +452,17 @@ def test_constraints_panel(arm_scene):
     assert ("set", "transient.set_leader", "leader_id", arm_scene.upper) in layout.log
     gp_context.set_active_embedding(gp(), model(), 1, arm_scene.upper)
     assert any(t.startswith("Leads embedding") for t in draw_constraints_panel().labels())
+
+
+def test_chain_constraint_at_a_breakdown_aligns_g1(arm_scene):
+    c = broken_down(arm_scene)
+    bpy.context.scene.frame_set(3)                       # segment 0: the next key is the breakdown at 7
+    tr = c.trajectories[0]
+    assert bpy.ops.transient.edit_trajectory(end_handle=tuple(tr.control_points[-1, 2] + (0.1, 0.2)),
+                                             aligned=False) == {'FINISHED'}
+    refused(bpy.ops.transient.chain_constraint, "already goes on across the breakdown at frame 7",
+            use_g1=False)
+    assert bpy.ops.transient.chain_constraint(use_g1=True) == {'FINISHED'}
+    c = model().embedding(arm_scene.fore).constraint(c.id)
+    cross, dot = g1(c.trajectories[0].end_tangent, c.trajectories[1].start_tangent)
+    assert cross < 1e-6 and dot > 0

@@ -249,3 +249,15 @@ def test_stored_edited_flags_round_trip_and_old_entries_load():
     d["embeddings"][0]["constraints"][0]["edited"] = [1]
     with pytest.raises(Exception, match="edited"):
         storage.from_dict(d)
+
+
+def test_g1_at_a_breakdown():
+    model, cid = broken_down()
+    tr0 = model.embedding(0).constraint(cid).trajectories[0]
+    model.set_handles(0, cid, 0, end_handle=tr0.control_points[-1, 2] + [0.2, -0.1])   # a kink
+    model.align_breakdown_g1(0, cid, 6)
+    c = model.embedding(0).constraint(cid)
+    cross, dot = g1_error(c.trajectories[0].end_tangent, c.trajectories[1].start_tangent)
+    assert cross < 1e-6 and dot > 0 and c.edited == (True, True)
+    with pytest.raises(AnimationError, match="no breakdown key at frame 12"):
+        model.align_breakdown_g1(0, cid, 12)
