@@ -466,3 +466,65 @@ def test_chain_constraint_at_a_breakdown_aligns_g1(arm_scene):
     c = model().embedding(arm_scene.fore).constraint(c.id)
     cross, dot = g1(c.trajectories[0].end_tangent, c.trajectories[1].start_tangent)
     assert cross < 1e-6 and dot > 0
+
+
+OFFSCREEN_SCRIPT = r"""
+import sys
+sys.path.insert(0, {tests!r})
+import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
+import bpy, gpu, mathutils, numpy as np
+import scenes
+import transient_embeddings as package
+from transient_embeddings import viewport_draw
+from transient_embeddings.grease_pencil import session
+from transient_embeddings.operators import edit_trajectory as edit_module
+gpu.init()
+package.register()
+obj, upper, fore, n_upper = scenes.articulated_arm("Arm")
+bpy.ops.transient.add_constraint(location=(1.0, 0.0))
+m = session.get_model(obj, "Arm")
+e = m.embedding(fore)
+cp = np.array(e.constraints[0].trajectories[0].control_points)
+cp[0, 1] += (0.2, 0.3)
+edit_module.preview = {{"object": obj.name, "layer": "Arm", "plane": m.plane, "cp": cp, "others": [],
+                       "color": (0.9, 0.1, 0.1), "drag": None}}
+lines, points = edit_module.preview_geometry()
+allpts = np.concatenate([p for _, p, _ in lines])
+lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+s = 1.6 / max(hi[0] - lo[0], hi[2] - lo[2])
+M = mathutils.Matrix(((s, 0, 0, -s * (lo[0] + hi[0]) / 2), (0, 0, s, -s * (lo[2] + hi[2]) / 2),
+                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
+off = gpu.types.GPUOffScreen(96, 96)
+with off.bind():
+    fb = gpu.state.active_framebuffer_get()
+    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+        gpu.matrix.load_matrix(M)
+        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
+        viewport_draw.draw_geometry(lines, points, (96, 96))
+    px = np.array(fb.read_color(0, 0, 96, 96, 4, 0, 'FLOAT').to_list()).reshape(-1, 4)
+off.free()
+drawn = px[px[:, 3] > 0.05]
+red = drawn[(drawn[:, 0] > 2 * drawn[:, 1]) & (drawn[:, 0] > 2 * drawn[:, 2])]
+white = drawn[np.all(drawn[:, :3] > 0.85, axis=1)]
+print("PIXELS", len(drawn), len(red), len(white))
+"""
+
+
+def test_edit_trajectory_draws_its_curve_and_handles_offscreen(tmp_path):
+    """The modal's own drawing (curve in the embedding's colour, white handles)
+    through the real gpu path, in a separate process (``gpu.init()``, bpy 5.3)."""
+    import os
+    import subprocess
+    import sys
+    if not hasattr(__import__("gpu"), "init"):
+        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless")
+    script = tmp_path / "offscreen.py"
+    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180)
+    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
+    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
+        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
+    assert run.returncode == 0, run.stderr[-2000:]
+    drawn, red, white = (int(x) for x in line[0].split()[1:])
+    assert drawn > 200 and red > 100 and white > 50     # 509, 205, 148 when written
