@@ -96,8 +96,10 @@ class TRANSIENT_OT_edit_trajectory(utils.AnimatedLayerOperator, bpy.types.Operat
             session.edit_model(obj, name, lambda m: m.set_handles(e.id, c.id, s, sh, eh, aligned=self.aligned))
         except TransientError as err:
             return utils.cancel(self, err)
+        follows = ("" if c.leader is None else
+                   f"; it follows embedding {c.leader[0]}, so this path shows only where that one ends")
         self.report({'INFO'}, f"Embedding {e.id}: edited the trajectory of constraint {c.id} "
-                              f"(frames {e.keys[s].frame}..{e.keys[s + 1].frame})")
+                              f"(frames {e.keys[s].frame}..{e.keys[s + 1].frame}){follows}")
         return {'FINISHED'}
 
     # -- interactive --------------------------------------------------------------

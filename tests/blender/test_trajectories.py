@@ -528,3 +528,22 @@ def test_edit_trajectory_draws_its_curve_and_handles_offscreen(tmp_path):
     assert run.returncode == 0, run.stderr[-2000:]
     drawn, red, white = (int(x) for x in line[0].split()[1:])
     assert drawn > 200 and red > 100 and white > 50     # 509, 205, 148 when written
+
+
+def test_a_file_saved_before_edited_flags_loads(arm_scene, tmp_path):
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
+    layers = gp().data[session.PROP]["layers"]
+    for key in layers.keys():
+        for e in layers[key]["model"]["embeddings"]:
+            for c in e["constraints"]:
+                del c["edited"]                       # what an earlier version stored
+    path = str(tmp_path / "old.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    store.invalidate(gp().data)
+    c = model().embedding(arm_scene.fore).constraints[0]
+    assert c.edited == (False,)
+    bpy.context.scene.frame_set(7)
+    assert bpy.ops.transient.edit_trajectory(start_handle=(1.2, 0.3)) == {'FINISHED'}
+    assert model().embedding(arm_scene.fore).constraints[0].edited == (True,)
