@@ -780,7 +780,8 @@ class Edits:
 
         The point is ``location`` (the follower's start-key coordinates), by
         default the one under the leader's constrained point at the
-        follower's start key.  The constraint is hard: at the follower's
+        follower's start key.  Where the leader does not cover a frame the
+        point follows its own trajectory.  The constraint is hard: at the follower's
         later keys the point goes where the leader's is, even if the
         follower's key lattice put it elsewhere; deactivate it on a segment
         to release the follower there.  Returns the follower's constraint id."""
@@ -788,11 +789,12 @@ class Edits:
         fe = self.embedding(follower_eid)
         if leader_eid == follower_eid:
             raise AnimationError("an embedding cannot follow itself")
-        p = self._leader_position((leader_eid, leader_cid), fe.start_frame)
+        p = location
         if p is None:
-            raise AnimationError(f"the leader does not cover frame {fe.start_frame} where the follower starts")
-        if location is not None:
-            p = location
+            p = self._leader_position((leader_eid, leader_cid), fe.start_frame)
+            if p is None:
+                raise AnimationError(f"the leader does not cover frame {fe.start_frame} where the "
+                                     "follower starts; give the follower's point")
         return self.add_constraint(follower_eid, p, leader=(leader_eid, leader_cid))
 
     def set_leader(self, eid, cid, leader):
