@@ -96,8 +96,7 @@ def selected_guide_stroke(obj, animated_layer, frame, layer_name=""):
     # guide layer plane -> world -> the animated layer's plane (their transforms may differ)
     world = context.plane_to_world(obj, grease_pencil.layers[name], model.plane, local, d)
     M = np.array(context.layer_matrix(obj, grease_pencil.layers[animated_layer]).inverted_safe())
-    from .drawing_io import PLANES
-    u, v, _ = PLANES[model.plane]
+    u, v, _ = drawing_io.PLANES[model.plane]
     loc = np.c_[world, np.ones(len(world))] @ M.T
     return name, i, np.stack([loc[:, u], loc[:, v]], 1)
 
