@@ -43,7 +43,9 @@ LAYER = "Lines"
 OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "shift", "warp_lattice", "trace",
              "split_interval", "remove_interval", "move_boundary", "set_spacing", "set_tick",
              "set_fade", "add_constraint", "remove_constraint", "set_preview", "bake",
-             "clear_bake", "sync_dopesheet", "remove_animation", "edit_spacing")
+             "clear_bake", "sync_dopesheet", "remove_animation", "edit_spacing",
+             "select_constraint", "set_leader", "set_constraint_active", "edit_trajectory",
+             "sketch_trajectory", "chain_constraint", "reset_trajectory", "move_constraint")
 
 
 # -- scene ------------------------------------------------------------------------
@@ -467,7 +469,7 @@ class FakeSteps(list):
 def test_add_constraint_at_the_3d_cursor(gp):
     # Front plane: (u, v) = world (x, z) for an untransformed object and layer.
     bpy.context.scene.cursor.location = (0.2, 5.0, -0.1)
-    op = FakeOperator(TRANSIENT_OT_add_constraint, location=(0.0, 0.0))
+    op = FakeOperator(TRANSIENT_OT_add_constraint, location=(0.0, 0.0), follow=False)
     op._set.clear()  # not set by the caller: the invoke takes the cursor
     assert op.invoke(bpy.context, None) == {'FINISHED'}
     assert np.allclose(op.location, (0.2, -0.1), atol=1e-6)
@@ -691,6 +693,11 @@ def _setup_split():
     bpy.ops.transient.split_interval(frame=7)
 
 
+def _setup_edited():
+    _setup_constraint()
+    bpy.ops.transient.edit_trajectory(start_handle=(0.3, 0.4))
+
+
 UNDO_CASES = [
     ("new_embedding", _setup_selection, {}),
     ("register", _setup_none, {}),
@@ -712,7 +719,15 @@ UNDO_CASES = [
     ("sync_dopesheet", _setup_new_key, {}),
     ("remove_animation", _setup_none, {}),
     ("edit_spacing", _setup_none, {"preset": 'EASE_IN', "ticks": [{"name": "", "frame": 6, "value": 0.2}]}),
+    ("set_constraint_active", _setup_constraint, {"active": False}),
+    ("edit_trajectory", _setup_constraint, {"start_handle": (0.3, 0.4)}),
+    ("reset_trajectory", _setup_edited, {}),
+    ("move_constraint", _setup_constraint, {"location": (0.1, 0.1)}),
 ]
+
+#: Undo of these is tested in tests/blender/test_trajectories.py (they need two
+#: embeddings, a guide layer, or change only the interface state).
+UNDO_ELSEWHERE = {"select_constraint", "set_leader", "sketch_trajectory", "chain_constraint"}
 
 
 #: Operators that write source key drawings (SPEC §6), and what they do to the keys.
@@ -764,7 +779,7 @@ def test_every_operator_is_undoable_and_covered():
     for cls in ops:
         assert {'REGISTER', 'UNDO'} <= set(cls.bl_options), cls.bl_idname
     # undo tested for each (pick_embedding changes no data: tests/blender/test_active_embedding.py)
-    assert {c[0] for c in UNDO_CASES} | {"animate_layer", "pick_embedding"} == set(OPERATORS)
+    assert {c[0] for c in UNDO_CASES} | {"animate_layer", "pick_embedding"} | UNDO_ELSEWHERE == set(OPERATORS)
 
 
 @pytest.mark.parametrize("name,setup,kwargs", UNDO_CASES, ids=[c[0] for c in UNDO_CASES])
