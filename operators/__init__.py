@@ -14,6 +14,7 @@ from .add_constraint import TRANSIENT_OT_add_constraint
 from .animate_layer import TRANSIENT_OT_animate_layer
 from .bake import TRANSIENT_OT_bake
 from .clear_bake import TRANSIENT_OT_clear_bake
+from .edit_spacing import TRANSIENT_OT_edit_spacing, TRANSIENT_PG_spacing_tick
 from .move_boundary import TRANSIENT_OT_move_boundary
 from .new_embedding import TRANSIENT_OT_new_embedding
 from .pick_embedding import TRANSIENT_OT_pick_embedding
@@ -30,6 +31,14 @@ from .split_interval import TRANSIENT_OT_split_interval
 from .sync_dopesheet import TRANSIENT_OT_sync_dopesheet
 from .trace import TRANSIENT_OT_trace
 from .warp_lattice import TRANSIENT_OT_warp_lattice, TRANSIENT_PG_warp_step
+from .select_constraint import TRANSIENT_OT_select_constraint
+from .set_leader import TRANSIENT_OT_set_leader
+from .set_constraint_active import TRANSIENT_OT_set_constraint_active
+from .edit_trajectory import TRANSIENT_OT_edit_trajectory
+from .sketch_trajectory import TRANSIENT_OT_sketch_trajectory
+from .chain_constraint import TRANSIENT_OT_chain_constraint
+from .reset_trajectory import TRANSIENT_OT_reset_trajectory
+from .move_constraint import TRANSIENT_OT_move_constraint
 
 classes = (
     TRANSIENT_PG_warp_step,
@@ -53,6 +62,16 @@ classes = (
     TRANSIENT_OT_clear_bake,
     TRANSIENT_OT_sync_dopesheet,
     TRANSIENT_OT_remove_animation,
+    TRANSIENT_PG_spacing_tick,
+    TRANSIENT_OT_edit_spacing,
+    TRANSIENT_OT_select_constraint,
+    TRANSIENT_OT_set_leader,
+    TRANSIENT_OT_set_constraint_active,
+    TRANSIENT_OT_edit_trajectory,
+    TRANSIENT_OT_sketch_trajectory,
+    TRANSIENT_OT_chain_constraint,
+    TRANSIENT_OT_reset_trajectory,
+    TRANSIENT_OT_move_constraint,
 )
 
 
