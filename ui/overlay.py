@@ -14,14 +14,18 @@ returns before reading the model, so a hidden overlay costs nothing.
 - constraint points (§5.2) of every shown embedding where the lattice puts
   them at the current frame (the active embedding's larger; a constraint
   switched off on the shown segment hollow);
-- the active embedding's trajectories ``D(t)`` on the shown segment, with the
-  Bézier handles (the endpoints stay; only tangents are edited) and a tick at
-  each inbetween's position ``D(S(f))`` (Fig. 11–12);
+- the active embedding's trajectories ``D(t)`` on the shown segment, with a
+  tick at each inbetween's position ``D(S(f))`` (Fig. 11–12), and the Bézier
+  handles of its active constraint's (what ``transient.edit_trajectory``
+  drags: the endpoints stay, only tangents are edited), whose point is ringed
+  in white;
 - chains across keys (Fig. 12): the other segments of the active embedding's
   constrained trajectories solid, the chained trajectories of neighbouring
   embeddings dashed;
 - followers tied to their leaders (Fig. 13): a line from each follower's
-  constraint to its leader's point, and a ring in the leader's colour.
+  constraint to its leader's point, and a ring in the leader's colour;
+- the active embedding's spacing chart beside its lattice (§5.1, Fig. 11; the
+  layout of :mod:`..spacing_chart`, which ``transient.edit_spacing`` draws too).
 
 While a tool draws a layer's lattice itself (``transient.warp_lattice`` with
 its own draw handler, :func:`..viewport_draw.lattice_claimed`), the stored
@@ -41,7 +45,7 @@ import sys
 import bpy
 import numpy as np
 
-from .. import viewport_draw
+from .. import spacing_chart, viewport_draw
 from ..core.errors import TransientError
 from ..grease_pencil import context as gp_context
 from ..grease_pencil import session
@@ -56,6 +60,7 @@ LATTICE_OTHER_ALPHA = 0.35
 ONION_WIDTH = 1.0
 #: Trajectory, handle, chain and tie line widths (pixels).
 TRAJECTORY_WIDTH = 2.5
+OTHER_TRAJECTORY_WIDTH = 1.5
 HANDLE_WIDTH = 1.0
 CHAIN_WIDTH = 1.5
 TIE_WIDTH = 1.5
@@ -63,6 +68,8 @@ TIE_WIDTH = 1.5
 ACTIVE_POINT_SIZE = 11.0
 POINT_SIZE = 8.0
 HANDLE_SIZE = 6.0
+#: Size of the white ring under the active constraint's point (pixels).
+ACTIVE_RING_SIZE = ACTIVE_POINT_SIZE + 7.0
 #: Colours of handle lines, handle points (filled, on an outline), ticks and of the outline under points.
 HANDLE_COLOR = (0.12, 0.12, 0.12, 0.9)
 HANDLE_POINT_COLOR = (0.95, 0.95, 0.95, 1.0)
@@ -94,6 +101,13 @@ class ShownFrame:
 
     def __init__(self, obj, layer, model, frame, active_id):
         self.obj, self.layer, self.model, self.frame, self.active_id = obj, layer, model, frame, active_id
+
+    def active_constraint_id(self, e):
+        """Id of embedding ``e``'s active constraint (the one tools edit), or None."""
+        try:
+            return gp_context.active_constraint(self.obj, e).id
+        except TransientError:
+            return None
 
     def world(self, pts2):
         """(N, 3) float32 world positions of drawing-plane points (N, 2)."""
@@ -265,8 +279,15 @@ def constraint_layer(scene, settings):
     if not items:
         return [], []
     points = []
+    act = scene.active()
+    if act is not None:
+        cid = scene.active_constraint_id(act[0])
+        ring = [p for e, _, c, p in items if e.id == act[0].id and c.id == cid]
+        if ring:
+            points.append((HANDLE_POINT_COLOR, scene.world(ring), ACTIVE_RING_SIZE))
+    active_id = act[0].id if act is not None else None
     for active in (False, True):
-        sel = [it for it in items if (it[0].id == scene.active_id) == active]
+        sel = [it for it in items if (it[0].id == active_id) == active]
         if not sel:
             continue
         size = ACTIVE_POINT_SIZE if active else POINT_SIZE
@@ -278,28 +299,33 @@ def constraint_layer(scene, settings):
 
 
 def trajectory_layer(scene, settings):
-    """The active embedding's trajectories on the shown segment: the curve, its
-    Bézier handles and a tick at each inbetween (§5.2, Fig. 12)."""
+    """The active embedding's trajectories on the shown segment: the curve and a
+    tick at each inbetween, and the Bézier handles of the active constraint's
+    (§5.2, Fig. 12); the others' curves are thinner."""
     act = scene.active()
     if act is None:
         return [], []
     e, s, _ = act
     lines, points = [], []
     half = TICK_CELLS * e.lattice.cell_size
+    cid = scene.active_constraint_id(e)
     for c in e.constraints:
         tr = c.trajectories[s]
         rgba = tuple(e.color) + (1.0,) if c.active[s] else INACTIVE_COLOR
-        lines.append((rgba, scene.world(_pairs(curve_points(tr))), TRAJECTORY_WIDTH))
+        width = TRAJECTORY_WIDTH if c.id == cid else OTHER_TRAJECTORY_WIDTH
+        lines.append((rgba, scene.world(_pairs(curve_points(tr))), width))
         if tr.length <= 0:
+            continue
+        ticks = inbetween_ticks(e, s, tr, half)
+        if len(ticks):
+            lines.append((TICK_COLOR, scene.world(ticks), HANDLE_WIDTH + 0.5))
+        if c.id != cid:
             continue
         cp = tr.control_points
         handles = cp[:, [0, 1, 3, 2]].reshape(-1, 2)
         lines.append((HANDLE_COLOR, scene.world(handles), HANDLE_WIDTH))
         knobs = scene.world(cp[:, [1, 2]].reshape(-1, 2))
         points += [(OUTLINE, knobs, HANDLE_SIZE + 2.0), (HANDLE_POINT_COLOR, knobs, HANDLE_SIZE)]
-        ticks = inbetween_ticks(e, s, tr, half)
-        if len(ticks):
-            lines.append((TICK_COLOR, scene.world(ticks), HANDLE_WIDTH + 0.5))
     return lines, points
 
 
@@ -369,10 +395,24 @@ def follower_layer(scene, settings):
     return lines, []
 
 
+def spacing_layer(scene, settings):
+    """The active embedding's spacing chart on the shown segment, beside its
+    lattice (§5.1, Fig. 11): a bar key to key, a tick per frame at ``S(f)``,
+    the current frame's tick marked (:mod:`..spacing_chart`)."""
+    act = scene.active()
+    if act is None:
+        return [], []
+    e, s, _ = act
+    values, frames, bbox = spacing_chart.embedding_chart(scene.model, e, s, scene.frame)
+    geom = spacing_chart.chart_geometry(values, frames, bbox, current_frame=scene.frame)
+    return spacing_chart.draw_lists(geom, scene.world, e.color)
+
+
 #: (switch in Scene.transient_settings, layer), drawn in this order (later on top).
 LAYERS = (
     ("show_onion", onion_layer),
     ("show_lattice", lattice_layer),
+    ("show_spacing", spacing_layer),
     ("show_chains", chain_layer),
     ("show_trajectories", trajectory_layer),
     ("show_followers", follower_layer),

@@ -126,7 +126,10 @@ def test_constraint_points_are_where_the_lattice_puts_them(ball):
     expect = e.constraint_position(e.constraints[0], V)
     lines, points = frame_geometry(7)
     assert lines == []
-    outline, point = points
+    ring, outline, point = points
+    # the active constraint (what the tools edit) is ringed in white
+    assert ring[0] == overlay.HANDLE_POINT_COLOR and ring[2] > outline[2]
+    assert np.allclose(to_plane(ring[1]), [expect], atol=1e-6)
     assert outline[0] == overlay.OUTLINE and outline[2] > point[2] == overlay.ACTIVE_POINT_SIZE
     assert point[0] == e.color + (1.0,)
     assert np.allclose(to_plane(point[1]), [expect], atol=1e-6)
@@ -135,7 +138,7 @@ def test_constraint_points_are_where_the_lattice_puts_them(ball):
     # a constraint switched off on the shown segment is drawn grey
     session.edit_model(gp(), LAYER, lambda m: m.set_constraint_active(0, 0, 0, False))
     _, points = frame_geometry(7)
-    assert points[1][0] == overlay.INACTIVE_COLOR
+    assert points[2][0] == overlay.INACTIVE_COLOR
 
 
 def test_trajectory_curve_handles_and_a_tick_per_inbetween(ball):
@@ -143,7 +146,7 @@ def test_trajectory_curve_handles_and_a_tick_per_inbetween(ball):
     e = model().embedding(0)
     tr = e.constraints[0].trajectories[0]
     lines, points = frame_geometry(7)
-    curve, handles, ticks = lines
+    curve, ticks, handles = lines
     assert curve[0] == e.color + (1.0,) and curve[2] == overlay.TRAJECTORY_WIDTH
     c = to_plane(curve[1])
     assert np.allclose(c[0], tr.start, atol=1e-6) and np.allclose(c[-1], tr.end, atol=1e-6)
@@ -169,6 +172,53 @@ def test_trajectory_curve_handles_and_a_tick_per_inbetween(ball):
     assert lines[0][0] == model().embedding(1).color + (1.0,)
     assert np.allclose(to_plane(lines[0][1])[0], model().embedding(1).constraints[0].trajectories[0].start,
                        atol=1e-6)
+
+
+def test_handles_only_on_the_active_constraint(ball):
+    only("show_trajectories", "show_constraints")
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.add_constraint(location=(0.0, -0.3)) == {'FINISHED'}
+    e = model().embedding(0)
+    first, second = e.constraints
+    for active in (second, first):
+        bpy.context.scene.frame_set(7)
+        gp().transient_state.active_embedding_id = 0
+        assert bpy.ops.transient.select_constraint(constraint_id=active.id) == {'FINISHED'}
+        lines, points = frame_geometry(7)
+        widths = [w for rgba, _, w in lines if rgba == e.color + (1.0,)]
+        assert sorted(widths) == [overlay.OTHER_TRAJECTORY_WIDTH, overlay.TRAJECTORY_WIDTH]
+        handles = [pts for rgba, pts, _ in lines if rgba == overlay.HANDLE_COLOR]
+        cp = active.trajectories[0].control_points
+        assert len(handles) == 1
+        assert np.allclose(to_plane(handles[0]), cp[:, [0, 1, 3, 2]].reshape(-1, 2), atol=1e-6)
+        ring, = [p for p in points if p[2] == overlay.ACTIVE_RING_SIZE]
+        V, _ = model().lattice_at(e, 0, 7)
+        assert np.allclose(to_plane(ring[1]), [e.constraint_position(active, V)], atol=1e-6)
+
+
+def test_the_spacing_chart_beside_the_active_embedding(ball):
+    from transient_embeddings import spacing_chart
+    only("show_spacing")
+    bpy.context.scene.frame_set(5)
+    assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}
+    m = model()
+    e = m.embedding(0)
+    lines, points = frame_geometry(5)
+    values, frames, bbox = spacing_chart.embedding_chart(m, e, 0, 5)
+    geom = spacing_chart.chart_geometry(values, frames, bbox, current_frame=5)
+    bar, ticks = lines[0], lines[1]
+    assert bar[0][:3] == e.color
+    assert np.allclose(to_plane(bar[1]), geom["bar"], atol=1e-6)
+    assert np.allclose(to_plane(ticks[1]), geom["ticks"], atol=1e-6)
+    # one tick per inner frame, at S(f) down the bar (the start key at the top)
+    y = to_plane(ticks[1])[::2, 1]
+    assert len(y) == 11
+    assert np.allclose(y, spacing_chart.tick_y(bbox, e.segments[0].spacing(np.arange(2, 13))), atol=1e-6)
+    # beside the lattice, left of it
+    V, _ = m.lattice_at(e, 0, 5)
+    assert to_plane(bar[1])[:, 0].max() < V[:, 0].min()
+    # the current frame's tick is marked in the playhead's colour
+    assert any(rgba[:3] == spacing_chart.CURRENT_RGB for rgba, _, _ in lines)
 
 
 def test_chains_dashed_for_neighbours_solid_for_the_active_embedding(ball):
