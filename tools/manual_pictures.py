@@ -27,10 +27,8 @@ OUT = os.path.join(os.path.dirname(HERE), "docs", "images", "manual")
 LAYER = "Lines"
 W, H = 420, 250
 SCALE = 2        # rendered and drawn at twice the size, then averaged down (anti-aliasing)
-
-#: Every overlay switch of Scene.transient_settings.
-SWITCHES = ("show_onion", "show_lattice", "show_chains", "show_trajectories", "show_followers",
-            "show_constraints")
+#: A light grey film (the overlay's white marks show on it, as on the viewport's grey).
+BACKGROUND = 0.85
 
 
 class Pictures:
@@ -89,7 +87,7 @@ class Pictures:
 
     # -- pictures -----------------------------------------------------------------------
     def render(self, frame):
-        """(H, W, 3) float RGB of a Workbench render of ``frame`` on white."""
+        """(H, W, 3) float RGB of a Workbench render of ``frame`` on :data:`BACKGROUND`."""
         np, bpy = self.np, self.bpy
         sc = bpy.context.scene
         sc.frame_set(frame)
@@ -102,7 +100,7 @@ class Pictures:
         img.pixels.foreach_get(px)
         bpy.data.images.remove(img)
         px = px.reshape(h, w, 4)[::-1]
-        return px[..., :3] * px[..., 3:] + (1.0 - px[..., 3:])
+        return px[..., :3] * px[..., 3:] + BACKGROUND * (1.0 - px[..., 3:])
 
     def overlay_rgba(self, camera, w, h):
         """(h, w, 4) float premultiplied RGBA of the overlay seen by ``camera``."""
@@ -134,7 +132,7 @@ class Pictures:
         cam = demo.Camera(bpy, center, width, w, h).obj
         obj = bpy.data.objects["GP"]
         s = bpy.context.scene.transient_settings
-        for switch in SWITCHES:
+        for switch, _ in self.overlay.LAYERS:
             setattr(s, switch, switch in switches)
         for k, v in (settings or {}).items():
             setattr(s, k, v)
@@ -177,21 +175,40 @@ class Pictures:
                      ("show_chains", "show_trajectories", "show_constraints", "show_onion"),
                      (1.2, -0.2), 3.6, active=0, settings={"onion_frames": 3})
 
+    def spacing(self):
+        self.bouncing_ball()
+        self.bpy.context.scene.frame_set(5)
+        self.op("set_spacing", preset='EASE_IN', strength=1.5)
+        self.picture("edit_spacing", "SPACING CHART: EASE IN, FRAME 5", 5,
+                     ("show_spacing", "show_trajectories", "show_constraints", "show_lattice"),
+                     (0.25, -0.12), 2.9, active=0)
+
     def follower(self):
-        obj = self.new_scene({1: drawings.rough_ball((0.0, 0.0), 0.5, seed=0),
-                              13: drawings.rough_ball((1.2, -0.3), 0.5, squash=0.8, seed=1)})
-        self.op("register")
-        self._select(obj, 1, [0, 2])
+        """The articulated arm of Fig. 13 (tools/arm.py): the forearm follows the
+        upper arm at the elbow."""
+        import arm
+        import numpy as np
+        straight, n_upper = arm.arm_pose(0.0, 0.0, seed=0)
+        bent, _ = arm.arm_pose(np.radians(50.0), np.radians(60.0), seed=1)
+        obj = self.new_scene({1: straight, 13: bent})
+        self._select(obj, 1, range(n_upper, straight.n_strokes))
         self.op("new_embedding")
+        self._select(obj, 1, [])
         m = self.model()
-        fid = m.embeddings[-1].id
-        fe = m.embedding(fid)
-        p = fe.lattice.corners[fe.lattice.cell_corners[len(fe.lattice.cell_corners) // 2]].mean(axis=0)
-        cid = self.session.edit_model(obj, LAYER, lambda m: m.add_constraint(0, p))
-        self.session.edit_model(obj, LAYER, lambda m: m.add_follower(0, cid, fid))
-        self.picture("follower", "A FOLLOWER TIED TO ITS LEADER", 7,
-                     ("show_lattice", "show_followers", "show_constraints", "show_trajectories"),
-                     (0.6, -0.15), 2.6, active=fid)
+        uid, fid = sorted(e.id for e, _ in m.embeddings_starting(1))
+        for eid, part in ((uid, range(n_upper)), (fid, range(n_upper, bent.n_strokes))):
+            # each part registered onto its own strokes at 13
+            self._select(obj, 13, part)
+            self.bpy.context.scene.frame_set(1)
+            obj.transient_state.active_embedding_id = eid
+            self.op("register", all_embeddings=False, use_selection=True)
+        self._select(obj, 13, [])
+        self.bpy.context.scene.frame_set(1)
+        obj.transient_state.active_embedding_id = fid
+        self.op("add_constraint", location=(1.0, 0.0), follow=True)
+        self.picture("follower", "THE FOREARM FOLLOWS AT THE ELBOW", 7,
+                     ("show_lattice", "show_followers", "show_constraints"),
+                     (0.6, 0.5), 3.4, active=fid)
 
     def _select(self, obj, frame, indices):
         np = self.np
@@ -217,12 +234,13 @@ def main(argv):
         sys.exit("this bpy has no gpu.init(): run with the bpy 5.3 module (no off-screen drawing here)")
     gpu.init()
     out = argv[0] if argv else OUT
+    only = argv[1:]
     os.makedirs(out, exist_ok=True)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     pkg, registered = demo.load_extension()
     try:
         p = Pictures(bpy, pkg, out)
-        for make in (p.pick, p.constraint, p.trajectory, p.follower):
+        for make in [getattr(p, n) for n in (only or ('pick', 'constraint', 'trajectory', 'spacing', 'follower'))]:
             make()
     finally:
         if registered:

@@ -23,7 +23,7 @@ returns before reading the model, so a hidden overlay costs nothing.
   constrained trajectories solid, the chained trajectories of neighbouring
   embeddings dashed;
 - followers tied to their leaders (Fig. 13): a line from each follower's
-  constraint to its leader's point, and a ring in the leader's colour;
+  constraint to its leader's point, and a mark in the leader's colour;
 - the active embedding's spacing chart beside its lattice (§5.1, Fig. 11; the
   layout of :mod:`..spacing_chart`, which ``transient.edit_spacing`` draws too).
 
@@ -70,6 +70,8 @@ POINT_SIZE = 8.0
 HANDLE_SIZE = 6.0
 #: Size of the white ring under the active constraint's point (pixels).
 ACTIVE_RING_SIZE = ACTIVE_POINT_SIZE + 7.0
+#: Size of the mark in the leader's colour under a follower's point (pixels).
+FOLLOWER_MARK_SIZE = ACTIVE_RING_SIZE + 6.0
 #: Colours of handle lines, handle points (filled, on an outline), ticks and of the outline under points.
 HANDLE_COLOR = (0.12, 0.12, 0.12, 0.9)
 HANDLE_POINT_COLOR = (0.95, 0.95, 0.95, 1.0)
@@ -78,10 +80,9 @@ OUTLINE = (0.0, 0.0, 0.0, 0.9)
 INACTIVE_COLOR = (0.55, 0.55, 0.55, 0.9)
 #: Samples of a drawn trajectory curve, per Bézier segment.
 CURVE_SAMPLES = 48
-#: Tick half-length, dash length, ring radius (in lattice cell sizes).
+#: Tick half-length and dash length (in lattice cell sizes).
 TICK_CELLS = 0.3
 DASH_CELLS = 0.25
-RING_CELLS = 1.0
 
 _handle = None
 _broken = None
@@ -165,12 +166,6 @@ def dashes(poly, dash):
     def at(s):
         return np.stack([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])], axis=1)
     return np.stack([at(starts), at(ends)], axis=1).reshape(-1, 2)
-
-
-def ring(center, radius, n=16):
-    """(2n, 2) endpoints of a closed circle of ``radius`` around ``center``."""
-    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
-    return _pairs(np.asarray(center, float) + radius * np.stack([np.cos(a), np.sin(a)], axis=1))
 
 
 def inbetween_ticks(e, s, trajectory, half):
@@ -380,19 +375,20 @@ def chain_layer(scene, settings):
 
 def follower_layer(scene, settings):
     """Followers tied to their leaders (§5.2 hierarchical constraints, Fig. 13): a
-    line from each shown follower constraint to its leader's point, and a ring
-    in the leader's colour around the follower's point."""
+    line from each shown follower constraint to its leader's point (visible
+    when they are apart), and a wide mark in the leader's colour under the
+    follower's point."""
     where = {(e.id, c.id): (e, p) for e, _, c, p in constraint_positions(scene)}
-    lines = []
+    lines, points = [], []
     for (eid, cid), (e, p) in where.items():
         c = e.constraint(cid)
         if c.leader is None or c.leader not in where:
             continue
         le, lp = where[c.leader]
-        lines.append((tuple(le.color) + (0.9,), scene.world(np.stack([p, lp])), TIE_WIDTH))
-        lines.append((tuple(le.color) + (0.9,), scene.world(ring(p, RING_CELLS * e.lattice.cell_size)),
-                      TIE_WIDTH))
-    return lines, []
+        rgba = tuple(le.color) + (1.0,)
+        lines.append((rgba, scene.world(np.stack([p, lp])), TIE_WIDTH))
+        points.append((rgba, scene.world(p), FOLLOWER_MARK_SIZE))
+    return lines, points
 
 
 def spacing_layer(scene, settings):

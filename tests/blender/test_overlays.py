@@ -267,25 +267,24 @@ def test_a_follower_is_tied_to_its_leader(ball):
     session.edit_model(gp(), LAYER, lambda m: m.add_follower(0, cid, f_id))
     m = model()
     le, fe = m.embedding(0), m.embedding(f_id)
-    lines, _ = frame_geometry(7, active_id=f_id)
-    tie, circle = lines
-    assert tie[0][:3] == circle[0][:3] == le.color
+    lines, points = frame_geometry(7, active_id=f_id)
+    (tie,), (mark,) = lines, points
+    assert tie[0][:3] == mark[0][:3] == le.color and mark[2] == overlay.FOLLOWER_MARK_SIZE
     lp = le.constraint_position(le.constraint(cid), m.lattice_at(le, 0, 7)[0])
     fc = [c for c in fe.constraints if c.leader == (0, cid)][0]
     fp = fe.constraint_position(fc, m.lattice_at(fe, 0, 7)[0])
     assert np.allclose(to_plane(tie[1]), [fp, lp], atol=1e-6)
-    r = np.linalg.norm(to_plane(circle[1]) - fp, axis=1)
-    assert np.allclose(r, overlay.RING_CELLS * fe.lattice.cell_size, rtol=1e-5)
+    assert np.allclose(to_plane(mark[1]), [fp], atol=1e-6)
+    # the follower is held on its leader's point (§5.2): the tie has no length
+    assert np.allclose(fp, lp, atol=1e-6)
 
 
-def test_dashes_and_ring_helpers():
+def test_dashes():
     poly = np.array([[0.0, 0.0], [1.0, 0.0]])
     d = overlay.dashes(poly, 0.2).reshape(-1, 2, 2)
     assert np.allclose(d[:, 0, 0], [0.0, 0.4, 0.8]) and np.allclose(d[:, 1, 0], [0.2, 0.6, 1.0])
     assert overlay.dashes(poly[:1], 0.2).shape == (0, 2)
     assert overlay.dashes(np.zeros((3, 2)), 0.2).shape == (0, 2)
-    r = overlay.ring((1.0, 2.0), 0.5, n=8)
-    assert r.shape == (16, 2) and np.allclose(np.linalg.norm(r - (1.0, 2.0), axis=1), 0.5)
 
 
 # -- toolbar tools ------------------------------------------------------------------
