@@ -93,13 +93,29 @@ class Key(_Value):
 
 
 class Segment(_Value):
-    """What lives between two keys: the spacing chart and the fade tag."""
+    """What lives between two keys: the spacing chart, the fade tag and the pins.
 
-    __slots__ = ("spacing", "fade")
+    Parameters
+    ----------
+    spacing : SpacingChart
+    fade : {'NONE', 'IN', 'OUT'}
+    pins : (P, 4) array_like of float, optional
+        Pinned correspondences of the segment's registration (beyond the
+        paper, §8.2; :func:`.registration.register`'s ``pins``): per row the
+        source ``(x, y)`` in the start key's space (the key's strokes as
+        drawn) and the target ``(x, y)`` in the next key drawing's.  Kept
+        read-only; default none.  A split or merge of the segment drops them
+        (their target space is another key).
+    """
 
-    def __init__(self, spacing, fade="NONE"):
+    __slots__ = ("spacing", "fade", "pins")
+
+    def __init__(self, spacing, fade="NONE", pins=None):
         self.spacing = spacing
         self.fade = fade
+        P = np.zeros((0, 4)) if pins is None else np.array(pins, dtype=np.float64).reshape(-1, 4)
+        P.flags.writeable = False
+        self.pins = P
 
 
 class Constraint(_Value):
@@ -387,6 +403,8 @@ def check_embedding(e, bset, by_id):
                                  f"{frames[s]}..{frames[s + 1]}")
         if seg.fade not in FADES:
             raise AnimationError(f"{where}: segment {s} fade must be one of {FADES}")
+        if seg.pins.ndim != 2 or seg.pins.shape[1] != 4 or not np.all(np.isfinite(seg.pins)):
+            raise AnimationError(f"{where}: segment {s} pins must be (P, 4) finite")
     cids = [c.id for c in e.constraints]
     if len(set(cids)) != len(cids):
         raise AnimationError(f"{where}: constraint ids must be unique")

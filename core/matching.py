@@ -16,11 +16,30 @@ import numpy as np
 from .edits import static_trajectory
 from .embedding import BREAKDOWN, END, START, Key, Segment, frame_number
 from .errors import AnimationError, TransientError
-from .registration import destination_tree_for, register as register_lattice
+from .registration import Glide, destination_tree_for, register as register_lattice
+from .validate import finite_points
 from .spacing import SpacingChart
 from .strokes import Strokes
 
 __all__ = ["Matching"]
+
+
+def _point(value, what):
+    """(1, 2) float64 of one finite (x, y), else AnimationError."""
+    try:
+        p = np.asarray(value, dtype=np.float64).reshape(1, 2)
+    except (TypeError, ValueError):
+        raise AnimationError(f"{what} must be one (x, y) point, got {value!r}") from None
+    return finite_points(p, AnimationError, what, 1)
+
+
+class _Corners:
+    """A lattice as :meth:`Matching._assign_strokes` reads a Registration (``.V``)."""
+
+    __slots__ = ("V",)
+
+    def __init__(self, V):
+        self.V = V
 
 
 class Matching:
@@ -63,15 +82,10 @@ class Matching:
             i = e.key_index(frame)
             if i is None or e.keys[i].kind == END:
                 raise AnimationError(f"embedding {e.id} has no start or breakdown key at frame {frame}")
-            k, nk = e.keys[i], e.keys[i + 1]
-            h = e.lattice.cell_size
-            step = h / 2 if spacing is None else spacing
-            src_strokes = k.strokes
-            if src_strokes.n_points == 0:
-                raise AnimationError(f"embedding {e.id} has no stroke at frame {frame} to register")
-            src = src_strokes.resampled_points(step)
-            if k.kind != START:  # rest-lattice coordinates of a breakdown's strokes
-                src = e.lattice.apply(e.lattice.embed_deformed(src, k.V), e.lattice.corners)
+            nk = e.keys[i + 1]
+            step = e.lattice.cell_size / 2 if spacing is None else spacing
+            src = self._registration_source(e, i, step)
+            pins = self._registration_pins(e, i)
             try:
                 if step not in trees:
                     dest = destination.resampled_points(step)
@@ -80,7 +94,7 @@ class Matching:
                 dest, tree = trees[step]
                 results[e.id] = register_lattice(e.lattice, src, dest, V_init=nk.V,
                                                  n_regularize=n_regularize, prealign=prealign,
-                                                 destination_tree=tree)
+                                                 pins=pins, destination_tree=tree)
             except TransientError as err:
                 raise AnimationError(f"registration of embedding {e.id} failed: {err}") from None
             sources[e.id] = e
@@ -100,6 +114,155 @@ class Matching:
                     mine = fwd.with_points(Bf @ V)
                 self.set_key_strokes(e.id, e.keys[i + 1].frame, mine)
         return results
+
+    @staticmethod
+    def _registration_source(e, i, step):
+        """(N, 2) rest-lattice points of key ``i``'s strokes resampled every ``step``."""
+        k = e.keys[i]
+        if k.strokes.n_points == 0:
+            raise AnimationError(f"embedding {e.id} has no stroke at frame {k.frame} to register")
+        src = k.strokes.resampled_points(step)
+        if k.kind != START:  # rest-lattice coordinates of a breakdown's strokes
+            src = e.lattice.apply(e.lattice.embed_deformed(src, k.V), e.lattice.corners)
+        return src
+
+    @staticmethod
+    def _registration_pins(e, i):
+        """``(rest points (P, 2), targets (P, 2))`` of segment ``i``'s pins, or None."""
+        P = e.segments[i].pins
+        if not len(P):
+            return None
+        src = P[:, :2]
+        if e.keys[i].kind != START:
+            src = e.lattice.apply(e.lattice.embed_deformed(src, e.keys[i].V), e.lattice.corners)
+        return np.asarray(src, dtype=np.float64), np.array(P[:, 2:], dtype=np.float64)
+
+    def glide(self, eid, frame, destination, n_regularize=10, spacing=None, pins=None):
+        """A :class:`~.registration.Glide` of the segment of ``eid`` starting at
+        ``frame`` onto ``destination`` (Strokes of the next key drawing).
+
+        The registration :meth:`register_many` runs, prepared once (source
+        embedding, destination tree, pins) for re-running from a lattice being
+        warped (§4.2 plastic start, SPEC F3/F4's gliding warp).  ``pins``
+        (P, 4), default the segment's own, are the pins it honours.
+        """
+        frame = self._check_boundary(frame)
+        e = self.embedding(eid)
+        i = e.key_index(frame)
+        if i is None or e.keys[i].kind == END:
+            raise AnimationError(f"embedding {e.id} has no start or breakdown key at frame {frame}")
+        if destination.n_points == 0:
+            raise AnimationError("the destination drawing has no stroke to register onto")
+        step = e.lattice.cell_size / 2 if spacing is None else spacing
+        if pins is not None:
+            e = e.replace(segments=e.segments[:i] + (e.segments[i].replace(pins=pins),) + e.segments[i + 1:])
+        try:
+            return Glide(e.lattice, self._registration_source(e, i, step),
+                         destination.resampled_points(step), pins=self._registration_pins(e, i),
+                         n_regularize=n_regularize)
+        except TransientError as err:
+            raise AnimationError(f"registration of embedding {e.id} failed: {err}") from None
+
+    def set_glided_key(self, eid, frame, V, destination):
+        """Store a glide's result like :meth:`register` with ``copy='DESTINATION'``:
+        the next key's lattice becomes ``V`` and its strokes the destination
+        strokes this embedding covers best among the embeddings arriving there
+        (:meth:`_assign_strokes`). ``frame`` is the segment's start key."""
+        frame = self._check_boundary(frame)
+        e = self.embedding(eid)
+        i = e.key_index(frame)
+        if i is None or e.keys[i].kind == END:
+            raise AnimationError(f"embedding {e.id} has no start or breakdown key at frame {frame}")
+        end = e.keys[i + 1].frame
+        rivals = [x for x in self.embeddings if x.id != e.id and x.key_index(end) not in (None, 0)]
+        embs = [e] + rivals
+        Vs = {x.id: _Corners(x.keys[x.key_index(end)].V) for x in rivals}
+        Vs[e.id] = _Corners(np.asarray(V, dtype=np.float64))
+        owner = self._assign_strokes(embs, Vs, destination) if destination.n_strokes else []
+        with self._transaction():
+            self.set_key_lattice(e.id, end, V, carry_strokes=False)
+            self.set_key_strokes(e.id, end, destination.subset(np.flatnonzero(np.asarray(owner) == e.id)))
+        return self
+
+    # -- pins (beyond the paper, §8.2) ----------------------------------------
+    def _pin_segment(self, eid, frame):
+        e = self.embedding(eid)
+        i = e.key_index(self._check_boundary(frame))
+        if i is None or e.keys[i].kind == END:
+            raise AnimationError(f"embedding {eid} has no start or breakdown key at frame {frame}; "
+                                 "pins belong to the segment a registration starts from")
+        return e, i
+
+    def add_pin(self, eid, frame, source, target):
+        """Pin ``source`` (start key's space, inside its lattice) of the segment of
+        ``eid`` starting at ``frame`` to ``target`` (the next key drawing's space).
+        Returns the pin's index."""
+        e, i = self._pin_segment(eid, frame)
+        src = _point(source, "pin source")
+        tgt = _point(target, "pin target")
+        if e.lattice.embed_deformed(src, e.keys[i].V).outside[0]:
+            raise AnimationError(f"pin source ({src[0, 0]:.4g}, {src[0, 1]:.4g}) is outside the lattice "
+                                 f"of embedding {eid} at frame {e.keys[i].frame}")
+        seg = e.segments[i]
+        pins = np.concatenate([seg.pins, np.concatenate([src, tgt], axis=1)])
+        self._set_pins(e, i, pins)
+        return len(pins) - 1
+
+    def move_pin(self, eid, frame, index, target):
+        """Move the target of pin ``index`` of the segment of ``eid`` starting at ``frame``."""
+        e, i = self._pin_segment(eid, frame)
+        pins = np.array(e.segments[i].pins)
+        index = self._pin_index(pins, index, eid, e.keys[i].frame)
+        pins[index, 2:] = _point(target, "pin target")[0]
+        self._set_pins(e, i, pins)
+        return self
+
+    def remove_pin(self, eid, frame, index):
+        """Remove pin ``index`` of the segment of ``eid`` starting at ``frame``."""
+        e, i = self._pin_segment(eid, frame)
+        pins = e.segments[i].pins
+        index = self._pin_index(pins, index, eid, e.keys[i].frame)
+        self._set_pins(e, i, np.delete(pins, index, axis=0))
+        return self
+
+    def set_pins(self, eid, frame, pins):
+        """Replace the pins (P, 4) of the segment of ``eid`` starting at ``frame``
+        (each source must lie in the key's lattice, as :meth:`add_pin` checks)."""
+        e, i = self._pin_segment(eid, frame)
+        try:
+            P = np.asarray(pins, dtype=np.float64).reshape(-1, 4)
+        except (TypeError, ValueError):
+            raise AnimationError("pins must be rows (source x, source y, target x, target y)") from None
+        if not np.all(np.isfinite(P)):
+            raise AnimationError("pins must be finite numbers")
+        if len(P) and np.any(e.lattice.embed_deformed(P[:, :2], e.keys[i].V).outside):
+            raise AnimationError(f"a pin source is outside the lattice of embedding {eid} "
+                                 f"at frame {e.keys[i].frame}")
+        self._set_pins(e, i, P)
+        return self
+
+    def clear_pins(self, eid, frame):
+        """Remove every pin of the segment of ``eid`` starting at ``frame``; returns how many."""
+        e, i = self._pin_segment(eid, frame)
+        n = len(e.segments[i].pins)
+        self._set_pins(e, i, None)
+        return n
+
+    @staticmethod
+    def _pin_index(pins, index, eid, frame):
+        try:
+            j = int(index)
+        except (TypeError, ValueError, OverflowError):
+            raise AnimationError(f"pin index must be an integer, got {index!r}") from None
+        if j != index or not 0 <= j < len(pins):
+            raise AnimationError(f"embedding {eid} has {len(pins)} pin(s) at frame {frame}; "
+                                 f"there is no pin {index}")
+        return j
+
+    def _set_pins(self, e, i, pins):
+        segs = list(e.segments)
+        segs[i] = segs[i].replace(pins=pins)
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, e.replace(segments=segs)))
 
     @staticmethod
     def _assign_strokes(embs, results, destination):

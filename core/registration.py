@@ -788,3 +788,80 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
     result.timings["embed"] = t_embed
     result.timings["total"] = time.perf_counter() - t_start
     return result
+
+
+class Glide:
+    """Registration prepared once, re-run from a lattice being warped (§4.2, §6).
+
+    The gliding warp (SPEC F3/F4): after every step of the interactive warp
+    the registration runs again from the current lattice — the paper's
+    plastic deformation, "the registration starts from the deformed
+    lattice" — so the carried strokes glide onto the next key drawing while
+    the artist drags.  What does not change between steps is done here once:
+    the source points' embedding in the rest lattice, the destination tree
+    and the pins' embedding; each call is :func:`register_arrays` from
+    ``V_init`` with no pre-alignment (the artist's placement is the start).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    source_points : (N, 2) array_like of float
+        The embedding's stroke points in the rest lattice.
+    destination_points : (M, 2) array_like of float
+        The next key drawing, densified.
+    pins : tuple of ((P, 2), (P, 2)), optional
+        ``(rest points, targets)`` as in :func:`register`.
+    n_regularize, n_push, max_points_per_cell
+        As in :func:`register`.
+
+    Raises
+    ------
+    RegistrationError
+        As :func:`register` (empty or non-finite input, pins outside the lattice).
+
+    Examples
+    --------
+    >>> from transient_embeddings.core.lattice import Lattice
+    >>> from transient_embeddings.core.strokes import Strokes
+    >>> strokes = Strokes.from_polylines([[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)]])
+    >>> lattice = Lattice.from_strokes(strokes, 0.25)
+    >>> glide = Glide(lattice, strokes.resampled_points(0.125), strokes.resampled_points(0.125) + 0.05)
+    >>> V = glide(lattice.corners + 0.04).V   # one step from where the warp left the lattice
+    >>> bool(np.abs(V - (lattice.corners + 0.05)).max() < 0.01)
+    True
+    """
+
+    def __init__(self, lattice, source_points, destination_points, pins=None, n_regularize=N_REGULARIZE,
+                 n_push=N_PUSH, max_points_per_cell=MAX_POINTS_PER_CELL):
+        src = _finite_points(source_points, "source points")
+        if len(src) == 0:
+            raise RegistrationError("the embedding has no stroke points to register; add strokes to it first")
+        dst = _finite_points(destination_points, "destination points")
+        if len(dst) == 0:
+            raise RegistrationError("the destination has no stroke points: select destination strokes")
+        self.lattice = lattice
+        self.source = lattice.embed(src)
+        self.destination = dst
+        self.tree = destination_tree_for(dst)
+        self.pins = None
+        if pins is not None:
+            points, targets = (_finite_points(p, w) for p, w in zip(pins, ("pin points", "pin targets")))
+            if len(points) != len(targets):
+                raise RegistrationError(f"{len(points)} pin points but {len(targets)} pin targets")
+            if len(points):
+                emb = lattice.embed(points)
+                if np.any(emb.outside):
+                    raise RegistrationError(
+                        f"{int(np.count_nonzero(emb.outside))} pin(s) lie outside the lattice; "
+                        "move them onto the embedding or add cells under them")
+                self.pins = Pins(np.asarray(emb.cell, np.int64), np.asarray(emb.uv, np.float64),
+                                 np.array(targets))
+        self.options = {"n_regularize": int(n_regularize), "n_push": int(n_push),
+                        "max_points_per_cell": max_points_per_cell}
+
+    def __call__(self, V_init):
+        """The :class:`Registration` from the corners ``V_init`` (K, 2)."""
+        o = self.options
+        return register_arrays(self.lattice.cell_corners, self.lattice.corners, self.source.cell,
+                               self.source.uv, None, V_init, o["n_regularize"], "NONE", self.pins,
+                               self.tree, n_push=o["n_push"], max_points_per_cell=o["max_points_per_cell"])

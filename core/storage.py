@@ -17,7 +17,8 @@ Layout (schema 1)::
                                  "cells": [i0, j0, i1, j1, ...],
                                  "corner_grid": [...]},
                      "keys": [{"frame", "kind", "V": [x0, y0, ...], "strokes": STROKES}],
-                     "segments": [{"spacing": SPACING, "fade"}],
+                     "segments": [{"spacing": SPACING, "fade",
+                                   "pins": [sx, sy, tx, ty, ...]}],   # pins optional
                      "constraints": [{"id", "cell", "uv": [u, v], "active": [0/1, ...],
                                       "trajectories": [TRAJECTORY, ...],
                                       "chain_prev": [eid, cid] or [], "leader": [...] or []}]}]}
@@ -76,7 +77,9 @@ def _embedding_to_dict(e, lists=True):
                     "corner_grid": _flat(lat.corner_grid, lists)},
         "keys": [{"frame": k.frame, "kind": k.kind, "V": _flat(k.V, lists),
                   "strokes": strokes_to_dict(k.strokes, lists)} for k in e.keys],
-        "segments": [{"spacing": sg.spacing.to_dict(), "fade": sg.fade} for sg in e.segments],
+        "segments": [dict({"spacing": sg.spacing.to_dict(), "fade": sg.fade},
+                          **({"pins": _flat(sg.pins, lists)} if len(sg.pins) else {}))
+                     for sg in e.segments],
         "constraints": [{"id": c.id, "cell": c.cell, "uv": c.uv.tolist(),
                          "active": [int(a) for a in c.active],
                          "trajectories": [t.to_dict() for t in c.trajectories],
@@ -252,7 +255,10 @@ def _embedding_from(d, path):
             raise StorageError(f"{sp}.spacing", str(err)) from None
         except (TypeError, ValueError, KeyError, IndexError) as err:
             raise StorageError(f"{sp}.spacing", f"unreadable ({err})") from None
-        segs.append(Segment(chart, fade))
+        pins = None   # optional (files saved before pins have none)
+        if "pins" in sd:
+            pins = _numbers(sd["pins"], f"{sp}.pins", multiple=4).reshape(-1, 4)
+        segs.append(Segment(chart, fade, pins))
     cons = []
     for j, cd in enumerate(_get(d, "constraints", path, "list")):
         cp = f"{path}.constraints[{j}]"

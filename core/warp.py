@@ -37,6 +37,7 @@ True
 import numpy as np
 
 from .arap import ARAPFactor, BilinearConstraints, triangle_areas
+from .bilinear import bilinear_weights
 from .errors import InterpolationError
 
 #: Local/global iterations at most per solve, and the convergence threshold:
@@ -295,3 +296,80 @@ class LatticeWarp:
             return False
         self.end_drag(target)
         return True
+
+    def set_corners(self, V):
+        """Make ``V`` (K, 2) the current corners (a gliding registration's result);
+        the pins follow the lattice (each where its lattice point now is)."""
+        if self._drag is not None:
+            raise InterpolationError("set the corners between drags, not during one")
+        self.V = np.array(V, dtype=np.float64)
+        if self.pins:
+            cells = np.array([p[0] for p in self.pins], dtype=np.int64)
+            uv = np.array([p[1] for p in self.pins], dtype=np.float64)
+            w = bilinear_weights(uv)
+            at = np.einsum("pk,pkd->pd", w, self.V[self.lattice.cell_corners[cells]])
+            self.pins = [(c, u, t) for (c, u, _), t in zip(self.pins, at)]
+        return self.V
+
+
+class WarpPreview:
+    """What a key lattice being warped carries, for the warp tool's own drawing (§4.1).
+
+    While the artist drags, the tool shows the strokes of segment ``s``'s
+    start key carried by the in-progress lattice of key ``s + 1`` (the
+    forward strokes at the next key) and a few inbetweens of the segment:
+    the ARAP interpolation (§5) towards that lattice at frames inside the
+    segment, on a copy of the model (nothing is stored).  Per call that is
+    one edit of the copy (no re-embedding: the next key's own strokes are
+    not carried) and, per inbetween, one ARAP solve and one sparse product;
+    the factorization is the embedding's cached one.
+
+    Parameters
+    ----------
+    model : LayerAnimation
+    eid : int
+    s : int
+        Segment index (the warp edits key ``s + 1``).
+    n_inbetweens : int
+        Frames shown inside the segment, evenly spread (fewer when the
+        segment is shorter).
+
+    Attributes
+    ----------
+    frames : list of int
+        The inbetween frames.
+    segments : (M, 2) int64
+        Point-index pairs of the carried strokes' segments.
+    depth : (M * 2,) float64
+        The strokes' depth (out of the plane) at those endpoints.
+    """
+
+    def __init__(self, model, eid, s, n_inbetweens=3):
+        self.model, self.eid, self.s = model, int(eid), int(s)
+        e = model.embedding(eid)
+        fwd, self.B, _ = e._carrier(self.s, "fwd")
+        self.segments = fwd.segments()
+        depth = fwd.point_attrs.get("depth")
+        self.depth = (np.zeros(2 * len(self.segments)) if depth is None
+                      else np.asarray(depth, dtype=np.float64)[self.segments].reshape(-1))
+        f0, f1 = e.keys[self.s].frame, e.keys[self.s + 1].frame
+        self.key_frame = f1
+        inner = np.round(np.linspace(f0, f1, int(n_inbetweens) + 2)[1:-1]).astype(int)
+        self.frames = sorted({int(f) for f in inner if f0 < f < f1})
+
+    def lines(self, points):
+        """(2M, 2) segment endpoints of the carried strokes at ``points`` (N, 2)."""
+        return points[self.segments].reshape(-1, 2)
+
+    def key_lines(self, V):
+        """(2M, 2) endpoints of the strokes carried to the next key by its corners ``V``."""
+        return self.lines(self.B @ np.asarray(V, dtype=np.float64))
+
+    def inbetween_lines(self, V):
+        """[(frame, (2M, 2))] of the inbetweens with the next key's corners at ``V``."""
+        if not self.frames:
+            return []
+        m = self.model.copy()
+        m.set_key_lattice(self.eid, self.key_frame, V, carry_strokes=False)
+        e = m.embedding(self.eid)
+        return [(f, self.lines(self.B @ m.lattice_at(e, self.s, f)[0])) for f in self.frames]

@@ -30,6 +30,7 @@ from .split_interval import TRANSIENT_OT_split_interval
 from .sync_dopesheet import TRANSIENT_OT_sync_dopesheet
 from .trace import TRANSIENT_OT_trace
 from .warp_lattice import TRANSIENT_OT_warp_lattice, TRANSIENT_PG_warp_step
+from .pins import TRANSIENT_OT_add_pin, TRANSIENT_OT_clear_pins, TRANSIENT_OT_remove_pin
 
 classes = (
     TRANSIENT_PG_warp_step,
@@ -53,6 +54,9 @@ classes = (
     TRANSIENT_OT_clear_bake,
     TRANSIENT_OT_sync_dopesheet,
     TRANSIENT_OT_remove_animation,
+    TRANSIENT_OT_add_pin,
+    TRANSIENT_OT_remove_pin,
+    TRANSIENT_OT_clear_pins,
 )
 
 

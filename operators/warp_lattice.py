@@ -1,40 +1,113 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
+"""``transient.warp_lattice``: the shift of shift-and-trace (§4.1), optionally gliding (§4.2).
+
+The modal tool records steps (a drag of a lattice point, a move/turn/scale
+of the whole lattice, a drag of a pin's target) and ``execute`` replays
+them (:func:`replay`), so the modal tool, the redo panel and a script give
+the same lattice. With ``glide`` the registration re-runs from the lattice
+after every step (:class:`..core.registration.Glide`, the plastic start),
+the replay included. While the tool runs it draws its own preview from the
+engine (:class:`..core.warp.WarpPreview`): the lattice, the strokes carried
+to the next key, a few inbetweens and the segment's pins.
+
+Keys as in Blender's transform tools: press-drag-release drags a point (a
+press on a pin's target drags the target), G/R/S then a click confirms that
+step (back to warping), Enter confirms the whole tool, Esc or right-click
+cancels it (nothing is stored).
+
+From a script, ``steps`` are dicts with every field of
+:class:`TRANSIENT_PG_warp_step` (Blender's conversion of a list of dicts
+into a collection property wants every field, ``name`` included);
+:func:`step` fills the defaults of the fields a kind does not use::
+
+    from transient_embeddings.operators.warp_lattice import step
+    bpy.ops.transient.warp_lattice(steps=[step('DRAG', source=(0, 0), target=(0.1, 0))], glide=True)
+"""
+
 import bpy
 import numpy as np
-from bpy.props import CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty
 
 from .. import viewport_draw
+from ..core.bilinear import bilinear_weights
 from ..core.errors import TransientError
-from ..core.warp import LatticeWarp
+from ..core.warp import PIN_PICK, LatticeWarp, WarpPreview
 from ..grease_pencil import session
 from . import utils
 
 #: The warp in progress (one at a time), drawn by the operator's own draw handler:
-#: {'object', 'layer', 'plane', 'lattice', 'V', 'color', 'pins', 'mode'} or None.
+#: {'object', 'layer', 'plane', 'lattice', 'V', 'color', 'pins', 'mode', 'strokes', 'user_pins'}
+#: or None. 'strokes' holds [(rgba, (2M, 2) plane endpoints, (2M,) depth, width)],
+#: 'user_pins' ((P, 2) carried sources, (P, 2) targets) of the segment's pins.
 preview = None
+
+#: Colours of the preview: the strokes carried to the next key, the inbetweens, pins.
+CARRIED_RGBA = (1.0, 0.55, 0.1, 0.9)
+INBETWEEN_RGBA = (1.0, 0.75, 0.35, 0.35)
+PIN_SOURCE_RGBA = (1.0, 1.0, 1.0, 1.0)
+PIN_TARGET_RGBA = (1.0, 0.9, 0.1, 1.0)
+
+#: Defaults of a script step's fields (see :func:`step`).
+STEP_DEFAULTS = {"name": "", "kind": 'DRAG', "source": (0.0, 0.0), "target": (0.0, 0.0),
+                 "offset": (0.0, 0.0), "angle": 0.0, "scale": (1.0, 1.0), "pin": 0}
+
+
+def step(kind='DRAG', **fields):
+    """A complete step dict for ``bpy.ops.transient.warp_lattice(steps=[...])``.
+
+    ``step('DRAG', source=(x, y), target=(x, y))``, ``step('AFFINE', offset=(dx, dy),
+    angle=a, scale=(sx, sy))``, ``step('PIN', pin=i, target=(x, y))``; the other
+    fields get their defaults.
+    """
+    unknown = set(fields) - set(STEP_DEFAULTS)
+    if unknown:
+        raise TypeError(f"unknown warp step field(s) {sorted(unknown)}; known: {sorted(STEP_DEFAULTS)}")
+    return {**STEP_DEFAULTS, **fields, "kind": kind}
+
+
+def _world_lines(obj, layer, plane, state):
+    rgb = tuple(state["color"])
+    lat = state["lattice"]
+    V = np.asarray(state["V"], dtype=np.float64)
+    lines = [(rgb + (1.0,), utils.plane_to_world(obj, layer, plane, V[lat.edges()].reshape(-1, 2))
+              .astype(np.float32), 2.0)]
+    for rgba, pts, depth, width in state.get("strokes", ()):
+        lines.append((rgba, utils.plane_to_world(obj, layer, plane, pts, depth).astype(np.float32), width))
+    src, tgt = state.get("user_pins", (np.zeros((0, 2)), np.zeros((0, 2))))
+    if len(src):
+        pairs = np.stack([src, tgt], axis=1).reshape(-1, 2)
+        lines.append((PIN_TARGET_RGBA, utils.plane_to_world(obj, layer, plane, pairs).astype(np.float32), 1.0))
+    return lines
 
 
 def warp_lines(obj, layer, state):
-    """(rgb, (2E, 3) lattice endpoints, (P, 3) pins) of the warp in progress."""
+    """(rgb, (2E, 3) lattice endpoints, (P, 3) drag pins) of the warp in progress."""
     lat = state["lattice"]
-    edges = lat.edges()
     V = np.asarray(state["V"], dtype=np.float64)
-    pts = utils.plane_to_world(obj, layer, state["plane"], V[edges].reshape(-1, 2)).astype(np.float32)
+    pts = utils.plane_to_world(obj, layer, state["plane"], V[lat.edges()].reshape(-1, 2)).astype(np.float32)
     pins = np.asarray(state["pins"], dtype=np.float64).reshape(-1, 2)
     pin_pts = utils.plane_to_world(obj, layer, state["plane"], pins).astype(np.float32)
     return tuple(state["color"]), pts, pin_pts
 
 
-
 def preview_geometry():
-    """(lines, points) of the warp in progress for :func:`..viewport_draw.draw_geometry`."""
+    """(lines, points) of the warp in progress for :func:`..viewport_draw.draw_geometry`:
+    the lattice, the carried strokes and inbetweens, drag pins (white) and the
+    segment's pins (source white, target yellow, joined)."""
     state = preview
     obj = bpy.data.objects.get(state["object"]) if state is not None else None
     layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
     if layer is None:
         return [], []
-    rgb, pts, pins = warp_lines(obj, layer, state)
-    return [(rgb + (1.0,), pts, 2.0)], ([((1.0, 1.0, 1.0, 1.0), pins, 8.0)] if len(pins) else [])
+    plane = state["plane"]
+    lines = _world_lines(obj, layer, plane, state)
+    _, _, pins = warp_lines(obj, layer, state)
+    points = [((1.0, 1.0, 1.0, 1.0), pins, 8.0)] if len(pins) else []
+    src, tgt = state.get("user_pins", (np.zeros((0, 2)), np.zeros((0, 2))))
+    if len(src):
+        points.append((PIN_SOURCE_RGBA, utils.plane_to_world(obj, layer, plane, src).astype(np.float32), 6.0))
+        points.append((PIN_TARGET_RGBA, utils.plane_to_world(obj, layer, plane, tgt).astype(np.float32), 10.0))
+    return lines, points
 
 
 def _draw_preview():
@@ -49,33 +122,57 @@ def _draw_preview():
 
 
 class TRANSIENT_PG_warp_step(bpy.types.PropertyGroup):
-    """One recorded step of a warp: a similarity of the whole lattice, or a drag."""
+    """One recorded step of a warp: a similarity of the whole lattice, a drag, or a pin moved."""
 
     kind: EnumProperty(items=(('AFFINE', "Affine", "Move, turn and scale the lattice"),
-                              ('DRAG', "Drag", "Drag a lattice point; earlier ones stay pinned")),
+                              ('DRAG', "Drag", "Drag a lattice point; earlier ones stay pinned"),
+                              ('PIN', "Pin", "Move the target of one of the segment's pins")),
                        name="Kind", default='DRAG')
     source: FloatVectorProperty(name="Source", size=2, description="Dragged point (drawing plane)")
     target: FloatVectorProperty(name="Target", size=2, description="Where it was left")
     offset: FloatVectorProperty(name="Offset", size=2)
     angle: FloatProperty(name="Angle", subtype='ANGLE')
     scale: FloatVectorProperty(name="Scale", size=2, default=(1.0, 1.0))
+    pin: IntProperty(name="Pin", min=0, description="Index of the pin a 'PIN' step moves")
 
 
-def replay(warp, steps):
-    """Apply recorded steps to a :class:`LatticeWarp`; returns the final corners."""
-    for i, step in enumerate(steps):
+def replay(warp, steps, glider=None, pins=None):
+    """Apply recorded steps to a :class:`LatticeWarp`; returns the final corners.
+
+    Parameters
+    ----------
+    warp : LatticeWarp
+    steps : sequence of TRANSIENT_PG_warp_step (or objects with its fields)
+    glider : callable, optional
+        ``glider(pins) -> Glide``: when given, the registration re-runs from the
+        lattice after every step (the gliding warp) and honours ``pins``.
+    pins : (P, 4) ndarray, optional
+        The segment's pins; 'PIN' steps move their targets in place.
+    """
+    pins = np.zeros((0, 4)) if pins is None else pins
+    glide = glider(pins) if glider is not None else None
+    for i, st in enumerate(steps):
         size = utils.drawing_size(warp.V)
-        if step.kind == 'AFFINE':
-            scale = utils.scale_vector(step.scale, "a warp scale")
-            angle = utils.finite_vector([step.angle], "a warp angle")[0]
+        if st.kind == 'AFFINE':
+            scale = utils.scale_vector(st.scale, "a warp scale")
+            angle = utils.finite_vector([st.angle], "a warp angle")[0]
             if abs(angle) > utils.MAX_ANGLE:
                 raise utils.OperatorInputError(f"a warp angle of {angle:g} radians is not a turn")
-            warp.apply_affine(utils.plane_vector(step.offset, "a warp offset", size), angle, scale)
+            warp.apply_affine(utils.plane_vector(st.offset, "a warp offset", size), angle, scale)
+        elif st.kind == 'PIN':
+            if not 0 <= st.pin < len(pins):
+                raise utils.OperatorInputError(f"warp step {i}: there is no pin {st.pin} "
+                                               f"(the segment has {len(pins)})")
+            pins[st.pin, 2:] = utils.plane_vector(st.target, "a pin target", size)
+            if glider is not None:
+                glide = glider(pins)
         else:
-            source = utils.finite_vector(step.source, "a warp point")
-            if not warp.drag(source, utils.plane_vector(step.target, "a warp target", size)):
+            source = utils.finite_vector(st.source, "a warp point")
+            if not warp.drag(source, utils.plane_vector(st.target, "a warp target", size)):
                 raise utils.OperatorInputError(
                     f"warp step {i}: ({source[0]:.4g}, {source[1]:.4g}) is outside the lattice")
+        if glide is not None:
+            warp.set_corners(glide(warp.V).V)
     return warp.V
 
 
@@ -99,33 +196,73 @@ def mouse_to_plane(context, event, obj, layer, plane):
 
 
 class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator):
-    """Warp the active embedding's next key lattice in the viewport: drag points
-    (earlier ones stay pinned, the lattice bends as rigidly as possible), G/R/S to
-    grab, rotate or scale it; Enter or click confirms, right-click or Esc cancels"""
+    """Warp the active embedding's next key lattice in the viewport, seeing the carried
+    strokes and inbetweens: drag points (earlier ones stay pinned, the lattice bends as
+    rigidly as possible) or pin targets, G/R/S then click for a move/turn/scale step;
+    with Glide the strokes glide onto the next key drawing after every step.
+    Enter confirms, right-click or Esc cancels"""
     bl_idname = "transient.warp_lattice"
     bl_label = "Warp Lattice"
     bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
 
     steps: CollectionProperty(type=TRANSIENT_PG_warp_step, options={'HIDDEN', 'SKIP_SAVE'})
+    glide: BoolProperty(
+        name="Glide", default=False,
+        description="Re-run the registration onto the next key drawing from the lattice after "
+                    "every step, so the strokes glide onto it (the segment's pins are honoured)")
+    use_selection: BoolProperty(
+        name="Selected Destination", default=True,
+        description="Glide onto the selected strokes of the next key drawing (all when none is)")
+    rigidity: IntProperty(name="Rigidity", default=10, min=0, soft_max=50, max=utils.MAX_RIGIDITY,
+                          description="Regularize repetitions N_r of the gliding registration")
 
     # -- the edit (also what a script or the redo panel runs) -------------------------
     def _target(self, context):
         obj, name = utils.target(context)
         model = session.get_model(obj, name)
         e, s = utils.active_embedding(obj, model, utils.current_frame(context))
-        return obj, name, model, e, e.keys[s + 1]
+        return obj, name, model, e, s
+
+    def _destination(self, obj, name, frame):
+        strokes = session.key_strokes(obj, name, frame)
+        if self.use_selection:   # the selected strokes; all of them when none is
+            selected = session.selected_stroke_indices(obj, name, frame)
+            if len(selected):
+                strokes = strokes.subset(selected)
+        if strokes.n_points == 0:
+            raise utils.OperatorInputError(
+                f"the key drawing at frame {frame} is empty: draw the next pose there first")
+        return strokes
+
+    def _make_glider(self, model, e, s, destination):
+        """``pins -> Glide`` of the active segment onto ``destination``."""
+        start = e.keys[s].frame
+        return lambda pins: model.glide(e.id, start, destination, n_regularize=self.rigidity, pins=pins)
 
     def execute(self, context):
         try:
-            obj, name, _, e, key = self._target(context)
+            obj, name, model, e, s = self._target(context)
+            key = e.keys[s + 1]
             if not len(self.steps):
                 raise utils.OperatorInputError("nothing to warp: no step was recorded")
-            V = replay(LatticeWarp(e.lattice, key.V), self.steps)
-            session.edit_model(obj, name, lambda m: m.set_key_lattice(e.id, key.frame, V))
+            pins = np.array(e.segments[s].pins)
+            destination = self._destination(obj, name, key.frame) if self.glide else None
+            glider = self._make_glider(model, e, s, destination) if self.glide else None
+            V = replay(LatticeWarp(e.lattice, key.V), self.steps, glider, pins)
+            moved_pins = any(st.kind == 'PIN' for st in self.steps)
+
+            def fn(m):
+                if moved_pins:
+                    m.set_pins(e.id, e.keys[s].frame, pins)
+                if self.glide:
+                    m.set_glided_key(e.id, e.keys[s].frame, V, destination)
+                else:
+                    m.set_key_lattice(e.id, key.frame, V)
+            session.edit_model(obj, name, fn)
         except TransientError as err:
             return utils.cancel(self, err)
         self.report({'INFO'}, f"Warped the lattice of embedding {e.id} at frame {key.frame} "
-                              f"({len(self.steps)} step(s))")
+                              f"({len(self.steps)} step(s){', gliding' if self.glide else ''})")
         return {'FINISHED'}
 
     # -- interactive --------------------------------------------------------------
@@ -134,7 +271,13 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             self.report({'ERROR'}, "Warp Lattice runs in the 3D viewport")
             return {'CANCELLED'}
         try:
-            obj, name, model, e, key = self._target(context)
+            obj, name, model, e, s = self._target(context)
+            key = e.keys[s + 1]
+            self._pins = np.array(e.segments[s].pins)
+            self._glider = None
+            if self.glide:
+                self._glider = self._make_glider(model, e, s, self._destination(obj, name, key.frame))
+                self._glide = self._glider(self._pins)
         except TransientError as err:
             return utils.cancel(self, err)
         self.steps.clear()
@@ -143,11 +286,22 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
         self._warp = LatticeWarp(e.lattice, key.V)
         self._mode = 'WARP'          # or 'GRAB', 'ROTATE', 'SCALE'
         self._anchor = None          # plane point where G/R/S or a drag began
-        self._shown = self._warp.V
+        self._pin_drag = None        # index of the pin whose target is being dragged
         self._eid, self._key_frame = e.id, key.frame
+        try:
+            self._preview = WarpPreview(model, e.id, s)
+        except TransientError:
+            self._preview = None
+        # the pins' sources as lattice points of key s (drawn where the warp carries them)
+        self._pin_rows = None
+        if len(self._pins):
+            emb = e.lattice.embed_deformed(self._pins[:, :2], e.keys[s].V)
+            self._pin_rows = (e.lattice.cell_corners[emb.cell], bilinear_weights(emb.uv))
         global preview
         preview = {"object": obj.name, "layer": name, "plane": self._plane, "lattice": e.lattice,
-                   "V": self._shown, "color": e.color, "pins": [], "mode": self._mode}
+                   "V": self._warp.V, "color": e.color, "pins": [], "mode": self._mode,
+                   "strokes": [], "user_pins": (np.zeros((0, 2)), np.zeros((0, 2)))}
+        self._show(context, self._warp.V)
         self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
         viewport_draw.claim_lattice(self.bl_idname, obj.name, name)
         context.window_manager.modal_handler_add(self)
@@ -156,20 +310,38 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
 
     def _status(self, context):
         if context.workspace is not None:
+            step = "click confirms the step" if self._mode != 'WARP' else "drag points or pin targets"
             context.workspace.status_text_set(
-                f"Warp Lattice ({self._mode.title()}): drag points, G/R/S grab/rotate/scale, "
-                "Enter/click confirm, Esc/right-click cancel")
+                f"Warp Lattice ({self._mode.title()}{', gliding' if self.glide else ''}): {step}, "
+                "G/R/S grab/rotate/scale, Enter confirm, Esc/right-click cancel")
         if context.area is not None:
             context.area.tag_redraw()
 
     def _show(self, context, V):
+        """Show corners ``V`` (K, 2) and what they carry (never raises)."""
         self._shown = V
         if preview is not None:
             preview["V"] = V
             preview["pins"] = [p[2] for p in self._warp.pins]
             preview["mode"] = self._mode
+            strokes = []
+            if self._preview is not None:
+                try:
+                    d = self._preview.depth
+                    strokes.append((CARRIED_RGBA, self._preview.key_lines(V), d, 1.5))
+                    strokes += [(INBETWEEN_RGBA, pts, d, 1.0) for _, pts in self._preview.inbetween_lines(V)]
+                except TransientError:
+                    pass
+            preview["strokes"] = strokes
+            if self._pin_rows is not None:
+                idx, w = self._pin_rows
+                preview["user_pins"] = (np.einsum("pk,pkd->pd", w, np.asarray(V)[idx]), self._pins[:, 2:].copy())
         if context.area is not None:
             context.area.tag_redraw()
+
+    def _glided(self, V):
+        """``V`` after the gliding registration (itself without glide)."""
+        return V if self._glider is None else self._glide(V).V
 
     def _affine(self, point):
         """(offset, angle, scale) of the running G/R/S from the anchor to ``point``."""
@@ -184,11 +356,41 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
         s = float(np.hypot(*(p - c)) / ra) if ra > 1e-12 else 1.0
         return (0.0, 0.0), 0.0, (max(s, 1e-6),) * 2
 
+    def _after_step(self):
+        if self._glider is not None:
+            self._warp.set_corners(self._glided(self._warp.V))
+
     def _commit_affine(self, point):
         offset, angle, scale = self._affine(point)
-        step = self.steps.add()
-        step.kind, step.offset, step.angle, step.scale = 'AFFINE', offset, angle, scale
+        st = self.steps.add()
+        st.kind, st.offset, st.angle, st.scale = 'AFFINE', offset, angle, scale
         self._warp.apply_affine(offset, angle, scale)
+        self._after_step()
+
+    def _record_drag(self, point):
+        st = self.steps.add()
+        st.kind = 'DRAG'
+        st.source = tuple(self._anchor)
+        st.target = tuple(point)
+        self._warp.end_drag(point)
+        self._after_step()
+
+    def _record_pin(self, point):
+        st = self.steps.add()
+        st.kind, st.pin, st.target = 'PIN', self._pin_drag, tuple(point)
+        self._pins[self._pin_drag, 2:] = point
+        self._pin_drag = None
+        if self._glider is not None:
+            self._glide = self._glider(self._pins)
+        self._after_step()
+
+    def _pick_pin(self, point):
+        """Index of the pin whose target is under ``point``, or None."""
+        if not len(self._pins):
+            return None
+        d = np.hypot(*(self._pins[:, 2:] - point).T)
+        j = int(np.argmin(d))
+        return j if d[j] <= PIN_PICK * self._warp.lattice.cell_size else None
 
     def _finish(self, context, cancelled):
         global preview
@@ -201,11 +403,19 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             context.workspace.status_text_set(None)
         if context.area is not None:
             context.area.tag_redraw()
-        if cancelled:
-            return {'CANCELLED'}
-        if not len(self.steps):
+        if cancelled or not len(self.steps):
             return {'CANCELLED'}
         return self.execute(context)
+
+    def _commit_pending(self, point):
+        """Record what is in progress at ``point`` (Enter confirms it with the tool)."""
+        if self._mode != 'WARP':
+            self._commit_affine(point)
+            self._mode = 'WARP'
+        if self._warp.dragging:
+            self._record_drag(point)
+        if self._pin_drag is not None:
+            self._record_pin(point)
 
     def modal(self, context, event):
         if event.type in {'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'}:
@@ -214,13 +424,25 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             self._warp.cancel_drag()
             return self._finish(context, cancelled=True)
         point = mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+        try:
+            return self._event(context, event, point)
+        except TransientError as err:
+            # a step the engine refuses (e.g. five pins in one cell) is dropped, the tool goes on
+            self._warp.cancel_drag()
+            self._pin_drag = None
+            self.report({'WARNING'}, str(err))
+            self._show(context, self._warp.V)
+            return {'RUNNING_MODAL'}
+
+    def _event(self, context, event, point):
         if event.type in {'RET', 'NUMPAD_ENTER', 'SPACE'} and event.value == 'PRESS':
-            if self._mode != 'WARP' and point is not None:
-                self._commit_affine(point)
-            if self._warp.dragging and point is not None:
-                self._record_drag(point)
+            if point is not None:
+                self._commit_pending(point)
+            else:
+                self._warp.cancel_drag()
             return self._finish(context, cancelled=False)
-        if event.type in {'G', 'R', 'S'} and event.value == 'PRESS' and not self._warp.dragging:
+        busy = self._warp.dragging or self._pin_drag is not None
+        if event.type in {'G', 'R', 'S'} and event.value == 'PRESS' and not busy:
             if point is not None:
                 self._mode = {'G': 'GRAB', 'R': 'ROTATE', 'S': 'SCALE'}[event.type]
                 self._anchor = point
@@ -228,37 +450,45 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             return {'RUNNING_MODAL'}
         if event.type == 'LEFTMOUSE':
             if event.value == 'PRESS' and self._mode != 'WARP':
+                # confirms this G/R/S step only; the tool goes on warping
                 if point is not None:
                     self._commit_affine(point)
-                return self._finish(context, cancelled=False)
-            if event.value == 'PRESS' and point is not None:
-                try:
-                    if not self._warp.begin_drag(point):
-                        self.report({'WARNING'}, "Click inside the lattice to drag it")
-                    self._anchor = point
-                except TransientError as err:
-                    self.report({'WARNING'}, str(err))
+                self._mode = 'WARP'
+                self._show(context, self._warp.V)
+                self._status(context)
                 return {'RUNNING_MODAL'}
-            if event.value == 'RELEASE' and self._warp.dragging:
-                if point is not None:
-                    self._record_drag(point)
-                else:
+            if event.value == 'PRESS' and point is not None and not busy:
+                pin = self._pick_pin(point)
+                if pin is not None:
+                    self._pin_drag = pin
+                elif not self._warp.begin_drag(point):
+                    self.report({'WARNING'}, "Click inside the lattice to drag it")
+                self._anchor = point
+                return {'RUNNING_MODAL'}
+            if event.value == 'RELEASE' and (self._warp.dragging or self._pin_drag is not None):
+                if point is None:
                     self._warp.cancel_drag()
+                    self._pin_drag = None
+                elif self._pin_drag is not None:
+                    self._record_pin(point)
+                else:
+                    self._record_drag(point)
                 self._show(context, self._warp.V)
                 return {'RUNNING_MODAL'}
         if event.type == 'MOUSEMOVE' and point is not None:
-            try:
-                if self._warp.dragging:
-                    self._show(context, self._warp.drag_to(point))
-                elif self._mode != 'WARP':
-                    self._show(context, self._warp.affine(*self._affine(point)))
-            except TransientError as err:
-                self.report({'WARNING'}, str(err))
+            if self._warp.dragging:
+                self._show(context, self._glided(self._warp.drag_to(point)))
+            elif self._pin_drag is not None:
+                self._pins_shown(point)
+                self._show(context, self._warp.V)
+            elif self._mode != 'WARP':
+                self._show(context, self._glided(self._warp.affine(*self._affine(point))))
         return {'RUNNING_MODAL'}
 
-    def _record_drag(self, point):
-        step = self.steps.add()
-        step.kind = 'DRAG'
-        step.source = tuple(self._anchor)
-        step.target = tuple(point)
-        self._warp.end_drag(point)
+    def _pins_shown(self, point):
+        """While a pin's target is dragged the preview shows it at ``point`` (recorded on release)."""
+        if preview is not None and self._pin_rows is not None:
+            src, tgt = preview["user_pins"]
+            tgt = tgt.copy()
+            tgt[self._pin_drag] = point
+            preview["user_pins"] = (src, tgt)

@@ -210,6 +210,23 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
         op.rigidity = settings.rigidity
         op.prealign = settings.prealign
         op.copy = settings.copy
+        # gliding warp: the registration re-runs after every warp step (§4.2 plastic start)
+        op = layout.operator("transient.warp_lattice", text="Glide (Warp + Register)", icon='MOD_LATTICE')
+        op.glide = True
+        op.use_selection = settings.use_selection
+        op.rigidity = settings.rigidity
+        # pins of the active embedding's segment (honoured by Register and gliding)
+        _, _, e, s = _active(context)
+        pins = e.segments[s].pins if e is not None else ()
+        box = layout.box()
+        row = box.row()
+        row.label(text=f"Pins ({len(pins)})", icon='PINNED')
+        row.operator("transient.add_pin", text="", icon='ADD')
+        row.operator("transient.clear_pins", text="", icon='X')
+        for i, (sx, sy, tx, ty) in enumerate(pins):
+            row = box.row(align=True)
+            row.label(text=f"{i}: ({sx:.3g}, {sy:.3g}) -> ({tx:.3g}, {ty:.3g})")
+            row.operator("transient.remove_pin", text="", icon='REMOVE').index = i
 
 
 def _active(context):

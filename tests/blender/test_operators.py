@@ -43,7 +43,7 @@ LAYER = "Lines"
 OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "shift", "warp_lattice", "trace",
              "split_interval", "remove_interval", "move_boundary", "set_spacing", "set_tick",
              "set_fade", "add_constraint", "remove_constraint", "set_preview", "bake",
-             "clear_bake", "sync_dopesheet", "remove_animation")
+             "clear_bake", "sync_dopesheet", "remove_animation", "add_pin", "remove_pin", "clear_pins")
 
 
 # -- scene ------------------------------------------------------------------------
@@ -302,8 +302,8 @@ def test_shift_bad_input(gp):
 def step(kind='DRAG', source=(0.0, 0.0), target=(0.0, 0.0), offset=(0.0, 0.0), angle=0.0,
          scale=(1.0, 1.0)):
     """A warp step for ``bpy.ops.transient.warp_lattice(steps=[...])`` (RNA wants every field)."""
-    return {"name": "", "kind": kind, "source": tuple(source), "target": tuple(target),
-            "offset": tuple(offset), "angle": angle, "scale": tuple(scale)}
+    return warp_module.step(kind, source=tuple(source), target=tuple(target), offset=tuple(offset),
+                            angle=angle, scale=tuple(scale))
 
 
 def test_warp_lattice_steps(gp):
@@ -330,7 +330,7 @@ def test_warp_lattice_bad_input(gp):
     expect_error(bpy.ops.transient.warp_lattice, "finite",
                  steps=[step(source=(0.0, float("nan")))])
     # invoked outside a 3D viewport
-    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps())
+    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps(), **WARP_DEFAULTS)
     assert op.invoke(bpy.context, None) == {'CANCELLED'}
     assert "3D viewport" in op.reports[-1][1]
 
@@ -456,10 +456,14 @@ class FakeOperator:
         return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
 
 
+#: The warp operator's other properties, as a fresh operator holds them.
+WARP_DEFAULTS = {"glide": False, "use_selection": True, "rigidity": 10}
+
+
 class FakeSteps(list):
     def add(self):
         item = SimpleNamespace(kind='DRAG', source=(0.0, 0.0), target=(0.0, 0.0), offset=(0.0, 0.0),
-                               angle=0.0, scale=(1.0, 1.0))
+                               angle=0.0, scale=(1.0, 1.0), pin=0)
         self.append(item)
         return item
 
@@ -493,7 +497,7 @@ def test_warp_lattice_modal_drag_then_grab(modal_context):
     e = model().embeddings[0]
     V = e.keys[-1].V.copy()
     c = V.mean(axis=0)
-    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps())
+    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps(), **WARP_DEFAULTS)
     assert op.invoke(modal_context, _event('NONE')) == {'RUNNING_MODAL'}
     assert warp_module.preview is not None and warp_module.preview["layer"] == LAYER
     for ev in (_event('LEFTMOUSE', 'PRESS', c), _event('MOUSEMOVE', 'NOTHING', c + (0.1, 0.0)),
@@ -515,7 +519,7 @@ def test_warp_lattice_modal_drag_then_grab(modal_context):
 def test_warp_lattice_modal_cancel_restores(modal_context):
     before = file_state()
     c = model().embeddings[0].keys[-1].V.mean(axis=0)
-    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps())
+    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps(), **WARP_DEFAULTS)
     op.invoke(modal_context, _event('NONE'))
     op.modal(modal_context, _event('LEFTMOUSE', 'PRESS', c))
     op.modal(modal_context, _event('LEFTMOUSE', 'RELEASE', c + (0.3, 0.0)))
@@ -525,7 +529,7 @@ def test_warp_lattice_modal_cancel_restores(modal_context):
     assert warp_module.preview is None
     assert file_state() == before
     # a click outside the lattice starts no drag, and says so
-    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps())
+    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps(), **WARP_DEFAULTS)
     op.invoke(modal_context, _event('NONE'))
     op.modal(modal_context, _event('LEFTMOUSE', 'PRESS', (40.0, 40.0)))
     assert op.reports and "inside the lattice" in op.reports[-1][1]
@@ -687,6 +691,10 @@ def _setup_new_key():
     dio.write_drawing(layer.frames.new(19).drawing, drawings.rough_ball((1.5, 0.0), 0.4, seed=3))
 
 
+def _setup_pin():
+    bpy.ops.transient.add_pin(source=(0.5, 0.0), target=(1.4, 0.3))
+
+
 def _setup_split():
     bpy.ops.transient.split_interval(frame=7)
 
@@ -711,6 +719,9 @@ UNDO_CASES = [
     ("clear_bake", _setup_bake, {}),
     ("sync_dopesheet", _setup_new_key, {}),
     ("remove_animation", _setup_none, {}),
+    ("add_pin", _setup_none, {"source": (0.5, 0.0), "target": (1.4, 0.3)}),
+    ("remove_pin", _setup_pin, {"index": 0}),
+    ("clear_pins", _setup_pin, {}),
 ]
 
 
