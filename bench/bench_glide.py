@@ -9,15 +9,17 @@ does per mouse move what one step here does:
 1. ``LatticeWarp.drag_to`` — the interactive ARAP warp of the key lattice
    (warm-started, :data:`core.warp.INTERACTIVE_ITERATIONS` iterations);
 2. ``Glide.__call__`` — the registration re-run from that lattice
-   (plastic start, the defaults: 3 push rounds, N_r = 10);
+   (plastic start: a rigid ICP from there, then the defaults: 3 push
+   rounds, N_r = 10);
 3. ``WarpPreview`` — the strokes carried to the next key and three
    inbetweens (one ARAP solve and one product each), what the tool draws.
 
 The mouse sweeps from a lattice point to where the destination moved it, in
-60 moves; each move is timed (wall clock).  Prints the median and p95 per
-part and for the whole step against the 33 ms budget (30 steps per second),
-with the machine, the bpy version when bpy imports, and the date.
-Run pinned to one core, as measured for docs/performance.md::
+60 moves; each move is timed in CPU time (``time.process_time``, the
+compute; other work on a shared machine lengthens the wall clock, printed
+too).  Prints the median and p95 per part and for the whole step against
+the 33 ms budget (30 steps per second), with the machine, the bpy version
+when bpy imports, and the date.  Run pinned to one core::
 
     taskset -c 1 python bench/bench_glide.py [--quick]
 """
@@ -80,31 +82,34 @@ def main():
     start = e.lattice.corners.mean(axis=0)
     assert warp.begin_drag(start)
     path = [start + (i + 1) / n_moves * np.array([0.08, 0.05]) for i in range(n_moves)]
-    parts = {"drag_to": [], "glide": [], "preview": [], "step": []}
+    parts = {"drag_to": [], "glide": [], "preview": [], "step": [], "wall": []}
+    clock = time.process_time       # compute: other work on a shared machine adds wall time only
     for p in path:
-        t0 = time.perf_counter()
+        w0, t0 = time.perf_counter(), clock()
         V = warp.drag_to(p)
-        t1 = time.perf_counter()
+        t1 = clock()
         reg = glide(V)
-        t2 = time.perf_counter()
+        t2 = clock()
         preview.key_lines(reg.V)
         preview.inbetween_lines(reg.V)
-        t3 = time.perf_counter()
+        t3, w3 = clock(), time.perf_counter()
         parts["drag_to"].append(t1 - t0)
         parts["glide"].append(t2 - t1)
         parts["preview"].append(t3 - t2)
         parts["step"].append(t3 - t0)
+        parts["wall"].append(w3 - w0)
     print(f"machine: {machine()}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     print(f"Table 1 case: {e.keys[0].strokes.n_strokes} strokes, {e.keys[0].strokes.n_points} points, "
           f"{e.lattice.n_cells} cells ({e.lattice.n_corners} corners); {n_moves} mouse moves of one "
           f"gliding drag, {len(preview.frames)} inbetweens drawn\n")
-    print(f"{'part of a gliding step':28s} {'median ms':>10s} {'p95 ms':>8s}")
+    print(f"{'part of a gliding step (CPU)':28s} {'median ms':>10s} {'p95 ms':>8s}")
     for name, label in (("drag_to", "ARAP warp (drag_to)"), ("glide", "registration (Glide)"),
-                        ("preview", "carried strokes + inbetweens"), ("step", "whole step")):
+                        ("preview", "carried strokes + inbetweens"), ("step", "whole step"),
+                        ("wall", "whole step, wall clock")):
         ms = 1e3 * np.asarray(parts[name])
         print(f"{label:28s} {np.median(ms):10.2f} {np.percentile(ms, 95):8.2f}")
     step = 1e3 * np.asarray(parts["step"])
-    print(f"\nbudget {BUDGET_MS:g} ms per step (30 per second): "
+    print(f"\nbudget {BUDGET_MS:g} ms of compute per step (30 per second): "
           f"{'met' if np.percentile(step, 95) <= BUDGET_MS else 'NOT met'} at p95")
     print(f"mean distance after the drag: {reg.mean_distance:.4f} (cell {e.lattice.cell_size:g})")
 

@@ -790,6 +790,11 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
     return result
 
 
+#: The glide's pre-alignment: a rigid ICP from where the warp left the lattice
+#: only (no trial rotations: the artist's placement is the start, not a guess).
+GLIDE_PREALIGN_OPTIONS = {"n_trials": 0, "n_finalists": 1}
+
+
 class Glide:
     """Registration prepared once, re-run from a lattice being warped (§4.2, §6).
 
@@ -800,7 +805,11 @@ class Glide:
     the artist drags.  What does not change between steps is done here once:
     the source points' embedding in the rest lattice, the destination tree
     and the pins' embedding; each call is :func:`register_arrays` from
-    ``V_init`` with no pre-alignment (the artist's placement is the start).
+    ``V_init`` with a rigid ICP pre-alignment started only where the warp
+    left the lattice (:data:`GLIDE_PREALIGN_OPTIONS`: no trial rotations,
+    the artist's placement is the start; without it a local-only glide ends
+    ~1.8x farther from a turned destination than Register does, with it
+    the same).
 
     Parameters
     ----------
@@ -813,6 +822,9 @@ class Glide:
         ``(rest points, targets)`` as in :func:`register`.
     n_regularize, n_push, max_points_per_cell
         As in :func:`register`.
+    prealign : {'RIGID', 'NONE', 'SIMILARITY'}
+    prealign_options : dict, optional
+        Of :func:`prealignment`; default :data:`GLIDE_PREALIGN_OPTIONS`.
 
     Raises
     ------
@@ -832,7 +844,8 @@ class Glide:
     """
 
     def __init__(self, lattice, source_points, destination_points, pins=None, n_regularize=N_REGULARIZE,
-                 n_push=N_PUSH, max_points_per_cell=MAX_POINTS_PER_CELL):
+                 n_push=N_PUSH, max_points_per_cell=MAX_POINTS_PER_CELL, prealign="RIGID",
+                 prealign_options=None):
         src = _finite_points(source_points, "source points")
         if len(src) == 0:
             raise RegistrationError("the embedding has no stroke points to register; add strokes to it first")
@@ -856,12 +869,56 @@ class Glide:
                         "move them onto the embedding or add cells under them")
                 self.pins = Pins(np.asarray(emb.cell, np.int64), np.asarray(emb.uv, np.float64),
                                  np.array(targets))
-        self.options = {"n_regularize": int(n_regularize), "n_push": int(n_push),
-                        "max_points_per_cell": max_points_per_cell}
+        if prealign not in PREALIGN_MODES or prealign == "AUTO":
+            raise RegistrationError(f"a glide's prealign must be 'NONE', 'RIGID' or 'SIMILARITY', not {prealign!r}")
+        if int(n_regularize) < 0 or int(n_push) < 0:
+            raise RegistrationError("n_regularize and n_push must be 0 or more")
+        self.n_regularize, self.n_push = int(n_regularize), int(n_push)
+        self.prealign = prealign
+        self.prealign_options = dict(GLIDE_PREALIGN_OPTIONS if prealign_options is None else prealign_options)
+        # what register_arrays sets up per call, once (it depends on no lattice position)
+        cc, K = lattice.cell_corners, lattice.n_corners
+        cell, uv = np.asarray(self.source.cell, np.int64), np.asarray(self.source.uv, np.float64)
+        if max_points_per_cell is not None:
+            used = decimate_per_cell(cell, max_points_per_cell, len(cc))
+            cell, uv = cell[used], uv[used]
+        self._cell = cell
+        self._B = bilinear_operator(cc, cell, uv, K)
+        sub = strided(len(self.source.cell), PREALIGN_POINTS)
+        self._B_pre = bilinear_operator(cc, np.asarray(self.source.cell, np.int64)[sub],
+                                        np.asarray(self.source.uv, np.float64)[sub], K)
+        omega = None if self.pins is None else self.pins.cell_weights(len(cc))
+        self._average = _CornerAverage(cc, K, omega)
+        self._regularizer = Regularizer(lattice.corners, cc, omega) if self.n_regularize > 0 else None
 
     def __call__(self, V_init):
-        """The :class:`Registration` from the corners ``V_init`` (K, 2)."""
-        o = self.options
-        return register_arrays(self.lattice.cell_corners, self.lattice.corners, self.source.cell,
-                               self.source.uv, None, V_init, o["n_regularize"], "NONE", self.pins,
-                               self.tree, n_push=o["n_push"], max_points_per_cell=o["max_points_per_cell"])
+        """The registered corners from ``V_init`` (K, 2), as a :class:`Registration`.
+
+        The same result as :func:`register_arrays` with these inputs, its
+        per-call set-up done once in the constructor.
+        """
+        t_start = time.perf_counter()
+        cc = self.lattice.cell_corners
+        V = _finite_points(V_init, "starting lattice corners (V_init)")
+        if V.shape != self.lattice.corners.shape:
+            raise RegistrationError(f"V_init has shape {V.shape} but the lattice has "
+                                    f"{self.lattice.n_corners} corners")
+        matrix = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        if self.prealign != "NONE":
+            pin_pairs = None if self.pins is None else (self.pins.positions(V, cc), self.pins.targets)
+            matrix = prealignment(self._B_pre @ V, self.tree, self.prealign, pins=pin_pairs,
+                                  **self.prealign_options)
+            V = V @ matrix[:, :2].T + matrix[:, 2]
+        for _ in range(self.n_push):
+            V = push(V, cc, self._cell, self._B @ V, self.tree, pins=self.pins, average=self._average)
+            if self._regularizer is not None:
+                V = self._regularizer(V, self.n_regularize)
+        V_final = V
+        lattice, source, tree = self.lattice, self.source, self.tree
+
+        def measure():
+            B_all = bilinear_operator(cc, source.cell, source.uv, lattice.n_corners)
+            return mean_nearest_distance(B_all @ V_final, tree)
+
+        return Registration(V=V, prealign_matrix=matrix, timings={"total": time.perf_counter() - t_start},
+                            _measure=measure, prealign_mode=self.prealign)

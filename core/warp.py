@@ -356,6 +356,10 @@ class WarpPreview:
         self.key_frame = f1
         inner = np.round(np.linspace(f0, f1, int(n_inbetweens) + 2)[1:-1]).astype(int)
         self.frames = sorted({int(f) for f in inner if f0 < f < f1})
+        if self.frames:
+            # the ARAP factorization depends on the lattice only: cached on the
+            # embedding now, every edited copy below inherits it
+            e.interpolation(self.s)
 
     def lines(self, points):
         """(2M, 2) segment endpoints of the carried strokes at ``points`` (N, 2)."""
