@@ -790,6 +790,12 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
     return result
 
 
+#: Registrations a glide runs when a warp step is confirmed (:meth:`Glide.settle`),
+#: each from the last one's result: on the test ball the second round lowers the
+#: mean distance ~18% (0.0214 -> 0.0175; Register from the same start: 0.0203),
+#: a third ~3% more.  A mouse move runs one.
+GLIDE_SETTLE = 2
+
 #: The glide's pre-alignment: a rigid ICP from where the warp left the lattice
 #: only (no trial rotations: the artist's placement is the start, not a guess).
 GLIDE_PREALIGN_OPTIONS = {"n_trials": 0, "n_finalists": 1}
@@ -922,3 +928,11 @@ class Glide:
 
         return Registration(V=V, prealign_matrix=matrix, timings={"total": time.perf_counter() - t_start},
                             _measure=measure, prealign_mode=self.prealign)
+
+    def settle(self, V_init, rounds=GLIDE_SETTLE):
+        """(K, 2) corners after ``rounds`` registrations, each from the last one's result
+        (what a confirmed warp step stores)."""
+        V = V_init
+        for _ in range(int(rounds)):
+            V = self(V).V
+        return V

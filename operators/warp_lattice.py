@@ -145,7 +145,8 @@ def replay(warp, steps, glider=None, pins=None):
     steps : sequence of TRANSIENT_PG_warp_step (or objects with its fields)
     glider : callable, optional
         ``glider(pins) -> Glide``: when given, the registration re-runs from the
-        lattice after every step (the gliding warp) and honours ``pins``.
+        lattice after every step (the gliding warp, :meth:`~..core.registration.Glide.settle`)
+        and honours ``pins``.
     pins : (P, 4) ndarray, optional
         The segment's pins; 'PIN' steps move their targets in place.
     """
@@ -172,7 +173,7 @@ def replay(warp, steps, glider=None, pins=None):
                 raise utils.OperatorInputError(
                     f"warp step {i}: ({source[0]:.4g}, {source[1]:.4g}) is outside the lattice")
         if glide is not None:
-            warp.set_corners(glide(warp.V).V)
+            warp.set_corners(glide.settle(warp.V))
     return warp.V
 
 
@@ -358,7 +359,7 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
 
     def _after_step(self):
         if self._glider is not None:
-            self._warp.set_corners(self._glided(self._warp.V))
+            self._warp.set_corners(self._glide.settle(self._warp.V))
 
     def _commit_affine(self, point):
         offset, angle, scale = self._affine(point)
