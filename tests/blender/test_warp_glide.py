@@ -343,3 +343,79 @@ def test_drag_a_pin_target_in_the_warp_tool(ctx):
     pins = model().embeddings[0].segments[0].pins
     assert np.allclose(pins[0, 2:], np.float32(target + (0.1, 0.05)), atol=1e-6)
     assert np.allclose(pins[0, :2], np.float32(source))
+
+
+OFFSCREEN_SCRIPT = r"""
+import sys
+sys.path.insert(0, {tests!r})
+import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
+import bpy, gpu, mathutils, numpy as np
+import drawings
+import transient_embeddings as package
+from transient_embeddings.core.warp import WarpPreview
+from transient_embeddings.grease_pencil import drawing_io as dio, session
+from transient_embeddings.operators import warp_lattice as W
+from transient_embeddings import viewport_draw
+gpu.init()
+package.register()
+data = bpy.data.grease_pencils.new("GP")
+obj = bpy.data.objects.new("GP", data)
+bpy.context.scene.collection.objects.link(obj)
+bpy.context.view_layer.objects.active = obj
+layer = data.layers.new("Lines")
+data.layers.active = layer
+dio.write_drawing(layer.frames.new(1).drawing, drawings.rough_ball((0.0, 0.0), 0.5, seed=0))
+dio.write_drawing(layer.frames.new(13).drawing, drawings.rough_ball((1.0, 0.3), 0.5, seed=1))
+bpy.context.scene.frame_set(1)
+bpy.ops.transient.animate_layer()
+model = session.get_model(obj, "Lines")
+e = model.embeddings[0]
+pv = WarpPreview(model, e.id, 0)
+V = e.keys[1].V + (0.3, 0.0)
+src = e.keys[0].strokes.points[:1]
+W.preview = {{"object": "GP", "layer": "Lines", "plane": model.plane, "lattice": e.lattice, "V": V,
+              "color": (0.2, 0.2, 0.9), "pins": [], "mode": 'WARP',
+              "strokes": [(W.CARRIED_RGBA, pv.key_lines(V), pv.depth, 2.0)] +
+                         [(W.INBETWEEN_RGBA, p, pv.depth, 1.0) for _, p in pv.inbetween_lines(V)],
+              "user_pins": (src + (0.3, 0.0), src + (0.5, 0.2))}}
+lines, points = W.preview_geometry()
+allpts = np.concatenate([p for _, p, _ in lines])
+lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+s = 1.8 / max(hi[0] - lo[0], hi[2] - lo[2])
+M = mathutils.Matrix(((s, 0, 0, -s * (lo[0] + hi[0]) / 2), (0, 0, s, -s * (lo[2] + hi[2]) / 2),
+                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
+off = gpu.types.GPUOffScreen(128, 128)
+with off.bind():
+    fb = gpu.state.active_framebuffer_get()
+    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+        gpu.matrix.load_matrix(M)
+        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
+        viewport_draw.draw_geometry(lines, points, (128, 128))
+    px = np.array(fb.read_color(0, 0, 128, 128, 4, 0, 'FLOAT').to_list()).reshape(-1, 4)
+off.free()
+drawn = px[px[:, 3] > 0.05]
+orange = drawn[(drawn[:, 0] > 0.8) & (drawn[:, 1] > 0.35) & (drawn[:, 1] < 0.75) & (drawn[:, 2] < 0.3)]
+yellow = drawn[(drawn[:, 0] > 0.8) & (drawn[:, 1] > 0.8) & (drawn[:, 2] < 0.3)]
+blue = drawn[(drawn[:, 2] > 2 * drawn[:, 0])]
+print("PIXELS", len(drawn), len(orange), len(yellow), len(blue))
+"""
+
+
+def test_the_warp_preview_draws_into_an_offscreen_buffer(tmp_path):
+    """The carried strokes (orange), lattice (its colour) and a pin target (yellow)
+    through the real gpu path, in a subprocess (``gpu.init()``, bpy 5.3 only)."""
+    import os
+    import subprocess
+    import sys
+    if not hasattr(__import__("gpu"), "init"):
+        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless (bpy 5.0.1)")
+    script = tmp_path / "warp_offscreen.py"
+    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
+    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
+        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
+    assert run.returncode == 0, run.stderr[-2000:]
+    drawn, orange, yellow, blue = (int(x) for x in line[0].split()[1:])
+    assert drawn > 300 and orange > 50 and yellow > 0 and blue > 50
