@@ -257,7 +257,7 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
                     m.set_pins(e.id, e.keys[s].frame, pins)
                 if self.glide:
                     m.set_glided_key(e.id, e.keys[s].frame, V, destination)
-                else:
+                elif not np.array_equal(V, key.V):   # only pins moved: the key stays as it is
                     m.set_key_lattice(e.id, key.frame, V)
             session.edit_model(obj, name, fn)
         except TransientError as err:

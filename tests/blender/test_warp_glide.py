@@ -331,6 +331,7 @@ def test_drag_a_pin_target_in_the_warp_tool(ctx):
     source = ball_point()
     bpy.ops.transient.add_pin(source=source, target=source + MOVE)
     target = model().embeddings[0].segments[0].pins[0, 2:].copy()
+    key_strokes = model().embeddings[0].keys[1].strokes.points.copy()
     op = warp_op()
     op.invoke(ctx, _event('NONE'))
     src, tgt = warp_module.preview["user_pins"]
@@ -343,6 +344,7 @@ def test_drag_a_pin_target_in_the_warp_tool(ctx):
     pins = model().embeddings[0].segments[0].pins
     assert np.allclose(pins[0, 2:], np.float32(target + (0.1, 0.05)), atol=1e-6)
     assert np.allclose(pins[0, :2], np.float32(source))
+    assert np.array_equal(model().embeddings[0].keys[1].strokes.points, key_strokes)   # only the pin moved
 
 
 OFFSCREEN_SCRIPT = r"""
