@@ -237,3 +237,17 @@ def test_warp_preview_is_what_the_stored_warp_shows(case):
         want = stored.evaluate(f)     # one embedding, no end-key strokes: the forward strokes
         assert np.allclose(lines, want.points[want.segments()].reshape(-1, 2), atol=1e-9)
     assert storage.to_dict(model) == storage.to_dict(new_model(src))   # nothing stored
+
+
+def test_warp_preview_follows_constraints(case):
+    src, _ = case
+    model = new_model(src)
+    model.add_constraint(0, src.points[10])
+    e = model.embeddings[0]
+    preview = WarpPreview(model, e.id, 0)
+    V = e.keys[1].V + (0.1, -0.2)
+    stored = model.copy()
+    stored.set_key_lattice(e.id, 13, V)
+    for f, lines in preview.inbetween_lines(V):
+        want = stored.evaluate(f)
+        assert np.allclose(lines, want.points[want.segments()].reshape(-1, 2), atol=1e-9)
