@@ -11,9 +11,10 @@ engine (:class:`..core.warp.WarpPreview`): the lattice, the strokes carried
 to the next key, a few inbetweens and the segment's pins.
 
 Keys as in Blender's transform tools: press-drag-release drags a point (a
-press on a pin's target drags the target), G/R/S then a click confirms that
-step (back to warping), Enter confirms the whole tool, Esc or right-click
-cancels it (nothing is stored).
+press on a pin's target drags the target), P pins the lattice point under
+the mouse where it is (drag its target next), G/R/S then a click confirms
+that step (back to warping), Enter confirms the whole tool, Esc or
+right-click cancels it (nothing is stored).
 
 From a script, ``steps`` are dicts with every field of
 :class:`TRANSIENT_PG_warp_step` (Blender's conversion of a list of dicts
@@ -56,8 +57,9 @@ def step(kind='DRAG', **fields):
     """A complete step dict for ``bpy.ops.transient.warp_lattice(steps=[...])``.
 
     ``step('DRAG', source=(x, y), target=(x, y))``, ``step('AFFINE', offset=(dx, dy),
-    angle=a, scale=(sx, sy))``, ``step('PIN', pin=i, target=(x, y))``; the other
-    fields get their defaults.
+    angle=a, scale=(sx, sy))``, ``step('PIN', pin=i, target=(x, y))``,
+    ``step('ADD_PIN', source=(x, y), target=(x, y))``; the other fields get
+    their defaults.
     """
     unknown = set(fields) - set(STEP_DEFAULTS)
     if unknown:
@@ -126,7 +128,8 @@ class TRANSIENT_PG_warp_step(bpy.types.PropertyGroup):
 
     kind: EnumProperty(items=(('AFFINE', "Affine", "Move, turn and scale the lattice"),
                               ('DRAG', "Drag", "Drag a lattice point; earlier ones stay pinned"),
-                              ('PIN', "Pin", "Move the target of one of the segment's pins")),
+                              ('PIN', "Pin", "Move the target of one of the segment's pins"),
+                              ('ADD_PIN', "Add Pin", "Pin a point of the start key (source) to a target")),
                        name="Kind", default='DRAG')
     source: FloatVectorProperty(name="Source", size=2, description="Dragged point (drawing plane)")
     target: FloatVectorProperty(name="Target", size=2, description="Where it was left")
@@ -139,6 +142,9 @@ class TRANSIENT_PG_warp_step(bpy.types.PropertyGroup):
 def replay(warp, steps, glider=None, pins=None):
     """Apply recorded steps to a :class:`LatticeWarp`; returns the final corners.
 
+    'PIN' steps move pin ``pin``'s target to ``target``; 'ADD_PIN' steps add
+    a pin from ``source`` (the start key's space) to ``target``.
+
     Parameters
     ----------
     warp : LatticeWarp
@@ -147,11 +153,12 @@ def replay(warp, steps, glider=None, pins=None):
         ``glider(pins) -> Glide``: when given, the registration re-runs from the
         lattice after every step (the gliding warp, :meth:`~..core.registration.Glide.settle`)
         and honours ``pins``.
-    pins : (P, 4) ndarray, optional
-        The segment's pins; 'PIN' steps move their targets in place.
+    pins : list, optional
+        The segment's pins as rows ``[sx, sy, tx, ty]``; the pin steps edit
+        it in place.
     """
-    pins = np.zeros((0, 4)) if pins is None else pins
-    glide = glider(pins) if glider is not None else None
+    pins = [] if pins is None else pins
+    glide = glider(_pin_array(pins)) if glider is not None else None
     for i, st in enumerate(steps):
         size = utils.drawing_size(warp.V)
         if st.kind == 'AFFINE':
@@ -164,9 +171,14 @@ def replay(warp, steps, glider=None, pins=None):
             if not 0 <= st.pin < len(pins):
                 raise utils.OperatorInputError(f"warp step {i}: there is no pin {st.pin} "
                                                f"(the segment has {len(pins)})")
-            pins[st.pin, 2:] = utils.plane_vector(st.target, "a pin target", size)
+            pins[st.pin][2:] = utils.plane_vector(st.target, "a pin target", size)
             if glider is not None:
-                glide = glider(pins)
+                glide = glider(_pin_array(pins))
+        elif st.kind == 'ADD_PIN':
+            pins.append(list(utils.plane_vector(st.source, "a pin source", size))
+                        + list(utils.plane_vector(st.target, "a pin target", size)))
+            if glider is not None:
+                glide = glider(_pin_array(pins))
         else:
             source = utils.finite_vector(st.source, "a warp point")
             if not warp.drag(source, utils.plane_vector(st.target, "a warp target", size)):
@@ -175,6 +187,10 @@ def replay(warp, steps, glider=None, pins=None):
         if glide is not None:
             warp.set_corners(glide.settle(warp.V))
     return warp.V
+
+
+def _pin_array(pins):
+    return np.array(pins, dtype=np.float64).reshape(-1, 4)
 
 
 def mouse_to_plane(context, event, obj, layer, plane):
@@ -246,15 +262,15 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             key = e.keys[s + 1]
             if not len(self.steps):
                 raise utils.OperatorInputError("nothing to warp: no step was recorded")
-            pins = np.array(e.segments[s].pins)
+            pins = e.segments[s].pins.tolist()
             destination = self._destination(obj, name, key.frame) if self.glide else None
             glider = self._make_glider(model, e, s, destination) if self.glide else None
             V = replay(LatticeWarp(e.lattice, key.V), self.steps, glider, pins)
-            moved_pins = any(st.kind == 'PIN' for st in self.steps)
+            moved_pins = any(st.kind in ('PIN', 'ADD_PIN') for st in self.steps)
 
             def fn(m):
                 if moved_pins:
-                    m.set_pins(e.id, e.keys[s].frame, pins)
+                    m.set_pins(e.id, e.keys[s].frame, _pin_array(pins))
                 if self.glide:
                     m.set_glided_key(e.id, e.keys[s].frame, V, destination)
                 elif not np.array_equal(V, key.V):   # only pins moved: the key stays as it is
@@ -293,11 +309,8 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             self._preview = WarpPreview(model, e.id, s)
         except TransientError:
             self._preview = None
-        # the pins' sources as lattice points of key s (drawn where the warp carries them)
-        self._pin_rows = None
-        if len(self._pins):
-            emb = e.lattice.embed_deformed(self._pins[:, :2], e.keys[s].V)
-            self._pin_rows = (e.lattice.cell_corners[emb.cell], bilinear_weights(emb.uv))
+        self._start_V = e.keys[s].V
+        self._embed_pins()
         global preview
         preview = {"object": obj.name, "layer": name, "plane": self._plane, "lattice": e.lattice,
                    "V": self._warp.V, "color": e.color, "pins": [], "mode": self._mode,
@@ -309,9 +322,34 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
         self._status(context)
         return {'RUNNING_MODAL'}
 
+    def _embed_pins(self):
+        """The pins' sources as lattice points of key s (drawn where the warp carries them)."""
+        self._pin_rows = None
+        if len(self._pins):
+            lat = self._warp.lattice
+            emb = lat.embed_deformed(self._pins[:, :2], self._start_V)
+            self._pin_rows = (lat.cell_corners[emb.cell], bilinear_weights(emb.uv))
+
+    def _add_pin(self, point):
+        """Pin the lattice point under ``point`` (P): its source in the start key, the target here."""
+        hit = self._warp.locate(point)
+        if hit is None:
+            self.report({'WARNING'}, "Press P inside the lattice to pin a point")
+            return
+        cell, uv = hit
+        lat = self._warp.lattice
+        source = bilinear_weights(uv[None])[0] @ self._start_V[lat.cell_corners[cell]]
+        st = self.steps.add()
+        st.kind, st.source, st.target = 'ADD_PIN', tuple(source), tuple(point)
+        self._pins = np.concatenate([self._pins, [[*source, *point]]])
+        self._embed_pins()
+        if self._glider is not None:
+            self._glide = self._glider(self._pins)
+        self._after_step()
+
     def _status(self, context):
         if context.workspace is not None:
-            step = "click confirms the step" if self._mode != 'WARP' else "drag points or pin targets"
+            step = "click confirms the step" if self._mode != 'WARP' else "drag points or pin targets, P pins"
             context.workspace.status_text_set(
                 f"Warp Lattice ({self._mode.title()}{', gliding' if self.glide else ''}): {step}, "
                 "G/R/S grab/rotate/scale, Enter confirm, Esc/right-click cancel")
@@ -443,6 +481,11 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
                 self._warp.cancel_drag()
             return self._finish(context, cancelled=False)
         busy = self._warp.dragging or self._pin_drag is not None
+        if event.type == 'P' and event.value == 'PRESS' and not busy and self._mode == 'WARP':
+            if point is not None:
+                self._add_pin(point)
+                self._show(context, self._warp.V)
+            return {'RUNNING_MODAL'}
         if event.type in {'G', 'R', 'S'} and event.value == 'PRESS' and not busy:
             if point is not None:
                 self._mode = {'G': 'GRAB', 'R': 'ROTATE', 'S': 'SCALE'}[event.type]

@@ -421,3 +421,30 @@ def test_the_warp_preview_draws_into_an_offscreen_buffer(tmp_path):
     assert run.returncode == 0, run.stderr[-2000:]
     drawn, orange, yellow, blue = (int(x) for x in line[0].split()[1:])
     assert drawn > 300 and orange > 50 and yellow > 0 and blue > 50
+
+
+def test_p_pins_the_point_under_the_mouse_then_its_target_drags(ctx):
+    e = model().embeddings[0]
+    c = e.keys[1].V.mean(axis=0) + (0.02, 0.01)
+    op = warp_op()
+    op.invoke(ctx, _event('NONE'))
+    assert op.modal(ctx, _event('P', 'PRESS', (40.0, 40.0))) == {'RUNNING_MODAL'}   # outside: says so
+    assert not op.steps and "inside the lattice" in op.reports[-1][1]
+    assert op.modal(ctx, _event('P', 'PRESS', c)) == {'RUNNING_MODAL'}
+    assert [s.kind for s in op.steps] == ['ADD_PIN']
+    src, tgt = warp_module.preview["user_pins"]
+    assert np.allclose(src, [c]) and np.allclose(tgt, [c])     # pinned where it is
+    drag(op, ctx, c, c + (0.2, 0.1))
+    assert [s.kind for s in op.steps] == ['ADD_PIN', 'PIN']
+    assert op.modal(ctx, _event('RET', 'PRESS', c + (0.2, 0.1))) == {'FINISHED'}
+    e = model().embeddings[0]
+    (pin,) = e.segments[0].pins
+    at_next = e.lattice.apply(e.lattice.embed_deformed(pin[None, :2], e.keys[0].V), e.keys[1].V)[0]
+    assert np.allclose(at_next, c, atol=1e-6) and np.allclose(pin[2:], c + (0.2, 0.1), atol=1e-6)
+    # a script replays the same steps to the same pins
+    steps = [step(s.kind, source=tuple(s.source), target=tuple(s.target), pin=s.pin) for s in op.steps]
+    want = e.segments[0].pins.copy()
+    scenes.animated_balls()
+    bpy.context.scene.frame_set(7)
+    assert bpy.ops.transient.warp_lattice(steps=steps) == {'FINISHED'}
+    assert np.array_equal(model().embeddings[0].segments[0].pins, want)
