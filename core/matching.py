@@ -6,7 +6,11 @@ drawing (:func:`~.registration.register`); the next key's lattice becomes
 the registered one and each destination stroke goes to the one embedding
 whose registered lattice covers it best.  Shift-and-trace (§4.1): the
 strokes an embedding carries to its end key become a breakdown key (or the
-start of a new embedding) there.  :class:`Matching` holds these methods of
+start of a new embedding) there.  Gliding (:meth:`Matching.glide`): the
+registration prepared once and re-run from a lattice being warped.  Pins
+(``Segment.pins``, :meth:`Matching.add_pin` and the others): correspondences
+of a segment that its registration and gliding honour (§8.2, beyond the
+paper).  :class:`Matching` holds these methods of
 :class:`~.animation.LayerAnimation` (mixed into it); each runs as one
 transaction (``LayerAnimation._transaction``).
 """

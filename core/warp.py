@@ -17,7 +17,11 @@ tool in TVPaint Animation". This module is that tool's engine (SPEC F3):
 - :class:`LatticeWarp` — the state of one warp, TVPaint-like: dragging a
   point of the lattice pins it to the mouse, points dragged before stay
   pinned where they were left, the lattice follows as rigidly as possible
-  (one pin: a translation; two or more: it bends).
+  (one pin: a translation; two or more: it bends);
+- :class:`WarpPreview` — what the lattice being warped carries, drawn by
+  the tool while dragging: the strokes at the next key and a few
+  inbetweens (the gliding registration itself is
+  :class:`.registration.Glide`).
 
 ``transient.warp_lattice`` drives :class:`LatticeWarp` from mouse events
 and its ``execute`` replays the recorded steps, so the modal tool and a
