@@ -788,3 +788,151 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
     result.timings["embed"] = t_embed
     result.timings["total"] = time.perf_counter() - t_start
     return result
+
+
+#: Registrations a glide runs when a warp step is confirmed (:meth:`Glide.settle`),
+#: each from the last one's result: on the test ball the second round lowers the
+#: mean distance ~18% (0.0214 -> 0.0175; Register from the same start: 0.0203),
+#: a third ~3% more.  A mouse move runs one.
+GLIDE_SETTLE = 2
+
+#: The glide's pre-alignment: a rigid ICP from where the warp left the lattice
+#: only (no trial rotations: the artist's placement is the start, not a guess).
+GLIDE_PREALIGN_OPTIONS = {"n_trials": 0, "n_finalists": 1}
+
+
+class Glide:
+    """Registration prepared once, re-run from a lattice being warped (§4.2, §6).
+
+    The gliding warp (SPEC F3/F4): after every step of the interactive warp
+    the registration runs again from the current lattice — the paper's
+    plastic deformation, "the registration starts from the deformed
+    lattice" — so the carried strokes glide onto the next key drawing while
+    the artist drags.  What does not change between steps is done here once:
+    the source points' embedding in the rest lattice, the destination tree
+    and the pins' embedding; each call is :func:`register_arrays` from
+    ``V_init`` with a rigid ICP pre-alignment started only where the warp
+    left the lattice (:data:`GLIDE_PREALIGN_OPTIONS`: no trial rotations,
+    the artist's placement is the start; without it a local-only glide ends
+    ~1.8x farther from a turned destination than Register does, with it
+    the same).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    source_points : (N, 2) array_like of float
+        The embedding's stroke points in the rest lattice.
+    destination_points : (M, 2) array_like of float
+        The next key drawing, densified.
+    pins : tuple of ((P, 2), (P, 2)), optional
+        ``(rest points, targets)`` as in :func:`register`.
+    n_regularize, n_push, max_points_per_cell
+        As in :func:`register`.
+    prealign : {'RIGID', 'NONE', 'SIMILARITY'}
+    prealign_options : dict, optional
+        Of :func:`prealignment`; default :data:`GLIDE_PREALIGN_OPTIONS`.
+
+    Raises
+    ------
+    RegistrationError
+        As :func:`register` (empty or non-finite input, pins outside the lattice).
+
+    Examples
+    --------
+    >>> from transient_embeddings.core.lattice import Lattice
+    >>> from transient_embeddings.core.strokes import Strokes
+    >>> strokes = Strokes.from_polylines([[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)]])
+    >>> lattice = Lattice.from_strokes(strokes, 0.25)
+    >>> glide = Glide(lattice, strokes.resampled_points(0.125), strokes.resampled_points(0.125) + 0.05)
+    >>> V = glide(lattice.corners + 0.04).V   # one step from where the warp left the lattice
+    >>> bool(np.abs(V - (lattice.corners + 0.05)).max() < 0.01)
+    True
+    """
+
+    def __init__(self, lattice, source_points, destination_points, pins=None, n_regularize=N_REGULARIZE,
+                 n_push=N_PUSH, max_points_per_cell=MAX_POINTS_PER_CELL, prealign="RIGID",
+                 prealign_options=None):
+        src = _finite_points(source_points, "source points")
+        if len(src) == 0:
+            raise RegistrationError("the embedding has no stroke points to register; add strokes to it first")
+        dst = _finite_points(destination_points, "destination points")
+        if len(dst) == 0:
+            raise RegistrationError("the destination has no stroke points: select destination strokes")
+        self.lattice = lattice
+        self.source = lattice.embed(src)
+        self.destination = dst
+        self.tree = destination_tree_for(dst)
+        self.pins = None
+        if pins is not None:
+            points, targets = (_finite_points(p, w) for p, w in zip(pins, ("pin points", "pin targets")))
+            if len(points) != len(targets):
+                raise RegistrationError(f"{len(points)} pin points but {len(targets)} pin targets")
+            if len(points):
+                emb = lattice.embed(points)
+                if np.any(emb.outside):
+                    raise RegistrationError(
+                        f"{int(np.count_nonzero(emb.outside))} pin(s) lie outside the lattice; "
+                        "move them onto the embedding or add cells under them")
+                self.pins = Pins(np.asarray(emb.cell, np.int64), np.asarray(emb.uv, np.float64),
+                                 np.array(targets))
+        if prealign not in PREALIGN_MODES or prealign == "AUTO":
+            raise RegistrationError(f"a glide's prealign must be 'NONE', 'RIGID' or 'SIMILARITY', not {prealign!r}")
+        if int(n_regularize) < 0 or int(n_push) < 0:
+            raise RegistrationError("n_regularize and n_push must be 0 or more")
+        self.n_regularize, self.n_push = int(n_regularize), int(n_push)
+        self.prealign = prealign
+        self.prealign_options = dict(GLIDE_PREALIGN_OPTIONS if prealign_options is None else prealign_options)
+        # what register_arrays sets up per call, once (it depends on no lattice position)
+        cc, K = lattice.cell_corners, lattice.n_corners
+        cell, uv = np.asarray(self.source.cell, np.int64), np.asarray(self.source.uv, np.float64)
+        if max_points_per_cell is not None:
+            used = decimate_per_cell(cell, max_points_per_cell, len(cc))
+            cell, uv = cell[used], uv[used]
+        self._cell = cell
+        self._B = bilinear_operator(cc, cell, uv, K)
+        sub = strided(len(self.source.cell), PREALIGN_POINTS)
+        self._B_pre = bilinear_operator(cc, np.asarray(self.source.cell, np.int64)[sub],
+                                        np.asarray(self.source.uv, np.float64)[sub], K)
+        omega = None if self.pins is None else self.pins.cell_weights(len(cc))
+        self._average = _CornerAverage(cc, K, omega)
+        self._regularizer = Regularizer(lattice.corners, cc, omega) if self.n_regularize > 0 else None
+
+    def __call__(self, V_init):
+        """The registered corners from ``V_init`` (K, 2), as a :class:`Registration`.
+
+        The same result as :func:`register_arrays` with these inputs, its
+        per-call set-up done once in the constructor.
+        """
+        t_start = time.perf_counter()
+        cc = self.lattice.cell_corners
+        V = _finite_points(V_init, "starting lattice corners (V_init)")
+        if V.shape != self.lattice.corners.shape:
+            raise RegistrationError(f"V_init has shape {V.shape} but the lattice has "
+                                    f"{self.lattice.n_corners} corners")
+        matrix = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        if self.prealign != "NONE":
+            pin_pairs = None if self.pins is None else (self.pins.positions(V, cc), self.pins.targets)
+            matrix = prealignment(self._B_pre @ V, self.tree, self.prealign, pins=pin_pairs,
+                                  **self.prealign_options)
+            V = V @ matrix[:, :2].T + matrix[:, 2]
+        for _ in range(self.n_push):
+            V = push(V, cc, self._cell, self._B @ V, self.tree, pins=self.pins, average=self._average)
+            if self._regularizer is not None:
+                V = self._regularizer(V, self.n_regularize)
+        V_final = V
+        lattice, source, tree = self.lattice, self.source, self.tree
+
+        def measure():
+            B_all = bilinear_operator(cc, source.cell, source.uv, lattice.n_corners)
+            return mean_nearest_distance(B_all @ V_final, tree)
+
+        return Registration(V=V, prealign_matrix=matrix, timings={"total": time.perf_counter() - t_start},
+                            _measure=measure, prealign_mode=self.prealign)
+
+    def settle(self, V_init, rounds=GLIDE_SETTLE):
+        """(K, 2) corners after ``rounds`` registrations, each from the last one's result
+        (what a confirmed warp step stores)."""
+        V = V_init
+        for _ in range(int(rounds)):
+            V = self(V).V
+        return V

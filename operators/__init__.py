@@ -39,6 +39,7 @@ from .sketch_trajectory import TRANSIENT_OT_sketch_trajectory
 from .chain_constraint import TRANSIENT_OT_chain_constraint
 from .reset_trajectory import TRANSIENT_OT_reset_trajectory
 from .move_constraint import TRANSIENT_OT_move_constraint
+from .pins import TRANSIENT_OT_add_pin, TRANSIENT_OT_clear_pins, TRANSIENT_OT_remove_pin
 
 classes = (
     TRANSIENT_PG_warp_step,
@@ -72,6 +73,9 @@ classes = (
     TRANSIENT_OT_chain_constraint,
     TRANSIENT_OT_reset_trajectory,
     TRANSIENT_OT_move_constraint,
+    TRANSIENT_OT_add_pin,
+    TRANSIENT_OT_remove_pin,
+    TRANSIENT_OT_clear_pins,
 )
 
 
