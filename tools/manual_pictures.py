@@ -31,6 +31,52 @@ SCALE = 2        # rendered and drawn at twice the size, then averaged down (ant
 BACKGROUND = 0.85
 
 
+class StandIn:
+    """Stands in for an operator instance so its ``invoke``/``modal`` run headless
+    (unknown attributes resolve to the operator class's functions bound to it),
+    as the Blender tests drive the modal tools."""
+
+    def __init__(self, cls, **props):
+        import types
+        self._cls, self._types, self.reports = cls, types, []
+        self._set = set(props)
+        for k, v in props.items():
+            setattr(self, k, v)
+        from types import SimpleNamespace
+        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
+
+    def report(self, kind, message):
+        self.reports.append((set(kind), message))
+
+    def __getattr__(self, name):
+        attr = getattr(self._cls, name)
+        return self._types.MethodType(attr, self) if isinstance(attr, self._types.FunctionType) else attr
+
+
+class Steps(list):
+    """A stand-in for an operator's CollectionProperty of steps."""
+
+    def __init__(self, defaults):
+        super().__init__()
+        self._defaults = defaults
+
+    def add(self):
+        from types import SimpleNamespace
+        item = SimpleNamespace(**self._defaults)
+        self.append(item)
+        return item
+
+    def clear(self):
+        del self[:]
+
+
+def event(kind, value='PRESS', at=(0.0, 0.0)):
+    """A synthetic event whose mouse points at drawing-plane coordinates ``at``."""
+    from types import SimpleNamespace
+    return SimpleNamespace(type=kind, value=value, x=float(at[0]), y=float(at[1]),
+                           shift=False, ctrl=False, alt=False)
+
+
 class Pictures:
     """Builds the scenes, renders them and draws the overlay over the render."""
 
@@ -102,11 +148,13 @@ class Pictures:
         px = px.reshape(h, w, 4)[::-1]
         return px[..., :3] * px[..., 3:] + BACKGROUND * (1.0 - px[..., 3:])
 
-    def overlay_rgba(self, camera, w, h):
-        """(h, w, 4) float premultiplied RGBA of the overlay seen by ``camera``."""
+    def overlay_rgba(self, camera, w, h, extra=None):
+        """(h, w, 4) float premultiplied RGBA of the overlay (and ``extra`` on top) seen by ``camera``."""
         import gpu
         np, bpy = self.np, self.bpy
         lines, points = self.overlay.geometry(bpy.context)
+        if extra is not None:
+            lines, points = lines + list(extra[0]), points + list(extra[1])
         depsgraph = bpy.context.evaluated_depsgraph_get()
         proj = camera.calc_matrix_camera(depsgraph, x=w, y=h)
         view = camera.matrix_world.inverted()
@@ -124,8 +172,38 @@ class Pictures:
         off.free()
         return px.reshape(h, w, 4)[::-1]
 
-    def picture(self, name, title, frame, switches, center, width, active=None, settings=None):
-        """Render ``frame``, draw the overlay with ``switches`` on, write ``name``.png."""
+    def run_modal(self, cls, events, **props):
+        """Invoke modal operator ``cls`` and feed it ``events`` (the mouse points straight
+        at plane coordinates); returns (the stand-in, its module) with the tool still
+        running, its own drawing in the module's ``preview``. :meth:`end_modal` cancels it."""
+        import importlib
+        from types import SimpleNamespace
+        warp = importlib.import_module("transient_embeddings.operators.warp_lattice")
+        module = importlib.import_module(cls.__module__)
+        self._saved_mouse = warp.mouse_to_plane
+        warp.mouse_to_plane = lambda context, ev, *a: self.np.array([ev.x, ev.y])
+        obj = self.bpy.data.objects["GP"]
+        self._ctx = SimpleNamespace(
+            area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None), region_data=object(),
+            window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
+            scene=self.bpy.context.scene, object=obj, active_object=obj, region=None)
+        op = StandIn(cls, **props)
+        assert op.invoke(self._ctx, event('NONE')) == {'RUNNING_MODAL'}, op.reports
+        for ev in events:
+            assert op.modal(self._ctx, ev) in ({'RUNNING_MODAL'}, {'PASS_THROUGH'}), op.reports
+        return op, module
+
+    def end_modal(self, op):
+        """Cancel a tool started by :meth:`run_modal` (it restores what it changed)."""
+        import importlib
+        op.modal(self._ctx, event('ESC'))
+        warp = importlib.import_module("transient_embeddings.operators.warp_lattice")
+        warp.mouse_to_plane = self._saved_mouse
+
+    def picture(self, name, title, frame, switches, center, width, active=None, settings=None,
+                extra=None):
+        """Render ``frame``, draw the overlay with ``switches`` on (and ``extra``
+        (lines, points), a running tool's own drawing, over it), write ``name``.png."""
         np, bpy = self.np, self.bpy
         w, h = W * SCALE, H * SCALE
         demo.setup_render(bpy, w, h)
@@ -140,7 +218,7 @@ class Pictures:
         if active is not None:
             obj.transient_state.active_embedding_id = active
         bpy.context.view_layer.update()
-        rgba = self.overlay_rgba(cam, w, h)
+        rgba = self.overlay_rgba(cam, w, h, extra)
         # the overlay's alpha blend was done against a transparent target: colour is premultiplied
         img = rgba[..., :3] + base * (1.0 - rgba[..., 3:])
         img = img.reshape(H, SCALE, W, SCALE, 3).mean(axis=(1, 3))
@@ -182,6 +260,43 @@ class Pictures:
         self.picture("edit_spacing", "SPACING CHART: EASE IN, FRAME 5", 5,
                      ("show_spacing", "show_trajectories", "show_constraints", "show_lattice"),
                      (0.25, -0.12), 2.9, active=0)
+
+    def warp(self):
+        """Pose to pose by hand: the lattice grabbed onto the ball at 13 with gliding
+        registration, a pin, the carried strokes and the inbetweens drawn live."""
+        from transient_embeddings.operators import warp_lattice
+        self.new_scene({1: drawings.rough_ball((0.0, 0.0), 0.5, seed=0),
+                        13: drawings.rough_ball((1.3, -0.2), 0.45, squash=0.8, seed=1)})
+        self.bpy.context.scene.frame_set(1)
+        self.op("add_pin", source=(0.0, 0.5), target=(1.3, 0.16))
+        defaults = {k: v for k, v in warp_lattice.STEP_DEFAULTS.items() if k != "name"}
+        op, module = self.run_modal(
+            warp_lattice.TRANSIENT_OT_warp_lattice,
+            [event('G', 'PRESS', (0.0, 0.0)), event('MOUSEMOVE', 'NOTHING', (0.6, -0.1)),
+             event('MOUSEMOVE', 'NOTHING', (1.1, -0.2)), event('LEFTMOUSE', 'PRESS', (1.1, -0.2))],
+            steps=Steps(defaults), glide=True, use_selection=False, rigidity=10)
+        extra = module.preview_geometry()
+        self.picture("warp_lattice", "WARP LATTICE, GLIDING, A PIN", 13, ("show_lattice",),
+                     (0.65, -0.1), 3.0, active=0, extra=extra)
+        self.end_modal(op)
+
+    def pins(self):
+        """A fish registered pose to pose with its nose pinned a little lower at 13."""
+        first = drawings.rough_fish(seed=1)
+        second = drawings.restroke(drawings.rough_fish(seed=1, bend=0.15, offset=(0.35, 0.15), angle=0.12),
+                                   seed=3)
+        self.new_scene({1: first, 13: second})
+        np = self.np
+        nose0 = first.points[np.argmax(first.points[:, 0])]
+        nose1 = second.points[np.argmax(second.points[:, 0])] + (0.0, -0.12)
+        self.bpy.context.scene.frame_set(1)
+        self.op("add_pin", source=tuple(nose0), target=tuple(nose1))
+        self.op("register")
+        both = np.concatenate([first.points, second.points])
+        lo, hi = both.min(axis=0), both.max(axis=0)
+        self.picture("pins", "A PIN, REGISTERED: FRAME 7", 7,
+                     ("show_lattice", "show_pins", "show_onion"), tuple(0.5 * (lo + hi)),
+                     1.2 * float(hi[0] - lo[0]), active=0, settings={"onion_frames": 3})
 
     def follower(self):
         """The articulated arm of Fig. 13 (tools/arm.py): the forearm follows the
@@ -240,7 +355,7 @@ def main(argv):
     pkg, registered = demo.load_extension()
     try:
         p = Pictures(bpy, pkg, out)
-        for make in [getattr(p, n) for n in (only or ('pick', 'constraint', 'trajectory', 'spacing', 'follower'))]:
+        for make in [getattr(p, n) for n in (only or ('pick', 'constraint', 'trajectory', 'spacing', 'follower', 'warp', 'pins'))]:
             make()
     finally:
         if registered:

@@ -24,6 +24,8 @@ returns before reading the model, so a hidden overlay costs nothing.
   embeddings dashed;
 - followers tied to their leaders (Fig. 13): a line from each follower's
   constraint to its leader's point, and a mark in the leader's colour;
+- the active embedding's pins on the shown segment: each source where the
+  lattice carries it, joined to its target in the next key drawing;
 - the active embedding's spacing chart beside its lattice (§5.1, Fig. 11; the
   layout of :mod:`..spacing_chart`, which ``transient.edit_spacing`` draws too).
 
@@ -78,6 +80,10 @@ HANDLE_POINT_COLOR = (0.95, 0.95, 0.95, 1.0)
 TICK_COLOR = (0.05, 0.05, 0.05, 0.9)
 OUTLINE = (0.0, 0.0, 0.0, 0.9)
 INACTIVE_COLOR = (0.55, 0.55, 0.55, 0.9)
+#: Pins: the target's colour (as the warp tool draws it) and the point sizes (pixels).
+PIN_TARGET_COLOR = (1.0, 0.9, 0.1, 1.0)
+PIN_TARGET_SIZE = 9.0
+PIN_SOURCE_SIZE = 6.0
 #: Samples of a drawn trajectory curve, per Bézier segment.
 CURVE_SAMPLES = 48
 #: Tick half-length and dash length (in lattice cell sizes).
@@ -391,6 +397,36 @@ def follower_layer(scene, settings):
     return lines, points
 
 
+def pin_positions(e, s, V):
+    """((P, 2) sources carried to the lattice ``V`` of the shown frame, (P, 2) targets)
+    of segment ``s``'s pins (sources in key s's space, targets in the next key
+    drawing's; beyond the paper, §8.2)."""
+    pins = np.asarray(e.segments[s].pins, dtype=np.float64).reshape(-1, 4)
+    if not len(pins):
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    emb = e.lattice.embed_deformed(pins[:, :2], e.keys[s].V)
+    return e.lattice.apply(emb, V), pins[:, 2:]
+
+
+def pin_layer(scene, settings):
+    """The active embedding's pins on the shown segment: each source where the
+    lattice carries it now (white), joined to its target in the next key
+    drawing (yellow); at the next key they meet once registered. Left to the
+    warp tool while it draws this layer's lattice (and its pins) itself."""
+    act = scene.active()
+    if act is None or viewport_draw.lattice_claimed(scene.obj.name, scene.layer.name):
+        return [], []
+    e, s, V = act
+    src, tgt = pin_positions(e, s, V)
+    if not len(src):
+        return [], []
+    pairs = np.stack([src, tgt], axis=1).reshape(-1, 2)
+    lines = [(PIN_TARGET_COLOR, scene.world(pairs), HANDLE_WIDTH + 0.5)]
+    points = [(OUTLINE, scene.world(tgt), PIN_TARGET_SIZE + 3.0), (PIN_TARGET_COLOR, scene.world(tgt), PIN_TARGET_SIZE),
+              (OUTLINE, scene.world(src), PIN_SOURCE_SIZE + 3.0), (HANDLE_POINT_COLOR, scene.world(src), PIN_SOURCE_SIZE)]
+    return lines, points
+
+
 def spacing_layer(scene, settings):
     """The active embedding's spacing chart on the shown segment, beside its
     lattice (§5.1, Fig. 11): a bar key to key, a tick per frame at ``S(f)``,
@@ -412,6 +448,7 @@ LAYERS = (
     ("show_chains", chain_layer),
     ("show_trajectories", trajectory_layer),
     ("show_followers", follower_layer),
+    ("show_pins", pin_layer),
     ("show_constraints", constraint_layer),
 )
 

@@ -78,6 +78,9 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
                                           "(solid) and the chained ones of its neighbours (dashed)")
     show_followers: BoolProperty(name="Followers", default=True,
                                  description="Tie each follower's constraint to its leader's point")
+    show_pins: BoolProperty(name="Pins", default=True,
+                            description="Draw the active embedding's pins: each source where the lattice "
+                                        "carries it, joined to its target in the next key drawing")
     show_spacing: BoolProperty(name="Spacing Chart", default=False,
                                description="Draw the active embedding's spacing chart beside it "
                                            "(a tick per frame; Edit Spacing drags them)")

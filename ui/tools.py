@@ -17,22 +17,26 @@ import bpy
 #: Tool context modes (Grease Pencil v3 edit and draw modes, Blender 5.0 and later).
 MODES = ('EDIT_GREASE_PENCIL', 'PAINT_GREASE_PENCIL')
 
-#: (id suffix, label, operator bl_idname, icon, description), in toolbar order.
+#: (id suffix, label, operator bl_idname, icon, description, operator properties shown
+#: in the tool's header), in toolbar order. A click runs the operator with those
+#: properties as the tool holds them.
 TOOLS = (
     ("pick_embedding", "Pick Embedding", "transient.pick_embedding", "ops.generic.select",
      "Click an embedding's lattice to make it the active one; click again at the same "
-     "place to cycle through overlapping ones"),
+     "place to cycle through overlapping ones", ()),
     ("add_constraint", "Add Constraint", "transient.add_constraint", "ops.generic.cursor",
-     "Click to constrain a point of the active embedding: its trajectory becomes an "
-     "editable curve"),
+     "Click to constrain a point of the active embedding (at the 3D cursor): its trajectory "
+     "becomes an editable curve; with Follow it follows the embedding under it", ("follow",)),
     ("edit_trajectory", "Edit Trajectory", "transient.edit_trajectory", "ops.gpencil.primitive_curve",
-     "Drag the Bézier handles of the active constraint's trajectory; the inbetweens follow"),
+     "Drag the Bézier handles of the active constraint's trajectory; the inbetweens follow",
+     ("aligned",)),
     ("edit_spacing", "Edit Spacing", "transient.edit_spacing", "ops.sequencer.retime",
-     "Drag the ticks of the active embedding's spacing chart, drawn beside it"),
+     "Drag the ticks of the active embedding's spacing chart, drawn beside it", ("all_embeddings",)),
     ("warp_lattice", "Warp Lattice", "transient.warp_lattice", "ops.gpencil.edit_bend",
-     "Warp the active embedding's next key lattice: drag points, G/R/S, Enter confirms"),
+     "Warp the active embedding's next key lattice: drag points, G/R/S, Enter confirms; "
+     "with Glide the strokes glide onto the next key drawing", ("glide", "use_selection", "rigidity")),
     ("edit_cells", "Edit Cells", "transient.edit_cells", "ops.generic.select_paint",
-     "Paint lattice cells of the active embedding on or off"),
+     "Paint lattice cells of the active embedding on or off", ()),
 )
 
 #: Tool classes registered by :func:`register` (removed by :func:`unregister`).
@@ -45,9 +49,18 @@ def operator_exists(idname):
     return getattr(bpy.types, f"{category.upper()}_OT_{name}", None) is not None
 
 
-def tool_class(suffix, label, operator, icon, description, mode):
+def _settings_drawer(operator, names):
+    """The tool's ``draw_settings``: ``names`` of the operator's properties as the tool holds them."""
+    def draw_settings(context, layout, tool):
+        props = tool.operator_properties(operator)
+        for name in names:
+            layout.prop(props, name)
+    return staticmethod(draw_settings)
+
+
+def tool_class(suffix, label, operator, icon, description, settings, mode):
     """A ``WorkSpaceTool`` subclass for ``mode`` whose left click invokes ``operator``."""
-    return type(f"TRANSIENT_TL_{suffix}_{mode.lower()}", (bpy.types.WorkSpaceTool,), {
+    attrs = {
         "__doc__": description,
         "bl_space_type": 'VIEW_3D',
         "bl_context_mode": mode,
@@ -57,7 +70,10 @@ def tool_class(suffix, label, operator, icon, description, mode):
         "bl_icon": icon,
         "bl_widget": None,
         "bl_keymap": ((operator, {"type": 'LEFTMOUSE', "value": 'PRESS'}, None),),
-    })
+    }
+    if settings:
+        attrs["draw_settings"] = _settings_drawer(operator, settings)
+    return type(f"TRANSIENT_TL_{suffix}_{mode.lower()}", (bpy.types.WorkSpaceTool,), attrs)
 
 
 def register():

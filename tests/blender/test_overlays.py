@@ -112,8 +112,8 @@ def test_each_layer_has_its_own_switch(ball):
         only(switch)
         lines, points = frame_geometry(7)
         drawn[switch] = len(lines) + len(points)
-    assert all(drawn[s] > 0 for s in SWITCHES if s != "show_followers"), drawn
-    assert drawn["show_followers"] == 0          # no follower in this scene
+    assert all(drawn[s] > 0 for s in SWITCHES if s not in ("show_followers", "show_pins")), drawn
+    assert drawn["show_followers"] == drawn["show_pins"] == 0          # none in this scene
     only()
     assert frame_geometry(7) == ([], [])
 
@@ -279,6 +279,33 @@ def test_a_follower_is_tied_to_its_leader(ball):
     assert np.allclose(fp, lp, atol=1e-6)
 
 
+def test_pins_from_their_source_carried_to_their_target(ball):
+    from transient_embeddings import viewport_draw
+    only("show_pins")
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.add_pin(source=(0.0, -0.3), target=(1.3, -0.7)) == {'FINISHED'}
+    m = model()
+    e = m.embedding(0)
+    assert e.segments[0].pins.shape == (1, 4)
+    for frame in (1, 7):
+        lines, points = frame_geometry(frame)
+        (pair,), (_, tgt), (_, src) = lines, points[:2], points[2:]
+        V, _ = m.lattice_at(e, 0, frame)
+        carried = e.lattice.apply(e.lattice.embed_deformed(np.array([[0.0, -0.3]]), e.keys[0].V), V)
+        assert np.allclose(to_plane(src[1]), carried, atol=1e-6)
+        assert np.allclose(to_plane(tgt[1]), [[1.3, -0.7]], atol=1e-6) and tgt[0] == overlay.PIN_TARGET_COLOR
+        assert np.allclose(to_plane(pair[1]), [carried[0], (1.3, -0.7)], atol=1e-6)
+    assert np.allclose(to_plane(src[1]), carried) and not np.allclose(carried, [[0.0, -0.3]])
+    # the warp tool draws them (and the lattice) itself while it runs
+    viewport_draw.claim_lattice("test", gp().name, LAYER)
+    try:
+        assert frame_geometry(7) == ([], [])
+    finally:
+        viewport_draw.release_lattice("test")
+    # embedding 1's segment has none
+    assert frame_geometry(15, active_id=1) == ([], [])
+
+
 def test_dashes():
     poly = np.array([[0.0, 0.0], [1.0, 0.0]])
     d = overlay.dashes(poly, 0.2).reshape(-1, 2, 2)
@@ -304,9 +331,25 @@ def test_tools_are_in_the_grease_pencil_toolbars_with_their_keymaps():
     for mode in tools.MODES:
         shown = toolbar_ids(mode)
         assert sorted(shown) == sorted(f"transient.{spec[0]}_tool" for spec in registered)
-        for suffix, label, operator, _, _ in registered:
+        for suffix, label, operator, _, _, _ in registered:
             km = kc.keymaps[shown[f"transient.{suffix}_tool"].keymap[0]]
             assert [(k.idname, k.type, k.value) for k in km.keymap_items] == [(operator, 'LEFTMOUSE', 'PRESS')]
+
+
+def test_tool_headers_show_their_operators_settings():
+    """A tool's header draws the named properties of its operator, as the tool holds them."""
+    drawn = []
+    layout = SimpleNamespace(prop=lambda data, name, **kw: drawn.append((data, name)))
+    for mode in tools.MODES:
+        for cls in [c for c in tools._registered if c.bl_context_mode == mode]:
+            spec = next(t for t in tools.TOOLS if f"transient.{t[0]}_tool" == cls.bl_idname)
+            rna = getattr(bpy.ops.transient, spec[2].split(".")[1]).get_rna_type().properties
+            assert all(name in rna.keys() for name in spec[5]), (spec, rna.keys())
+            drawn.clear()
+            tool = SimpleNamespace(operator_properties=lambda idname: ("props of", idname))
+            if spec[5]:
+                cls.draw_settings(bpy.context, layout, tool)
+            assert drawn == [(("props of", spec[2]), name) for name in spec[5]]
 
 
 def test_tools_unregister_and_register_again_cleanly(monkeypatch):
@@ -317,7 +360,7 @@ def test_tools_unregister_and_register_again_cleanly(monkeypatch):
         assert all(toolbar_ids(mode) == {} for mode in tools.MODES)
         # a tool whose operator is not registered is left out, the others still register
         monkeypatch.setattr(tools, "TOOLS", tools.TOOLS + (
-            ("no_such_tool", "Nothing", "transient.no_such_operator", "ops.generic.select", "None"),))
+            ("no_such_tool", "Nothing", "transient.no_such_operator", "ops.generic.select", "None", ()),))
         tools.register()
         assert len(tools._registered) == n
         assert "transient.no_such_tool_tool" not in toolbar_ids('EDIT_GREASE_PENCIL')
