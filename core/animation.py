@@ -32,13 +32,14 @@ from .embedding import (BREAKDOWN, END, FADES, KINDS, PALETTE, START, Constraint
                         Segment, check_embedding, frame_number)
 from .errors import AnimationError, TransientError
 from .evaluation import Evaluation
+from .lattice_edits import LatticeEdits
 from .matching import Matching
 
 __all__ = ["LayerAnimation", "Embedding", "Key", "Segment", "Constraint", "START", "BREAKDOWN",
            "END", "KINDS", "FADES", "PALETTE", "TRAJECTORY_SAMPLES", "TRAJECTORY_TOLERANCE"]
 
 
-class LayerAnimation(Evaluation, Edits, Matching):
+class LayerAnimation(Evaluation, Edits, Matching, LatticeEdits):
     """The animation of one Grease Pencil layer (§3.2).
 
     Parameters

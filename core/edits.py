@@ -484,7 +484,7 @@ class Edits:
         pe = e.lattice.embed(loc[None])
         if pe.outside[0]:
             raise AnimationError(f"({loc[0]:.4g}, {loc[1]:.4g}) is outside the lattice of "
-                                 f"embedding {eid}; add cells there first")
+                                 f"embedding {eid}; use Edit Cells (transient.edit_cells) to add cells there")
         cid = max([c.id for c in e.constraints], default=-1) + 1
         c = Constraint(cid, pe.cell[0], pe.uv[0], (True,) * e.n_segments,
                        (None,) * e.n_segments, chain_prev=chain_prev, leader=leader)

@@ -534,6 +534,41 @@ class Lattice:
                 f"with_rect(..., connect=True)")
         return Lattice(union, self.cell_size, self.origin)
 
+    def without_cells(self, rows):
+        """This lattice less some of its cells (§6 "Strokes & lattices": adjustable lattices).
+
+        Parameters
+        ----------
+        rows : (R,) array_like of int
+            Rows of :attr:`cells` to drop.
+
+        Returns
+        -------
+        lattice : Lattice
+            The other cells in their order (same origin and cell size).
+        corner_map : (K',) int64
+            This lattice's index of each of its corners (arrays keyed by
+            corner are carried as ``V[corner_map]``).
+
+        Raises
+        ------
+        LatticeError
+            No cell would be left, or the cells left are not edge-connected.
+        """
+        drop = np.zeros(self.n_cells, bool)
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        if len(rows) and (rows.min() < 0 or rows.max() >= self.n_cells):
+            raise LatticeError(f"cell rows must lie in 0..{self.n_cells - 1}")
+        drop[rows] = True
+        if drop.all():
+            raise LatticeError("a lattice needs at least one cell; every cell would go")
+        rest = Lattice(self.cells[~drop], self.cell_size, self.origin)
+        if not rest.is_connected():
+            raise LatticeError(f"removing these {int(drop.sum())} cells would split the lattice in "
+                               f"{rest.n_components} parts; a lattice must stay edge-connected")
+        index = grid.CellIndex(self.corner_grid)   # corners as grid points: same lookup
+        return rest, index.find(rest.corner_grid)
+
     def cells_in_rect(self, lo, hi, max_cells=MAX_CELLS):
         """Grid cells of this lattice's grid overlapping a rectangle.
 

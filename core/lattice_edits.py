@@ -1,0 +1,298 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Edits of an embedding's lattice after it is built (§6 "Strokes & lattices", SPEC F1).
+
+§6: "We provide an additional tool to add contiguous empty cells inside an
+embedding, which is particularly useful to fill in lattices (enforcing
+their rigidity through interpolation), or to provide support for
+constraints away from strokes. The size of lattice cells may also be
+adjusted to capture fine details."  Here, as methods of
+:class:`~.animation.LayerAnimation` (mixed into it):
+
+- :meth:`LatticeEdits.edit_cells` — a brush over the rest lattice (the
+  start key's axis-aligned grid) adds cells (kept edge-connected), removes
+  cells (never ones carrying strokes at any key, which would break F1's
+  coverage, nor ones holding a constraint) or fills the holes it touches.
+  The lattice keeps its key deformations: old corners keep their positions
+  at every key, a new corner is carried through each key by the extended
+  bilinear map of the rest cell nearest to it (as a start key's lattice
+  grows to cover new strokes, :meth:`~.edits.Edits.set_key_strokes`).
+- :meth:`LatticeEdits.set_cell_size` — the lattice rebuilt at another cell
+  size over what the old one covered (start-key strokes, cells, constraint
+  points), the old transformation carried to it: each new corner goes where
+  the old lattice's map takes it at every key.
+- :meth:`LatticeEdits.rest_location` — a point seen at a frame, taken back
+  to the start key (where the brush works).
+- :meth:`LatticeEdits.evaluate_visible` — :meth:`~.evaluation.Evaluation.evaluate`
+  leaving some embeddings out (the preview's hide / solo; display only:
+  a hidden leader still leads its followers).
+
+Every edit builds a new embedding and installs it; a refused edit raises
+:class:`~.errors.AnimationError` and changes nothing.
+"""
+
+import numpy as np
+
+from . import grid
+from .edits import _as_animation_error, _with_endpoints
+from .embedding import Constraint
+from .errors import AnimationError
+from .lattice import MAX_CELLS, Lattice
+from .strokes import Strokes
+
+__all__ = ["LatticeEdits", "CELL_MODES"]
+
+#: Modes of :meth:`LatticeEdits.edit_cells`.
+CELL_MODES = ("ADD", "REMOVE", "FILL")
+
+
+def _disk_cells(lattice, centers, radius):
+    """(R, 2) int64 grid cells of ``lattice``'s grid whose square meets a disk of
+    ``radius`` around any of ``centers`` (N, 2) (rest coordinates; a radius 0
+    gives the cell holding each centre)."""
+    h = lattice.cell_size
+    q = lattice.grid_coords(centers)
+    r = float(radius) / h
+    if np.any(np.abs(q) + r > grid.COORD_LIMIT - 2):
+        raise AnimationError("the brush lies too far from the lattice for this cell size")
+    n = int(np.ceil(r)) + 1
+    di, dj = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
+    offsets = np.stack([di.ravel(), dj.ravel()], axis=1)
+    base = np.floor(q).astype(np.int64)
+    cand = (base[:, None, :] + offsets[None]).reshape(-1, 2)
+    centre = np.repeat(q, len(offsets), axis=0)
+    # distance from the centre to the nearest point of the candidate's square
+    d = np.maximum(np.maximum(cand - centre, centre - (cand + 1)), 0.0)
+    near = np.hypot(d[:, 0], d[:, 1]) <= r
+    cells = cand[near]
+    if len(cells) > MAX_CELLS:
+        raise grid.too_many_cells(len(cells), h, MAX_CELLS)
+    return grid.decode(np.unique(grid.encode(cells)))
+
+
+def _carried_corners(old, new_corners, keys):
+    """(K_new, 2) corners of each key for rest points ``new_corners`` (M, 2): where
+    the old lattice's map at that key takes them (extended outside it by the
+    nearest rest cell's bilinear map)."""
+    carrier = old.embed(new_corners)
+    return [old.apply(carrier, k.V) for k in keys]
+
+
+def _stroke_cells(e):
+    """(C,) bool: the cells of ``e`` that carry strokes at some key.
+
+    Every key's strokes are taken back to the rest lattice (a start key's are
+    there; a breakdown's or end key's are embedded in that key's deformed
+    lattice and mapped to rest) and every cell a stroke *segment* crosses
+    there counts (the coverage F1 requires).
+    """
+    lat = e.lattice
+    carried = np.zeros(lat.n_cells, bool)
+    for k in e.keys:
+        s = k.strokes
+        if s.n_points == 0:
+            continue
+        if k.kind == "START":
+            rest = s.points
+        else:
+            rest = lat.apply(lat.embed_deformed(s.points, k.V, offsets=s.offsets))
+        q = lat.grid_coords(rest)
+        seg = s.segments()
+        isolated = np.ones(len(q), bool)
+        isolated[seg.reshape(-1)] = False
+        keys = grid.covered_cells(q, seg, isolated, lat.cell_size, 50 * MAX_CELLS, connect=False)
+        rows = lat.find_cells(grid.decode(keys))
+        carried[rows[rows >= 0]] = True
+    return carried
+
+
+class LatticeEdits:
+    """The lattice edits of :class:`~.animation.LayerAnimation` (§6 "Strokes & lattices")."""
+
+    def rest_location(self, eid, location, frame=None):
+        """(2,) start-key position of a point seen at ``frame`` (default: the start key).
+
+        The point is embedded in the embedding's lattice as shown at that
+        frame (inverse bilinear, extrapolated outside the lattice by the
+        nearest cell) and mapped to the rest lattice.
+        """
+        e = self.embedding(eid)
+        p = np.asarray(location, dtype=np.float64).reshape(-1)
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise AnimationError("a location is two finite coordinates")
+        if frame is None or frame == e.start_frame:
+            return p
+        s = e.segment_at(frame)
+        if s is None:
+            if frame != e.end_frame:
+                raise AnimationError(f"embedding {eid} is not shown at frame {frame}")
+            V = e.keys[-1].V
+        else:
+            V, _ = self.lattice_at(e, s, frame)
+        return e.lattice.apply(e.lattice.embed_deformed(p[None], V))[0]
+
+    def brush_cells(self, eid, centers, radius):
+        """(R, 2) grid cells of embedding ``eid``'s grid under a brush.
+
+        Parameters
+        ----------
+        centers : (N, 2) array_like of float
+            Brush positions at the start key (rest coordinates).
+        radius : float
+            Brush radius (>= 0, drawing-plane units).
+        """
+        e = self.embedding(eid)
+        c = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+        if len(c) == 0 or not np.all(np.isfinite(c)):
+            raise AnimationError("the brush needs at least one finite position")
+        r = float(radius)
+        if not np.isfinite(r) or r < 0:
+            raise AnimationError(f"the brush radius must be a finite number >= 0, got {radius!r}")
+        return _disk_cells(e.lattice, c, r)
+
+    def edit_cells(self, eid, mode, cells):
+        """Add, remove or fill cells of an embedding's lattice (§6); returns the change.
+
+        Parameters
+        ----------
+        eid : int
+        mode : {'ADD', 'REMOVE', 'FILL'}
+            ADD: the cells not in the lattice yet, joined to it by the
+            shortest paths of cells when they do not touch it (a lattice
+            stays edge-connected). REMOVE: the cells of the lattice, refused
+            when one carries strokes at some key (F1: the lattice covers
+            every stroke segment), holds a constraint, or when the rest would
+            not be edge-connected. FILL: the holes of the lattice (empty
+            cells it encloses) that the cells touch, whole.
+        cells : (R, 2) array_like of int
+            Grid cells (see :meth:`brush_cells`).
+
+        Returns
+        -------
+        int
+            Cells added (ADD, FILL) or removed (REMOVE); the edit is refused
+            (AnimationError) rather than changing nothing silently.
+        """
+        if mode not in CELL_MODES:
+            raise AnimationError(f"the cell mode must be one of {', '.join(CELL_MODES)}, got {mode!r}")
+        e = self.embedding(eid)
+        lat = e.lattice
+        with _as_animation_error():
+            cells = grid.check_cells(cells)
+        if mode == "REMOVE":
+            return self._remove_cells(e, cells)
+        if mode == "FILL":
+            holes = grid.hole_cells(lat.cells)
+            if len(holes) == 0:
+                raise AnimationError(f"the lattice of embedding {eid} has no hole to fill")
+            labels, _ = grid.components(holes)
+            hit = grid.CellIndex(holes).find(cells)
+            touched = np.unique(labels[hit[hit >= 0]])
+            if len(touched) == 0:
+                raise AnimationError(f"no hole of embedding {eid}'s lattice is under the brush "
+                                     f"({len(holes)} hole cell(s) elsewhere)")
+            cells = holes[np.isin(labels, touched)]
+        if len(cells) == 0 or np.all(lat.find_cells(cells) >= 0):
+            raise AnimationError(f"every cell under the brush is already in embedding {eid}'s lattice")
+        with _as_animation_error():
+            new = lat._extended(cells, connect=True, fill_holes=False, max_cells=MAX_CELLS)
+        added = new.corners[lat.n_corners:]
+        keys = [k.replace(V=np.concatenate([k.V, V])) if i else k.replace(V=new.corners)
+                for i, (k, V) in enumerate(zip(e.keys, _carried_corners(lat, added, e.keys)))]
+        self._install(self.boundaries, self._replace_embedding(
+            self.embeddings, e.replace(lattice=new, keys=keys)))
+        return new.n_cells - lat.n_cells
+
+    def _remove_cells(self, e, cells):
+        lat = e.lattice
+        rows = lat.find_cells(cells)
+        rows = np.unique(rows[rows >= 0])
+        if len(rows) == 0:
+            raise AnimationError(f"no cell of embedding {e.id}'s lattice is under the brush")
+        carried = np.flatnonzero(_stroke_cells(e)[rows])
+        if len(carried):
+            i, j = lat.cells[rows[carried[0]]]
+            raise AnimationError(
+                f"{len(carried)} of the {len(rows)} cells under the brush carry strokes of embedding "
+                f"{e.id} (e.g. cell ({i}, {j})); a lattice must cover its strokes at every key, so no "
+                "cell was removed: brush only over empty cells")
+        held = [c.id for c in e.constraints if c.cell in set(rows.tolist())]
+        if held:
+            raise AnimationError(f"the cells under the brush hold constraint(s) {held} of embedding "
+                                 f"{e.id}; remove the constraint(s) first")
+        with _as_animation_error():
+            new, corner_map = lat.without_cells(rows)
+        keys = [k.replace(V=k.V[corner_map]) if i else k.replace(V=new.corners)
+                for i, k in enumerate(e.keys)]
+        cell_map = new.find_cells(lat.cells)
+        cons = [c.replace(cell=int(cell_map[c.cell])) for c in e.constraints]
+        self._install(self.boundaries, self._replace_embedding(
+            self.embeddings, e.replace(lattice=new, keys=keys, constraints=cons)))
+        return len(rows)
+
+    def set_cell_size(self, eid, cell_size):
+        """Rebuild an embedding's lattice at another cell size (§6), keeping its motion.
+
+        The new lattice (same grid origin) covers the start key's strokes
+        (every segment, holes filled), what the old cells covered (sampled
+        inside each old cell at most half a cell of either size apart) and
+        the constraint points. Each new corner is embedded in the old rest
+        lattice and goes, at every key, where the old lattice's map takes
+        it (outside the old cells: the nearest cell's map, extended).
+        Constraints keep their points and trajectories (endpoints set on
+        the carried points). Key strokes are kept as they are; breakdown and
+        end strokes are embedded in the new key lattices. Returns the new
+        cell count.
+        """
+        e = self.embedding(eid)
+        old = e.lattice
+        try:
+            h = float(cell_size)
+        except (TypeError, ValueError):
+            raise AnimationError(f"the cell size must be a number, got {cell_size!r}") from None
+        if not np.isfinite(h) or h <= 0:
+            raise AnimationError(f"the cell size must be a positive finite number, got {cell_size!r}")
+        if h == old.cell_size:
+            raise AnimationError(f"embedding {eid}'s cells are already {h:g} wide")
+        n = int(np.ceil(2.0 * old.cell_size / h)) if h < old.cell_size else 2
+        if old.n_cells * n * n > 4 * MAX_CELLS:
+            raise AnimationError(f"a cell size of {h:g} would need more than {MAX_CELLS:,} cells for "
+                                 f"embedding {eid}; use a larger cell size")
+        a = (np.arange(n) + 0.5) / n
+        uu, vv = np.meshgrid(a, a, indexing="ij")
+        inside = (old.cells[:, None, :] + np.stack([uu.ravel(), vv.ravel()], axis=1)[None]).reshape(-1, 2)
+        support = old.origin + old.cell_size * inside
+        points = [e.constraint_position(c, old.corners) for c in e.constraints]
+        start = e.keys[0].strokes
+        with _as_animation_error():
+            new = Lattice.from_strokes(start, h, origin=old.origin)
+            new = new.with_points(np.concatenate([support] + [np.reshape(p, (1, 2)) for p in points]),
+                                  fill_holes=True)
+        Vs = _carried_corners(old, new.corners, e.keys)
+        keys = [k.replace(V=new.corners if i == 0 else V) for i, (k, V) in enumerate(zip(e.keys, Vs))]
+        cons = []
+        for c, p in zip(e.constraints, points):
+            pe = new.embed(np.reshape(p, (1, 2)))
+            c2 = Constraint(c.id, int(pe.cell[0]), pe.uv[0], c.active, c.trajectories,
+                            chain_prev=c.chain_prev, leader=c.leader)
+            tr = list(c.trajectories)
+            for s in range(len(tr)):
+                idx = new.cell_corners[c2.cell]
+                w = np.array([(1 - c2.uv[0]) * (1 - c2.uv[1]), c2.uv[0] * (1 - c2.uv[1]),
+                              c2.uv[0] * c2.uv[1], (1 - c2.uv[0]) * c2.uv[1]])
+                tr[s] = _with_endpoints(tr[s], w @ keys[s].V[idx], w @ keys[s + 1].V[idx])
+            cons.append(c2.replace(trajectories=tr))
+        self._install(self.boundaries, self._replace_embedding(
+            self.embeddings, e.replace(lattice=new, keys=keys, constraints=cons)))
+        return new.n_cells
+
+    def evaluate_visible(self, frame, hidden=()):
+        """:meth:`~.evaluation.Evaluation.evaluate` without the embeddings whose ids are in
+        ``hidden`` (display only: their constraints still lead their followers)."""
+        hidden = set(hidden)
+        if not hidden:
+            return self.evaluate(frame)
+        frame = float(frame)
+        parts = [self.evaluate_embedding(e, s, frame) for e, s in self.embeddings_at(frame)
+                 if e.id not in hidden]
+        parts = [p for p in parts if p.n_strokes]
+        return Strokes.concatenate(parts) if parts else Strokes.empty()
