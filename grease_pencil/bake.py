@@ -98,22 +98,25 @@ def clear_frames(out):
         out.frames.remove(n)
 
 
-def bake_frames(out, model, plane, a, b, progress=None):
+def bake_frames(out, model, plane, a, b, progress=None, hidden=frozenset()):
     """Replace every frame of ``out`` with one GENERATED keyframe per frame of [a, b].
+
+    Embeddings whose ids are in ``hidden`` (the preview's hide / solo,
+    :mod:`.display`) are left out, as in the live output.
 
     Refuses (:class:`~.ownership.OwnershipError`, nothing written) an ``out``
     holding a frame that is not GENERATED.
     """
     with layers.unlocked(out):
-        return _bake_frames(out, model, plane, a, b, progress)
+        return _bake_frames(out, model, plane, a, b, progress, hidden)
 
 
-def _bake_frames(out, model, plane, a, b, progress):
+def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset()):
     clear_frames(out)
     n = b - a + 1
     prev_strokes, prev_frame = None, None
     for i, f in enumerate(range(a, b + 1)):
-        strokes = model.evaluate(f)
+        strokes = model.evaluate_visible(f, hidden)
         if prev_frame is not None and strokes.equals(prev_strokes):
             out.frames.copy(prev_frame, f, instance_drawing=True)
         else:

@@ -685,6 +685,36 @@ def selected_strokes(drawing, n_strokes):
     return sel
 
 
+def select_strokes(drawing, mask):
+    """Select exactly the strokes where ``mask`` (S,) is True (``.selection``, kept on its
+    domain: every point of a selected stroke on the point domain)."""
+    check_editable(drawing, "drawing")
+    n_strokes = drawing.attributes.domain_size("CURVE")
+    mask = np.asarray(mask, bool).reshape(-1)
+    if len(mask) != n_strokes:
+        raise DrawingError(f"a selection of {len(mask)} strokes for a drawing of {n_strokes}")
+    attr = drawing.attributes.get(".selection")
+    if attr is None:
+        attr = drawing.attributes.new(".selection", 'BOOLEAN', 'CURVE')
+    if attr.domain == "CURVE":
+        values = mask
+    else:
+        offsets = np.zeros(n_strokes + 1, np.int32)
+        if n_strokes:
+            drawing.curve_offsets.foreach_get("value", offsets)
+        values = np.repeat(mask, np.diff(offsets))
+    if len(values):
+        attr.data.foreach_set("value", values)
+
+
+def remove_strokes(drawing, indices):
+    """Erase the strokes ``indices`` of a drawing (the others keep their order)."""
+    check_editable(drawing, "drawing")
+    indices = sorted({int(i) for i in indices})
+    if indices:
+        drawing.remove_strokes(indices=indices)
+
+
 def shape_arrays(drawing):
     """(positions (N, 3) float32, radius (N,) float32 or None, offsets (S + 1,) int32):
     what tells whether a drawing's strokes changed, read in three bulk copies."""

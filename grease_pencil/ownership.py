@@ -22,6 +22,11 @@ nothing is written; the layer pauses with that message until the key is
 gone. The output layer is locked (``lock``) so Blender itself refuses
 drawing into it.
 
+The end-key layer (:mod:`.end_key`: an end key's strokes shown for
+redrawing) is owned the same way: an identity of its own, remembered in the
+entry's ``end_key_edit`` group; it never renders (``viewlayer_render`` is
+:data:`HIDDEN_FROM_RENDER`) and Remove Animation removes it.
+
 Renders (SPEC F9): while the preview is on, the source layer's
 ``viewlayer_render`` names :data:`HIDDEN_FROM_RENDER`, a view layer no scene
 has, so every render (on a machine without the extension too) shows the
@@ -102,7 +107,8 @@ def find_entry(grease_pencil, layer_name):
 
 
 def source_of(grease_pencil, layer):
-    """The source layer name when ``layer`` is an output layer of an animation, else None."""
+    """The source layer name when ``layer`` is an output layer of an animation, or the
+    end-key layer of one being edited (:mod:`.end_key`), else None."""
     try:
         items = store.entries(grease_pencil)
     except store.StoredDataError:
@@ -111,6 +117,10 @@ def source_of(grease_pencil, layer):
     for _, entry in items:
         try:
             out = output_layer(grease_pencil, entry, ids)
+            edit = entry.get("end_key_edit") if hasattr(entry, "get") else None
+            end_id = store.int_field(edit, "layer_id") if edit is not None else 0
+            if end_id and ids.count(end_id) == 1 and grease_pencil.layers[ids.index(end_id)] == layer:
+                out = layer
             if out is not None and out == layer:
                 source = source_layer(grease_pencil, entry, ids)
                 return source.name if source is not None else None

@@ -37,7 +37,7 @@ import sys
 import bpy
 
 from ..core.errors import TransientError
-from . import drawing_io, layers, ownership, state, store
+from . import display, drawing_io, layers, ownership, state, store
 from .errors import MissingSourceError, OwnershipError, SessionError
 from .ownership import GENERATED
 
@@ -139,7 +139,7 @@ def _fix_live_frames(out, b0):
     return layers.ensure_drawing(out, b0, GENERATED)
 
 
-def write_frame(out, model, frame, plane, live=None, token=None):
+def write_frame(out, model, frame, plane, live=None, token=None, hidden=frozenset()):
     """Write the strokes of ``frame`` into the live drawing of ``out``.
 
     With a handler ``live`` record (:class:`~.state.Live`) and the stored ``token``:
@@ -150,16 +150,17 @@ def write_frame(out, model, frame, plane, live=None, token=None):
     drawing, fixed = _live_drawing(out, model)
     if live is None:
         if frame >= model.boundaries[0]:  # before b0 the live key is not shown yet
-            drawing_io.write_drawing(drawing, model.evaluate(frame), plane)
+            drawing_io.write_drawing(drawing, model.evaluate_visible(frame, hidden), plane)
         return
     if fixed:
         live.record.clear()
-    done = (token, frame, plane, drawing.as_pointer())
+    done = (token, frame, plane, drawing.as_pointer(), hidden)
     if token is not None and live.written == done:
         return
     live.written = None
     if frame >= model.boundaries[0]:
-        drawing_io.write_drawing(drawing, model.evaluate(frame), plane, record=live.record)
+        drawing_io.write_drawing(drawing, model.evaluate_visible(frame, hidden), plane,
+                                 record=live.record)
         state.note_own_write(out.id_data)
     live.written = done
 
@@ -195,7 +196,7 @@ def refresh_entry(obj, key, entry, frame, full=True):
         live.record.clear()
         return model
     write_frame(out, model, frame, store.str_field(entry, "plane") or model.plane, live,
-                store.token(entry))
+                store.token(entry), display.hidden_ids(entry, model))
     return model
 
 

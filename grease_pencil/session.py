@@ -33,12 +33,12 @@ import numpy as np
 
 import bpy
 
-from ..core import key_drawings, key_sync
+from ..core import key_drawings, key_sync, stroke_owners
 from ..core.animation import LayerAnimation
 from ..core.errors import TransientError
 from ..core.strokes import Strokes
 from . import bake as _bake
-from . import drawing_io, layers, ownership, preview, runtime, state, store, sync
+from . import display, drawing_io, end_key, layers, ownership, preview, runtime, state, store, sync
 from .errors import SessionError, StoredDataError
 from .layers import FRAME_MAX, FRAME_MIN
 
@@ -47,7 +47,9 @@ __all__ = ["StoredDataError", "SessionError", "PROP", "DEFAULT_DIM", "animated_l
            "layer_status", "set_preview", "preview_enabled", "check_bake", "bake", "clear_bake",
            "sync_report", "apply_sync", "key_strokes", "selected_stroke_indices",
            "write_key_drawing", "move_key", "remove_key",
-           "default_cell_size", "has_stored_data", "layer_notes", "source_layer_name", "check_frames"]
+           "default_cell_size", "has_stored_data", "layer_notes", "source_layer_name", "check_frames",
+           "end_key_edit", "edit_end_key", "apply_end_key", "cancel_end_key", "remove_embedding",
+           "select_embedding_strokes", "embedding_display", "set_embedding_display"]
 
 #: Custom property on the GP data-block (``obj.data``) holding every animation.
 PROP = store.PROP
@@ -153,7 +155,7 @@ def _entry_fields(entry):
     keep = {}
     for k in ("name", "output", "source_id", "output_id", "plane", "baked", "baked_range",
               "baked_token", "source_saved", "source_opacity", "source_hide",
-              "source_render_saved", "source_viewlayer"):
+              "source_render_saved", "source_viewlayer", display.FIELD, end_key.FIELD):
         if k in entry:
             v = entry[k]
             keep[k] = store.decode(v)
@@ -494,6 +496,10 @@ def remove_animation(obj, layer_name):
             ownership.release_output(grease_pencil, out)
             said += (f"; its output layer '{out.name}' holds drawn keys "
                      f"({', '.join(str(f) for f, _ in ownership.foreign_frames(out))}) and was kept")
+    try:
+        end_key.finish(grease_pencil, entry)   # an end key being edited: its layer goes too
+    except TransientError:
+        pass
     store.remove_entry(grease_pencil, key)
     if store.root(grease_pencil) is None and grease_pencil.attributes.get(layers.LAYER_ID) is not None:
         grease_pencil.attributes.remove(grease_pencil.attributes[layers.LAYER_ID])
@@ -635,7 +641,8 @@ def bake(obj, layer_name, frame_start=0, frame_end=0, progress=None):
     a, b = _bake.resolve_range(model, frame_start, frame_end)
     out = runtime.ensure_output(obj, entry, source, full=True)
     try:
-        n = _bake.bake_frames(out, model, _plane(entry, model), a, b, progress)
+        n = _bake.bake_frames(out, model, _plane(entry, model), a, b, progress,
+                              hidden=display.hidden_ids(entry, model))
     except BaseException:
         _bake.clear_frames(out)
         _refresh_one(obj, key, entry, _current_frame(obj, None))
@@ -844,3 +851,214 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
             sync.note_synced(grease_pencil, key, entry, source, store.load(grease_pencil, key, entry))
         except TransientError:
             pass
+
+
+# -- end keys, embeddings, display (issue 11) -------------------------------------------
+
+def end_key_edit(obj, layer_name):
+    """{'embedding', 'frame', 'layer'} of the end-key edit in progress on a layer, or None
+    (``layer``: the end-key layer's name, None when it was deleted)."""
+    grease_pencil, _, entry = _entry(obj, layer_name, check=False)
+    st = end_key.edit_state(entry)
+    if st is None:
+        return None
+    try:
+        layer = end_key.find_layer(grease_pencil, entry)
+    except SessionError:
+        layer = None
+    return {"embedding": st["embedding"], "frame": st["frame"],
+            "layer": None if layer is None else layer.name}
+
+
+def edit_end_key(obj, layer_name, eid):
+    """Show the end key of embedding ``eid`` on a temporary layer for redrawing (see
+    :mod:`.end_key`); the new layer becomes the active one. Returns its name.
+
+    Refused (nothing changes) while another end key of the layer is being edited.
+    """
+    grease_pencil, key, entry = _entry(obj, layer_name)
+    _editable(grease_pencil)
+    st = end_key.edit_state(entry)
+    if st is not None:
+        raise SessionError(f"the end key of embedding {st['embedding']} (frame {st['frame']}) is being "
+                           "edited; apply or cancel that edit first")
+    model = store.load(grease_pencil, key, entry)
+    e = model.embedding(eid)
+    source = _source(grease_pencil, entry)
+    k = e.keys[-1]
+    layer = end_key.begin(obj, entry, source, e.id, k.frame, k.strokes, _plane(entry, model))
+    grease_pencil.layers.active = layer
+    return layer.name
+
+
+def _outside_refusal(e, strokes):
+    """SessionError text when points of ``strokes`` lie outside e's end-key lattice (§4.1), or None."""
+    if strokes.n_points == 0:
+        return None
+    out = e.lattice.embed_deformed(strokes.points, e.keys[-1].V).outside
+    if not out.any():
+        return None
+    bad = np.unique(strokes.stroke_index[out])
+    listed = ", ".join(str(int(i)) for i in bad[:8]) + (" ..." if len(bad) > 8 else "")
+    return (f"{int(out.sum())} point(s) of stroke(s) {listed} lie outside the lattice of embedding "
+            f"{e.id} at its end key (frame {e.end_frame}); end-key strokes are carried backward by "
+            "that lattice, so they must lie inside it (§4.1): redraw them inside, or add cells there "
+            "with Edit Cells first. Nothing was applied")
+
+
+def apply_end_key(obj, layer_name):
+    """Write the end-key layer's strokes into the model's end key and remove the layer.
+
+    Points outside the end key's deformed lattice are refused (§4.1), nothing
+    applied; the edit stays open. Returns the number of strokes applied.
+    """
+    grease_pencil, key, entry = _entry(obj, layer_name)
+    _editable(grease_pencil)
+    st = end_key.edit_state(entry)
+    if st is None:
+        raise SessionError(f"no end key of layer '{layer_name}' is being edited; use Edit End Key first")
+    layer = end_key.find_layer(grease_pencil, entry)
+    if layer is None:
+        raise SessionError("the end-key layer was deleted; cancel the edit (Cancel End Key)")
+    model = store.load(grease_pencil, key, entry)
+    strokes = end_key.read(layer, st["frame"], _plane(entry, model))
+
+    def fn(m):
+        e = m.embedding(st["embedding"])
+        if e.end_frame != st["frame"]:
+            raise SessionError(f"embedding {e.id}'s end key moved to frame {e.end_frame} during the edit "
+                               f"(it was {st['frame']}); cancel the edit and start again")
+        refusal = _outside_refusal(e, strokes)
+        if refusal is not None:
+            raise SessionError(refusal)
+        m.set_key_strokes(e.id, st["frame"], strokes)
+        return strokes.n_strokes
+
+    n = edit_model(obj, layer_name, fn)
+    end_key.finish(grease_pencil, store.entry_by_key(grease_pencil, key))
+    source = ownership.source_layer(grease_pencil, store.entry_by_key(grease_pencil, key))
+    if source is not None:
+        grease_pencil.layers.active = source
+    return n
+
+
+def cancel_end_key(obj, layer_name):
+    """Remove the end-key layer; the model is unchanged."""
+    grease_pencil, _, entry = _entry(obj, layer_name, check=False)
+    _editable(grease_pencil)
+    if end_key.edit_state(entry) is None:
+        raise SessionError(f"no end key of layer '{layer_name}' is being edited")
+    end_key.finish(grease_pencil, entry)
+    source = ownership.source_layer(grease_pencil, entry)
+    if source is not None:
+        grease_pencil.layers.active = source
+
+
+def _owned_strokes(obj, layer_name, model, e):
+    """{frame: (drawing stroke indices)} of e's strokes in its start and breakdown key drawings."""
+    grease_pencil = obj.data
+    _, entry = ownership.find_entry(grease_pencil, layer_name)
+    source = _source(grease_pencil, entry)
+    plane = _plane(entry, model)
+    out = {}
+    for k in e.keys[:-1]:
+        fr = layers.frame_at(source, k.frame)
+        if fr is None or fr.drawing is None or not k.strokes.n_strokes:
+            continue
+        drawing = drawing_io.read_drawing(fr.drawing, plane, validate=False)
+        mine = set(stroke_owners.stroke_keys(k.strokes))
+        idx = [i for i, sk in enumerate(stroke_owners.stroke_keys(drawing)) if sk in mine]
+        if idx:
+            out[k.frame] = idx
+    return out
+
+
+def remove_embedding(obj, layer_name, eid, delete_strokes=False):
+    """Remove the motion of embedding ``eid`` (followers fall back to their own trajectories).
+
+    Without ``delete_strokes`` its start and breakdown strokes become static
+    embeddings again (what its key drawings show stays; see
+    :meth:`..core.lattice_edits.LatticeEdits.remove_motion`). With it they
+    are also erased from those key drawings, in the same edit (the live key
+    drawings then agree with the model: the drawing holds what its keys
+    hold). Returns the ids of the static embeddings made.
+    """
+    model = get_model(obj, layer_name)
+    e = model.embedding(eid)
+    erase = _owned_strokes(obj, layer_name, model, e) if delete_strokes else {}
+
+    def source_edit(m, result):
+        source = _source_layer_for_edit(obj, layer_name)
+        for f, idx in erase.items():
+            drawing_io.remove_strokes(layers.frame_at(source, f).drawing, idx)
+
+    return edit_model(obj, layer_name, lambda m: m.remove_motion(eid, keep_strokes=not delete_strokes),
+                      source_edit=source_edit if erase else None)
+
+
+def select_embedding_strokes(obj, layer_name, eid, frame):
+    """Select exactly embedding ``eid``'s strokes in the source key drawing at ``frame``
+    (a start or breakdown key of it); returns how many were selected."""
+    grease_pencil, key, entry = _entry(obj, layer_name)
+    model = store.load(grease_pencil, key, entry)
+    e = model.embedding(eid)
+    i = e.key_index(int(frame))
+    if i is None or i == len(e.keys) - 1:
+        shown = [k.frame for k in e.keys[:-1]]
+        raise SessionError(f"embedding {eid} has no key drawing at frame {frame} (its key drawings: "
+                           f"frames {', '.join(map(str, shown))}); go to one of them")
+    source = _source(grease_pencil, entry)
+    fr = layers.frame_at(source, int(frame))
+    if fr is None or fr.drawing is None:
+        raise SessionError(f"layer '{layer_name}' has no key drawing at frame {frame}")
+    drawing = drawing_io.read_drawing(fr.drawing, _plane(entry, model), validate=False)
+    mine = set(stroke_owners.stroke_keys(e.keys[i].strokes))
+    mask = np.array([sk in mine for sk in stroke_owners.stroke_keys(drawing)], bool)
+    drawing_io.select_strokes(fr.drawing, mask)
+    return int(mask.sum())
+
+
+def embedding_display(obj, layer_name):
+    """(hidden ids, solo id or -1) of a layer's preview (see :mod:`.display`)."""
+    _, _, entry = _entry(obj, layer_name, check=False)
+    return display.state(entry)
+
+
+def set_embedding_display(obj, layer_name, mode, eid=-1):
+    """Hide, show or solo one embedding in the live output and bake, or show all.
+
+    ``mode``: 'HIDE' / 'SHOW' (embedding ``eid``), 'SOLO' (``eid`` alone),
+    'SHOW_ALL'. Display only (saved with the file, never in the model). A
+    bake of the layer is cleared (back to the live preview, which shows the
+    new state); the output is rewritten. Returns the hidden ids now in effect.
+    """
+    grease_pencil, key, entry = _entry(obj, layer_name)
+    _editable(grease_pencil)
+    model = store.load(grease_pencil, key, entry)
+    if mode not in ("HIDE", "SHOW", "SOLO", "SHOW_ALL"):
+        raise SessionError(f"unknown display mode {mode!r}; use HIDE, SHOW, SOLO or SHOW_ALL")
+    hidden, solo = display.state(entry)
+    if mode != "SHOW_ALL":
+        model.embedding(eid)
+    if mode == "HIDE":
+        if solo == eid:
+            solo = -1
+        hidden = set(hidden) | {eid}
+    elif mode == "SHOW":
+        hidden = set(hidden) - {eid}
+        if solo >= 0 and solo != eid:
+            hidden = {e.id for e in model.embeddings} - {solo, eid}
+            solo = -1
+    elif mode == "SOLO":
+        solo = eid
+    else:
+        hidden, solo = set(), -1
+    if store.int_field(entry, "baked"):
+        out = runtime.output_layer(grease_pencil, entry)
+        if out is not None:
+            ownership.check_output(out, _source(grease_pencil, entry))
+            _bake.clear_frames(out)
+        _bake.mark_live(entry)
+    display.set_state(entry, hidden, solo)
+    _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
+    return sorted(display.hidden_ids(entry, model))

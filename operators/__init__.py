@@ -30,6 +30,12 @@ from .split_interval import TRANSIENT_OT_split_interval
 from .sync_dopesheet import TRANSIENT_OT_sync_dopesheet
 from .trace import TRANSIENT_OT_trace
 from .warp_lattice import TRANSIENT_OT_warp_lattice, TRANSIENT_PG_warp_step
+from .edit_cells import TRANSIENT_OT_edit_cells, TRANSIENT_PG_cell_dab
+from .set_cell_size import TRANSIENT_OT_set_cell_size
+from .end_key import TRANSIENT_OT_apply_end_key, TRANSIENT_OT_cancel_end_key, TRANSIENT_OT_edit_end_key
+from .remove_embedding import TRANSIENT_OT_remove_embedding
+from .select_embedding_strokes import TRANSIENT_OT_select_embedding_strokes
+from .set_embedding_display import TRANSIENT_OT_set_embedding_display
 
 classes = (
     TRANSIENT_PG_warp_step,
@@ -53,6 +59,15 @@ classes = (
     TRANSIENT_OT_clear_bake,
     TRANSIENT_OT_sync_dopesheet,
     TRANSIENT_OT_remove_animation,
+    TRANSIENT_PG_cell_dab,
+    TRANSIENT_OT_edit_cells,
+    TRANSIENT_OT_set_cell_size,
+    TRANSIENT_OT_edit_end_key,
+    TRANSIENT_OT_apply_end_key,
+    TRANSIENT_OT_cancel_end_key,
+    TRANSIENT_OT_remove_embedding,
+    TRANSIENT_OT_select_embedding_strokes,
+    TRANSIENT_OT_set_embedding_display,
 )
 
 

@@ -95,6 +95,25 @@ class TRANSIENT_UL_embeddings(bpy.types.UIList):
         row.label(text=f"{item.n_strokes} strokes", icon='STROKE')
         fade_icon = {'IN': 'TRIA_UP', 'OUT': 'TRIA_DOWN'}.get(item.fade, 'BLANK1')
         row.label(text=item.kinds, icon=fade_icon)
+        hidden = item.eid in _hidden(context)
+        op = row.operator("transient.set_embedding_display", text="", emboss=False,
+                          icon='HIDE_ON' if hidden else 'HIDE_OFF')
+        op.mode, op.embedding = ('SHOW' if hidden else 'HIDE'), item.eid
+
+
+def _hidden(context):
+    """Ids of the embeddings the inbetweens leave out (hide / solo) on the active layer."""
+    obj = gp_context.gp_object(context)
+    name = gp_context.animated_layer_name(obj) if obj is not None else None
+    if name is None:
+        return set()
+    try:
+        model = session.get_model(obj, name)
+        hidden, solo = session.embedding_display(obj, name)
+    except TransientError:
+        return set()
+    ids = {e.id for e in model.embeddings}
+    return ids - {solo} if solo in ids else set(hidden)
 
 
 classes = (

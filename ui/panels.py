@@ -189,6 +189,41 @@ class VIEW3D_PT_transient_embeddings(_AnimatedPanel, bpy.types.Panel):
         op = box.operator("transient.trace", icon='GREASEPENCIL')
         op.mode = settings.trace_mode
         op.length = settings.trace_length
+        _draw_embedding_tools(layout, obj)
+
+
+def _draw_embedding_tools(layout, obj):
+    """Lattice cells, the end key, removal, selection and display of the active embedding."""
+    name = gp_context.animated_layer_name(obj)
+    box = layout.box()
+    row = box.row(align=True)
+    row.label(text="Cells", icon='MESH_GRID')
+    for mode, label, icon in (('ADD', "Add", 'ADD'), ('REMOVE', "Remove", 'REMOVE'), ('FILL', "Fill", 'MOD_SOLIDIFY')):
+        row.operator("transient.edit_cells", text=label, icon=icon).mode = mode
+    box.operator("transient.set_cell_size", icon='SNAP_GRID')
+    try:
+        editing = session.end_key_edit(obj, name) if name is not None else None
+    except TransientError:
+        editing = None
+    box = layout.box()
+    if editing is None:
+        box.operator("transient.edit_end_key", icon='KEYFRAME_HLT')
+    else:
+        where = editing["layer"] or "its layer was deleted"
+        box.label(text=f"End key of embedding {editing['embedding']} (frame {editing['frame']}): {where}",
+                  icon='GREASEPENCIL')
+        row = box.row(align=True)
+        row.operator("transient.apply_end_key", icon='CHECKMARK')
+        row.operator("transient.cancel_end_key", icon='CANCEL')
+    col = layout.column(align=True)
+    col.operator("transient.select_embedding_strokes", text="Select Strokes", icon='RESTRICT_SELECT_OFF')
+    row = col.row(align=True)
+    row.operator("transient.set_embedding_display", text="Hide", icon='HIDE_ON').mode = 'HIDE'
+    row.operator("transient.set_embedding_display", text="Solo", icon='SOLO_ON').mode = 'SOLO'
+    row.operator("transient.set_embedding_display", text="Show All", icon='HIDE_OFF').mode = 'SHOW_ALL'
+    row = col.row(align=True)
+    row.operator("transient.remove_embedding", text="Remove Motion", icon='X').delete_strokes = False
+    row.operator("transient.remove_embedding", text="Remove with Strokes", icon='TRASH').delete_strokes = True
 
 
 class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):

@@ -43,7 +43,10 @@ LAYER = "Lines"
 OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "shift", "warp_lattice", "trace",
              "split_interval", "remove_interval", "move_boundary", "set_spacing", "set_tick",
              "set_fade", "add_constraint", "remove_constraint", "set_preview", "bake",
-             "clear_bake", "sync_dopesheet", "remove_animation")
+             "clear_bake", "sync_dopesheet", "remove_animation",
+             # issue 11: cells, end keys, embedding management (tests/blender/test_cells_end_keys.py)
+             "edit_cells", "set_cell_size", "edit_end_key", "apply_end_key", "cancel_end_key",
+             "remove_embedding", "select_embedding_strokes", "set_embedding_display")
 
 
 # -- scene ------------------------------------------------------------------------
@@ -687,6 +690,10 @@ def _setup_new_key():
     dio.write_drawing(layer.frames.new(19).drawing, drawings.rough_ball((1.5, 0.0), 0.4, seed=3))
 
 
+def _setup_end_key():
+    bpy.ops.transient.edit_end_key()
+
+
 def _setup_split():
     bpy.ops.transient.split_interval(frame=7)
 
@@ -711,11 +718,21 @@ UNDO_CASES = [
     ("clear_bake", _setup_bake, {}),
     ("sync_dopesheet", _setup_new_key, {}),
     ("remove_animation", _setup_none, {}),
+    ("edit_cells", _setup_none, {"mode": 'ADD', "location": (3.0, 0.0), "radius": 0.1}),
+    ("set_cell_size", _setup_none, {"cell_size": 0.1}),
+    ("edit_end_key", _setup_none, {}),
+    ("apply_end_key", _setup_end_key, {}),
+    ("cancel_end_key", _setup_end_key, {}),
+    ("remove_embedding", _setup_none, {"delete_strokes": True}),
+    ("select_embedding_strokes", _setup_none, {}),
+    ("set_embedding_display", _setup_none, {"mode": 'HIDE'}),
 ]
 
 
 #: Operators that write source key drawings (SPEC §6), and what they do to the keys.
-WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary"}
+WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary",
+           "remove_embedding",              # delete_strokes: erases its strokes
+           "select_embedding_strokes"}      # writes the key drawing's selection
 
 
 def source_drawings():

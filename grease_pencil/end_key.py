@@ -1,0 +1,98 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The end-key layer: an end key's strokes shown for redrawing (§3.1, §4.1).
+
+An end key is never displayed (its strokes only go backward, Fig. 2), so
+to redraw it its strokes are written on a temporary layer,
+``'<source> (end key)'``, at the end frame (an empty keyframe right after
+it, so it shows there only). The artist redraws them with any Grease
+Pencil tool; Apply End Key reads them back into the model's end key.
+
+The layer is an owned layer of its own (:mod:`.ownership`): it carries a
+fresh identity in the ``LAYER``-domain attribute ``.transient_layer_id``,
+and the entry remembers it with the embedding and frame being edited, in the
+entry's ``end_key_edit`` group ({'layer_id', 'embedding', 'frame'}). So the
+edit survives save and reload (the layer is found again by identity, the
+panel shows the edit), Remove Animation removes the layer, and its
+``viewlayer_render`` names :data:`.ownership.HIDDEN_FROM_RENDER` like a
+previewed source: no render shows it.
+"""
+
+from ..core.errors import TransientError
+from . import drawing_io, layers, ownership, store
+from .errors import SessionError
+
+#: Stored field of the entry naming the edit in progress.
+FIELD = "end_key_edit"
+
+
+def layer_name(source_name):
+    return f"{source_name} (end key)"
+
+
+def edit_state(entry):
+    """{'layer_id', 'embedding', 'frame'} of the edit in progress, or None."""
+    group = entry.get(FIELD) if hasattr(entry, "get") else None
+    if group is None or not hasattr(group, "get"):
+        return None
+    state = {k: store.int_field(group, k) for k in ("layer_id", "embedding", "frame")}
+    return state if state["layer_id"] else None
+
+
+def find_layer(grease_pencil, entry):
+    """The end-key layer of the edit in progress (by identity), or None."""
+    state = edit_state(entry)
+    if state is None:
+        return None
+    try:
+        return layers.find_layer(grease_pencil, state["layer_id"])
+    except layers.LayerError as err:
+        raise SessionError(str(err)) from None
+
+
+def begin(obj, entry, source, eid, frame, strokes, plane):
+    """Create the end-key layer holding ``strokes`` at ``frame`` above ``source``; returns it."""
+    grease_pencil = obj.data
+    name = layers.unique_layer_name(grease_pencil, layer_name(source.name))
+    layer, _ = layers.ensure_output_layer(obj, source, name)
+    out = ownership.output_layer(grease_pencil, entry)
+    if out is not None and out.parent_group == source.parent_group:
+        layers.move_layer_above(grease_pencil, layer, out)   # the output stays right above its source
+    taken = (store.int_field(entry, "source_id"), store.int_field(entry, "output_id"))
+    value = layers.new_layer_id(grease_pencil, taken)
+    layers.set_layer_id(grease_pencil, layer, value)
+    drawing = layers.ensure_drawing(layer, frame, "KEYFRAME")
+    held = layers.drawing_at(source, frame)
+    types = drawing_io.attribute_types(held) if held is not None else None
+    drawing_io.write_drawing(drawing, strokes, plane, data_types=types)
+    layers.ensure_drawing(layer, frame + 1, "KEYFRAME")     # shown at the end frame only
+    layer.viewlayer_render = ownership.HIDDEN_FROM_RENDER
+    layer.hide = False
+    layer.lock = False
+    store.set_fields(entry, **{FIELD: {"layer_id": value, "embedding": int(eid), "frame": int(frame)}})
+    return layer
+
+
+def read(layer, frame, plane):
+    """The strokes of the end-key layer's drawing at ``frame`` (Strokes)."""
+    fr = layers.frame_at(layer, frame)
+    if fr is None or fr.drawing is None:
+        raise SessionError(f"the end-key layer '{layer.name}' has no drawing at frame {frame}; "
+                           "cancel the edit and start again")
+    try:
+        return drawing_io.read_drawing(fr.drawing, plane)
+    except TransientError as err:
+        raise SessionError(f"the end-key layer '{layer.name}': {err}") from None
+
+
+def finish(grease_pencil, entry):
+    """Remove the end-key layer (when it is there) and forget the edit."""
+    layer = None
+    try:
+        layer = find_layer(grease_pencil, entry)
+    except SessionError:
+        pass
+    if layer is not None:
+        drawing_io.check_editable(grease_pencil, "layer stack")
+        grease_pencil.layers.remove(layer)
+    if hasattr(entry, "get") and FIELD in entry:
+        del entry[FIELD]

@@ -1,0 +1,205 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+import bpy
+import numpy as np
+from bpy.props import CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty
+
+from .. import viewport_draw
+from ..core.errors import TransientError
+from ..core.lattice_edits import CELL_MODES
+from ..grease_pencil import session
+from . import utils, warp_lattice
+
+#: The brush stroke in progress (one at a time), drawn by the operator's own draw handler:
+#: {'object', 'layer', 'plane', 'corners': (4C, 2) cell corners at the current frame, 'mode'} or None.
+preview = None
+
+MODE_ITEMS = (
+    ('ADD', "Add", "Add the cells under the brush (joined to the lattice by a path of cells "
+                   "when they do not touch it)"),
+    ('REMOVE', "Remove", "Remove the cells under the brush (refused where they carry strokes)"),
+    ('FILL', "Fill", "Fill the holes of the lattice the brush touches"),
+)
+assert tuple(m[0] for m in MODE_ITEMS) == CELL_MODES
+
+#: Colours of the cells being painted, per mode.
+MODE_COLORS = {'ADD': (0.3, 0.9, 0.4, 1.0), 'REMOVE': (0.95, 0.3, 0.25, 1.0), 'FILL': (0.3, 0.6, 1.0, 1.0)}
+
+
+def mouse_point(context, event, obj, layer, plane):
+    """Drawing-plane point under the mouse (the warp tool's ray cast), or None."""
+    return warp_lattice.mouse_to_plane(context, event, obj, layer, plane)
+
+
+def cell_outline(model, e, frame, cells):
+    """(4C, 2) corners of grid ``cells`` of ``e``'s grid as shown at ``frame``
+    (carried by the lattice there, extended outside it)."""
+    lat = e.lattice
+    ij = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    offs = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    rest = lat.origin + lat.cell_size * (ij[:, None, :] + offs[None]).reshape(-1, 2)
+    s = e.segment_at(frame)
+    if s is None or frame == e.start_frame:
+        return rest
+    V, _ = model.lattice_at(e, s, frame)
+    return lat.apply(lat.embed(rest), V)
+
+
+def preview_geometry():
+    """(lines, points) of the brush stroke in progress for :func:`..viewport_draw.draw_geometry`."""
+    state = preview
+    obj = bpy.data.objects.get(state["object"]) if state is not None else None
+    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    if layer is None or not len(state["corners"]):
+        return [], []
+    q = np.asarray(state["corners"], dtype=np.float64).reshape(-1, 4, 2)
+    ends = np.stack([q, np.roll(q, -1, axis=1)], axis=2).reshape(-1, 2)
+    pts = utils.plane_to_world(obj, layer, state["plane"], ends).astype(np.float32)
+    return [(MODE_COLORS[state["mode"]], pts, 2.0)], []
+
+
+def _draw_preview():
+    """The operator's POST_VIEW draw handler (never raises)."""
+    try:
+        lines, points = preview_geometry()
+        region = bpy.context.region
+        if region is not None:
+            viewport_draw.draw_geometry(lines, points, (region.width, region.height))
+    except Exception:  # noqa: BLE001 - a draw handler must not raise
+        pass
+
+
+class TRANSIENT_PG_cell_dab(bpy.types.PropertyGroup):
+    """One brush position of an Edit Cells stroke (drawing plane, at the current frame)."""
+
+    location: FloatVectorProperty(name="Location", size=2)
+
+
+class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
+    """Paint the active embedding's lattice cells: add empty cells (support for constraints,
+    rigidity), remove empty ones, or fill holes (click-drag; [ and ] change the brush size,
+    Enter or release confirms, Esc or right-click cancels)"""
+    bl_idname = "transient.edit_cells"
+    bl_label = "Edit Cells"
+    bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
+
+    mode: EnumProperty(items=MODE_ITEMS, name="Mode", default='ADD')
+    location: FloatVectorProperty(name="Location", size=2, subtype='XYZ',
+                                  description="Brush position in the drawing plane, as seen at the "
+                                              "current frame")
+    radius: FloatProperty(name="Radius", min=0.0, default=0.0,
+                          description="Brush radius in drawing-plane units (0: the cell under the point)")
+    path: CollectionProperty(type=TRANSIENT_PG_cell_dab, options={'HIDDEN', 'SKIP_SAVE'})
+
+    # -- the edit (also what a script or the redo panel runs) -------------------------
+    def _cells(self, model, e, frame, dabs):
+        size = utils.drawing_size(e.keys[0].V)
+        radius = utils.finite_vector([self.radius], "the brush radius")[0]
+        if radius > utils.MAX_MOVE * size:
+            raise utils.OperatorInputError(f"a brush radius of {radius:g} is more than {utils.MAX_MOVE:g} "
+                                           f"times the drawing's size ({size:.4g})")
+        rest = [model.rest_location(e.id, utils.plane_vector(d, "the brush position", size), frame)
+                for d in dabs]
+        return model.brush_cells(e.id, rest, radius)
+
+    def execute(self, context):
+        try:
+            obj, name = utils.target(context)
+            model = session.get_model(obj, name)
+            frame = utils.current_frame(context)
+            e, _ = utils.active_embedding(obj, model, frame)
+            dabs = [tuple(d.location) for d in self.path] or [tuple(self.location)]
+            cells = self._cells(model, e, frame, dabs)
+            n = session.edit_model(obj, name, lambda m: m.edit_cells(e.id, self.mode, cells))
+        except TransientError as err:
+            return utils.cancel(self, err)
+        verb = {'ADD': "added", 'REMOVE': "removed", 'FILL': "filled"}[self.mode]
+        self.report({'INFO'}, f"Embedding {e.id}: {n} cell(s) {verb}")
+        return {'FINISHED'}
+
+    # -- interactive --------------------------------------------------------------
+    def invoke(self, context, event):
+        if self.properties.is_property_set("location"):
+            return self.execute(context)
+        if context.area is None or context.area.type != 'VIEW_3D' or context.region_data is None:
+            self.report({'ERROR'}, "Edit Cells paints in the 3D viewport")
+            return {'CANCELLED'}
+        try:
+            obj, name = utils.target(context)
+            model = session.get_model(obj, name)
+            self._frame = utils.current_frame(context)
+            e, _ = utils.active_embedding(obj, model, self._frame)
+        except TransientError as err:
+            return utils.cancel(self, err)
+        self.path.clear()
+        if not self.properties.is_property_set("radius"):
+            self.radius = e.lattice.cell_size
+        self._obj, self._layer, self._plane = obj, obj.data.layers[name], model.plane
+        self._model, self._e, self._painting = model, e, False
+        global preview
+        preview = {"object": obj.name, "layer": name, "plane": model.plane,
+                   "corners": np.zeros((0, 2)), "mode": self.mode}
+        self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
+        context.window_manager.modal_handler_add(self)
+        self._status(context)
+        return {'RUNNING_MODAL'}
+
+    def _status(self, context):
+        if context.workspace is not None:
+            context.workspace.status_text_set(
+                f"Edit Cells ({self.mode.title()}, radius {self.radius:.3g}): click-drag to paint, "
+                "[ ] brush size, Enter/release confirm, Esc/right-click cancel")
+        if context.area is not None:
+            context.area.tag_redraw()
+
+    def _dab(self, context, point):
+        item = self.path.add()
+        item.location = tuple(point)
+        try:
+            cells = self._cells(self._model, self._e, self._frame, [tuple(d.location) for d in self.path])
+            if preview is not None:
+                preview["corners"] = cell_outline(self._model, self._e, self._frame, cells)
+        except TransientError as err:
+            self.path.remove(len(self.path) - 1)
+            self.report({'WARNING'}, str(err))
+        if context.area is not None:
+            context.area.tag_redraw()
+
+    def _finish(self, context, cancelled):
+        global preview
+        preview = None
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle is not None:
+            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        if context.area is not None:
+            context.area.tag_redraw()
+        if cancelled or not len(self.path):
+            return {'CANCELLED'}
+        return self.execute(context)
+
+    def modal(self, context, event):
+        if event.type in {'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'}:
+            return {'PASS_THROUGH'}
+        if event.type in {'ESC', 'RIGHTMOUSE'} and event.value == 'PRESS':
+            return self._finish(context, cancelled=True)
+        if event.type in {'RET', 'NUMPAD_ENTER', 'SPACE'} and event.value == 'PRESS':
+            return self._finish(context, cancelled=False)
+        if event.type in {'LEFT_BRACKET', 'RIGHT_BRACKET'} and event.value == 'PRESS':
+            factor = 1.25 if event.type == 'RIGHT_BRACKET' else 0.8
+            self.radius = max(self.radius * factor, 0.0)
+            self._status(context)
+            return {'RUNNING_MODAL'}
+        point = mouse_point(context, event, self._obj, self._layer, self._plane)
+        if event.type == 'LEFTMOUSE' and event.value == 'PRESS':
+            self._painting = True
+            if point is not None:
+                self._dab(context, point)
+            return {'RUNNING_MODAL'}
+        if event.type == 'LEFTMOUSE' and event.value == 'RELEASE' and self._painting:
+            return self._finish(context, cancelled=False)
+        if event.type == 'MOUSEMOVE' and self._painting and point is not None:
+            last = np.array(self.path[-1].location) if len(self.path) else None
+            if last is None or np.hypot(*(point - last)) >= 0.25 * max(self.radius, 1e-9):
+                self._dab(context, point)
+        return {'RUNNING_MODAL'}
