@@ -253,7 +253,7 @@ class LatticeEdits:
             raise AnimationError(f"the cell size must be a number, got {cell_size!r}") from None
         if not np.isfinite(h) or h <= 0:
             raise AnimationError(f"the cell size must be a positive finite number, got {cell_size!r}")
-        if h == old.cell_size:
+        if abs(h - old.cell_size) <= 1e-6 * old.cell_size:    # equal as the interface's float32 holds it
             raise AnimationError(f"embedding {eid}'s cells are already {h:g} wide")
         n = int(np.ceil(2.0 * old.cell_size / h)) if h < old.cell_size else 2
         if old.n_cells * n * n > 4 * MAX_CELLS:
