@@ -472,3 +472,33 @@ def test_an_entry_without_the_new_fields_loads():
     assert "display" not in entry and "end_key_edit" not in entry
     assert session.embedding_display(obj, LAYER) == ([], -1)
     assert session.end_key_edit(obj, LAYER) is None
+
+
+# -- interface -------------------------------------------------------------------------------
+
+def test_embeddings_panel_offers_the_tools_and_the_list_toggles_hiding(gp):
+    from test_ui import FakeLayout, draw_panel   # the UILayout stand-in that checks icons and properties
+    from transient_embeddings.ui import embedding_list, panels
+    embedding_list.refresh()
+    emb = draw_panel(panels.VIEW3D_PT_transient_embeddings)
+    ops = emb.operators()
+    assert {"transient.edit_cells", "transient.set_cell_size", "transient.edit_end_key",
+            "transient.select_embedding_strokes", "transient.set_embedding_display",
+            "transient.remove_embedding"} <= set(ops)
+    assert ("set", "transient.edit_cells", "mode", 'FILL') in emb.log
+    assert "transient.apply_end_key" not in ops
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}
+    emb = draw_panel(panels.VIEW3D_PT_transient_embeddings)
+    assert {"transient.apply_end_key", "transient.cancel_end_key"} <= set(emb.operators())
+    assert any("End key of embedding 0 (frame 13)" in text for text in emb.labels())
+    bpy.ops.transient.cancel_end_key()
+    bpy.context.scene.frame_set(7)
+    bpy.ops.transient.set_embedding_display(mode='HIDE')
+    embedding_list.refresh()
+    ui = bpy.context.window_manager.transient_ui
+    layout = FakeLayout()
+    embedding_list.TRANSIENT_UL_embeddings.draw_item(
+        SimpleNamespace(), bpy.context, layout, ui, ui.embeddings[0], 0, gp.transient_state,
+        "active_embedding", 0)
+    assert ("set", "transient.set_embedding_display", "mode", 'SHOW') in layout.log
+    assert ("set", "transient.set_embedding_display", "embedding", 0) in layout.log
