@@ -13,9 +13,9 @@ adjusted to capture fine details."  Here, as methods of
   cells (never ones carrying strokes at any key, which would break F1's
   coverage, nor ones holding a constraint) or fills the holes it touches.
   The lattice keeps its key deformations: old corners keep their positions
-  at every key, a new corner is carried through each key by the extended
-  bilinear map of the rest cell nearest to it (as a start key's lattice
-  grows to cover new strokes, :meth:`~.edits.Edits.set_key_strokes`).
+  at every key, new corners are placed there as rigidly as possible (the
+  warp tool's ARAP solve with every old corner held, started from the
+  nearest cell's extended bilinear map).
 - :meth:`LatticeEdits.set_cell_size` — the lattice rebuilt at another cell
   size over what the old one covered (start-key strokes, cells, constraint
   points), the old transformation carried to it: each new corner goes where
@@ -36,10 +36,12 @@ import numpy as np
 
 from . import grid
 from .edits import _as_animation_error, _with_endpoints
+from .arap import BilinearConstraints
 from .embedding import Constraint
 from .errors import AnimationError
 from .lattice import MAX_CELLS, Lattice
 from .strokes import Strokes
+from .warp import arap_deform
 
 __all__ = ["LatticeEdits", "CELL_MODES"]
 
@@ -77,6 +79,45 @@ def _carried_corners(old, new_corners, keys):
     nearest rest cell's bilinear map)."""
     carrier = old.embed(new_corners)
     return [old.apply(carrier, k.V) for k in keys]
+
+
+def _extended_keys(old, new, keys):
+    """Key corners of ``new`` (``old``'s cells and corners a prefix, more cells added).
+
+    Old corners keep their position at every key. The new corners are placed
+    as rigidly as possible: at each key the new lattice is deformed by the
+    warp tool's ARAP solve (:func:`.warp.arap_deform`, §4.1) towards its rest
+    shape with every old corner held where that key has it, starting from
+    the nearest cell's extended bilinear map. So a large brush over a bent
+    lattice continues the bend instead of folding (each new corner taken
+    from its nearest cell alone does fold there).
+    """
+    K0 = old.n_corners
+    guesses = _carried_corners(old, new.corners[K0:], keys)
+    cc = new.cell_corners
+    # each old corner as a corner of one new cell holding it: a unit row of C
+    rows = np.repeat(np.arange(new.n_cells), 4)
+    slots = np.tile(np.arange(4), new.n_cells)
+    corner = cc.reshape(-1)
+    old_slot = np.flatnonzero(corner < K0)
+    _, first = np.unique(corner[old_slot], return_index=True)
+    pick = old_slot[first]
+    weights = np.zeros((len(pick), 4))
+    weights[np.arange(len(pick)), slots[pick]] = 1.0
+    bc = BilinearConstraints(cc[rows[pick]], weights)
+    held = corner[pick]                            # old corner index of each row
+    tri = new.triangles
+    areas = new.triangle_areas()
+    out, factor = [], None
+    for i, (k, guess) in enumerate(zip(keys, guesses)):
+        if i == 0:
+            out.append(new.corners)
+            continue
+        start = np.concatenate([k.V, guess])
+        V, factor = arap_deform(tri, areas, new.corners, bc, k.V[held], factor=factor, V_init=start)
+        V[:K0] = k.V                               # exactly (the solve holds them to precision)
+        out.append(V)
+    return out
 
 
 def _stroke_cells(e):
@@ -197,9 +238,7 @@ class LatticeEdits:
             raise AnimationError(f"every cell under the brush is already in embedding {eid}'s lattice")
         with _as_animation_error():
             new = lat._extended(cells, connect=True, fill_holes=False, max_cells=MAX_CELLS)
-        added = new.corners[lat.n_corners:]
-        keys = [k.replace(V=np.concatenate([k.V, V])) if i else k.replace(V=new.corners)
-                for i, (k, V) in enumerate(zip(e.keys, _carried_corners(lat, added, e.keys)))]
+        keys = [k.replace(V=V) for k, V in zip(e.keys, _extended_keys(lat, new, e.keys))]
         self._install(self.boundaries, self._replace_embedding(
             self.embeddings, e.replace(lattice=new, keys=keys)))
         return new.n_cells - lat.n_cells

@@ -76,6 +76,22 @@ def test_added_cells_keep_the_key_deformations_and_accept_a_constraint():
         assert m.evaluate(f).n_points == len(before[f])
 
 
+@pytest.mark.parametrize("radius", [0.3, 1.0])
+def test_a_large_brush_continues_the_bend_without_folding(radius):
+    # new corners placed by the ARAP solve with the old corners held: a brush four
+    # cells wide beside the bent end-key lattice gives cells of at least half their
+    # rest area (taken from the nearest cell alone, they fold: area < 0)
+    m = animated()
+    e = m.embeddings[0]
+    far = e.lattice.corners.max(axis=0) + [radius + 0.05, 0.0]
+    m.edit_cells(e.id, "ADD", m.brush_cells(e.id, [far, far + [0.0, -0.6]], radius))
+    new = m.embeddings[0]
+    for k0, k in zip(e.keys, new.keys):
+        assert np.array_equal(k.V[:e.lattice.n_corners], k0.V)
+        areas = new.lattice.triangle_areas(k.V)[2 * e.lattice.n_cells:]
+        assert areas.min() > 0.5 * (0.5 * H * H)
+
+
 def test_add_refuses_cells_already_there_and_bad_input():
     m = animated()
     e = m.embeddings[0]
