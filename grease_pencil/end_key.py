@@ -10,7 +10,9 @@ Pencil tool; Apply End Key reads them back into the model's end key.
 The layer is an owned layer of its own (:mod:`.ownership`): it carries a
 fresh identity in the ``LAYER``-domain attribute ``.transient_layer_id``,
 and the entry remembers it with the embedding and frame being edited, in the
-entry's ``end_key_edit`` group ({'layer_id', 'embedding', 'frame'}). So the
+entry's ``end_key_edit`` group ({'layer_id', 'embedding', 'frame', 'name'}; a
+duplicate of the layer carries the identity too: the one with the stored name
+is the original). So the
 edit survives save and reload (the layer is found again by identity, the
 panel shows the edit), Remove Animation removes the layer, and its
 ``viewlayer_render`` names :data:`.ownership.HIDDEN_FROM_RENDER` like a
@@ -43,8 +45,10 @@ def find_layer(grease_pencil, entry):
     state = edit_state(entry)
     if state is None:
         return None
+    group = entry[FIELD]
+    name = group.get("name") if isinstance(group.get("name"), str) else None
     try:
-        return layers.find_layer(grease_pencil, state["layer_id"])
+        return layers.find_layer(grease_pencil, state["layer_id"], name)   # a duplicate: the one named so
     except layers.LayerError as err:
         raise SessionError(str(err)) from None
 
@@ -68,7 +72,8 @@ def begin(obj, entry, source, eid, frame, strokes, plane):
     layer.viewlayer_render = ownership.HIDDEN_FROM_RENDER
     layer.hide = False
     layer.lock = False
-    store.set_fields(entry, **{FIELD: {"layer_id": value, "embedding": int(eid), "frame": int(frame)}})
+    store.set_fields(entry, **{FIELD: {"layer_id": value, "embedding": int(eid), "frame": int(frame),
+                                       "name": layer.name}})
     return layer
 
 

@@ -119,8 +119,8 @@ def source_of(grease_pencil, layer):
             out = output_layer(grease_pencil, entry, ids)
             edit = entry.get("end_key_edit") if hasattr(entry, "get") else None
             end_id = store.int_field(edit, "layer_id") if edit is not None else 0
-            if end_id and ids.count(end_id) == 1 and grease_pencil.layers[ids.index(end_id)] == layer:
-                out = layer
+            if end_id and any(v == end_id and grease_pencil.layers[i] == layer for i, v in enumerate(ids)):
+                out = layer    # the end-key layer (or a copy of it: the operators act on its animation)
             if out is not None and out == layer:
                 source = source_layer(grease_pencil, entry, ids)
                 return source.name if source is not None else None

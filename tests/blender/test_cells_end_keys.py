@@ -502,3 +502,17 @@ def test_embeddings_panel_offers_the_tools_and_the_list_toggles_hiding(gp):
         "active_embedding", 0)
     assert ("set", "transient.set_embedding_display", "mode", 'SHOW') in layout.log
     assert ("set", "transient.set_embedding_display", "embedding", 0) in layout.log
+
+
+def test_a_duplicate_of_the_end_key_layer_is_not_the_edit(gp):
+    e = model().embeddings[0]
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}
+    strokes = redrawn_end_strokes(e)
+    dio.write_drawing(end_layer().frames[0].drawing, strokes)
+    obj = obj_()
+    with bpy.context.temp_override(object=obj, active_object=obj):
+        bpy.ops.grease_pencil.layer_duplicate(empty_keyframes=True)     # the copy carries the identity
+    assert len([layer for layer in obj.data.layers if layer.name.startswith(END_LAYER)]) == 2
+    assert bpy.ops.transient.apply_end_key() == {'FINISHED'}
+    assert end_layer() is None                                   # the original (by its name) went
+    assert model().embeddings[0].keys[-1].strokes.n_strokes == strokes.n_strokes
