@@ -955,7 +955,8 @@ def cancel_end_key(obj, layer_name):
 
 
 def _owned_strokes(obj, layer_name, model, e):
-    """{frame: (drawing stroke indices)} of e's strokes in its start and breakdown key drawings."""
+    """{frame: (drawing Strokes, [indices of e's strokes in it])} of e's start and
+    breakdown key drawings (strokes recognized by their positions)."""
     grease_pencil = obj.data
     _, entry = ownership.find_entry(grease_pencil, layer_name)
     source = _source(grease_pencil, entry)
@@ -965,11 +966,14 @@ def _owned_strokes(obj, layer_name, model, e):
         fr = layers.frame_at(source, k.frame)
         if fr is None or fr.drawing is None or not k.strokes.n_strokes:
             continue
-        drawing = drawing_io.read_drawing(fr.drawing, plane, validate=False)
+        try:
+            drawing = drawing_io.read_drawing(fr.drawing, plane)
+        except TransientError as err:
+            raise SessionError(f"layer '{layer_name}', key drawing at frame {k.frame}: {err}") from None
         mine = set(stroke_owners.stroke_keys(k.strokes))
         idx = [i for i, sk in enumerate(stroke_owners.stroke_keys(drawing)) if sk in mine]
         if idx:
-            out[k.frame] = idx
+            out[k.frame] = (drawing, idx)
     return out
 
 
@@ -979,21 +983,31 @@ def remove_embedding(obj, layer_name, eid, delete_strokes=False):
     Without ``delete_strokes`` its start and breakdown strokes become static
     embeddings again (what its key drawings show stays; see
     :meth:`..core.lattice_edits.LatticeEdits.remove_motion`). With it they
-    are also erased from those key drawings, in the same edit (the live key
-    drawings then agree with the model: the drawing holds what its keys
-    hold). Returns the ids of the static embeddings made.
+    are also erased from those key drawings, in the same edit, and the model
+    follows the erased drawings exactly as after an erase by hand
+    (:func:`..core.key_drawings.feed`, ``docs/live_keys.md``): the embedding
+    goes, and end keys that copied those drawings lose the erased strokes.
+    Returns the ids of the static embeddings made (none with ``delete_strokes``).
     """
     model = get_model(obj, layer_name)
     e = model.embedding(eid)
     erase = _owned_strokes(obj, layer_name, model, e) if delete_strokes else {}
 
+    def fn(m):
+        if not delete_strokes:
+            return m.remove_motion(eid, keep_strokes=True)
+        for f, (drawing, idx) in sorted(erase.items()):
+            key_drawings.feed(m, f, drawing.subset(np.setdiff1d(np.arange(drawing.n_strokes), idx)))
+        if any(x.id == eid for x in m.embeddings):
+            m.remove_embedding(eid)
+        return []
+
     def source_edit(m, result):
         source = _source_layer_for_edit(obj, layer_name)
-        for f, idx in erase.items():
+        for f, (_, idx) in erase.items():
             drawing_io.remove_strokes(layers.frame_at(source, f).drawing, idx)
 
-    return edit_model(obj, layer_name, lambda m: m.remove_motion(eid, keep_strokes=not delete_strokes),
-                      source_edit=source_edit if erase else None)
+    return edit_model(obj, layer_name, fn, source_edit=source_edit if erase else None)
 
 
 def select_embedding_strokes(obj, layer_name, eid, frame):

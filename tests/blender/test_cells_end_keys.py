@@ -585,3 +585,21 @@ def test_the_cells_being_painted_draw_into_an_offscreen_buffer(tmp_path):
     n_cells, drawn, green = (int(x) for x in line[0].split()[1:])
     # the cells being added are outlined in the ADD colour (green)
     assert n_cells > 1 and drawn > 100 and green > 0.8 * drawn
+
+
+def test_removing_a_registered_destination_with_its_strokes_updates_the_copying_end_key(gp):
+    # pose-to-pose: embedding 0's end key copies embedding 1's strokes at frame 13
+    bpy.context.scene.frame_set(5)
+    assert bpy.ops.transient.register() == {'FINISHED'}
+    m = model(fresh=True)
+    assert m.embeddings[0].keys[-1].strokes.n_strokes > 0
+    from transient_embeddings.grease_pencil import context as gctx
+    bpy.context.scene.frame_set(15)
+    gctx.set_active_embedding(obj_(), m, 15, 1)
+    assert bpy.ops.transient.remove_embedding(delete_strokes=True) == {'FINISHED'}
+    m = model(fresh=True)
+    drawing = dio.read_drawing(obj_().data.layers[LAYER].get_frame_at(13).drawing)
+    assert drawing.n_strokes == 0 and [e.id for e in m.embeddings] == [0]
+    # as after an erase by hand (docs/live_keys.md): the copying end key follows the drawing
+    assert m.embeddings[0].keys[-1].strokes.n_strokes == 0
+    assert key_drawings.same_strokes(m, 13, drawing)
