@@ -37,6 +37,7 @@ import numpy as np
 from . import grid
 from .edits import _as_animation_error, _with_endpoints
 from .arap import BilinearConstraints
+from .bilinear import bilinear_weights
 from .embedding import Constraint
 from .errors import AnimationError
 from .lattice import MAX_CELLS, Lattice
@@ -316,10 +317,8 @@ class LatticeEdits:
             c2 = Constraint(c.id, int(pe.cell[0]), pe.uv[0], c.active, c.trajectories,
                             chain_prev=c.chain_prev, leader=c.leader)
             tr = list(c.trajectories)
+            idx, w = new.cell_corners[c2.cell], bilinear_weights(c2.uv[None])[0]
             for s in range(len(tr)):
-                idx = new.cell_corners[c2.cell]
-                w = np.array([(1 - c2.uv[0]) * (1 - c2.uv[1]), c2.uv[0] * (1 - c2.uv[1]),
-                              c2.uv[0] * c2.uv[1], (1 - c2.uv[0]) * c2.uv[1]])
                 tr[s] = _with_endpoints(tr[s], w @ keys[s].V[idx], w @ keys[s + 1].V[idx])
             cons.append(c2.replace(trajectories=tr))
         self._install(self.boundaries, self._replace_embedding(

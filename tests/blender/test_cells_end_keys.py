@@ -603,3 +603,14 @@ def test_removing_a_registered_destination_with_its_strokes_updates_the_copying_
     # as after an erase by hand (docs/live_keys.md): the copying end key follows the drawing
     assert m.embeddings[0].keys[-1].strokes.n_strokes == 0
     assert key_drawings.same_strokes(m, 13, drawing)
+
+
+def test_an_end_key_layer_deleted_by_hand_is_said_and_cancel_clears_the_edit(gp):
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}
+    obj_().data.layers.remove(end_layer())
+    obj_().data.layers.active = obj_().data.layers[LAYER]
+    assert session.end_key_edit(obj_(), LAYER)["layer"] is None
+    expect_error(bpy.ops.transient.apply_end_key, "deleted")
+    assert bpy.ops.transient.cancel_end_key() == {'FINISHED'}
+    assert session.end_key_edit(obj_(), LAYER) is None
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}      # a new edit can start
