@@ -534,6 +534,12 @@ class Lattice:
                 f"with_rect(..., connect=True)")
         return Lattice(union, self.cell_size, self.origin)
 
+    def with_joined_cells(self, extra_cells, max_cells=MAX_CELLS):
+        """This lattice plus some grid cells, joined to it by the shortest paths of
+        cells where they do not touch it (old cells and corners first, as
+        :meth:`with_cells`); the brush of §6's "add contiguous empty cells"."""
+        return self._extended(grid.check_cells(extra_cells), True, False, max_cells)
+
     def without_cells(self, rows):
         """This lattice less some of its cells (§6 "Strokes & lattices": adjustable lattices).
 

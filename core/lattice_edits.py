@@ -238,7 +238,7 @@ class LatticeEdits:
         if len(cells) == 0 or np.all(lat.find_cells(cells) >= 0):
             raise AnimationError(f"every cell under the brush is already in embedding {eid}'s lattice")
         with _as_animation_error():
-            new = lat._extended(cells, connect=True, fill_holes=False, max_cells=MAX_CELLS)
+            new = lat.with_joined_cells(cells)
         keys = [k.replace(V=V) for k, V in zip(e.keys, _extended_keys(lat, new, e.keys))]
         self._install(self.boundaries, self._replace_embedding(
             self.embeddings, e.replace(lattice=new, keys=keys)))
@@ -250,7 +250,8 @@ class LatticeEdits:
         rows = np.unique(rows[rows >= 0])
         if len(rows) == 0:
             raise AnimationError(f"no cell of embedding {e.id}'s lattice is under the brush")
-        carried = np.flatnonzero(_stroke_cells(e)[rows])
+        with _as_animation_error():
+            carried = np.flatnonzero(_stroke_cells(e)[rows])
         if len(carried):
             i, j = lat.cells[rows[carried[0]]]
             raise AnimationError(
