@@ -614,3 +614,28 @@ def test_an_end_key_layer_deleted_by_hand_is_said_and_cancel_clears_the_edit(gp)
     assert bpy.ops.transient.cancel_end_key() == {'FINISHED'}
     assert session.end_key_edit(obj_(), LAYER) is None
     assert bpy.ops.transient.edit_end_key() == {'FINISHED'}      # a new edit can start
+
+
+def test_the_end_key_layer_does_not_render(gp, tmp_path):
+    from test_session import _camera, _pixels    # the workbench camera over the front plane
+    _camera()
+    scene = bpy.context.scene
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}
+    # strokes on the end-key layer where nothing else is drawn
+    dio.write_drawing(end_layer().frames[0].drawing, drawings.rough_ball((-1.2, -1.2), 0.4, seed=7))
+    scene.frame_set(13)
+    with_layer = str(tmp_path / "with.png")
+    scene.render.filepath = with_layer
+    bpy.ops.render.render(write_still=True)
+    end_layer().hide = True
+    without = str(tmp_path / "without.png")
+    scene.render.filepath = without
+    bpy.ops.render.render(write_still=True)
+    assert np.array_equal(_pixels(with_layer), _pixels(without))
+    # with its own view layer it would render: the comparison above can see it
+    end_layer().hide = False
+    end_layer().viewlayer_render = ""
+    shown = str(tmp_path / "shown.png")
+    scene.render.filepath = shown
+    bpy.ops.render.render(write_still=True)
+    assert np.abs(_pixels(shown) - _pixels(without)).max() > 0.02
