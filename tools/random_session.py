@@ -8,12 +8,13 @@ After every step it checks what SPEC §6 promises:
   failure that is not a TransientError, see ``state.unexpected_failures``);
 - no hand-drawn layer changed, except by a step whose job is to change it:
   the stroke-writing operators (trace, split with end keys, remove
-  interval), the retime that moves a key (move boundary, dope-sheet sync),
+  interval, remove embedding with its strokes; the end-key layer's edit,
+  apply and cancel), the retime that moves a key (move boundary, dope-sheet sync),
   the hand edits themselves, undo/redo and reload;
 - every output layer holds finite strokes;
 - after a hand edit of a key drawing (and the update a tool's edit sends),
   every live animated layer in sync shows exactly its drawing at each key
-  (keys starting a segment tagged fade in/out excepted: those tags are
+  (layers hiding an embedding and keys starting a segment tagged fade in/out excepted: those tags are
   linear fades of both stroke sets, see ``core/crossfade.py``);
 - at the end (and at every reload step) the file saves and reloads.
 
@@ -41,7 +42,9 @@ LAYER = "Lines"
 WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary", "sync_dopesheet",
            "hand_stroke", "hand_key", "hand_delete_key", "hand_move_key", "undo", "redo",
            "reload", "rename", "duplicate", "remove_animation", "animate_layer", "move_layer",
-           "preview", "hand_property"}
+           "preview", "hand_property",
+           # issue 11: a stroke-erasing removal, the selection, the end-key layer's life
+           "remove_embedding", "select_embedding_strokes", "end_key", "apply_end_key", "cancel_end_key"}
 
 
 class SessionFailure(AssertionError):
@@ -154,7 +157,8 @@ class RandomSession:
                            "new_embedding", "pick_embedding", "warp", "scrub", "scrub", "scrub", "hand_stroke",
                            "hand_key", "hand_delete_key", "hand_move_key", "rename", "move_layer",
                            "duplicate", "undo", "redo", "reload", "animate_layer", "remove_animation",
-                           "hand_property"])
+                           "hand_property", "edit_cells", "set_cell_size", "end_key", "apply_end_key",
+                           "cancel_end_key", "remove_embedding", "select_embedding_strokes", "display"])
         if kind in ("remove_animation", "reload", "hand_property") and rng.random() < 0.7:
             kind = "scrub"
         scene = bpy.context.scene
@@ -236,6 +240,25 @@ class RandomSession:
             self.op("animate_layer", cell_size=rng.choice([0.0, 0.05, 1e30]))
         elif kind == "remove_animation":
             self.op("remove_animation")
+        elif kind == "edit_cells":
+            self.op("edit_cells", mode=rng.choice(["ADD", "REMOVE", "FILL"]),
+                    location=(self.number(), self.number()),
+                    radius=rng.choice([0.0, 0.05, 0.3, abs(self.number())]))
+        elif kind == "set_cell_size":
+            self.op("set_cell_size", cell_size=rng.choice([0.02, 0.05, 0.1, 0.3, 1e-6, 1e4]))
+        elif kind == "end_key":
+            self.op("edit_end_key")
+            layer = self.obj.data.layers.get(f"{LAYER} (end key)")
+            if layer is not None and len(layer.frames) and rng.random() < 0.5:   # redrawn
+                self.dio.write_drawing(layer.frames[0].drawing,
+                                       self.drawings.rough_ball((rng.uniform(-1, 2), 0.0), 0.3, seed=i))
+        elif kind in ("apply_end_key", "cancel_end_key", "select_embedding_strokes"):
+            self.op(kind)
+        elif kind == "remove_embedding":
+            self.op("remove_embedding", delete_strokes=rng.random() < 0.5)
+        elif kind == "display":
+            self.op("set_embedding_display", mode=rng.choice(["HIDE", "SHOW", "SOLO", "SHOW_ALL"]),
+                    embedding=rng.choice([-1, 0, 1, 2, 99]))
         return kind
 
     def warp(self):
@@ -327,6 +350,9 @@ class RandomSession:
             unsynced = status["unsynced"]
             if status["error"] or status["baked"] or unsynced["added"] or unsynced["deleted"]:
                 continue
+            hidden, solo = session.embedding_display(obj, name)
+            if hidden or solo >= 0:
+                continue   # hidden embeddings are left out of the output on purpose
             entry = self.ownership.find_entry(obj.data, name)[1]
             out = self.ownership.output_layer(obj.data, entry)
             if out is None or out.hide:
