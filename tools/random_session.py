@@ -14,8 +14,9 @@ After every step it checks what SPEC §6 promises:
 - every output layer holds finite strokes;
 - after a hand edit of a key drawing (and the update a tool's edit sends),
   every live animated layer in sync shows exactly its drawing at each key
-  (layers hiding an embedding and keys starting a segment tagged fade in/out excepted: those tags are
-  linear fades of both stroke sets, see ``core/crossfade.py``);
+  (keys starting a segment tagged fade in/out excepted: those tags are
+  linear fades of both stroke sets, see ``core/crossfade.py``; and layers
+  hiding an embedding, whose output leaves it out on purpose);
 - at the end (and at every reload step) the file saves and reloads.
 
 Run it headless (``make soak`` runs 2,000 steps; the test suite 200)::
