@@ -86,38 +86,46 @@ def _extended_keys(old, new, keys):
     """Key corners of ``new`` (``old``'s cells and corners a prefix, more cells added).
 
     Old corners keep their position at every key. The new corners are placed
-    as rigidly as possible: at each key the new lattice is deformed by the
-    warp tool's ARAP solve (:func:`.warp.arap_deform`, §4.1) towards its rest
-    shape with every old corner held where that key has it, starting from
-    the nearest cell's extended bilinear map. So a large brush over a bent
+    as rigidly as possible: at each key the added cells are deformed by the
+    warp tool's ARAP solve (:func:`.warp.arap_deform`, §4.1) towards their
+    rest shape with every old corner they touch held where that key has it,
+    starting from the nearest cell's extended bilinear map. Only the added
+    cells' triangles enter the solve: a triangle of an old cell has all its
+    corners held, so its energy cannot change. So a large brush over a bent
     lattice continues the bend instead of folding (each new corner taken
     from its nearest cell alone does fold there).
     """
-    K0 = old.n_corners
+    K0, C0 = old.n_corners, old.n_cells
     guesses = _carried_corners(old, new.corners[K0:], keys)
-    cc = new.cell_corners
-    # each old corner as a corner of one new cell holding it: a unit row of C
-    rows = np.repeat(np.arange(new.n_cells), 4)
-    slots = np.tile(np.arange(4), new.n_cells)
+    cc = new.cell_corners[C0:]                     # the added cells
+    used = np.unique(cc)
+    local = np.full(new.n_corners, -1, np.int64)
+    local[used] = np.arange(len(used))
+    tri = local[new.triangles[2 * C0:]]
+    lcc = local[cc]
+    # each held (old) corner as a corner of one added cell holding it: a unit row of C
     corner = cc.reshape(-1)
     old_slot = np.flatnonzero(corner < K0)
-    _, first = np.unique(corner[old_slot], return_index=True)
+    held, first = np.unique(corner[old_slot], return_index=True)
     pick = old_slot[first]
     weights = np.zeros((len(pick), 4))
-    weights[np.arange(len(pick)), slots[pick]] = 1.0
-    bc = BilinearConstraints(cc[rows[pick]], weights)
-    held = corner[pick]                            # old corner index of each row
-    tri = new.triangles
-    areas = new.triangle_areas()
+    weights[np.arange(len(pick)), pick % 4] = 1.0
+    bc = BilinearConstraints(lcc[pick // 4], weights)
+    free = used[used >= K0]                         # the new corners, in index order
+    rest = new.corners[used]
+    areas = 0.5 * new.cell_size ** 2 * np.ones(len(tri))
     out, factor = [], None
     for i, (k, guess) in enumerate(zip(keys, guesses)):
         if i == 0:
             out.append(new.corners)
             continue
-        start = np.concatenate([k.V, guess])
-        V, factor = arap_deform(tri, areas, new.corners, bc, k.V[held], factor=factor, V_init=start)
-        V[:K0] = k.V                               # exactly (the solve holds them to precision)
-        out.append(V)
+        start = np.empty((len(used), 2))
+        start[local[held]] = k.V[held]
+        start[local[free]] = guess[free - K0]
+        V, factor = arap_deform(tri, areas, rest, bc, k.V[held], factor=factor, V_init=start)
+        full = np.concatenate([k.V, guess])
+        full[free] = V[local[free]]
+        out.append(full)
     return out
 
 
