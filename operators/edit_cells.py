@@ -91,15 +91,21 @@ class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
     path: CollectionProperty(type=TRANSIENT_PG_cell_dab, options={'HIDDEN', 'SKIP_SAVE'})
 
     # -- the edit (also what a script or the redo panel runs) -------------------------
-    def _cells(self, model, e, frame, dabs):
+    def _rest(self, model, e, frame, dab):
+        """The brush position ``dab`` (seen at ``frame``) at the start key."""
+        size = utils.drawing_size(e.keys[0].V)
+        return model.rest_location(e.id, utils.plane_vector(dab, "the brush position", size), frame)
+
+    def _brush(self, model, e, rest):
         size = utils.drawing_size(e.keys[0].V)
         radius = utils.finite_vector([self.radius], "the brush radius")[0]
         if radius > utils.MAX_MOVE * size:
             raise utils.OperatorInputError(f"a brush radius of {radius:g} is more than {utils.MAX_MOVE:g} "
                                            f"times the drawing's size ({size:.4g})")
-        rest = [model.rest_location(e.id, utils.plane_vector(d, "the brush position", size), frame)
-                for d in dabs]
         return model.brush_cells(e.id, rest, radius)
+
+    def _cells(self, model, e, frame, dabs):
+        return self._brush(model, e, [self._rest(model, e, frame, d) for d in dabs])
 
     def execute(self, context):
         try:
@@ -134,7 +140,7 @@ class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
         if not self.properties.is_property_set("radius"):
             self.radius = e.lattice.cell_size
         self._obj, self._layer, self._plane = obj, obj.data.layers[name], model.plane
-        self._model, self._e, self._painting = model, e, False
+        self._model, self._e, self._painting, self._rests = model, e, False, []
         global preview
         preview = {"object": obj.name, "layer": name, "plane": model.plane,
                    "corners": np.zeros((0, 2)), "mode": self.mode}
@@ -152,15 +158,17 @@ class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
             context.area.tag_redraw()
 
     def _dab(self, context, point):
-        item = self.path.add()
-        item.location = tuple(point)
         try:
-            cells = self._cells(self._model, self._e, self._frame, [tuple(d.location) for d in self.path])
+            rest = self._rest(self._model, self._e, self._frame, tuple(point))
+            cells = self._brush(self._model, self._e, self._rests + [rest])
+        except TransientError as err:
+            self.report({'WARNING'}, str(err))
+        else:
+            self._rests.append(rest)      # each position taken to the start key once
+            item = self.path.add()
+            item.location = tuple(point)
             if preview is not None:
                 preview["corners"] = cell_outline(self._model, self._e, self._frame, cells)
-        except TransientError as err:
-            self.path.remove(len(self.path) - 1)
-            self.report({'WARNING'}, str(err))
         if context.area is not None:
             context.area.tag_redraw()
 
