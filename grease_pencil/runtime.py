@@ -3,7 +3,8 @@
 
 The frame-change handler writes, for every Grease Pencil object of the scene
 with a stored animation and every animated layer that is neither paused nor
-baked, the strokes of the frame (``model.evaluate(frame)``) into the output
+baked, the strokes of the frame (``model.evaluate(frame)``, less the embeddings
+hidden in the preview, :mod:`.display`) into the output
 layer's one *live* keyframe drawing, which sits at the animation's first
 boundary ``b0``: before ``b0`` nothing shows, at and after the end
 ``model.evaluate`` is empty so the drawing is cleared. The source layer is
