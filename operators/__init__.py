@@ -40,6 +40,12 @@ from .chain_constraint import TRANSIENT_OT_chain_constraint
 from .reset_trajectory import TRANSIENT_OT_reset_trajectory
 from .move_constraint import TRANSIENT_OT_move_constraint
 from .pins import TRANSIENT_OT_add_pin, TRANSIENT_OT_clear_pins, TRANSIENT_OT_remove_pin
+from .edit_cells import TRANSIENT_OT_edit_cells, TRANSIENT_PG_cell_dab
+from .set_cell_size import TRANSIENT_OT_set_cell_size
+from .end_key import TRANSIENT_OT_apply_end_key, TRANSIENT_OT_cancel_end_key, TRANSIENT_OT_edit_end_key
+from .remove_embedding import TRANSIENT_OT_remove_embedding
+from .select_embedding_strokes import TRANSIENT_OT_select_embedding_strokes
+from .set_embedding_display import TRANSIENT_OT_set_embedding_display
 
 classes = (
     TRANSIENT_PG_warp_step,
@@ -76,6 +82,15 @@ classes = (
     TRANSIENT_OT_add_pin,
     TRANSIENT_OT_remove_pin,
     TRANSIENT_OT_clear_pins,
+    TRANSIENT_PG_cell_dab,
+    TRANSIENT_OT_edit_cells,
+    TRANSIENT_OT_set_cell_size,
+    TRANSIENT_OT_edit_end_key,
+    TRANSIENT_OT_apply_end_key,
+    TRANSIENT_OT_cancel_end_key,
+    TRANSIENT_OT_remove_embedding,
+    TRANSIENT_OT_select_embedding_strokes,
+    TRANSIENT_OT_set_embedding_display,
 )
 
 

@@ -46,7 +46,10 @@ OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "sh
              "clear_bake", "sync_dopesheet", "remove_animation", "edit_spacing",
              "select_constraint", "set_leader", "set_constraint_active", "edit_trajectory",
              "sketch_trajectory", "chain_constraint", "reset_trajectory", "move_constraint",
-             "add_pin", "remove_pin", "clear_pins")
+             "add_pin", "remove_pin", "clear_pins",
+             # issue 11: cells, end keys, embedding management (tests/blender/test_cells_end_keys.py)
+             "edit_cells", "set_cell_size", "edit_end_key", "apply_end_key", "cancel_end_key",
+             "remove_embedding", "select_embedding_strokes", "set_embedding_display")
 
 
 # -- scene ------------------------------------------------------------------------
@@ -698,6 +701,10 @@ def _setup_pin():
     bpy.ops.transient.add_pin(source=(0.5, 0.0), target=(1.4, 0.3))
 
 
+def _setup_end_key():
+    bpy.ops.transient.edit_end_key()
+
+
 def _setup_split():
     bpy.ops.transient.split_interval(frame=7)
 
@@ -735,6 +742,14 @@ UNDO_CASES = [
     ("add_pin", _setup_none, {"source": (0.5, 0.0), "target": (1.4, 0.3)}),
     ("remove_pin", _setup_pin, {"index": 0}),
     ("clear_pins", _setup_pin, {}),
+    ("edit_cells", _setup_none, {"mode": 'ADD', "location": (3.0, 0.0), "radius": 0.1}),
+    ("set_cell_size", _setup_none, {"cell_size": 0.1}),
+    ("edit_end_key", _setup_none, {}),
+    ("apply_end_key", _setup_end_key, {}),
+    ("cancel_end_key", _setup_end_key, {}),
+    ("remove_embedding", _setup_none, {"delete_strokes": True}),
+    ("select_embedding_strokes", _setup_none, {}),
+    ("set_embedding_display", _setup_none, {"mode": 'HIDE'}),
 ]
 
 #: Undo of these is tested in tests/blender/test_trajectories.py (they need two
@@ -743,7 +758,9 @@ UNDO_ELSEWHERE = {"select_constraint", "set_leader", "sketch_trajectory", "chain
 
 
 #: Operators that write source key drawings (SPEC §6), and what they do to the keys.
-WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary"}
+WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary",
+           "remove_embedding",              # delete_strokes: erases its strokes
+           "select_embedding_strokes"}      # writes the key drawing's selection
 
 
 def source_drawings():
