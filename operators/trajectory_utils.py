@@ -23,7 +23,7 @@ def rest_point(model, e, frame, location, what="the point"):
     if p is None:
         raise utils.OperatorInputError(
             f"{what} ({location[0]:.4g}, {location[1]:.4g}) is outside the lattice of embedding {e.id} "
-            f"at frame {frame}")
+            f"at frame {frame}; use Edit Cells (transient.edit_cells) to add cells there")
     return p
 
 
