@@ -181,6 +181,7 @@ class VIEW3D_PT_transient_embeddings(_AnimatedPanel, bpy.types.Panel):
         row.operator("transient.pick_embedding", text="Pick at Cursor", icon='RESTRICT_SELECT_OFF')
         row = col.row(align=True)
         row.operator("transient.shift", icon='ORIENTATION_GLOBAL')
+        row.operator_context = 'INVOKE_REGION_WIN'  # the modal runs in the viewport, not the sidebar
         row.operator("transient.warp_lattice", icon='MOD_LATTICE')
         box = layout.box()
         row = box.row(align=True)
@@ -198,6 +199,7 @@ def _draw_embedding_tools(layout, obj):
     box = layout.box()
     row = box.row(align=True)
     row.label(text="Cells", icon='MESH_GRID')
+    row.operator_context = 'INVOKE_REGION_WIN'  # the painting modal runs in the viewport
     for mode, label, icon in (('ADD', "Add", 'ADD'), ('REMOVE', "Remove", 'REMOVE'), ('FILL', "Fill", 'MOD_SOLIDIFY')):
         row.operator("transient.edit_cells", text=label, icon=icon).mode = mode
     box.operator("transient.set_cell_size", icon='SNAP_GRID')
@@ -246,7 +248,9 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
         op.prealign = settings.prealign
         op.copy = settings.copy
         # gliding warp: the registration re-runs after every warp step (§4.2 plastic start)
-        op = layout.operator("transient.warp_lattice", text="Glide (Warp + Register)", icon='MOD_LATTICE')
+        row = layout.row()
+        row.operator_context = 'INVOKE_REGION_WIN'  # the modal runs in the viewport, not the sidebar
+        op = row.operator("transient.warp_lattice", text="Glide (Warp + Register)", icon='MOD_LATTICE')
         op.glide = True
         op.use_selection = settings.use_selection
         op.rigidity = settings.rigidity
@@ -381,6 +385,7 @@ class VIEW3D_PT_transient_constraints(_AnimatedPanel, bpy.types.Panel):
                      icon='HIDE_ON' if on else 'HIDE_OFF').active = not on
         row.operator("transient.move_constraint", text="Move to Cursor", icon='PIVOT_CURSOR')
         row = box.row(align=True)
+        row.operator_context = 'INVOKE_REGION_WIN'  # the modal runs in the viewport, not the sidebar
         row.operator("transient.edit_trajectory", text="Edit Handles", icon='HANDLE_ALIGNED')
         row.operator("transient.reset_trajectory", text="Reset", icon='LOOP_BACK')
         row = box.row(align=True)
