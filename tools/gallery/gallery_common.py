@@ -208,7 +208,7 @@ class Gallery(demo.Demo):
         return e.id
 
     def place_and_register(self, obj, layer_name, frame, eid=None, destination=None,
-                           prealign='NONE', all_embeddings=False, **register):
+                           prealign='NONE', all_embeddings=False, angle=None, **register):
         """Pose-to-pose as the artist does it: Shift the next key's lattice roughly
         onto the next pose (its box onto the box of the ``destination`` strokes of
         the next key drawing: their indices, or all), then Register from there
@@ -230,7 +230,10 @@ class Gallery(demo.Demo):
         rest = e.keys[0].strokes.points
         size = (d_hi - d_lo) / (rest.max(axis=0) - rest.min(axis=0))
         del src
-        self.shift_box(obj, layer_name, frame, tuple(size), center=tuple(0.5 * (d_lo + d_hi)), eid=eid)
+        if angle is not None:                    # turned by the artist; its size kept
+            size = (1.0, 1.0)
+        self.shift_box(obj, layer_name, frame, tuple(size), center=tuple(0.5 * (d_lo + d_hi)),
+                       angle=angle or 0.0, eid=eid)
         if destination is not None:
             self.select_strokes(obj, layer_name, nxt, destination)
         self.activate(obj, layer_name, frame, eid)
@@ -253,12 +256,18 @@ class Gallery(demo.Demo):
         at the key is replaced by the strokes the model now holds there, as
         the artist moving the drawing with the lattice would.
         """
+        return self.edit_drawn_key(obj, layer_name, lambda: self.shift_box(
+            obj, layer_name, frame, size, center, bottom, angle, eid))
+
+    def edit_drawn_key(self, obj, layer_name, edit):
+        """Run ``edit()`` (a Shift or a Warp of the active embedding's next key, returning
+        the embedding id), then move that key's drawing with it (see :meth:`shift_drawn_key`)."""
         import importlib
         handlers = importlib.import_module(self.pkg.__name__ + ".grease_pencil.handlers")
         Strokes = importlib.import_module(self.pkg.__name__ + ".core.strokes").Strokes
         busy, handlers._busy = handlers._busy, True      # no key sync until the drawing moved too
         try:
-            eid = self.shift_box(obj, layer_name, frame, size, center, bottom, angle, eid)
+            eid = edit()
             m = self.model(obj, layer_name)
             e = m.embedding(eid)
             key = e.keys[e.segment_at(self.bpy.context.scene.frame_current) + 1]
@@ -291,6 +300,35 @@ class Gallery(demo.Demo):
                     tuple(map(float, st[3]))
             rows.append(row)
         self.op("warp_lattice", steps=rows)
+
+    def drag_points(self, obj, layer_name, eid, frame, drags):
+        """``transient.warp_lattice`` on embedding ``eid``'s key at ``frame`` (the next
+        key of the current frame): points of its start drawing dragged to targets,
+        one after the other (earlier drags stay pinned), as the artist drags them
+        with the Warp tool. Each drag's source is where its point is when the drag
+        starts (the same warp replayed here, ``core/warp.py``)."""
+        import importlib
+        import numpy as np
+        LatticeWarp = importlib.import_module(self.pkg.__name__ + ".core.warp").LatticeWarp
+        e = self.model(obj, layer_name).embedding(eid)
+        lat = e.lattice
+        warp = LatticeWarp(lat, e.keys[e.key_index(frame)].V)
+        steps = []
+        for point, target in drags:
+            src = lat.apply(lat.embed(np.asarray(point, float)[None]), warp.V)[0]
+            if not warp.drag(src, np.asarray(target, float)):
+                raise RuntimeError(f"drag source {src} is outside the lattice")
+            steps.append(('DRAG', src, target))
+        self.warp(steps)
+        return eid
+
+    def point_at_key(self, obj, layer_name, eid, frame, point):
+        """Where a point of the embedding's start drawing is at its key at ``frame``
+        (carried by that key's lattice)."""
+        import numpy as np
+        e = self.model(obj, layer_name).embedding(eid)
+        k = e.keys[e.key_index(frame)]
+        return e.lattice.apply(e.lattice.embed(np.asarray(point, float)[None]), k.V)[0]
 
     def ground(self, obj, y, x0, x1, seed=7):
         """A plain (not animated) ground line layer."""
@@ -402,7 +440,8 @@ def run(name, title, build, args, log=print):
         models = [g.model(o, n) for o in objects for n in layers[o.name]]
         first = min(m.boundaries[0] for m in models)
         last = max(m.boundaries[-1] for m in models) - 1     # the last boundary ends the animation
-        frames = list(range(first, last + 1))
+        frames = built.get("frames") or list(range(first, last + 1))
+        first, last = frames[0], frames[-1]
         for o in objects:
             g.select(o, layers[o.name][0], first)
             g.op("bake", all_layers=True)
