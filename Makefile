@@ -24,6 +24,19 @@ growth:
 	@py=$$(tools/venv.sh) && "$$py" -m pip install --quiet --disable-pip-version-check matplotlib && \
 	  "$$py" bench/bench_growth.py $${SMALL:+--small}
 
+# The paper's animation exercises (docs/gallery/index.md), one target each:
+# build a .blend with the operators, bake, print objective checks, render a
+# Workbench contact sheet and a GIF into gallery_output/ and docs/gallery/.
+# SMALL=1: reduced size (64-pixel renders, no copy into docs/). The pictures
+# are written with zlib/numpy only: no imaging library to install.
+GALLERY = ball_drop flour_sack head_turn flame walk_cycle
+.PHONY: gallery $(GALLERY)
+
+gallery: $(GALLERY)
+
+$(GALLERY):
+	@$$(tools/venv.sh) tools/gallery/$@.py $${SMALL:+--small}
+
 # 2,000 random steps of operators, hand edits, renames, undo and reloads
 # (tools/random_session.py); prints its seed (SEED=n replays one).
 soak:

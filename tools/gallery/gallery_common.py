@@ -479,7 +479,7 @@ def run(name, title, build, args, log=print):
 
         # no source pixels: outputs and plain layers hidden, sources only
         res = sc.render.resolution_x, sc.render.resolution_y
-        sc.render.resolution_percentage = max(1, int(round(100 * CHECK_HEIGHT / res[1])))
+        sc.render.resolution_percentage = max(1, min(100, int(round(100 * CHECK_HEIGHT / res[1]))))
         shown = {}
         for o in objects:
             sources = set(layers[o.name])
