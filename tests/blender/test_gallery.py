@@ -18,7 +18,9 @@ The farm path, each step in a fresh Python process:
 2. a process with **no** extension loaded (a farm worker) opens the baked file
    and renders its frames as ``blender -b baked.blend -a`` does
    (``render.render(animation=True)``): every frame has ink and equals the
-   frame the gallery rendered with the extension running.
+   frame the gallery rendered with the extension running; the same worker on the
+   live (unbaked) file renders one held drawing at every frame (why docs/farm.md
+   says to bake first).
 """
 
 import glob
@@ -149,7 +151,7 @@ def test_a_farm_worker_without_the_extension_renders_the_cli_baked_file(tmp_path
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
 
     baked = str(tmp_path / "baked.blend")
-    _python(CLI_BAKE, live, baked)
+    assert "transient_embeddings: baked 1 layer(s), 0 failed" in _python(CLI_BAKE, live, baked)
     renders = tmp_path / "farm"
     assert "rendered 1 24" in _python(WORKER, baked, str(renders))
     files = sorted(glob.glob(str(renders / "frame_*.png")))
@@ -160,3 +162,13 @@ def test_a_farm_worker_without_the_extension_renders_the_cli_baked_file(tmp_path
         want = _pixels(str(tmp_path / "walk_cycle_frames" / f"frame_{frame:04d}.png"))
         assert (got < 0.6).sum() > 0                                   # ink
         assert got.shape == want.shape and np.abs(got - want).max() < 0.02, frame
+
+    # the live file on the same worker: the one inbetween last written, held at every frame
+    still = tmp_path / "still"
+    _python(WORKER, live, str(still))
+    first = _pixels(str(still / "frame_0001.png"))
+    assert np.abs(first - _pixels(str(tmp_path / "walk_cycle_frames" / "frame_0001.png"))).max() < 0.02
+    for path in sorted(glob.glob(str(still / "frame_*.png"))):
+        assert np.array_equal(_pixels(path), first)
+    passing = _pixels(str(tmp_path / "walk_cycle_frames" / "frame_0007.png"))
+    assert np.abs(first - passing).max() > 0.5                         # not the animation
