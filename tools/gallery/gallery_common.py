@@ -532,7 +532,7 @@ def run(name, title, build, args, log=print):
         made["sheet"] = demo.write_png(os.path.join(args.out, f"{name}.png"), sheet)
         log(f"contact sheet: {made['sheet']} ({sheet.shape[1]}x{sheet.shape[0]}, "
             f"{os.path.getsize(made['sheet']) // 1024} KB)")
-        gh = min(cam.h, 64 if args.small else 200)
+        gh = min(cam.h, 64 if args.small else 240)
         gw = int(round(cam.w * gh / cam.h))
         delays = [max(2, int(round(100 / sc.render.fps)))] * len(frames)
         delays[-1] = 60
