@@ -19,6 +19,7 @@ of the jump, landed), each drawn again with other strokes;
     blender -b --python tools/gallery/flour_sack.py -- [--small] [--out DIR]
 """
 
+import math
 import os
 import sys
 
@@ -109,7 +110,6 @@ def build(g, args):
     g.select(obj, "Sack", 29)
     g.op("split_interval", frame=29)            # both embeddings: a breakdown at 29 (held)
     # the ears go on down and forward, flattened, then settle back
-    import math
     pts = drawings[25].strokes().subset(ears).points
     c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
     g.shift_drawn_key(obj, "Sack", 26, (1.25, 0.7), center=(c[0] + 0.16, c[1] - 0.09),

@@ -225,11 +225,9 @@ class Gallery(demo.Demo):
         dest = self.session.key_strokes(obj, layer_name, nxt)
         if destination is not None:
             dest = dest.subset(np.asarray(destination, int))
-        src = e.keys[s].strokes.points
         d_lo, d_hi = dest.points.min(axis=0), dest.points.max(axis=0)
         rest = e.keys[0].strokes.points
         size = (d_hi - d_lo) / (rest.max(axis=0) - rest.min(axis=0))
-        del src
         if angle is not None:                    # turned by the artist; its size kept
             size = (1.0, 1.0)
         self.shift_box(obj, layer_name, frame, tuple(size), center=tuple(0.5 * (d_lo + d_hi)),
@@ -592,6 +590,6 @@ def main(name, title, build, argv=None):
 
 
 def exit_with(code):
-    """Exit with ``code`` unless inside Blender's UI-less run, where a non-zero exit still reports."""
+    """End the script with ``code`` when it is not 0 (``blender -b --python`` then exits with it)."""
     if code:
         sys.exit(code)
