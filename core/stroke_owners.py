@@ -10,7 +10,7 @@ changes it.
 
 import numpy as np
 
-from .animation import START
+from .animation import END, START
 from .errors import AnimationError
 
 __all__ = ["stroke_keys", "key_owners", "selection_plan"]
@@ -30,13 +30,17 @@ def stroke_keys(strokes):
 
 
 def key_owners(model, frame):
-    """{stroke key: (embedding id, key kind, stroke index)} of every key at ``frame``."""
+    """{stroke key: (embedding id, key kind, stroke index)} of every key at ``frame``.
+
+    A key drawing feeds the start and breakdown keys at its frame; an end key
+    there only holds a copy of its strokes (after Register or Trace), so a
+    stroke both hold belongs to the start or breakdown key (live key
+    drawings, ``docs/live_keys.md``).
+    """
+    keys = [(e, e.keys[i]) for e in model.embeddings
+            for i in [e.key_index(frame)] if i is not None]
     out = {}
-    for e in model.embeddings:
-        i = e.key_index(frame)
-        if i is None:
-            continue
-        key = e.keys[i]
+    for e, key in sorted(keys, key=lambda ek: ek[1].kind == END):   # end keys last
         for j, k in enumerate(stroke_keys(key.strokes)):
             out.setdefault(k, (e.id, key.kind, j))
     return out

@@ -67,3 +67,16 @@ def test_erasing_every_stroke_of_a_start_key_removes_its_embedding():
     e1 = [e.id for e in m.embeddings if e.start_frame == 13][0]
     rep = key_drawings.feed(m, 13, Strokes.empty(b))
     assert rep["removed"] == [e1] and all(e.id != e1 for e in m.embeddings)
+
+
+def test_strokes_an_end_key_copied_belong_to_the_start_key_drawn_there():
+    """After Register copies the next key drawing into an end key, New Embedding on
+    some of that drawing's strokes separates them from the embedding starting there."""
+    from transient_embeddings.core import stroke_owners
+    m, a, b = two_keys()
+    e0 = m.embeddings[0].id
+    m.register(e0, 1, b, copy="DESTINATION")
+    (e1, _), = m.embeddings_starting(13)
+    owners = stroke_owners.key_owners(m, 13)
+    assert {owners[k][:2] for k in stroke_owners.stroke_keys(b)} == {(e1.id, "START")}
+    assert stroke_owners.selection_plan(m, 13, b.subset([0, 1])) == ("SEPARATE", e1.id, [0, 1])
