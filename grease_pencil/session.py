@@ -853,6 +853,47 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
             pass
 
 
+def set_key_lattice(obj, layer_name, eid, frame, V):
+    """Move the lattice of embedding ``eid``'s key at ``frame`` to corners ``V`` (K, 2)
+    (Shift, Warp Lattice; §4.1), its strokes carried with it.
+
+    A breakdown drawn in the source layer (after Split or Trace) is a live key
+    drawing (``docs/live_keys.md``): its strokes there move with the lattice
+    in the same edit, so the drawing and the key keep agreeing (otherwise the
+    next key-drawing check would feed the old drawing back and undo the
+    shift). Other strokes of that drawing stay as they are.
+    """
+    frame = int(frame)
+
+    def fn(m):
+        before = m.embedding(eid)
+        i = before.key_index(frame)
+        m.set_key_lattice(eid, frame, V)
+        return before.keys[i] if i is not None else None
+
+    def source_edit(m, old):
+        if old is None or old.kind != "BREAKDOWN" or not old.strokes.n_strokes:
+            return
+        source = _source_layer_for_edit(obj, layer_name)
+        fr = layers.frame_at(source, frame)
+        if fr is None or fr.drawing is None:
+            return
+        new = m.embedding(eid).keys[m.embedding(eid).key_index(frame)].strokes
+        plane = _plane(ownership.find_entry(obj.data, layer_name)[1], m)
+        drawing = drawing_io.read_drawing(fr.drawing, plane, validate=False)
+        where = {k: j for j, k in enumerate(stroke_owners.stroke_keys(old.strokes))}
+        idx = [(i, where[k]) for i, k in enumerate(stroke_owners.stroke_keys(drawing)) if k in where]
+        if not idx:
+            return
+        points = np.array(drawing.points, dtype=np.float64)
+        for i, j in idx:     # per stroke (not per point): one slice each
+            a, b = drawing.offsets[i], drawing.offsets[i + 1]
+            points[a:b] = new.points[new.offsets[j]:new.offsets[j + 1]]
+        drawing_io.write_drawing(fr.drawing, drawing.with_points(points), plane)
+
+    return edit_model(obj, layer_name, fn, source_edit=source_edit)
+
+
 def preview_model(obj, layer_name, model, frame=None):
     """Show ``model`` (an edited copy, not stored) in the output layer at ``frame``.
 

@@ -170,6 +170,35 @@ def test_editing_a_breakdown_key():
     assert shows_exactly_its_drawing(7)
 
 
+def test_shifting_a_drawn_breakdown_moves_its_drawing_too():
+    """Shift (and Warp) of a breakdown that has a key drawing (after Split) moves the
+    strokes in the drawing with the lattice; the next key-drawing check finds them
+    agreeing, so the shift stays and no stroke becomes a new embedding."""
+    new_scene()
+    assert bpy.ops.transient.split_interval(frame=7) == {'FINISHED'}
+    n_embeddings = len(model().embeddings)
+    others = {f.frame_number: dio.drawing_fingerprint(f.drawing)
+              for f in obj_().data.layers[LAYER].frames if f.frame_number != 7}
+    drawn = key(7)
+    bpy.context.scene.frame_set(4)
+    bpy.ops.ed.undo_push(message="before")
+    assert bpy.ops.transient.shift('EXEC_DEFAULT', True, offset=(0.0, 0.3)) == {'FINISHED'}
+    obj_().data.update_tag()
+    bpy.context.view_layer.update()                # what the next tool's update triggers
+    bpy.context.scene.frame_set(5)
+    m = model()
+    assert len(m.embeddings) == n_embeddings
+    bd = m.embeddings[0].keys[1]
+    assert bd.kind == "BREAKDOWN" and bd.frame == 7
+    assert np.allclose(bd.strokes.points, drawn.points + [0.0, 0.3], atol=1e-5)
+    assert signature(key(7)) == signature(bd.strokes)
+    assert shows_exactly_its_drawing(7)
+    assert {f.frame_number: dio.drawing_fingerprint(f.drawing)
+            for f in obj_().data.layers[LAYER].frames if f.frame_number != 7} == others
+    assert bpy.ops.ed.undo() == {'FINISHED'}
+    assert signature(key(7)) == signature(drawn) == signature(model().embeddings[0].keys[1].strokes)
+
+
 def test_editing_the_destination_of_a_registered_pair():
     new_scene()
     bpy.context.scene.frame_set(5)
