@@ -516,7 +516,7 @@ class Edits:
         pe = e.lattice.embed(loc[None])
         if pe.outside[0]:
             raise AnimationError(f"({loc[0]:.4g}, {loc[1]:.4g}) is outside the lattice of "
-                                 f"embedding {e.id}; add cells there first")
+                                 f"embedding {e.id}; use Edit Cells (transient.edit_cells) to add cells there")
         return pe.cell[0], pe.uv[0]
 
     def add_constraint(self, eid, location, leader=None, chain_prev=None):
