@@ -194,9 +194,11 @@ class Pictures:
         return op, module
 
     def end_modal(self, op):
-        """Cancel a tool started by :meth:`run_modal` (it restores what it changed)."""
+        """Cancel a tool started by :meth:`run_modal` (it restores what it changed;
+        ``op`` None: the tool has finished already)."""
         import importlib
-        op.modal(self._ctx, event('ESC'))
+        if op is not None:
+            op.modal(self._ctx, event('ESC'))
         warp = importlib.import_module("transient_embeddings.operators.warp_lattice")
         warp.mouse_to_plane = self._saved_mouse
 
@@ -248,8 +250,22 @@ class Pictures:
                      ("show_lattice", "show_constraints"), (0.6, -0.2), 2.4, active=0)
 
     def trajectory(self):
+        """The bouncing ball's constraint, its start handle dragged with Edit Trajectory
+        (press, drag, release: stored), then drawn with its chain into the next embedding."""
+        from transient_embeddings.operators import edit_trajectory
         self.bouncing_ball()
-        self.picture("edit_trajectory", "TRAJECTORY, HANDLES, TICKS, CHAIN", 7,
+        self.bpy.context.scene.frame_set(7)
+        self.bpy.data.objects["GP"].transient_state.active_embedding_id = 0
+        cp = self.model().embedding(0).constraints[0].trajectories[0].control_points
+        a = cp[0, 1]
+        b = a + (0.3, 0.2)
+        op, _ = self.run_modal(edit_trajectory.TRANSIENT_OT_edit_trajectory,
+                               [event('LEFTMOUSE', 'PRESS', a)]
+                               + [event('MOUSEMOVE', 'NOTHING', a + k / 4 * (b - a)) for k in (1, 2, 3)],
+                               aligned=True)
+        assert op.modal(self._ctx, event('LEFTMOUSE', 'RELEASE', b)) == {'FINISHED'}, op.reports
+        self.end_modal(None)
+        self.picture("edit_trajectory", "A HANDLE DRAGGED, CHAIN DASHED", 7,
                      ("show_chains", "show_trajectories", "show_constraints", "show_onion"),
                      (1.2, -0.2), 3.6, active=0, settings={"onion_frames": 3})
 

@@ -63,7 +63,7 @@ ONION_WIDTH = 1.0
 #: Trajectory, handle, chain and tie line widths (pixels).
 TRAJECTORY_WIDTH = 2.5
 OTHER_TRAJECTORY_WIDTH = 1.5
-HANDLE_WIDTH = 1.0
+HANDLE_WIDTH = 1.5
 CHAIN_WIDTH = 1.5
 TIE_WIDTH = 1.5
 #: Point sizes (pixels): a constraint of the active embedding, of another, a handle.
