@@ -3,11 +3,10 @@ import bpy
 import numpy as np
 from bpy.props import CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty
 
-from .. import viewport_draw
 from ..core.errors import TransientError
 from ..core.lattice_edits import CELL_MODES
 from ..grease_pencil import session
-from . import utils, warp_lattice
+from . import modal, utils
 
 #: The brush stroke in progress (one at a time), drawn by the operator's own draw handler:
 #: {'object', 'layer', 'plane', 'corners': (4C, 2) cell corners at the current frame, 'mode'} or None.
@@ -23,11 +22,6 @@ assert tuple(m[0] for m in MODE_ITEMS) == CELL_MODES
 
 #: Colours of the cells being painted, per mode.
 MODE_COLORS = {'ADD': (0.3, 0.9, 0.4, 1.0), 'REMOVE': (0.95, 0.3, 0.25, 1.0), 'FILL': (0.3, 0.6, 1.0, 1.0)}
-
-
-def mouse_point(context, event, obj, layer, plane):
-    """Drawing-plane point under the mouse (the warp tool's ray cast), or None."""
-    return warp_lattice.mouse_to_plane(context, event, obj, layer, plane)
 
 
 def cell_outline(model, e, frame, cells):
@@ -47,8 +41,7 @@ def cell_outline(model, e, frame, cells):
 def preview_geometry():
     """(lines, points) of the brush stroke in progress for :func:`..viewport_draw.draw_geometry`."""
     state = preview
-    obj = bpy.data.objects.get(state["object"]) if state is not None else None
-    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    obj, layer = modal.preview_target(state)
     if layer is None or not len(state["corners"]):
         return [], []
     q = np.asarray(state["corners"], dtype=np.float64).reshape(-1, 4, 2)
@@ -57,15 +50,8 @@ def preview_geometry():
     return [(MODE_COLORS[state["mode"]], pts, 2.0)], []
 
 
-def _draw_preview():
-    """The operator's POST_VIEW draw handler (never raises)."""
-    try:
-        lines, points = preview_geometry()
-        region = bpy.context.region
-        if region is not None:
-            viewport_draw.draw_geometry(lines, points, (region.width, region.height))
-    except Exception:  # noqa: BLE001 - a draw handler must not raise
-        pass
+#: The operator's POST_VIEW draw handler (never raises).
+_draw_preview = modal.draw_callback(lambda: preview_geometry())
 
 
 class TRANSIENT_PG_cell_dab(bpy.types.PropertyGroup):
@@ -74,13 +60,14 @@ class TRANSIENT_PG_cell_dab(bpy.types.PropertyGroup):
     location: FloatVectorProperty(name="Location", size=2)
 
 
-class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Paint the active embedding's lattice cells: add empty cells (support for constraints,
     rigidity), remove empty ones, or fill holes (click-drag; [ and ] change the brush size,
     Enter or release confirms, Esc or right-click cancels)"""
     bl_idname = "transient.edit_cells"
     bl_label = "Edit Cells"
     bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
+    viewport_verb = "paints"
 
     mode: EnumProperty(items=MODE_ITEMS, name="Mode", default='ADD')
     location: FloatVectorProperty(name="Location", size=2, subtype='XYZ',
@@ -126,8 +113,7 @@ class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
     def invoke(self, context, event):
         if self.properties.is_property_set("location"):
             return self.execute(context)
-        if context.area is None or context.area.type != 'VIEW_3D' or context.region_data is None:
-            self.report({'ERROR'}, "Edit Cells paints in the 3D viewport")
+        if not self._require_viewport(context):
             return {'CANCELLED'}
         try:
             obj, name = utils.target(context)
@@ -144,18 +130,13 @@ class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
         global preview
         preview = {"object": obj.name, "layer": name, "plane": model.plane,
                    "corners": np.zeros((0, 2)), "mode": self.mode}
-        self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
-        context.window_manager.modal_handler_add(self)
+        self._begin_modal(context, _draw_preview)
         self._status(context)
         return {'RUNNING_MODAL'}
 
     def _status(self, context):
-        if context.workspace is not None:
-            context.workspace.status_text_set(
-                f"Edit Cells ({self.mode.title()}, radius {self.radius:.3g}): click-drag to paint, "
-                "[ ] brush size, Enter/release confirm, Esc/right-click cancel")
-        if context.area is not None:
-            context.area.tag_redraw()
+        self._set_status(context, f"Edit Cells ({self.mode.title()}, radius {self.radius:.3g}): click-drag "
+                                  "to paint, [ ] brush size, Enter/release confirm, Esc/right-click cancel")
 
     def _dab(self, context, point):
         try:
@@ -175,30 +156,24 @@ class TRANSIENT_OT_edit_cells(utils.AnimatedLayerOperator, bpy.types.Operator):
     def _finish(self, context, cancelled):
         global preview
         preview = None
-        handle, self._handle = getattr(self, "_handle", None), None
-        if handle is not None:
-            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
-        if context.area is not None:
-            context.area.tag_redraw()
+        self._end_modal(context)
         if cancelled or not len(self.path):
             return {'CANCELLED'}
         return self.execute(context)
 
     def modal(self, context, event):
-        if event.type in {'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'}:
+        if modal.is_navigation(event):
             return {'PASS_THROUGH'}
-        if event.type in {'ESC', 'RIGHTMOUSE'} and event.value == 'PRESS':
+        if modal.is_cancel(event):
             return self._finish(context, cancelled=True)
-        if event.type in {'RET', 'NUMPAD_ENTER', 'SPACE'} and event.value == 'PRESS':
+        if modal.is_confirm(event):
             return self._finish(context, cancelled=False)
         if event.type in {'LEFT_BRACKET', 'RIGHT_BRACKET'} and event.value == 'PRESS':
             factor = 1.25 if event.type == 'RIGHT_BRACKET' else 0.8
             self.radius = max(self.radius * factor, 0.0)
             self._status(context)
             return {'RUNNING_MODAL'}
-        point = mouse_point(context, event, self._obj, self._layer, self._plane)
+        point = self._point(context, event)
         if event.type == 'LEFTMOUSE' and event.value == 'PRESS':
             self._painting = True
             if point is not None:

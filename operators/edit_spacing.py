@@ -24,12 +24,12 @@ single precision, as every float property.
 import bpy
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty
 
-from .. import spacing_chart, viewport_draw
+from .. import spacing_chart
 from ..core.errors import TransientError
 from ..core.spacing import MAX_EASE_STRENGTH
 from ..enum_items import SPACING_ITEMS
 from ..grease_pencil import session
-from . import utils, warp_lattice
+from . import modal, utils
 from .set_spacing import ALL_EMBEDDINGS_DESCRIPTION, install_spacing, spacing_targets
 
 #: The chart being edited (one at a time), drawn by the operator's own draw handler:
@@ -63,8 +63,7 @@ def preview_geometry():
     """(lines, points) of the chart being edited for :func:`..viewport_draw.draw_geometry`,
     computed from the stored model now."""
     state = preview
-    obj = bpy.data.objects.get(state["object"]) if state is not None else None
-    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    obj, layer = modal.preview_target(state)
     if layer is None:
         return [], []
     e = session.get_model(obj, state["layer"]).embedding(state["eid"])
@@ -75,17 +74,11 @@ def preview_geometry():
         geom, lambda p: utils.plane_to_world(obj, layer, state["plane"], p), e.color)
 
 
-def _draw_preview():
-    """The operator's POST_VIEW draw handler (never raises)."""
-    try:
-        region = bpy.context.region
-        if region is not None:
-            viewport_draw.draw_geometry(*preview_geometry(), (region.width, region.height))
-    except Exception:  # noqa: BLE001 - a draw handler must not raise
-        pass
+#: The operator's POST_VIEW draw handler (never raises).
+_draw_preview = modal.draw_callback(lambda: preview_geometry())
 
 
-class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Edit the active embedding's spacing chart in the viewport: drag its ticks
     (each stays between its neighbours), 1-4 and H/Shift+H for presets; Enter
     confirms, right-click or Esc cancels"""
@@ -132,8 +125,7 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
 
     # -- interactive --------------------------------------------------------------
     def invoke(self, context, event):
-        if context.area is None or context.area.type != 'VIEW_3D' or context.region_data is None:
-            self.report({'ERROR'}, "Edit Spacing runs in the 3D viewport")
+        if not self._require_viewport(context):
             return {'CANCELLED'}
         try:
             obj, name, model, e, s = utils.active_segment(context)
@@ -161,10 +153,8 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
         global preview
         preview = {"object": obj.name, "layer": name, "plane": self._plane, "eid": e.id, "segment": s,
                    "bbox": bbox, "frame": frame, "active_frame": None}
-        self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
-        context.window_manager.modal_handler_add(self)
-        if context.workspace is not None:
-            context.workspace.status_text_set(STATUS)
+        self._begin_modal(context, _draw_preview)
+        self._set_status(context, STATUS)
         self._redraw(context)
         return {'RUNNING_MODAL'}
 
@@ -202,15 +192,7 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
     def _finish(self, context, cancelled):
         global preview
         preview = None
-        handle, self._handle = getattr(self, "_handle", None), None
-        if handle is not None:
-            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
-        if context.area is not None:
-            if hasattr(context.area, "header_text_set"):
-                context.area.header_text_set(None)
-            context.area.tag_redraw()
+        self._end_modal(context)
         if cancelled or not self._edited:
             if self._edited:
                 # back to the stored charts themselves: the stored form is the one before, bit for bit
@@ -237,11 +219,11 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
             return {'RUNNING_MODAL'}
 
     def _modal(self, context, event):
-        if event.type in {'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'}:
+        if modal.is_navigation(event):
             return {'PASS_THROUGH'}
-        if event.type in {'ESC', 'RIGHTMOUSE'} and event.value == 'PRESS':
+        if modal.is_cancel(event):
             return self._finish(context, cancelled=True)
-        if event.type in {'RET', 'NUMPAD_ENTER', 'SPACE'} and event.value == 'PRESS':
+        if modal.is_confirm(event):
             return self._finish(context, cancelled=False)
         if event.value == 'PRESS' and (event.type, bool(getattr(event, "shift", False))) in PRESET_KEYS:
             self._preset = PRESET_KEYS[(event.type, bool(getattr(event, "shift", False)))]
@@ -258,7 +240,7 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
             self._redraw(context)
             return {'RUNNING_MODAL'}
         if event.type == 'LEFTMOUSE':
-            point = warp_lattice.mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+            point = self._point(context, event)
             if event.value == 'PRESS':
                 chart = self._chart()
                 frame = None if point is None else spacing_chart.pick_tick(
@@ -278,7 +260,7 @@ class TRANSIENT_OT_edit_spacing(utils.AnimatedLayerOperator, bpy.types.Operator)
                 self._redraw(context)
             return {'RUNNING_MODAL'}
         if event.type == 'MOUSEMOVE' and self._drag is not None:
-            point = warp_lattice.mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+            point = self._point(context, event)
             if point is not None:
                 self._drag_to(context, point)
         return {'RUNNING_MODAL'}

@@ -3,12 +3,10 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, FloatVectorProperty
 
-from .. import viewport_draw
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from . import trajectory_utils as tu
-from . import utils
-from . import warp_lattice
+from . import modal, utils
 
 #: The trajectory edit in progress (one at a time), drawn by the operator's own
 #: draw handler: {'object', 'layer', 'plane', 'cp' (n_seg, 4, 2), 'others'
@@ -24,8 +22,7 @@ PICK_LENGTH = 0.08
 def preview_geometry():
     """(lines, points) of the edit in progress for :func:`..viewport_draw.draw_geometry`."""
     state = preview
-    obj = bpy.data.objects.get(state["object"]) if state is not None else None
-    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    obj, layer = modal.preview_target(state)
     if layer is None:
         return [], []
     cp = np.asarray(state["cp"], dtype=np.float64)
@@ -46,18 +43,11 @@ def preview_geometry():
     return lines, points
 
 
-def _draw_preview():
-    """The operator's POST_VIEW draw handler (never raises)."""
-    try:
-        lines, points = preview_geometry()
-        region = bpy.context.region
-        if region is not None:
-            viewport_draw.draw_geometry(lines, points, (region.width, region.height))
-    except Exception:  # noqa: BLE001 - a draw handler must not raise
-        pass
+#: The operator's POST_VIEW draw handler (never raises).
+_draw_preview = modal.draw_callback(lambda: preview_geometry())
 
 
-class TRANSIENT_OT_edit_trajectory(utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_edit_trajectory(modal.ModalTool, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Drag the Bézier handles of the active constraint's trajectory at the current
     frame (its endpoints stay); the inbetweens follow while dragging. Release
     confirms, right-click or Esc cancels, A toggles aligned/free handles"""
@@ -104,8 +94,7 @@ class TRANSIENT_OT_edit_trajectory(utils.AnimatedLayerOperator, bpy.types.Operat
 
     # -- interactive --------------------------------------------------------------
     def invoke(self, context, event):
-        if context.area is None or context.area.type != 'VIEW_3D' or context.region_data is None:
-            self.report({'ERROR'}, "Edit Trajectory runs in the 3D viewport")
+        if not self._require_viewport(context):
             return {'CANCELLED'}
         try:
             obj, name, model, e, s, c, _ = tu.active_constraint(context)
@@ -123,8 +112,7 @@ class TRANSIENT_OT_edit_trajectory(utils.AnimatedLayerOperator, bpy.types.Operat
         global preview
         preview = {"object": obj.name, "layer": name, "plane": self._plane, "cp": self._cp0,
                    "others": self._others(model), "color": e.color, "drag": None}
-        self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
-        context.window_manager.modal_handler_add(self)
+        self._begin_modal(context, _draw_preview)
         self._status(context)
         if getattr(event, "type", None) == 'LEFTMOUSE' and getattr(event, "value", None) == 'PRESS':
             self._press(self._point(context, event))
@@ -140,16 +128,9 @@ class TRANSIENT_OT_edit_trajectory(utils.AnimatedLayerOperator, bpy.types.Operat
         return pairs
 
     def _status(self, context):
-        if context.workspace is not None:
-            kind = "aligned" if self.aligned else "free"
-            context.workspace.status_text_set(
-                f"Edit Trajectory ({kind} handles): drag a handle, release to confirm, A aligned/free, "
-                "Esc/right-click cancel")
-        if context.area is not None:
-            context.area.tag_redraw()
-
-    def _point(self, context, event):
-        return warp_lattice.mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+        kind = "aligned" if self.aligned else "free"
+        self._set_status(context, f"Edit Trajectory ({kind} handles): drag a handle, release to confirm, "
+                                  "A aligned/free, Esc/right-click cancel")
 
     def _press(self, point):
         if point is None:
@@ -189,13 +170,7 @@ class TRANSIENT_OT_edit_trajectory(utils.AnimatedLayerOperator, bpy.types.Operat
     def _finish(self, context, cancelled):
         global preview
         preview = None
-        handle, self._handle = getattr(self, "_handle", None), None
-        if handle is not None:
-            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
-        if context.area is not None:
-            context.area.tag_redraw()
+        self._end_modal(context)
         moved = {k: v for k, v in self._handles_now.items() if v is not None}
         if cancelled or not moved:
             try:
@@ -217,15 +192,15 @@ class TRANSIENT_OT_edit_trajectory(utils.AnimatedLayerOperator, bpy.types.Operat
         return result
 
     def modal(self, context, event):
-        if event.type in {'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'}:
+        if modal.is_navigation(event):
             return {'PASS_THROUGH'}
-        if event.type in {'ESC', 'RIGHTMOUSE'} and event.value == 'PRESS':
+        if modal.is_cancel(event):
             return self._finish(context, cancelled=True)
         if event.type == 'A' and event.value == 'PRESS':
             self.aligned = not self.aligned
             self._status(context)
             return {'RUNNING_MODAL'}
-        if event.type in {'RET', 'NUMPAD_ENTER', 'SPACE'} and event.value == 'PRESS':
+        if modal.is_confirm(event):
             return self._finish(context, cancelled=False)
         point = self._point(context, event)
         if event.type == 'LEFTMOUSE' and event.value == 'PRESS':

@@ -34,7 +34,8 @@ from ..core.bilinear import bilinear_weights
 from ..core.errors import TransientError
 from ..core.warp import PIN_PICK, LatticeWarp, WarpPreview
 from ..grease_pencil import session
-from . import utils
+from . import modal, utils
+from .modal import mouse_to_plane  # noqa: F401  (public here since the warp tool had it first)
 
 #: The warp in progress (one at a time), drawn by the operator's own draw handler:
 #: {'object', 'layer', 'plane', 'lattice', 'V', 'color', 'pins', 'mode', 'strokes', 'user_pins'}
@@ -97,8 +98,7 @@ def preview_geometry():
     the lattice, the carried strokes and inbetweens, drag pins (white) and the
     segment's pins (source white, target yellow, joined)."""
     state = preview
-    obj = bpy.data.objects.get(state["object"]) if state is not None else None
-    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    obj, layer = modal.preview_target(state)
     if layer is None:
         return [], []
     plane = state["plane"]
@@ -112,15 +112,8 @@ def preview_geometry():
     return lines, points
 
 
-def _draw_preview():
-    """The operator's POST_VIEW draw handler (never raises)."""
-    try:
-        lines, points = preview_geometry()
-        region = bpy.context.region
-        if region is not None:
-            viewport_draw.draw_geometry(lines, points, (region.width, region.height))
-    except Exception:  # noqa: BLE001 - a draw handler must not raise
-        pass
+#: The operator's POST_VIEW draw handler (never raises).
+_draw_preview = modal.draw_callback(lambda: preview_geometry())
 
 
 class TRANSIENT_PG_warp_step(bpy.types.PropertyGroup):
@@ -193,26 +186,7 @@ def _pin_array(pins):
     return np.array(pins, dtype=np.float64).reshape(-1, 4)
 
 
-def mouse_to_plane(context, event, obj, layer, plane):
-    """Drawing-plane point under the mouse, or None when the view ray misses the plane."""
-    from bpy_extras import view3d_utils
-    from mathutils import Vector
-    from mathutils.geometry import intersect_line_plane
-    from ..grease_pencil.drawing_io import PLANES
-    region, rv3d = context.region, context.region_data
-    co = (event.mouse_region_x, event.mouse_region_y)
-    origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, co)
-    direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, co)
-    M = utils.layer_matrix(obj, layer)
-    d = PLANES[plane][2]
-    normal = Vector(M.col[d][:3])
-    hit = intersect_line_plane(origin, origin + direction, M.translation, normal)
-    if hit is None:
-        return None
-    return np.array(utils.world_to_plane(obj, layer, plane, hit))
-
-
-class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Warp the active embedding's next key lattice in the viewport, seeing the carried
     strokes and inbetweens: drag points (earlier ones stay pinned, the lattice bends as
     rigidly as possible) or pin targets, G/R/S then click for a move/turn/scale step;
@@ -284,8 +258,7 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
 
     # -- interactive --------------------------------------------------------------
     def invoke(self, context, event):
-        if context.area is None or context.area.type != 'VIEW_3D' or context.region_data is None:
-            self.report({'ERROR'}, "Warp Lattice runs in the 3D viewport")
+        if not self._require_viewport(context):
             return {'CANCELLED'}
         try:
             obj, name, model, e, s = self._target(context)
@@ -316,9 +289,8 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
                    "V": self._warp.V, "color": e.color, "pins": [], "mode": self._mode,
                    "strokes": [], "user_pins": (np.zeros((0, 2)), np.zeros((0, 2)))}
         self._show(context, self._warp.V)
-        self._handle = bpy.types.SpaceView3D.draw_handler_add(_draw_preview, (), 'WINDOW', 'POST_VIEW')
         viewport_draw.claim_lattice(self.bl_idname, obj.name, name)
-        context.window_manager.modal_handler_add(self)
+        self._begin_modal(context, _draw_preview)
         self._status(context)
         return {'RUNNING_MODAL'}
 
@@ -348,13 +320,9 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
         self._after_step()
 
     def _status(self, context):
-        if context.workspace is not None:
-            step = "click confirms the step" if self._mode != 'WARP' else "drag points or pin targets, P pins"
-            context.workspace.status_text_set(
-                f"Warp Lattice ({self._mode.title()}{', gliding' if self.glide else ''}): {step}, "
-                "G/R/S grab/rotate/scale, Enter confirm, Esc/right-click cancel")
-        if context.area is not None:
-            context.area.tag_redraw()
+        step = "click confirms the step" if self._mode != 'WARP' else "drag points or pin targets, P pins"
+        self._set_status(context, f"Warp Lattice ({self._mode.title()}{', gliding' if self.glide else ''}): "
+                                  f"{step}, G/R/S grab/rotate/scale, Enter confirm, Esc/right-click cancel")
 
     def _show(self, context, V):
         """Show corners ``V`` (K, 2) and what they carry (never raises)."""
@@ -435,13 +403,7 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
         global preview
         preview = None
         viewport_draw.release_lattice(self.bl_idname)
-        handle, self._handle = getattr(self, "_handle", None), None
-        if handle is not None:
-            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
-        if context.area is not None:
-            context.area.tag_redraw()
+        self._end_modal(context)
         if cancelled or not len(self.steps):
             return {'CANCELLED'}
         return self.execute(context)
@@ -457,12 +419,12 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             self._record_pin(point)
 
     def modal(self, context, event):
-        if event.type in {'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'}:
+        if modal.is_navigation(event):
             return {'PASS_THROUGH'}
-        if event.type in {'ESC', 'RIGHTMOUSE'} and event.value == 'PRESS':
+        if modal.is_cancel(event):
             self._warp.cancel_drag()
             return self._finish(context, cancelled=True)
-        point = mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+        point = self._point(context, event)
         try:
             return self._event(context, event, point)
         except TransientError as err:
@@ -474,7 +436,7 @@ class TRANSIENT_OT_warp_lattice(utils.AnimatedLayerOperator, bpy.types.Operator)
             return {'RUNNING_MODAL'}
 
     def _event(self, context, event, point):
-        if event.type in {'RET', 'NUMPAD_ENTER', 'SPACE'} and event.value == 'PRESS':
+        if modal.is_confirm(event):
             if point is not None:
                 self._commit_pending(point)
             else:

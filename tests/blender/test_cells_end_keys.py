@@ -8,7 +8,6 @@ and 1 over 13..25). Modal tools run with a stand-in operator and synthetic
 events (as in ``test_operators.py``).
 """
 
-import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -17,7 +16,9 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import drawings  # noqa: E402  (tools/)
+import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402  (tests/blender/scenes.py)
+from harness import FakeOperator, event as _event  # noqa: E402
 from transient_embeddings.core import key_drawings  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import layers as gl  # noqa: E402
@@ -127,24 +128,6 @@ def test_edit_cells_at_a_later_frame_paints_where_the_lattice_is_shown(gp):
     assert not new.lattice.embed([rest]).outside[0]
 
 
-class FakeOperator:
-    """Stands in for an operator instance so invoke/modal run headless (see test_operators.py)."""
-
-    def __init__(self, cls, **props):
-        self._cls, self.reports = cls, []
-        self._set = set(props)
-        for k, v in props.items():
-            setattr(self, k, v)
-        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
-
-
 class FakePath(list):
     def add(self):
         item = SimpleNamespace(location=(0.0, 0.0))
@@ -155,18 +138,10 @@ class FakePath(list):
         del self[i]
 
 
-def _event(kind, value='PRESS', at=(0.0, 0.0)):
-    return SimpleNamespace(type=kind, value=value, x=float(at[0]), y=float(at[1]))
-
-
 @pytest.fixture
 def modal_context(gp, monkeypatch):
-    monkeypatch.setattr(cells_module, "mouse_point", lambda context, event, *a: np.array([event.x, event.y]))
     bpy.context.scene.frame_set(1)
-    return SimpleNamespace(
-        area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None), region_data=object(),
-        window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
-        scene=bpy.context.scene, object=gp, active_object=gp)
+    return harness.modal_context(monkeypatch, gp)
 
 
 def test_edit_cells_modal_paints_a_stroke_of_cells(modal_context):
@@ -519,48 +494,18 @@ def test_a_duplicate_of_the_end_key_layer_is_not_the_edit(gp):
 
 
 OFFSCREEN_SCRIPT = """
-import sys
-sys.path.insert(0, {tests!r})
-import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
-import bpy, gpu, mathutils, numpy as np
-import drawings
-import transient_embeddings as package
-from transient_embeddings import viewport_draw
-from transient_embeddings.grease_pencil import drawing_io as dio, session
 from transient_embeddings.operators import edit_cells
-gpu.init()
-package.register()
-data = bpy.data.grease_pencils.new("GP")
-obj = bpy.data.objects.new("GP", data)
-bpy.context.scene.collection.objects.link(obj)
-bpy.context.view_layer.objects.active = obj
-layer = data.layers.new("Lines")
-data.layers.active = layer
-dio.write_drawing(layer.frames.new(1).drawing, drawings.rough_ball((0.0, 0.0), 0.5, seed=0))
+obj, layer = ball_object()
 bpy.context.scene.frame_set(1)
 bpy.ops.transient.animate_layer()
 m = session.get_model(obj, "Lines")
 e = m.embeddings[0]
 lat = e.lattice
 cells = m.brush_cells(e.id, [lat.corners.max(axis=0) + [0.2, -0.3]], 0.15)
-edit_cells.preview = {{"object": "GP", "layer": "Lines", "plane": m.plane, "mode": "ADD",
-                      "corners": edit_cells.cell_outline(m, e, 1, cells)}}
+edit_cells.preview = {"object": "GP", "layer": "Lines", "plane": m.plane, "mode": "ADD",
+                      "corners": edit_cells.cell_outline(m, e, 1, cells)}
 lines, points = edit_cells.preview_geometry()
-allpts = np.concatenate([p for _, p, _ in lines])
-lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-s = 1.8 / max(hi[0] - lo[0], hi[2] - lo[2])
-M = mathutils.Matrix(((s, 0, 0, -s * (lo[0] + hi[0]) / 2), (0, 0, s, -s * (lo[2] + hi[2]) / 2),
-                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
-off = gpu.types.GPUOffScreen(64, 64)
-with off.bind():
-    fb = gpu.state.active_framebuffer_get()
-    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-        gpu.matrix.load_matrix(M)
-        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
-        viewport_draw.draw_geometry(lines, points, (64, 64))
-    px = np.array(fb.read_color(0, 0, 64, 64, 4, 0, 'FLOAT').to_list()).reshape(-1, 4)
-off.free()
+px = render(lines, points, 64)
 drawn = px[px[:, 3] > 0.05]
 green = drawn[(drawn[:, 1] > 1.5 * drawn[:, 0]) & (drawn[:, 1] > 1.5 * drawn[:, 2])]
 print("PIXELS", len(cells), len(drawn), len(green))
@@ -570,19 +515,7 @@ print("PIXELS", len(cells), len(drawn), len(green))
 def test_the_cells_being_painted_draw_into_an_offscreen_buffer(tmp_path):
     """Edit Cells' own draw handler geometry through the real gpu path (bpy 5.3, a
     separate process: ``gpu.init()`` must not touch this one)."""
-    import os
-    import subprocess
-    import sys
-    if not hasattr(__import__("gpu"), "init"):
-        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless")
-    script = tmp_path / "offscreen_cells.py"
-    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
-    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
-    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
-        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
-    assert run.returncode == 0, run.stderr[-2000:]
-    n_cells, drawn, green = (int(x) for x in line[0].split()[1:])
+    n_cells, drawn, green = harness.run_offscreen(OFFSCREEN_SCRIPT, tmp_path, "offscreen_cells.py")
     # the cells being added are outlined in the ADD colour (green)
     assert n_cells > 1 and drawn > 100 and green > 0.8 * drawn
 

@@ -7,7 +7,6 @@ instance, synthetic events and a mouse that points straight at drawing-plane
 coordinates; the scene is the two rough balls keyed at 1 and 13.
 """
 
-import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -15,13 +14,13 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
 from transient_embeddings import spacing_chart  # noqa: E402
 from transient_embeddings.core.spacing import CLAMP_EPS, SpacingChart  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import session, store  # noqa: E402
 from transient_embeddings.operators import edit_spacing as edit_module  # noqa: E402
-from transient_embeddings.operators import warp_lattice as warp_module  # noqa: E402
 from transient_embeddings.operators.edit_spacing import TRANSIENT_OT_edit_spacing  # noqa: E402
 
 LAYER = "Lines"
@@ -74,37 +73,20 @@ class FakeTicks(list):
         return item
 
 
-class FakeOperator:
-    """An operator instance's stand-in so ``invoke``/``modal`` run headless
-    (as in test_operators.py)."""
-
-    def __init__(self, cls, **props):
-        self._cls, self.reports = cls, []
-        props = {"preset": 'NONE', "strength": 1.0, "ticks": FakeTicks(), "all_embeddings": False, **props}
-        for k, v in props.items():
-            setattr(self, k, v)
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
+def FakeOperator(cls, **props):
+    """The harness's stand-in holding the operator's other properties as a fresh one does."""
+    props = {"preset": 'NONE', "strength": 1.0, "ticks": FakeTicks(), "all_embeddings": False, **props}
+    return harness.FakeOperator(cls, **props)
 
 
 def _event(kind, value='PRESS', at=(0.0, 0.0), shift=False):
-    return SimpleNamespace(type=kind, value=value, x=float(at[0]), y=float(at[1]), shift=shift)
+    return harness.event(kind, value, at, shift=shift)
 
 
 @pytest.fixture
 def ctx(balls, monkeypatch):
-    monkeypatch.setattr(warp_module, "mouse_to_plane", lambda context, event, *a: np.array([event.x, event.y]))
     headers = []
-    return SimpleNamespace(
-        area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None, header_text_set=headers.append,
-                             headers=headers), region_data=object(),
-        window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
-        scene=bpy.context.scene, object=balls, active_object=balls)
+    return harness.modal_context(monkeypatch, balls, header_text_set=headers.append, headers=headers)
 
 
 def started(ctx, **props):
@@ -370,17 +352,9 @@ def test_moving_keys_redraws_the_chart(balls):
 # -- the modal's own drawing, off-screen (bpy 5.3: gpu.init()) -------------------------
 
 OFFSCREEN_SCRIPT = r"""
-import sys
-sys.path.insert(0, {tests!r})
-import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
-import bpy, gpu, mathutils, numpy as np
 import scenes
-import transient_embeddings as package
-from transient_embeddings import spacing_chart, viewport_draw
-from transient_embeddings.grease_pencil import session
+from transient_embeddings import spacing_chart
 from transient_embeddings.operators import edit_spacing
-gpu.init()
-package.register()
 scenes.animated_balls()
 bpy.ops.transient.register()
 bpy.ops.transient.set_spacing(preset='EASE_IN_OUT')
@@ -389,25 +363,11 @@ obj = bpy.data.objects["GP"]
 m = session.get_model(obj, "Lines")
 e, s = m.embeddings_at(7)[0]
 _, _, bbox = spacing_chart.embedding_chart(m, e, s, 7)
-edit_spacing.preview = {{"object": "GP", "layer": "Lines", "plane": m.plane, "eid": e.id, "segment": s,
-                        "bbox": bbox, "frame": 7, "active_frame": None}}
+edit_spacing.preview = {"object": "GP", "layer": "Lines", "plane": m.plane, "eid": e.id, "segment": s,
+                        "bbox": bbox, "frame": 7, "active_frame": None}
 lines, points = edit_spacing.preview_geometry()
-allpts = np.concatenate([p for _, p, _ in lines])
-lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-sc = 1.6 / max(hi[0] - lo[0], hi[2] - lo[2])
-M = mathutils.Matrix(((sc, 0, 0, -sc * (lo[0] + hi[0]) / 2), (0, 0, sc, -sc * (lo[2] + hi[2]) / 2),
-                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
 N = 128
-off = gpu.types.GPUOffScreen(N, N)
-with off.bind():
-    fb = gpu.state.active_framebuffer_get()
-    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-        gpu.matrix.load_matrix(M)
-        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
-        viewport_draw.draw_geometry(lines, points, (N, N))
-    px = np.array(fb.read_color(0, 0, N, N, 4, 0, 'FLOAT').to_list()).reshape(N, N, 4)
-off.free()
+px = render(lines, points, N, fill=1.6).reshape(N, N, 4)
 drawn = px[..., 3] > 0.05
 rgb = px[..., :3]
 red = drawn & (rgb[..., 0] > 2 * rgb[..., 1]) & (rgb[..., 0] > 2 * rgb[..., 2])
@@ -425,20 +385,8 @@ print("PIXELS", int(drawn.sum()), int(red.sum()), int(white.sum()), int(blue.sum
 
 def test_the_chart_draws_into_an_offscreen_buffer(tmp_path):
     """The modal's draw path (preview_geometry -> draw_geometry) in a separate process."""
-    import os
-    import subprocess
-    import sys
-    if not hasattr(__import__("gpu"), "init"):
-        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless")
-    script = tmp_path / "offscreen_chart.py"
-    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180)
-    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
-    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
-        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
-    assert run.returncode == 0, run.stderr[-2000:]
-    drawn, red, white, blue, height, width, blue_row = (int(x) for x in line[0].split()[1:])
-    print(line[0])
+    drawn, red, white, blue, height, width, blue_row = harness.run_offscreen(
+        OFFSCREEN_SCRIPT, tmp_path, "offscreen_chart.py")
     # a tall chart (the bar is 1.6 / 2 of the buffer high, ticks short) in the embedding's red,
     # white key ends, the current frame's tick in blue halfway down (S(7) = 1/2 for ease in-out)
     assert height > 90 and width < 20

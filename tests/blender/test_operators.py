@@ -17,7 +17,6 @@ work headless on the bpy module; operators are run with the undo flag
 """
 
 import hashlib
-import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -37,6 +36,8 @@ from transient_embeddings.operators import warp_lattice as warp_module  # noqa: 
 from transient_embeddings.operators.add_constraint import TRANSIENT_OT_add_constraint  # noqa: E402
 from transient_embeddings.operators.warp_lattice import TRANSIENT_OT_warp_lattice  # noqa: E402
 import scenes  # noqa: E402  (tests/blender/scenes.py)
+import harness  # noqa: E402  (tests/blender/harness.py)
+from harness import FakeOperator, event as _event  # noqa: E402
 
 LAYER = "Lines"
 
@@ -438,30 +439,6 @@ def test_constraints(gp):
     expect_error(bpy.ops.transient.add_constraint, "finite", location=(float("nan"), 0.0))
 
 
-class FakeOperator:
-    """Stands in for an operator instance so its ``invoke``/``modal`` can run headless.
-
-    Background Blender runs ``execute`` for ``'INVOKE_DEFAULT'`` (there is no
-    event), so interactive paths are driven by calling the class's methods
-    on this object: unknown attributes resolve to the operator class's
-    functions bound to it.
-    """
-
-    def __init__(self, cls, **props):
-        self._cls, self.reports = cls, []
-        self._set = set(props)
-        for k, v in props.items():
-            setattr(self, k, v)
-        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
-
-
 #: The warp operator's other properties, as a fresh operator holds them.
 WARP_DEFAULTS = {"glide": False, "use_selection": True, "rigidity": 10}
 
@@ -485,18 +462,10 @@ def test_add_constraint_at_the_3d_cursor(gp):
     assert np.allclose(e.constraint_position(e.constraints[0], e.lattice.corners), (0.2, -0.1), atol=1e-6)
 
 
-def _event(kind, value='PRESS', at=(0.0, 0.0)):
-    return SimpleNamespace(type=kind, value=value, x=float(at[0]), y=float(at[1]))
-
-
 @pytest.fixture
 def modal_context(gp, monkeypatch):
     """A 3D-viewport-like context and a mouse that points straight at plane coordinates."""
-    monkeypatch.setattr(warp_module, "mouse_to_plane", lambda context, event, *a: np.array([event.x, event.y]))
-    return SimpleNamespace(
-        area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None), region_data=object(),
-        window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
-        scene=bpy.context.scene, object=gp, active_object=gp)
+    return harness.modal_context(monkeypatch, gp)
 
 
 def test_warp_lattice_modal_drag_then_grab(modal_context):

@@ -9,7 +9,6 @@ drawing-plane points as seen at the current frame.
 """
 
 from types import SimpleNamespace
-import types
 
 import numpy as np
 import pytest
@@ -17,13 +16,14 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import arm  # noqa: E402  (tools/)
+import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
+from harness import FakeOperator, event as _event  # noqa: E402
 from transient_embeddings.core.edits import TRAJECTORY_TOLERANCE  # noqa: E402
 from transient_embeddings.grease_pencil import context as gp_context  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import session, store  # noqa: E402
 from transient_embeddings.operators import edit_trajectory as edit_module  # noqa: E402
-from transient_embeddings.operators import warp_lattice as warp_module  # noqa: E402
 from transient_embeddings.operators.edit_trajectory import TRANSIENT_OT_edit_trajectory  # noqa: E402
 from transient_embeddings.ui import panels  # noqa: E402
 
@@ -247,36 +247,9 @@ def test_edit_trajectory_from_a_script_aligned_across_a_breakdown(arm_scene):
     assert model().embedding(arm_scene.fore).constraint(c.id).edited == (True, False)
 
 
-def _event(kind, value='PRESS', at=(0.0, 0.0)):
-    return SimpleNamespace(type=kind, value=value, x=float(at[0]), y=float(at[1]))
-
-
-class FakeOperator:
-    """Stands in for the operator so its invoke/modal run headless (see test_operators)."""
-
-    def __init__(self, cls, **props):
-        self._cls, self.reports = cls, []
-        self._set = set(props)
-        for k, v in props.items():
-            setattr(self, k, v)
-        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
-
-
 @pytest.fixture
 def modal_context(arm_scene, monkeypatch):
-    monkeypatch.setattr(warp_module, "mouse_to_plane", lambda context, event, *a: np.array([event.x, event.y]))
-    obj = gp()
-    return SimpleNamespace(
-        area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None), region_data=object(),
-        window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
-        scene=bpy.context.scene, object=obj, active_object=obj)
+    return harness.modal_context(monkeypatch, gp())
 
 
 def output_at(frame):
@@ -469,41 +442,18 @@ def test_chain_constraint_at_a_breakdown_aligns_g1(arm_scene):
 
 
 OFFSCREEN_SCRIPT = r"""
-import sys
-sys.path.insert(0, {tests!r})
-import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
-import bpy, gpu, mathutils, numpy as np
 import scenes
-import transient_embeddings as package
-from transient_embeddings import viewport_draw
-from transient_embeddings.grease_pencil import session
 from transient_embeddings.operators import edit_trajectory as edit_module
-gpu.init()
-package.register()
 obj, upper, fore, n_upper = scenes.articulated_arm("Arm")
 bpy.ops.transient.add_constraint(location=(1.0, 0.0))
 m = session.get_model(obj, "Arm")
 e = m.embedding(fore)
 cp = np.array(e.constraints[0].trajectories[0].control_points)
 cp[0, 1] += (0.2, 0.3)
-edit_module.preview = {{"object": obj.name, "layer": "Arm", "plane": m.plane, "cp": cp, "others": [],
-                       "color": (0.9, 0.1, 0.1), "drag": None}}
+edit_module.preview = {"object": obj.name, "layer": "Arm", "plane": m.plane, "cp": cp, "others": [],
+                       "color": (0.9, 0.1, 0.1), "drag": None}
 lines, points = edit_module.preview_geometry()
-allpts = np.concatenate([p for _, p, _ in lines])
-lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-s = 1.6 / max(hi[0] - lo[0], hi[2] - lo[2])
-M = mathutils.Matrix(((s, 0, 0, -s * (lo[0] + hi[0]) / 2), (0, 0, s, -s * (lo[2] + hi[2]) / 2),
-                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
-off = gpu.types.GPUOffScreen(96, 96)
-with off.bind():
-    fb = gpu.state.active_framebuffer_get()
-    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-        gpu.matrix.load_matrix(M)
-        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
-        viewport_draw.draw_geometry(lines, points, (96, 96))
-    px = np.array(fb.read_color(0, 0, 96, 96, 4, 0, 'FLOAT').to_list()).reshape(-1, 4)
-off.free()
+px = render(lines, points, 96, fill=1.6)
 drawn = px[px[:, 3] > 0.05]
 red = drawn[(drawn[:, 0] > 2 * drawn[:, 1]) & (drawn[:, 0] > 2 * drawn[:, 2])]
 white = drawn[np.all(drawn[:, :3] > 0.85, axis=1)]
@@ -514,19 +464,7 @@ print("PIXELS", len(drawn), len(red), len(white))
 def test_edit_trajectory_draws_its_curve_and_handles_offscreen(tmp_path):
     """The modal's own drawing (curve in the embedding's colour, white handles)
     through the real gpu path, in a separate process (``gpu.init()``, bpy 5.3)."""
-    import os
-    import subprocess
-    import sys
-    if not hasattr(__import__("gpu"), "init"):
-        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless")
-    script = tmp_path / "offscreen.py"
-    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=180)
-    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
-    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
-        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
-    assert run.returncode == 0, run.stderr[-2000:]
-    drawn, red, white = (int(x) for x in line[0].split()[1:])
+    drawn, red, white = harness.run_offscreen(OFFSCREEN_SCRIPT, tmp_path)
     assert drawn > 200 and red > 100 and white > 50     # 509, 205, 148 when written
 
 

@@ -6,10 +6,9 @@ Headless ``bpy`` (5.0.1 and 5.3.0). The scene: layer ``Lines`` of object
 squashed at frame 13 (``scenes.animated_balls``); frame 7 shows embedding 0,
 whose next key (13) the warp edits. The modal tool runs on a stand-in
 operator fed synthetic events whose (x, y) are drawing-plane coordinates
-(``mouse_to_plane`` patched), as tests/blender/test_operators.py does.
+(``mouse_to_plane`` patched), with the stand-ins of tests/blender/harness.py.
 """
 
-import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -17,7 +16,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402  (tests/blender/scenes.py)
+from harness import FakeOperator, event as _event  # noqa: E402
 from transient_embeddings.core import storage  # noqa: E402
 from transient_embeddings.core.registration import mean_nearest_distance  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
@@ -72,24 +73,6 @@ def carried_distance():
     return mean_nearest_distance(B @ e.keys[1].V, dest)
 
 
-class FakeOperator:
-    """A stand-in operator instance (its class's methods bound to it), as in test_operators.py."""
-
-    def __init__(self, cls, **props):
-        self._cls, self.reports = cls, []
-        self._set = set(props)
-        for k, v in props.items():
-            setattr(self, k, v)
-        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
-
-
 class FakeStep(SimpleNamespace):
     """A recorded step holding single-precision floats, as the RNA property does."""
 
@@ -116,17 +99,9 @@ def warp_op(glide=False):
                         rigidity=10)
 
 
-def _event(kind, value='PRESS', at=(0.0, 0.0)):
-    return SimpleNamespace(type=kind, value=value, x=float(at[0]), y=float(at[1]))
-
-
 @pytest.fixture
 def ctx(gp, monkeypatch):
-    monkeypatch.setattr(warp_module, "mouse_to_plane", lambda context, event, *a: np.array([event.x, event.y]))
-    return SimpleNamespace(
-        area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None), region_data=object(),
-        window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
-        scene=bpy.context.scene, object=gp, active_object=gp)
+    return harness.modal_context(monkeypatch, gp)
 
 
 def drag(op, ctx, a, b, moves=4):
@@ -348,26 +323,9 @@ def test_drag_a_pin_target_in_the_warp_tool(ctx):
 
 
 OFFSCREEN_SCRIPT = r"""
-import sys
-sys.path.insert(0, {tests!r})
-import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
-import bpy, gpu, mathutils, numpy as np
-import drawings
-import transient_embeddings as package
 from transient_embeddings.core.warp import WarpPreview
-from transient_embeddings.grease_pencil import drawing_io as dio, session
 from transient_embeddings.operators import warp_lattice as W
-from transient_embeddings import viewport_draw
-gpu.init()
-package.register()
-data = bpy.data.grease_pencils.new("GP")
-obj = bpy.data.objects.new("GP", data)
-bpy.context.scene.collection.objects.link(obj)
-bpy.context.view_layer.objects.active = obj
-layer = data.layers.new("Lines")
-data.layers.active = layer
-dio.write_drawing(layer.frames.new(1).drawing, drawings.rough_ball((0.0, 0.0), 0.5, seed=0))
-dio.write_drawing(layer.frames.new(13).drawing, drawings.rough_ball((1.0, 0.3), 0.5, seed=1))
+obj, layer = ball_object(((1, (0.0, 0.0)), (13, (1.0, 0.3))))
 bpy.context.scene.frame_set(1)
 bpy.ops.transient.animate_layer()
 model = session.get_model(obj, "Lines")
@@ -375,27 +333,13 @@ e = model.embeddings[0]
 pv = WarpPreview(model, e.id, 0)
 V = e.keys[1].V + (0.3, 0.0)
 src = e.keys[0].strokes.points[:1]
-W.preview = {{"object": "GP", "layer": "Lines", "plane": model.plane, "lattice": e.lattice, "V": V,
-              "color": (0.2, 0.2, 0.9), "pins": [], "mode": 'WARP',
-              "strokes": [(W.CARRIED_RGBA, pv.key_lines(V), pv.depth, 2.0)] +
-                         [(W.INBETWEEN_RGBA, p, pv.depth, 1.0) for _, p in pv.inbetween_lines(V)],
-              "user_pins": (src + (0.3, 0.0), src + (0.5, 0.2))}}
+W.preview = {"object": "GP", "layer": "Lines", "plane": model.plane, "lattice": e.lattice, "V": V,
+             "color": (0.2, 0.2, 0.9), "pins": [], "mode": 'WARP',
+             "strokes": [(W.CARRIED_RGBA, pv.key_lines(V), pv.depth, 2.0)] +
+                        [(W.INBETWEEN_RGBA, p, pv.depth, 1.0) for _, p in pv.inbetween_lines(V)],
+             "user_pins": (src + (0.3, 0.0), src + (0.5, 0.2))}
 lines, points = W.preview_geometry()
-allpts = np.concatenate([p for _, p, _ in lines])
-lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-s = 1.8 / max(hi[0] - lo[0], hi[2] - lo[2])
-M = mathutils.Matrix(((s, 0, 0, -s * (lo[0] + hi[0]) / 2), (0, 0, s, -s * (lo[2] + hi[2]) / 2),
-                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
-off = gpu.types.GPUOffScreen(128, 128)
-with off.bind():
-    fb = gpu.state.active_framebuffer_get()
-    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-        gpu.matrix.load_matrix(M)
-        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
-        viewport_draw.draw_geometry(lines, points, (128, 128))
-    px = np.array(fb.read_color(0, 0, 128, 128, 4, 0, 'FLOAT').to_list()).reshape(-1, 4)
-off.free()
+px = render(lines, points, 128)
 drawn = px[px[:, 3] > 0.05]
 orange = drawn[(drawn[:, 0] > 0.8) & (drawn[:, 1] > 0.35) & (drawn[:, 1] < 0.75) & (drawn[:, 2] < 0.3)]
 yellow = drawn[(drawn[:, 0] > 0.8) & (drawn[:, 1] > 0.8) & (drawn[:, 2] < 0.3)]
@@ -407,19 +351,7 @@ print("PIXELS", len(drawn), len(orange), len(yellow), len(blue))
 def test_the_warp_preview_draws_into_an_offscreen_buffer(tmp_path):
     """The carried strokes (orange), lattice (its colour) and a pin target (yellow)
     through the real gpu path, in a subprocess (``gpu.init()``, bpy 5.3 only)."""
-    import os
-    import subprocess
-    import sys
-    if not hasattr(__import__("gpu"), "init"):
-        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless (bpy 5.0.1)")
-    script = tmp_path / "warp_offscreen.py"
-    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
-    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
-    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
-        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
-    assert run.returncode == 0, run.stderr[-2000:]
-    drawn, orange, yellow, blue = (int(x) for x in line[0].split()[1:])
+    drawn, orange, yellow, blue = harness.run_offscreen(OFFSCREEN_SCRIPT, tmp_path, "warp_offscreen.py")
     assert drawn > 300 and orange > 50 and yellow > 0 and blue > 50
 
 

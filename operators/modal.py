@@ -1,0 +1,134 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""What the modal viewport tools share (warp lattice, edit cells, edit
+trajectory, edit spacing): their own POST_VIEW draw handler, the mouse taken
+to the drawing plane, the navigation / confirm / cancel keys, the status text
+and the "runs in the 3D viewport" check.
+
+Each tool keeps its own module-level ``preview`` state and
+``preview_geometry()`` (what tests and the overlay read); this module only
+holds the plumbing around them.
+"""
+
+import bpy
+import numpy as np
+
+from .. import viewport_draw
+from . import utils
+
+#: Events a modal tool passes through to the viewport (view navigation).
+NAVIGATION_EVENTS = frozenset({'MIDDLEMOUSE', 'WHEELUPMOUSE', 'WHEELDOWNMOUSE', 'TRACKPADPAN', 'TRACKPADZOOM'})
+#: Keys that confirm a modal tool (on press).
+CONFIRM_EVENTS = frozenset({'RET', 'NUMPAD_ENTER', 'SPACE'})
+#: Keys that cancel a modal tool (on press).
+CANCEL_EVENTS = frozenset({'ESC', 'RIGHTMOUSE'})
+
+
+def is_navigation(event):
+    """True for the view-navigation events a modal tool passes through."""
+    return event.type in NAVIGATION_EVENTS
+
+
+def is_confirm(event):
+    """True when ``event`` presses Enter, numpad Enter or Space."""
+    return event.type in CONFIRM_EVENTS and event.value == 'PRESS'
+
+
+def is_cancel(event):
+    """True when ``event`` presses Esc or the right mouse button."""
+    return event.type in CANCEL_EVENTS and event.value == 'PRESS'
+
+
+def in_viewport(context):
+    """True when ``context`` is a 3D viewport's window region (it has region data)."""
+    return context.area is not None and context.area.type == 'VIEW_3D' and context.region_data is not None
+
+
+def mouse_to_plane(context, event, obj, layer, plane):
+    """Drawing-plane point under the mouse, or None when the view ray misses the plane.
+
+    Returns
+    -------
+    (2,) float64 array or None
+        The point of ``layer``'s drawing plane ``plane`` hit by the view ray
+        through ``event``'s mouse position in ``context``'s region.
+    """
+    from bpy_extras import view3d_utils
+    from mathutils import Vector
+    from mathutils.geometry import intersect_line_plane
+    from ..grease_pencil.drawing_io import PLANES
+    region, rv3d = context.region, context.region_data
+    co = (event.mouse_region_x, event.mouse_region_y)
+    origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, co)
+    direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, co)
+    M = utils.layer_matrix(obj, layer)
+    d = PLANES[plane][2]
+    normal = Vector(M.col[d][:3])
+    hit = intersect_line_plane(origin, origin + direction, M.translation, normal)
+    if hit is None:
+        return None
+    return np.array(utils.world_to_plane(obj, layer, plane, hit))
+
+
+def preview_target(state):
+    """(object, layer) a tool's ``preview`` state ``{'object', 'layer', ...}`` draws
+    on, or (None, None) when there is no state or they are gone."""
+    obj = bpy.data.objects.get(state["object"]) if state is not None else None
+    layer = obj.data.layers.get(state["layer"]) if obj is not None and obj.type == 'GREASEPENCIL' else None
+    return (obj, layer) if layer is not None else (None, None)
+
+
+def draw_callback(geometry):
+    """A POST_VIEW draw handler drawing ``geometry()`` -> (lines, points) with
+    :func:`..viewport_draw.draw_geometry`; it never raises (a draw handler must not)."""
+    def draw():
+        try:
+            region = bpy.context.region
+            if region is not None:
+                viewport_draw.draw_geometry(*geometry(), (region.width, region.height))
+        except Exception:  # noqa: BLE001 - a draw handler must not raise
+            pass
+    return draw
+
+
+class ModalTool:
+    """Mixin of the modal viewport tools: the viewport check, the draw handler
+    and modal handler added at the start and removed at the end, the status text,
+    the mouse in the drawing plane (``self._obj``, ``self._layer``, ``self._plane``)."""
+
+    #: What the tool does in the viewport, for "<label> <verb> in the 3D viewport".
+    viewport_verb = "runs"
+
+    def _require_viewport(self, context):
+        """True in a 3D viewport; otherwise reports why the tool does not start."""
+        if in_viewport(context):
+            return True
+        self.report({'ERROR'}, f"{self.bl_label} {self.viewport_verb} in the 3D viewport")
+        return False
+
+    def _begin_modal(self, context, draw):
+        """Add the tool's POST_VIEW draw handler ``draw`` and the modal handler."""
+        self._handle = bpy.types.SpaceView3D.draw_handler_add(draw, (), 'WINDOW', 'POST_VIEW')
+        context.window_manager.modal_handler_add(self)
+
+    def _set_status(self, context, text):
+        """Show ``text`` in the status bar (None: Blender's own) and redraw the area."""
+        if context.workspace is not None:
+            context.workspace.status_text_set(text)
+        if context.area is not None:
+            context.area.tag_redraw()
+
+    def _end_modal(self, context):
+        """Remove the draw handler, give the status bar and the header back, redraw."""
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle is not None:
+            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        if context.area is not None:
+            if hasattr(context.area, "header_text_set"):
+                context.area.header_text_set(None)
+            context.area.tag_redraw()
+
+    def _point(self, context, event):
+        """Drawing-plane point under the mouse (:func:`mouse_to_plane`), or None."""
+        return mouse_to_plane(context, event, self._obj, self._layer, self._plane)
