@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 import bpy
-from bpy.props import BoolProperty, FloatVectorProperty
+from bpy.props import BoolProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
@@ -15,8 +15,7 @@ class TRANSIENT_OT_add_constraint(utils.CursorLocationInvoke, utils.AnimatedLaye
     bl_idname = "transient.add_constraint"
     bl_label = "Add Constraint"
 
-    location: FloatVectorProperty(name="Location", size=2, subtype='XYZ', options={'SKIP_SAVE'},
-                                  description="Point in the drawing plane, as seen at the current frame")
+    location: tu.location_property()
     follow: BoolProperty(name="Follow", default=False, options={'SKIP_SAVE'},
                          description="The point follows the other embedding whose lattice covers it "
                                      "(the finest there), at that embedding's spacing (§5.2 hierarchical "
@@ -24,10 +23,7 @@ class TRANSIENT_OT_add_constraint(utils.CursorLocationInvoke, utils.AnimatedLaye
 
     def execute(self, context):
         try:
-            obj, name = utils.target(context)
-            model = session.get_model(obj, name)
-            frame = utils.current_frame(context)
-            e, _ = utils.active_embedding(obj, model, frame)
+            obj, name, model, frame, e, _ = utils.active_here(context)
             location = utils.plane_vector(self.location, "the constraint location",
                                           utils.drawing_size(e.keys[0].V))
             rest = tu.rest_point(model, e, frame, location, "the constraint location")

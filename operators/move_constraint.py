@@ -1,6 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 import bpy
-from bpy.props import FloatVectorProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
@@ -14,8 +13,7 @@ class TRANSIENT_OT_move_constraint(utils.CursorLocationInvoke, utils.AnimatedLay
     bl_idname = "transient.move_constraint"
     bl_label = "Move Constraint"
 
-    location: FloatVectorProperty(name="Location", size=2, subtype='XYZ', options={'SKIP_SAVE'},
-                                  description="Point in the drawing plane, as seen at the current frame")
+    location: tu.location_property()
 
     def execute(self, context):
         try:

@@ -1,10 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 import bpy
 import numpy as np
-from bpy.props import FloatVectorProperty, IntProperty
+from bpy.props import IntProperty
 
 from ..core.errors import TransientError
-from ..grease_pencil import session
+from . import trajectory_utils as tu
 from . import utils
 
 
@@ -17,15 +17,11 @@ class TRANSIENT_OT_select_constraint(utils.AnimatedLayerOperator, bpy.types.Oper
 
     constraint_id: IntProperty(name="Constraint", default=-1, min=-1, options={'SKIP_SAVE'},
                                description="Id of the constraint (-1: the one nearest Location)")
-    location: FloatVectorProperty(name="Location", size=2, subtype='XYZ', options={'SKIP_SAVE'},
-                                  description="Point in the drawing plane, as seen at the current frame")
+    location: tu.location_property()
 
     def execute(self, context):
         try:
-            obj, name = utils.target(context)
-            model = session.get_model(obj, name)
-            frame = utils.current_frame(context)
-            e, _ = utils.active_embedding(obj, model, frame)
+            obj, name, model, frame, e, _ = utils.active_here(context)
             if not e.constraints:
                 raise utils.OperatorInputError(f"embedding {e.id} has no constraint")
             if self.constraint_id >= 0:

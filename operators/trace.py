@@ -23,10 +23,7 @@ class TRANSIENT_OT_trace(utils.AnimatedLayerOperator, bpy.types.Operator):
 
     def execute(self, context):
         try:
-            obj, name = utils.target(context)
-            model = session.get_model(obj, name)
-            frame = utils.current_frame(context)
-            e, _ = utils.active_embedding(obj, model, frame)
+            obj, name, model, frame, e, _ = utils.active_here(context)
             end = e.end_frame
             kind = 'BREAKDOWN' if self.mode == 'BREAKDOWN' else 'KEYFRAME'
 

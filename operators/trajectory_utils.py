@@ -2,19 +2,23 @@
 """What the constraint and trajectory operators share: the active constraint
 at the current frame, points seen at the current frame, leader candidates."""
 
+from bpy.props import FloatVectorProperty
+
 from ..grease_pencil import context as gp_context
-from ..grease_pencil import session
 from . import utils
 
 
 def active_constraint(context):
     """(object, layer name, model, active embedding, its segment here, its active
     constraint, frame), or OperatorInputError."""
-    obj, name = utils.target(context)
-    model = session.get_model(obj, name)
-    frame = utils.current_frame(context)
-    e, s = utils.active_embedding(obj, model, frame)
+    obj, name, model, frame, e, s = utils.active_here(context)
     return obj, name, model, e, s, gp_context.active_constraint(obj, e), frame
+
+
+def location_property():
+    """The ``location`` property of the operators acting at a point seen at the current frame."""
+    return FloatVectorProperty(name="Location", size=2, subtype='XYZ', options={'SKIP_SAVE'},
+                               description="Point in the drawing plane, as seen at the current frame")
 
 
 def rest_point(model, e, frame, location, what="the point"):

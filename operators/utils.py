@@ -156,11 +156,19 @@ def interval(model, frame):
     return k, model.boundaries[k], model.boundaries[k + 1]
 
 
-def active_segment(context):
-    """(object, layer name, model, active embedding, its segment at the current frame)."""
+def active_here(context):
+    """(object, layer name, model, current frame, active embedding, its segment
+    there), or OperatorInputError."""
     obj, name = target(context)
     model = session.get_model(obj, name)
-    e, s = active_embedding(obj, model, current_frame(context))
+    frame = current_frame(context)
+    e, s = active_embedding(obj, model, frame)
+    return obj, name, model, frame, e, s
+
+
+def active_segment(context):
+    """(object, layer name, model, active embedding, its segment at the current frame)."""
+    obj, name, model, _, e, s = active_here(context)
     return obj, name, model, e, s
 
 

@@ -208,12 +208,6 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
                           description="Regularize repetitions N_r of the gliding registration")
 
     # -- the edit (also what a script or the redo panel runs) -------------------------
-    def _target(self, context):
-        obj, name = utils.target(context)
-        model = session.get_model(obj, name)
-        e, s = utils.active_embedding(obj, model, utils.current_frame(context))
-        return obj, name, model, e, s
-
     def _destination(self, obj, name, frame):
         strokes = session.key_strokes(obj, name, frame)
         if self.use_selection:   # the selected strokes; all of them when none is
@@ -232,7 +226,7 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
 
     def execute(self, context):
         try:
-            obj, name, model, e, s = self._target(context)
+            obj, name, model, e, s = utils.active_segment(context)
             key = e.keys[s + 1]
             if not len(self.steps):
                 raise utils.OperatorInputError("nothing to warp: no step was recorded")
@@ -261,7 +255,7 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
         if not self._require_viewport(context):
             return {'CANCELLED'}
         try:
-            obj, name, model, e, s = self._target(context)
+            obj, name, model, e, s = utils.active_segment(context)
             key = e.keys[s + 1]
             self._pins = np.array(e.segments[s].pins)
             self._glider = None
