@@ -96,10 +96,7 @@ class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.
 
     def execute(self, context):
         try:
-            obj, name = utils.target(context)
-            model = session.get_model(obj, name)
-            frame = utils.current_frame(context)
-            e, _ = utils.active_embedding(obj, model, frame)
+            obj, name, model, frame, e, _ = utils.active_here(context)
             dabs = [tuple(d.location) for d in self.path] or [tuple(self.location)]
             cells = self._cells(model, e, frame, dabs)
             n = session.edit_model(obj, name, lambda m: m.edit_cells(e.id, self.mode, cells))
@@ -116,10 +113,7 @@ class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.
         if not self._require_viewport(context):
             return {'CANCELLED'}
         try:
-            obj, name = utils.target(context)
-            model = session.get_model(obj, name)
-            self._frame = utils.current_frame(context)
-            e, _ = utils.active_embedding(obj, model, self._frame)
+            obj, name, model, self._frame, e, _ = utils.active_here(context)
         except TransientError as err:
             return utils.cancel(self, err)
         self.path.clear()
@@ -162,12 +156,9 @@ class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.
         return self.execute(context)
 
     def modal(self, context, event):
-        if modal.is_navigation(event):
-            return {'PASS_THROUGH'}
-        if modal.is_cancel(event):
-            return self._finish(context, cancelled=True)
-        if modal.is_confirm(event):
-            return self._finish(context, cancelled=False)
+        result = self._navigate_or_finish(context, event)
+        if result is not None:
+            return result
         if event.type in {'LEFT_BRACKET', 'RIGHT_BRACKET'} and event.value == 'PRESS':
             factor = 1.25 if event.type == 'RIGHT_BRACKET' else 0.8
             self.radius = max(self.radius * factor, 0.0)

@@ -219,12 +219,9 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
             return {'RUNNING_MODAL'}
 
     def _modal(self, context, event):
-        if modal.is_navigation(event):
-            return {'PASS_THROUGH'}
-        if modal.is_cancel(event):
-            return self._finish(context, cancelled=True)
-        if modal.is_confirm(event):
-            return self._finish(context, cancelled=False)
+        result = self._navigate_or_finish(context, event)
+        if result is not None:
+            return result
         if event.value == 'PRESS' and (event.type, bool(getattr(event, "shift", False))) in PRESET_KEYS:
             self._preset = PRESET_KEYS[(event.type, bool(getattr(event, "shift", False)))]
             self._ticks.clear()

@@ -192,16 +192,13 @@ class TRANSIENT_OT_edit_trajectory(modal.ModalTool, utils.AnimatedLayerOperator,
         return result
 
     def modal(self, context, event):
-        if modal.is_navigation(event):
-            return {'PASS_THROUGH'}
-        if modal.is_cancel(event):
-            return self._finish(context, cancelled=True)
-        if event.type == 'A' and event.value == 'PRESS':
+        result = self._navigate_or_finish(context, event)
+        if result is not None:
+            return result
+        if event.type == 'A' and event.value == 'PRESS':   # not a confirm or cancel key
             self.aligned = not self.aligned
             self._status(context)
             return {'RUNNING_MODAL'}
-        if modal.is_confirm(event):
-            return self._finish(context, cancelled=False)
         point = self._point(context, event)
         if event.type == 'LEFTMOUSE' and event.value == 'PRESS':
             self._press(point)

@@ -129,6 +129,17 @@ class ModalTool:
                 context.area.header_text_set(None)
             context.area.tag_redraw()
 
+    def _navigate_or_finish(self, context, event):
+        """{'PASS_THROUGH'} for view navigation, ``self._finish`` on cancel or
+        confirm, None for any other event (the tool's own)."""
+        if is_navigation(event):
+            return {'PASS_THROUGH'}
+        if is_cancel(event):
+            return self._finish(context, cancelled=True)
+        if is_confirm(event):
+            return self._finish(context, cancelled=False)
+        return None
+
     def _point(self, context, event):
         """Drawing-plane point under the mouse (:func:`mouse_to_plane`), or None."""
         return mouse_to_plane(context, event, self._obj, self._layer, self._plane)
