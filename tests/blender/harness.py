@@ -8,6 +8,8 @@ Modal tools: background Blender runs ``execute`` for ``'INVOKE_DEFAULT'``
 are drawing-plane coordinates, in a :func:`modal_context` whose mouse points
 straight at them (:func:`..operators.modal.mouse_to_plane` patched).
 
+:func:`expect_error` runs an operator that must refuse, changing nothing.
+
 Off-screen drawing: :func:`run_offscreen` runs a script body in a fresh
 Python (``gpu.init()`` must not touch the test process; bpy 5.3 only) with
 :data:`OFFSCREEN_PRELUDE` before it (the checkout loaded, the extension
@@ -71,6 +73,17 @@ def modal_context(monkeypatch, obj, **area):
         area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None, **area), region_data=object(),
         window_manager=SimpleNamespace(modal_handler_add=lambda op: None), workspace=None,
         scene=bpy.context.scene, object=obj, active_object=obj)
+
+
+def expect_error(op, match, state, /, **kwargs):
+    """Run operator ``op(**kwargs)``, which must fail with a report matching ``match``
+    (no traceback) and leave ``state()`` as it was; returns the report."""
+    before = state()
+    with pytest.raises(RuntimeError, match=match) as info:
+        op(**kwargs)
+    assert "Traceback" not in str(info.value)
+    assert state() == before
+    return str(info.value)
 
 
 # -- the gpu path, off-screen in a subprocess ------------------------------------------

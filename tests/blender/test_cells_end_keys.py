@@ -64,12 +64,7 @@ def file_state():
 
 
 def expect_error(op, match, **kwargs):
-    before = file_state()
-    with pytest.raises(RuntimeError, match=match) as info:
-        op(**kwargs)
-    assert "Traceback" not in str(info.value)
-    assert file_state() == before
-    return str(info.value)
+    return harness.expect_error(op, match, file_state, **kwargs)
 
 
 def warp_end_key(eid=0, bend=0.5, dx=0.4):

@@ -149,12 +149,7 @@ def inbetweens():
 
 def expect_error(op, match, **kwargs):
     """Run an operator that must fail with a report matching ``match``, changing nothing."""
-    before = file_state()
-    with pytest.raises(RuntimeError, match=match) as info:
-        op(**kwargs)
-    assert "Traceback" not in str(info.value)
-    assert file_state() == before
-    return str(info.value)
+    return harness.expect_error(op, match, file_state, **kwargs)
 
 
 # -- poll -------------------------------------------------------------------------
