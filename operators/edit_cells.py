@@ -144,8 +144,7 @@ class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.
             item.location = tuple(point)
             if preview is not None:
                 preview["corners"] = cell_outline(self._model, self._e, self._frame, cells)
-        if context.area is not None:
-            context.area.tag_redraw()
+        self._tag_redraw(context)
 
     def _finish(self, context, cancelled):
         global preview

@@ -164,8 +164,7 @@ class TRANSIENT_OT_edit_trajectory(modal.ModalTool, utils.AnimatedLayerOperator,
             preview["cp"] = np.array(m.embedding(self._eid).constraint(self._cid)
                                      .trajectories[self._segment].control_points)
             preview["others"] = self._others(m)
-        if context.area is not None:
-            context.area.tag_redraw()
+        self._tag_redraw(context)
 
     def _finish(self, context, cancelled):
         global preview

@@ -114,6 +114,10 @@ class ModalTool:
         """Show ``text`` in the status bar (None: Blender's own) and redraw the area."""
         if context.workspace is not None:
             context.workspace.status_text_set(text)
+        self._tag_redraw(context)
+
+    def _tag_redraw(self, context):
+        """Redraw the tool's area (when there is one)."""
         if context.area is not None:
             context.area.tag_redraw()
 

@@ -337,8 +337,7 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
             if self._pin_rows is not None:
                 idx, w = self._pin_rows
                 preview["user_pins"] = (np.einsum("pk,pkd->pd", w, np.asarray(V)[idx]), self._pins[:, 2:].copy())
-        if context.area is not None:
-            context.area.tag_redraw()
+        self._tag_redraw(context)
 
     def _glided(self, V):
         """``V`` after the gliding registration (itself without glide)."""
