@@ -855,30 +855,37 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
 
 def set_key_lattice(obj, layer_name, eid, frame, V):
     """Move the lattice of embedding ``eid``'s key at ``frame`` to corners ``V`` (K, 2)
-    (Shift, Warp Lattice; §4.1), its strokes carried with it.
+    (Shift; §4.1), its strokes carried with it (see :func:`edit_key`)."""
+    return edit_key(obj, layer_name, eid, frame, lambda m: m.set_key_lattice(eid, int(frame), V))
+
+
+def edit_key(obj, layer_name, eid, frame, fn):
+    """Edit embedding ``eid``'s key at ``frame`` with ``fn(model)`` (Shift, Warp Lattice).
 
     A breakdown drawn in the source layer (after Split or Trace) is a live key
-    drawing (``docs/live_keys.md``): its strokes there move with the lattice
-    in the same edit, so the drawing and the key keep agreeing (otherwise the
-    next key-drawing check would feed the old drawing back and undo the
-    shift). Other strokes of that drawing stay as they are.
+    drawing (``docs/live_keys.md``): when ``fn`` carries its strokes (same
+    strokes, new positions), they move in the drawing too, in the same edit,
+    so the drawing and the key keep agreeing — otherwise the next key-drawing
+    check would feed the old drawing back, undo the shift and make the moved
+    strokes a new embedding. Other strokes of that drawing stay as they are.
+    Returns ``fn``'s result.
     """
     frame = int(frame)
+    before = get_model(obj, layer_name).embedding(eid)
+    i = before.key_index(frame)
+    old = before.keys[i] if i is not None else None
 
-    def fn(m):
-        before = m.embedding(eid)
-        i = before.key_index(frame)
-        m.set_key_lattice(eid, frame, V)
-        return before.keys[i] if i is not None else None
-
-    def source_edit(m, old):
+    def source_edit(m, result):
         if old is None or old.kind != "BREAKDOWN" or not old.strokes.n_strokes:
             return
+        e = m.embedding(eid)
+        new = e.keys[e.key_index(frame)].strokes
+        if not np.array_equal(new.offsets, old.strokes.offsets) or np.array_equal(new.points, old.strokes.points):
+            return                        # strokes replaced (a glide) or not moved
         source = _source_layer_for_edit(obj, layer_name)
         fr = layers.frame_at(source, frame)
         if fr is None or fr.drawing is None:
             return
-        new = m.embedding(eid).keys[m.embedding(eid).key_index(frame)].strokes
         plane = _plane(ownership.find_entry(obj.data, layer_name)[1], m)
         drawing = drawing_io.read_drawing(fr.drawing, plane, validate=False)
         where = {k: j for j, k in enumerate(stroke_owners.stroke_keys(old.strokes))}
@@ -886,9 +893,8 @@ def set_key_lattice(obj, layer_name, eid, frame, V):
         if not idx:
             return
         points = np.array(drawing.points, dtype=np.float64)
-        for i, j in idx:     # per stroke (not per point): one slice each
-            a, b = drawing.offsets[i], drawing.offsets[i + 1]
-            points[a:b] = new.points[new.offsets[j]:new.offsets[j + 1]]
+        for i, j in idx:     # one slice per stroke
+            points[drawing.offsets[i]:drawing.offsets[i + 1]] = new.points[new.offsets[j]:new.offsets[j + 1]]
         drawing_io.write_drawing(fr.drawing, drawing.with_points(points), plane)
 
     return edit_model(obj, layer_name, fn, source_edit=source_edit)

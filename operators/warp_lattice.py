@@ -243,7 +243,7 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
                     m.set_glided_key(e.id, e.keys[s].frame, V, destination)
                 elif not np.array_equal(V, key.V):   # only pins moved: the key stays as it is
                     m.set_key_lattice(e.id, key.frame, V)
-            session.edit_model(obj, name, fn)
+            session.edit_key(obj, name, e.id, key.frame, fn)   # a drawn breakdown's drawing follows
         except TransientError as err:
             return utils.cancel(self, err)
         self.report({'INFO'}, f"Warped the lattice of embedding {e.id} at frame {key.frame} "

@@ -170,8 +170,9 @@ def test_editing_a_breakdown_key():
     assert shows_exactly_its_drawing(7)
 
 
-def test_shifting_a_drawn_breakdown_moves_its_drawing_too():
-    """Shift (and Warp) of a breakdown that has a key drawing (after Split) moves the
+@pytest.mark.parametrize("tool", ["shift", "warp_lattice"])
+def test_shifting_a_drawn_breakdown_moves_its_drawing_too(tool):
+    """Shift and Warp of a breakdown that has a key drawing (after Split) move the
     strokes in the drawing with the lattice; the next key-drawing check finds them
     agreeing, so the shift stays and no stroke becomes a new embedding."""
     new_scene()
@@ -182,7 +183,12 @@ def test_shifting_a_drawn_breakdown_moves_its_drawing_too():
     drawn = key(7)
     bpy.context.scene.frame_set(4)
     bpy.ops.ed.undo_push(message="before")
-    assert bpy.ops.transient.shift('EXEC_DEFAULT', True, offset=(0.0, 0.3)) == {'FINISHED'}
+    if tool == "shift":
+        assert bpy.ops.transient.shift('EXEC_DEFAULT', True, offset=(0.0, 0.3)) == {'FINISHED'}
+    else:
+        from transient_embeddings.operators.warp_lattice import step
+        assert bpy.ops.transient.warp_lattice('EXEC_DEFAULT', True, steps=[
+            step('AFFINE', offset=(0.0, 0.3))]) == {'FINISHED'}
     obj_().data.update_tag()
     bpy.context.view_layer.update()                # what the next tool's update triggers
     bpy.context.scene.frame_set(5)

@@ -287,16 +287,15 @@ class Gallery(demo.Demo):
     def warp(self, steps):
         """``transient.warp_lattice`` with recorded steps: ('DRAG', source, target) or
         ('AFFINE', offset, angle, scale), as the modal tool records them."""
+        import importlib
+        step = importlib.import_module(self.pkg.__name__ + ".operators.warp_lattice").step
         rows = []
         for st in steps:
-            row = {"name": "", "kind": st[0], "source": (0.0, 0.0), "target": (0.0, 0.0),
-                   "offset": (0.0, 0.0), "angle": 0.0, "scale": (1.0, 1.0)}
             if st[0] == 'DRAG':
-                row["source"], row["target"] = tuple(map(float, st[1])), tuple(map(float, st[2]))
+                rows.append(step('DRAG', source=tuple(map(float, st[1])), target=tuple(map(float, st[2]))))
             else:
-                row["offset"], row["angle"], row["scale"] = tuple(map(float, st[1])), float(st[2]), \
-                    tuple(map(float, st[3]))
-            rows.append(row)
+                rows.append(step('AFFINE', offset=tuple(map(float, st[1])), angle=float(st[2]),
+                                 scale=tuple(map(float, st[3]))))
         self.op("warp_lattice", steps=rows)
 
     def drag_points(self, obj, layer_name, eid, frame, drags):
