@@ -2,7 +2,8 @@
 """What the modal viewport tools share (warp lattice, edit cells, edit
 trajectory, edit spacing): their own POST_VIEW draw handler, the mouse taken
 to the drawing plane, the navigation / confirm / cancel keys, the status text
-and the "runs in the 3D viewport" check.
+and the "runs in the 3D viewport" check; and the click location of the
+operators a toolbar tool runs at the mouse (:class:`MouseLocationInvoke`).
 
 Each tool keeps its own module-level ``preview`` state and
 ``preview_geometry()`` (what tests and the overlay read); this module only
@@ -13,6 +14,8 @@ import bpy
 import numpy as np
 
 from .. import viewport_draw
+from ..core.errors import TransientError
+from ..grease_pencil import session
 from . import utils
 
 #: Events a modal tool passes through to the viewport (view navigation).
@@ -147,3 +150,37 @@ class ModalTool:
     def _point(self, context, event):
         """Drawing-plane point under the mouse (:func:`mouse_to_plane`), or None."""
         return mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+
+
+# -- a click's location (a toolbar tool's click on an operator that takes a point) --
+
+def in_viewport_region(context):
+    """True when ``context`` is a 3D viewport's main region (a tool's click, a key in
+    the view), not its sidebar or header (a button)."""
+    region = getattr(context, "region", None)
+    return (region is not None and region.type == 'WINDOW' and getattr(context, "region_data", None) is not None
+            and getattr(context.space_data, "type", None) == 'VIEW_3D')
+
+
+class MouseLocationInvoke(utils.CursorLocationInvoke):
+    """Mixin: ``invoke`` fills an unset ``location`` with the point under the mouse
+    in the drawing plane when invoked in a 3D viewport (a toolbar tool's click),
+    else (a sidebar button, the search menu) with the 3D cursor."""
+
+    def invoke(self, context, event):
+        if self.properties.is_property_set("location") or not in_viewport_region(context):
+            return utils.CursorLocationInvoke.invoke(self, context, event)
+        obj = utils.gp_object(context)
+        name = utils.animated_layer_name(obj)
+        try:
+            if name is None:
+                raise utils.OperatorInputError("the active layer is not animated; use Animate Layer first")
+            plane = session.get_model(obj, name).plane
+            point = mouse_to_plane(context, event, obj, obj.data.layers[name], plane)
+            if point is None:
+                raise utils.OperatorInputError("the view looks along the drawing plane: turn the view "
+                                               "to click on it")
+        except TransientError as err:
+            return utils.cancel(self, err)
+        self.location = tuple(point)
+        return self.execute(context)

@@ -4,10 +4,10 @@ from bpy.props import FloatVectorProperty
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from . import utils
+from . import modal, utils
 
 
-class TRANSIENT_OT_pick_embedding(utils.MouseLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_pick_embedding(modal.MouseLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Make the embedding under a point of the drawing plane (at the current frame)
     the active one; picking again at the same place cycles through overlapping ones
     (default location: the point under the mouse in the viewport, else the 3D cursor)"""

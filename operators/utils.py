@@ -110,56 +110,6 @@ class CursorLocationInvoke:
         return self.execute(context)
 
 
-def mouse_to_plane(context, event, obj, layer, plane):
-    """(2,) drawing-plane point under the mouse in a 3D viewport's region, or
-    None when the view ray misses the plane (seen edge-on)."""
-    from bpy_extras import view3d_utils
-    from mathutils import Vector
-    from mathutils.geometry import intersect_line_plane
-    from ..grease_pencil.drawing_io import PLANES
-    region, rv3d = context.region, context.region_data
-    co = (event.mouse_region_x, event.mouse_region_y)
-    origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, co)
-    direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, co)
-    M = layer_matrix(obj, layer)
-    normal = Vector(M.col[PLANES[plane][2]][:3])
-    hit = intersect_line_plane(origin, origin + direction, M.translation, normal)
-    if hit is None:
-        return None
-    return np.array(world_to_plane(obj, layer, plane, hit))
-
-
-def in_viewport(context):
-    """True when ``context`` is a 3D viewport's main region (a tool's click, a key in the view)."""
-    region = getattr(context, "region", None)
-    return (region is not None and region.type == 'WINDOW' and getattr(context, "region_data", None) is not None
-            and getattr(context.space_data, "type", None) == 'VIEW_3D')
-
-
-class MouseLocationInvoke(CursorLocationInvoke):
-    """Mixin: ``invoke`` fills an unset ``location`` with the point under the mouse
-    in the drawing plane when invoked in a 3D viewport (a toolbar tool's click),
-    else (a sidebar button, the search menu) with the 3D cursor."""
-
-    def invoke(self, context, event):
-        if self.properties.is_property_set("location") or not in_viewport(context):
-            return CursorLocationInvoke.invoke(self, context, event)
-        obj = gp_object(context)
-        name = animated_layer_name(obj)
-        try:
-            if name is None:
-                raise OperatorInputError("the active layer is not animated; use Animate Layer first")
-            plane = session.get_model(obj, name).plane
-            point = mouse_to_plane(context, event, obj, obj.data.layers[name], plane)
-            if point is None:
-                raise OperatorInputError("the view looks along the drawing plane: turn the view "
-                                         "to click on it")
-        except TransientError as err:
-            return cancel(self, err)
-        self.location = tuple(point)
-        return self.execute(context)
-
-
 class AnimatedLayerOperator:
     """Mixin of the operators acting on the active object's animated layer:
     undoable, available when the active layer is animated."""

@@ -178,10 +178,10 @@ class Pictures:
         running, its own drawing in the module's ``preview``. :meth:`end_modal` cancels it."""
         import importlib
         from types import SimpleNamespace
-        warp = importlib.import_module("transient_embeddings.operators.warp_lattice")
+        modal = importlib.import_module("transient_embeddings.operators.modal")
         module = importlib.import_module(cls.__module__)
-        self._saved_mouse = warp.mouse_to_plane
-        warp.mouse_to_plane = lambda context, ev, *a: self.np.array([ev.x, ev.y])
+        self._saved_mouse = modal.mouse_to_plane
+        modal.mouse_to_plane = lambda context, ev, *a: self.np.array([ev.x, ev.y])
         obj = self.bpy.data.objects["GP"]
         self._ctx = SimpleNamespace(
             area=SimpleNamespace(type='VIEW_3D', tag_redraw=lambda: None), region_data=object(),
@@ -199,8 +199,7 @@ class Pictures:
         import importlib
         if op is not None:
             op.modal(self._ctx, event('ESC'))
-        warp = importlib.import_module("transient_embeddings.operators.warp_lattice")
-        warp.mouse_to_plane = self._saved_mouse
+        importlib.import_module("transient_embeddings.operators.modal").mouse_to_plane = self._saved_mouse
 
     def picture(self, name, title, frame, switches, center, width, active=None, settings=None,
                 extra=None):

@@ -26,6 +26,8 @@ returns before reading the model, so a hidden overlay costs nothing.
   constraint to its leader's point, and a mark in the leader's colour;
 - the active embedding's pins on the shown segment: each source where the
   lattice carries it, joined to its target in the next key drawing;
+- while an end key is redrawn on its temporary layer, at its frame: that
+  embedding's end-key lattice outlined (its strokes must stay inside, §4.1);
 - the active embedding's spacing chart beside its lattice (§5.1, Fig. 11; the
   layout of :mod:`..spacing_chart`, which ``transient.edit_spacing`` draws too).
 
@@ -66,6 +68,8 @@ OTHER_TRAJECTORY_WIDTH = 1.5
 HANDLE_WIDTH = 1.5
 CHAIN_WIDTH = 1.5
 TIE_WIDTH = 1.5
+#: Outline of the end-key lattice while an end key is redrawn (pixels).
+END_KEY_WIDTH = 3.0
 #: Point sizes (pixels): a constraint of the active embedding, of another, a handle.
 ACTIVE_POINT_SIZE = 11.0
 POINT_SIZE = 8.0
@@ -427,6 +431,35 @@ def pin_layer(scene, settings):
     return lines, points
 
 
+def boundary_edges(lattice):
+    """(B, 2) int64 corner pairs of the sides that belong to one cell only: the
+    lattice's outline (holes included)."""
+    cc = lattice.cell_corners
+    sides = np.sort(np.stack([cc, np.roll(cc, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    uniq, counts = np.unique(sides, axis=0, return_counts=True)
+    return uniq[counts == 1]
+
+
+def end_key_layer(scene, settings):
+    """While an end key is being redrawn (``transient.edit_end_key``) and the frame
+    is its frame: that embedding's end-key lattice, outlined thick in its colour
+    — the strokes must stay inside it (§4.1) — and its cells faint."""
+    try:
+        edit = session.end_key_edit(scene.obj, scene.layer.name)
+    except TransientError:
+        return [], []
+    if edit is None or scene.frame != edit["frame"]:
+        return [], []
+    try:
+        e = scene.model.embedding(edit["embedding"])
+    except TransientError:
+        return [], []
+    V = e.keys[-1].V
+    rgb = tuple(e.color)
+    return [(rgb + (0.35,), scene.world(V[e.lattice.edges()].reshape(-1, 2)), LATTICE_WIDTH),
+            (rgb + (1.0,), scene.world(V[boundary_edges(e.lattice)].reshape(-1, 2)), END_KEY_WIDTH)], []
+
+
 def spacing_layer(scene, settings):
     """The active embedding's spacing chart on the shown segment, beside its
     lattice (§5.1, Fig. 11): a bar key to key, a tick per frame at ``S(f)``,
@@ -449,6 +482,7 @@ LAYERS = (
     ("show_trajectories", trajectory_layer),
     ("show_followers", follower_layer),
     ("show_pins", pin_layer),
+    ("show_end_key", end_key_layer),
     ("show_constraints", constraint_layer),
 )
 

@@ -415,6 +415,7 @@ class VIEW3D_PT_transient_display(_AnimatedPanel, bpy.types.Panel):
         col.prop(settings, "show_chains")
         col.prop(settings, "show_followers")
         layout.prop(settings, "show_pins")
+        layout.prop(settings, "show_end_key")
         layout.prop(settings, "show_spacing")
 
 

@@ -81,6 +81,9 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
     show_pins: BoolProperty(name="Pins", default=True,
                             description="Draw the active embedding's pins: each source where the lattice "
                                         "carries it, joined to its target in the next key drawing")
+    show_end_key: BoolProperty(name="End Key Lattice", default=True,
+                               description="While an end key is redrawn, outline its lattice at the "
+                                           "end frame (its strokes must stay inside)")
     show_spacing: BoolProperty(name="Spacing Chart", default=False,
                                description="Draw the active embedding's spacing chart beside it "
                                            "(a tick per frame; Edit Spacing drags them)")

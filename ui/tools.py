@@ -36,7 +36,8 @@ TOOLS = (
      "Warp the active embedding's next key lattice: drag points, G/R/S, Enter confirms; "
      "with Glide the strokes glide onto the next key drawing", ("glide", "use_selection", "rigidity")),
     ("edit_cells", "Edit Cells", "transient.edit_cells", "ops.generic.select_paint",
-     "Paint lattice cells of the active embedding on or off", ()),
+     "Paint lattice cells of the active embedding: add, remove (not where strokes are) or "
+     "fill holes", ("mode",)),
 )
 
 #: Tool classes registered by :func:`register` (removed by :func:`unregister`).

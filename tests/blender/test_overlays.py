@@ -20,7 +20,7 @@ bpy = pytest.importorskip("bpy")
 import drawings  # noqa: E402  (tools/)
 import scenes  # noqa: E402
 from transient_embeddings.grease_pencil import session  # noqa: E402
-from transient_embeddings.operators import utils  # noqa: E402
+from transient_embeddings.operators import modal  # noqa: E402
 from transient_embeddings.operators.pick_embedding import TRANSIENT_OT_pick_embedding  # noqa: E402
 from transient_embeddings.ui import overlay, tools  # noqa: E402
 
@@ -112,8 +112,9 @@ def test_each_layer_has_its_own_switch(ball):
         only(switch)
         lines, points = frame_geometry(7)
         drawn[switch] = len(lines) + len(points)
-    assert all(drawn[s] > 0 for s in SWITCHES if s not in ("show_followers", "show_pins")), drawn
-    assert drawn["show_followers"] == drawn["show_pins"] == 0          # none in this scene
+    absent = ("show_followers", "show_pins", "show_end_key")      # none in this scene
+    assert all(drawn[s] > 0 for s in SWITCHES if s not in absent), drawn
+    assert all(drawn[s] == 0 for s in absent), drawn
     only()
     assert frame_geometry(7) == ([], [])
 
@@ -306,6 +307,41 @@ def test_pins_from_their_source_carried_to_their_target(ball):
     assert frame_geometry(15, active_id=1) == ([], [])
 
 
+def test_the_end_key_lattice_is_outlined_while_it_is_redrawn(ball):
+    only("show_end_key")
+    bpy.context.scene.frame_set(7)
+    gp().transient_state.active_embedding_id = 0
+    assert frame_geometry(13) == ([], [])                       # no end key being edited
+    bpy.context.scene.frame_set(7)
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}
+    assert bpy.context.scene.frame_current == 13
+    assert gp().data.layers.active.name.endswith("(end key)")   # the active layer is the end key's
+    e = model().embedding(0)
+    cells, outline = frame_geometry(13)[0]
+    assert outline[0] == e.color + (1.0,) and outline[2] == overlay.END_KEY_WIDTH
+    V = e.keys[-1].V
+    assert np.allclose(to_plane(cells[1]), V[e.lattice.edges()].reshape(-1, 2), atol=1e-6)
+    # the outline: every side of exactly one cell, on the end key's corners
+    b = overlay.boundary_edges(e.lattice)
+    assert np.allclose(to_plane(outline[1]), V[b].reshape(-1, 2), atol=1e-6)
+    assert 0 < len(b) < len(e.lattice.edges())
+    assert frame_geometry(12, active_id=0) == ([], [])          # only at the end key's frame
+    bpy.context.scene.frame_set(13)
+    assert bpy.ops.transient.cancel_end_key() == {'FINISHED'}
+    assert frame_geometry(13) == ([], [])
+
+
+def test_boundary_edges_of_a_lattice_with_a_hole():
+    from transient_embeddings.core.lattice import Lattice
+    square = np.array([[0.1, 0.1], [2.9, 0.1], [2.9, 2.9], [0.1, 2.9], [0.1, 0.1]])
+    strokes = drawings.to_strokes([square], [np.full(5, 0.01)])
+    ring = Lattice.from_strokes(strokes, 1.0, origin=(0.0, 0.0), fill_holes=False)
+    full = Lattice.from_strokes(strokes, 1.0, origin=(0.0, 0.0), fill_holes=True)
+    assert (ring.n_cells, full.n_cells) == (8, 9)
+    assert len(overlay.boundary_edges(full)) == 12             # the 3x3 square's outline
+    assert len(overlay.boundary_edges(ring)) == 12 + 4         # and the hole's
+
+
 def test_dashes():
     poly = np.array([[0.0, 0.0], [1.0, 0.0]])
     d = overlay.dashes(poly, 0.2).reshape(-1, 2, 2)
@@ -415,8 +451,8 @@ def test_pick_embedding_at_the_mouse_in_the_viewport(ball):
     context = SimpleNamespace(region=region, region_data=rv3d, space_data=SimpleNamespace(type='VIEW_3D'),
                               scene=bpy.context.scene, object=gp(), active_object=gp())
     event = SimpleNamespace(mouse_region_x=px[0], mouse_region_y=px[1], type='LEFTMOUSE', value='PRESS')
-    assert utils.in_viewport(context)
-    point = utils.mouse_to_plane(context, event, gp(), gp().data.layers[LAYER], "FRONT")
+    assert modal.in_viewport_region(context)
+    point = modal.mouse_to_plane(context, event, gp(), gp().data.layers[LAYER], "FRONT")
     assert np.allclose(point, target, atol=1e-5)
     gp().transient_state.active_embedding_id = -1
     op = StandIn(TRANSIENT_OT_pick_embedding, location=(0.0, 0.0))
