@@ -202,7 +202,7 @@ class Pictures:
         importlib.import_module("transient_embeddings.operators.modal").mouse_to_plane = self._saved_mouse
 
     def picture(self, name, title, frame, switches, center, width, active=None, settings=None,
-                extra=None):
+                extra=None, layers_rendered=None):
         """Render ``frame``, draw the overlay with ``switches`` on (and ``extra``
         (lines, points), a running tool's own drawing, over it), write ``name``.png."""
         np, bpy = self.np, self.bpy
@@ -215,7 +215,16 @@ class Pictures:
             setattr(s, switch, switch in switches)
         for k, v in (settings or {}).items():
             setattr(s, k, v)
+        shown = {}
+        if layers_rendered is not None:   # render only these layers (whatever their render settings)
+            for layer in obj.data.layers:
+                shown[layer.name] = (layer.hide, layer.viewlayer_render)
+                layer.hide = layer.name not in layers_rendered
+                layer.viewlayer_render = ""
         base = self.render(frame)
+        for layer_name, (hide, viewlayer) in shown.items():
+            layer = obj.data.layers[layer_name]
+            layer.hide, layer.viewlayer_render = hide, viewlayer
         if active is not None:
             obj.transient_state.active_embedding_id = active
         bpy.context.view_layer.update()
@@ -313,6 +322,36 @@ class Pictures:
                      ("show_lattice", "show_pins", "show_onion"), tuple(0.5 * (lo + hi)),
                      1.2 * float(hi[0] - lo[0]), active=0, settings={"onion_frames": 3})
 
+    def cells(self):
+        """Edit Cells painting cells onto the ball's lattice (the tool's own drawing, mid-stroke)."""
+        from transient_embeddings.operators import edit_cells
+        self.new_scene({1: drawings.rough_ball((0.0, 0.0), 0.5, seed=0),
+                        13: drawings.rough_ball((1.2, -0.3), 0.5, squash=0.8, seed=1)})
+        self.bpy.context.scene.frame_set(1)
+        a, b = self.np.array([0.62, -0.35]), self.np.array([0.9, 0.35])
+        op, module = self.run_modal(
+            edit_cells.TRANSIENT_OT_edit_cells,
+            [event('LEFTMOUSE', 'PRESS', a)] + [event('MOUSEMOVE', 'NOTHING', a + k / 6 * (b - a))
+                                                 for k in range(1, 7)],
+            mode='ADD', path=Steps({"location": (0.0, 0.0)}))
+        extra = module.preview_geometry()
+        self.picture("edit_cells", "EDIT CELLS: PAINTING CELLS ON", 1, ("show_lattice",),
+                     (0.2, 0.0), 2.3, active=0, extra=extra)
+        self.end_modal(op)
+
+    def end_key(self):
+        """An end key shown for redrawing: its strokes on the temporary layer at the end
+        frame (rendered alone here), its lattice outlined."""
+        obj = self.new_scene({1: drawings.rough_ball((0.0, 0.0), 0.5, seed=0),
+                              13: drawings.rough_ball((1.2, -0.3), 0.5, squash=0.8, seed=1)})
+        self.op("register", copy='FORWARD')
+        self.bpy.context.scene.frame_set(7)
+        self.op("edit_end_key")
+        layer = obj.data.layers.active.name
+        self.picture("end_key", "EDIT END KEY: ITS LATTICE OUTLINED", 13, ("show_end_key",),
+                     (1.2, -0.3), 2.0, active=0, layers_rendered=(layer,))
+        self.op("cancel_end_key")
+
     def follower(self):
         """The articulated arm of Fig. 13 (tools/arm.py): the forearm follows the
         upper arm at the elbow."""
@@ -370,7 +409,8 @@ def main(argv):
     pkg, registered = demo.load_extension()
     try:
         p = Pictures(bpy, pkg, out)
-        for make in [getattr(p, n) for n in (only or ('pick', 'constraint', 'trajectory', 'spacing', 'follower', 'warp', 'pins'))]:
+        for make in [getattr(p, n) for n in (only or ('pick', 'constraint', 'trajectory', 'spacing', 'follower', 'warp', 'pins',
+                                                   'cells', 'end_key'))]:
             make()
     finally:
         if registered:
