@@ -526,8 +526,10 @@ layer = bpy.data.objects["GP"].data.layers["Lines"]
 solid = overlay.ShownFrame(bpy.data.objects["GP"], layer, m, 7, 0).world(
     overlay._pairs(overlay.curve_points(m.embedding(1).constraints[0].trajectories[0])))
 full = render([], lines_only=[(green + (0.8,), solid, overlay.CHAIN_WIDTH)])
+chart = render(["show_spacing"])
 print("PIXELS", len(none), len(tr), count(tr, "red"), count(tr, "white"), count(tr, "dark"),
-      len(cons), count(cons, "red"), count(cons, "dark"), count(chain, "green"), count(full, "green"))
+      len(cons), count(cons, "red"), count(cons, "dark"), count(chain, "green"), count(full, "green"),
+      count(chart, "red"))
 """
 
 
@@ -544,10 +546,11 @@ def test_overlays_draw_into_an_offscreen_buffer(tmp_path):
         pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
     assert run.returncode == 0 and line, run.stderr[-2000:]
     print(line[0])
-    none, tr, tr_red, tr_handles, tr_ticks, cons, cons_red, cons_outline, chain, full = \
+    none, tr, tr_red, tr_handles, tr_ticks, cons, cons_red, cons_outline, chain, full, chart = \
         (int(x) for x in line[0].split()[1:])
     assert none == 0                                        # switches off: nothing drawn
     assert tr_red > 50 and tr_handles > 50 and tr_ticks > 8     # curve, handles, ticks
     assert cons_red > 20 and cons_outline > 20 and cons < 600   # one outlined point
     # the neighbour's chained trajectory dashed: about half of its solid line's pixels
     assert 0.25 * full < chain < 0.75 * full, (chain, full)
+    assert chart > 30                                       # the spacing chart's bar and ticks
