@@ -7,9 +7,6 @@ Geometry is checked on both Blenders against the model (positions, ticks at
 buffer on bpy 5.3, where ``gpu.init()`` exists.
 """
 
-import os
-import subprocess
-import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,6 +15,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import drawings  # noqa: E402  (tools/)
+import harness  # noqa: E402
 import scenes  # noqa: E402
 from transient_embeddings.grease_pencil import session  # noqa: E402
 from transient_embeddings.operators import modal  # noqa: E402
@@ -421,25 +419,6 @@ def front_view(width=200, height=100, scale=0.01):
     return region, rv3d
 
 
-class StandIn:
-    """Stands in for an operator instance (see tests/blender/test_operators.py FakeOperator)."""
-
-    def __init__(self, cls, **props):
-        import types
-        self._cls, self.reports, self._set = cls, [], set(props)
-        for k, v in props.items():
-            setattr(self, k, v)
-        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
-        self._types = types
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return self._types.MethodType(attr, self) if callable(attr) and not isinstance(attr, type) else attr
-
-
 def test_pick_embedding_at_the_mouse_in_the_viewport(ball):
     bpy.context.scene.frame_set(7)
     m = model()
@@ -455,7 +434,7 @@ def test_pick_embedding_at_the_mouse_in_the_viewport(ball):
     point = modal.mouse_to_plane(context, event, gp(), gp().data.layers[LAYER], "FRONT")
     assert np.allclose(point, target, atol=1e-5)
     gp().transient_state.active_embedding_id = -1
-    op = StandIn(TRANSIENT_OT_pick_embedding, location=(0.0, 0.0))
+    op = harness.FakeOperator(TRANSIENT_OT_pick_embedding, location=(0.0, 0.0))
     op._set.clear()
     op.execute = lambda context: TRANSIENT_OT_pick_embedding.execute(op, bpy.context)
     assert op.invoke(context, event) == {'FINISHED'}
@@ -463,7 +442,7 @@ def test_pick_embedding_at_the_mouse_in_the_viewport(ball):
     assert gp().transient_state.active_embedding_id == 0
     # from a sidebar button (not the viewport's region) the 3D cursor decides, as before
     bpy.context.scene.cursor.location = (0.25, 0.0, -0.1)
-    op = StandIn(TRANSIENT_OT_pick_embedding, location=(0.0, 0.0))
+    op = harness.FakeOperator(TRANSIENT_OT_pick_embedding, location=(0.0, 0.0))
     op._set.clear()
     op.execute = lambda context: {'FINISHED'}
     sidebar = SimpleNamespace(region=SimpleNamespace(type='UI'), region_data=rv3d,
@@ -475,16 +454,8 @@ def test_pick_embedding_at_the_mouse_in_the_viewport(ball):
 
 # -- drawing, off-screen (bpy 5.3) ---------------------------------------------------
 
-OFFSCREEN_SCRIPT = r"""
-import sys
-sys.path.insert(0, __TESTS__)
-sys.path.insert(0, __HERE__)
-import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
-import bpy, gpu, mathutils, numpy as np
-import transient_embeddings as package
+OFFSCREEN_BODY = r"""
 from transient_embeddings.ui import overlay
-gpu.init()
-package.register()
 import test_overlays as t
 t.bouncing_ball()
 S = 128
@@ -516,7 +487,7 @@ def count(px, kind):
                        "white": solid & (np.minimum(np.minimum(r, g), b) > 0.7),
                        "dark": solid & (np.maximum(np.maximum(r, g), b) < 0.15)}[kind]))
 
-m = package.grease_pencil.session.get_model(bpy.data.objects["GP"], "Lines")
+m = session.get_model(bpy.data.objects["GP"], "Lines")
 red, green = m.embedding(0).color, m.embedding(1).color
 none = render([])
 tr = render(["show_trajectories"])
@@ -535,19 +506,8 @@ print("PIXELS", len(none), len(tr), count(tr, "red"), count(tr, "white"), count(
 
 def test_overlays_draw_into_an_offscreen_buffer(tmp_path):
     """The real gpu path in a separate process (``gpu.init()``, bpy 5.3 module)."""
-    if not hasattr(__import__("gpu"), "init"):
-        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless (bpy 5.0.1)")
-    here = os.path.dirname(os.path.abspath(__file__))
-    script = tmp_path / "offscreen_overlays.py"
-    script.write_text(OFFSCREEN_SCRIPT.replace("__TESTS__", repr(os.path.dirname(here))).replace("__HERE__", repr(here)))
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
-    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
-    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
-        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
-    assert run.returncode == 0 and line, run.stderr[-2000:]
-    print(line[0])
     none, tr, tr_red, tr_handles, tr_ticks, cons, cons_red, cons_outline, chain, full, chart = \
-        (int(x) for x in line[0].split()[1:])
+        harness.run_offscreen(OFFSCREEN_BODY, tmp_path, name="offscreen_overlays.py", timeout=300)
     assert none == 0                                        # switches off: nothing drawn
     assert tr_red > 50 and tr_handles > 50 and tr_ticks > 8     # curve, handles, ticks
     assert cons_red > 20 and cons_outline > 20 and cons < 600   # one outlined point
