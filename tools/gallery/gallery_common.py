@@ -156,6 +156,17 @@ class Gallery(demo.Demo):
         if shown and state.active_embedding_id not in shown:
             state.active_embedding_id = shown[0]
 
+    def active_constraint(self, obj, eid):
+        """Id of embedding ``eid``'s active constraint (the one the trajectory tools act on)."""
+        import importlib
+        ctx = importlib.import_module(self.pkg.__name__ + ".grease_pencil.context")
+        obj_model = None
+        for name in self.session.animated_layers(obj):
+            m = self.model(obj, name)
+            if any(e.id == eid for e in m.embeddings):
+                obj_model = m
+        return ctx.active_constraint(obj, obj_model.embedding(eid)).id
+
     def clear_selection(self, obj, layer_name, frame):
         self.select_strokes(obj, layer_name, frame, [])
 
@@ -466,6 +477,8 @@ def run(name, title, build, args, log=print):
         checks.add("no flying strokes", worst <= 1.0,
                    f"largest move between consecutive frames {worst:.2f} x the drawing's diameter"
                    + (f" ('{where[0]}' {where[1]}->{where[1] + 1})" if where else "") + " (limit 1)")
+        for check in built.get("checks", ()):          # the exercise's own (name, ok, detail)
+            checks.add(*check)
 
         # camera over everything, side by side
         step = 3 if args.small else 1

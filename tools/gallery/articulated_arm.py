@@ -1,0 +1,271 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Gallery: the articulated arm with hierarchical constraints, its trajectories drawn
+(paper Fig. 13, §5.2).
+
+Three rough key drawings of an arm (``tools/arm.py``: an upper arm and a
+forearm, each a rough outline around a bone stroke) raised from hanging
+down to reaching up, bending at the elbow. With the operators:
+
+- ``transient.new_embedding`` separates the forearm from the upper arm at
+  the first two keys (two embeddings per key), and each part is turned onto
+  its next pose (``transient.shift``) and registered onto it
+  (``transient.register`` on the selected strokes), pose to pose;
+- the upper arm is constrained at the shoulder and at the elbow
+  (``transient.add_constraint``); the elbow's trajectory is shaped into an
+  arc about the shoulder (``transient.edit_trajectory``, its two Bézier
+  handles) and chained G1 into the next interval's upper arm
+  (``transient.chain_constraint(use_g1=True)``), whose elbow trajectory is
+  picked (``transient.select_constraint``) and shaped the same way;
+- the forearm is a follower at the elbow (``transient.add_constraint(follow=True)``):
+  its elbow point follows the upper arm's, at the upper arm's spacing, so
+  the arm stays connected; its wrist gets a trajectory sketched from a
+  guide stroke (``transient.sketch_trajectory``) that swings it out and up.
+
+Every constraint's trajectory (the Bézier, sampled) and a dot at each
+inbetween position of its point are drawn into a plain "Trajectories"
+layer of their own colour, so the renders show them. An extra check
+measures the gap at the elbow (the forearm's bone stroke's first point
+against the upper arm's last, over every inbetween) with the follower
+constraint and, on a copy of the model, without it.
+
+    python tools/gallery/articulated_arm.py [--small] [--out DIR]
+    blender -b --python tools/gallery/articulated_arm.py -- [--small] [--out DIR]
+"""
+
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import gallery_common as G  # noqa: E402
+
+NAME = "articulated_arm"
+TITLE = "ARTICULATED ARM (FIG. 13): 3 KEYS, 2 EMBEDDINGS PER KEY, THE FOREARM FOLLOWS THE ELBOW"
+STEP = 12
+#: Key poses: (frame, shoulder angle from +x, elbow angle relative to the upper arm (degrees), seed).
+POSES = [(1, -80.0, 15.0, 31), (13, -15.0, 55.0, 32), (25, 50.0, 100.0, 33)]
+#: The wrist's trajectory handles: (along the chord, to the outside of the swing), fractions of the chord.
+WRIST_SWING = (0.25, 0.2)
+#: Colours of the drawn trajectories and of the dots at the inbetween positions (RGBA).
+PATH_RGBA, DOT_RGBA = (0.1, 0.3, 1.0, 1.0), (0.5, 0.02, 0.01, 1.0)
+#: The elbow gap limit (fraction of the arm's length, issue 10's done-when).
+GAP_LIMIT = 0.005
+
+
+def pose(frame_index):
+    import arm
+    _, sa, ea, seed = POSES[frame_index]
+    strokes, n_upper = arm.arm_pose(math.radians(sa), math.radians(ea), seed=seed, jitter=0.006, n_outline=4)
+    return strokes, n_upper
+
+
+def joints(frame_index):
+    import arm
+    _, sa, ea, _ = POSES[frame_index]
+    return arm.joints(math.radians(sa), math.radians(ea))
+
+
+def trajectory(g, obj, eid):
+    """(start, end) of the active constraint's trajectory of embedding ``eid`` (first segment)."""
+    tr = g.model(obj, "Arm").embedding(eid).constraint(g.active_constraint(obj, eid)).trajectories[0]
+    return tr.start, tr.end
+
+
+def arc(p0, p3, center, n=40):
+    """A hand-drawn guide along the circular arc about ``center`` from ``p0`` to ``p3``
+    (the shorter way round; a slight wobble, as a pen gives)."""
+    import numpy as np
+    p0, p3, c = (np.asarray(v, float) for v in (p0, p3, center))
+    a0 = math.atan2(*(p0 - c)[::-1])
+    a1 = math.atan2(*(p3 - c)[::-1])
+    da = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
+    s = np.linspace(0.0, 1.0, n)
+    r = (1 - s) * np.hypot(*(p0 - c)) + s * np.hypot(*(p3 - c)) + 0.003 * np.sin(17 * s)
+    th = a0 + s * da
+    return c + r[:, None] * np.stack([np.cos(th), np.sin(th)], axis=1)
+
+
+def sketch(g, obj, frame, eid, points):
+    """Draw ``points`` as a stroke on the plain "Guide" layer, select it and sketch it into
+    the active constraint's trajectory (``transient.sketch_trajectory``, the stroke deleted)."""
+    import numpy as np
+    import drawings as D
+    stroke = D.to_strokes([np.asarray(points, float)], [np.full(len(points), 0.01)])
+    layer = obj.data.layers.get("Guide")
+    if layer is None:
+        g.draw_key(obj, "Guide", 1, stroke)                 # a guide layer: not animated
+    else:
+        g.dio.write_drawing(layer.get_frame_at(1).drawing, stroke)
+    g.select_strokes(obj, "Guide", 1, [0])
+    g.activate(obj, "Arm", frame, eid)
+    g.op("sketch_trajectory", delete_stroke=True)
+
+
+def elbow_gaps(m, ids, frames):
+    """{frame: gap at the elbow / the arm's length}: the upper arm's bone stroke's last
+    point against the forearm's first, on each part's forward strokes (``tools/arm.py``)."""
+    import numpy as np
+    import arm
+    out = {}
+    for f in frames:
+        key = max(k for k in ids if k <= f)
+        up, fo = m.embedding(ids[key]["upper"]), m.embedding(ids[key]["fore"])
+        parts = []
+        for e in (up, fo):
+            s = e.segment_at(f)
+            n = e.keys[s].strokes.n_strokes if e.keys[s].strokes.n_strokes else e.keys[0].strokes.n_strokes
+            parts.append(m.evaluate_embedding(e, s, f).subset(np.arange(n)))
+        out[f] = arm.elbow_gap(*parts)
+    return out
+
+
+def trajectory_strokes(m, frames, material):
+    """Strokes drawing every constraint's trajectory (sampled Bézier) and a dot per
+    inbetween position of its point; followers show their dots only (they ride the
+    leader's path)."""
+    import numpy as np
+    import drawings as D
+    lines, radii, mats = [], [], []
+    for e in m.embeddings:
+        for c in e.constraints:
+            for s, tr in enumerate(c.trajectories):
+                a, b = e.keys[s].frame, e.keys[s + 1].frame
+                if c.leader is None and tr.length > 1e-6:
+                    pts = tr(np.linspace(0.0, 1.0, 64))
+                    lines.append(pts)
+                    radii.append(np.full(len(pts), 0.007))
+                    mats.append(material)
+                for f in range(a + 1, b):
+                    if f not in frames:
+                        continue
+                    p = m.constraint_point(e.id, c.id, f)
+                    ring = p + 0.018 * np.stack([np.cos(np.linspace(0, 2 * np.pi, 9)),
+                                                 np.sin(np.linspace(0, 2 * np.pi, 9))], axis=1)
+                    lines.append(ring)
+                    radii.append(np.full(len(ring), 0.012))
+                    mats.append(material + 1)
+    s = D.to_strokes(lines, radii)
+    s.stroke_attrs["material_index"][:] = mats
+    return s
+
+
+def add_materials(g, obj):
+    bpy = g.bpy
+    first = len(obj.data.materials)
+    for name, rgba in (("Trajectory", PATH_RGBA), ("Trajectory dots", DOT_RGBA)):
+        mat = bpy.data.materials.get(name)
+        if mat is None:
+            mat = bpy.data.materials.new(name)
+            bpy.data.materials.create_gpencil_data(mat)
+            mat.grease_pencil.color = rgba
+        obj.data.materials.append(mat)
+    return first
+
+
+def build(g, args):
+    import numpy as np
+    import drawings as D
+    obj = g.new_object("Arm")
+    (f1, _, _, _), (f2, _, _, _), (f3, _, _, _) = POSES
+    draws = {}
+    for i, (f, _, _, _) in enumerate(POSES):
+        draws[f], n_upper = pose(i)
+        g.draw_key(obj, "Arm", f, draws[f])
+    upper_idx = lambda s: list(range(n_upper))                      # noqa: E731
+    fore_idx = lambda s: list(range(n_upper, s.n_strokes))          # noqa: E731
+    g.select(obj, "Arm", f1)
+    g.op("animate_layer")
+    g.op("move_boundary", frame=f3 + STEP, new_frame=f3 + 1)       # the arm ends reaching up
+
+    # two embeddings per key: the upper arm and the forearm (before registering onto them)
+    ids = {}
+    for f in (f1, f2):
+        ids[f] = {"upper": g.embedding_ids(obj, "Arm", f)[0]}
+        g.select_strokes(obj, "Arm", f, fore_idx(draws[f]))
+        g.select(obj, "Arm", f)
+        g.op("new_embedding")
+        ids[f]["fore"] = obj.transient_state.active_embedding_id
+        g.clear_selection(obj, "Arm", f)
+
+    # pose to pose: each part turned roughly onto its next pose, then registered
+    for i, (f, nxt) in enumerate(((f1, f2), (f2, f3))):
+        _, sa0, ea0, _ = POSES[i]
+        _, sa1, ea1, _ = POSES[i + 1]
+        turn_up = math.radians(sa1 - sa0)
+        turn_fore = math.radians(sa1 + ea1 - sa0 - ea0)
+        g.place_and_register(obj, "Arm", f, eid=ids[f]["upper"], destination=upper_idx(draws[nxt]),
+                             angle=turn_up, prealign='NONE', rigidity=30)
+        g.place_and_register(obj, "Arm", f, eid=ids[f]["fore"], destination=fore_idx(draws[nxt]),
+                             angle=turn_fore, prealign='NONE', rigidity=30)
+
+    # the upper arm: shoulder and elbow constrained; the shoulder held still and the elbow
+    # on an arc about it (guide strokes sketched into trajectories), chained G1 at 13
+    for i, f in enumerate((f1, f2)):
+        shoulder, elbow, _ = joints(i)
+        up = ids[f]["upper"]
+        g.activate(obj, "Arm", f, up)
+        g.op("add_constraint", location=tuple(map(float, shoulder)))
+        a, b = trajectory(g, obj, up)
+        sketch(g, obj, f, up, a + (b - a) * np.linspace(0.0, 1.0, 12)[:, None])    # a pivot
+        if i == 0:
+            g.op("add_constraint", location=tuple(map(float, elbow)))
+        else:
+            g.op("select_constraint", location=tuple(map(float, elbow)))    # the chained one
+        a, b = trajectory(g, obj, up)
+        sketch(g, obj, f, up, arc(a, b, shoulder))
+        if i == 0:
+            g.op("chain_constraint", use_g1=True)     # the next interval's elbow starts here
+        g.op("set_spacing", preset='EASE_IN_OUT', strength=1.0)
+
+    # the forearm: a follower at the elbow; its wrist leaves late and swings through
+    # (its trajectory's handles pulled, transient.edit_trajectory)
+    for i, f in enumerate((f1, f2)):
+        _, elbow, wrist = joints(i)
+        fo = ids[f]["fore"]
+        g.activate(obj, "Arm", f, fo)
+        g.op("add_constraint", location=tuple(map(float, elbow)), follow=True)
+        g.op("add_constraint", location=tuple(map(float, wrist)))
+        a, b = trajectory(g, obj, fo)
+        d = b - a
+        out = np.array([d[1], -d[0]])                  # to the outside of the swing
+        g.op("edit_trajectory", start_handle=tuple(map(float, a + WRIST_SWING[0] * d + WRIST_SWING[1] * out)),
+             end_handle=tuple(map(float, b - WRIST_SWING[0] * d + WRIST_SWING[1] * out)), aligned=False)
+    obj.data.layers.remove(obj.data.layers["Guide"])
+
+    # the trajectories, drawn on a plain layer of their own colour
+    m = g.model(obj, "Arm")
+    frames = list(range(f1, f3 + 1))
+    mat = add_materials(g, obj)
+    g.draw_key(obj, "Trajectories", 1, trajectory_strokes(m, frames, mat))
+    obj.data.layers["Trajectories"].use_lights = False    # its own colours (no lamp in the scene)
+
+    # the elbow: connected with the follower; without it (a copy of the model) it drifts
+    inbetweens = [f for f in frames if f not in (f1, f2, f3)]
+    held = elbow_gaps(m, ids, inbetweens)
+    free_model = m.copy()
+    for f in (f1, f2):
+        e = free_model.embedding(ids[f]["fore"])
+        for c in e.constraints:
+            if c.leader is not None:
+                free_model.remove_constraint(e.id, c.id)
+    free = elbow_gaps(free_model, ids, inbetweens)
+    worst = max(held, key=held.get)
+    checks = [("elbow gap", max(held.values()) <= GAP_LIMIT,
+                       f"forearm's elbow vs the upper arm's, max over {len(inbetweens)} inbetweens "
+                       f"{100 * max(held.values()):.3f}% of the arm's length (frame {worst}; limit "
+                       f"{100 * GAP_LIMIT:.1f}%); without the follower constraint "
+                       f"{100 * max(free.values()):.1f}% (frame {max(free, key=free.get)})")]
+
+    notes = []
+    for e in m.embeddings:
+        cons = ", ".join(f"{c.id}" + (f" follows {c.leader[0]}.{c.leader[1]}" if c.leader else "")
+                         + (f" chained from {c.chain_prev[0]}.{c.chain_prev[1]}" if c.chain_prev else "")
+                         + (" edited" if any(c.edited) else "") for c in e.constraints)
+        notes.append(f"embedding {e.id}: frames {e.start_frame}-{e.end_frame}, "
+                     f"{e.keys[0].strokes.n_strokes} strokes, constraints [{cons}]")
+    return {"objects": [obj], "notes": notes, "columns": 9, "frames": frames, "checks": checks,
+            "headings": ["KEYS 1, 13, 25; BLUE: THE TRAJECTORIES, RED: THE CONSTRAINED POINTS AT EACH FRAME"]}
+
+
+if __name__ == "__main__":
+    G.exit_with(G.main(NAME, TITLE, build))
