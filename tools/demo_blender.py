@@ -528,7 +528,7 @@ def resize(img, height, width):
 def contact_sheet(sections, pad=8, title=None, scale=2):
     """Assemble sections of labelled cells into one RGB uint8 image.
 
-    ``sections``: [(heading, [(label, rgb, (h, w) float gray image)], columns)];
+    ``sections``: [(heading, [(label, rgb, (h, w) float gray or (h, w, 3) RGB image)], columns)];
     the images of one section share one size. Text uses the 5x7 bitmap font
     (upper case, digits, a few signs) magnified ``scale`` times.
     """
@@ -538,7 +538,7 @@ def contact_sheet(sections, pad=8, title=None, scale=2):
     for heading, cells, columns in sections:
         if not cells:
             continue
-        ch, cw = cells[0][2].shape
+        ch, cw = cells[0][2].shape[:2]
         rows = (len(cells) + columns - 1) // columns
         row_h = th + 3 + ch + pad
         bw = max(columns * (cw + pad) - pad, text_mask(heading, scale).shape[1])
@@ -549,7 +549,8 @@ def contact_sheet(sections, pad=8, title=None, scale=2):
             top, left = th + 6 + r * row_h, c * (cw + pad)
             draw_text(block, label, top, left + 1, color, scale)
             y = top + th + 3
-            block[y:y + ch, left:left + cw] = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)[..., None]
+            px = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+            block[y:y + ch, left:left + cw] = px[..., None] if px.ndim == 2 else px   # gray or RGB
             block[y + ch, left:left + cw] = 200                  # a baseline under each cell
         blocks.append(block)
     width = max(b.shape[1] for b in blocks) + 2 * pad

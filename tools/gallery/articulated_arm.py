@@ -46,8 +46,6 @@ STEP = 12
 POSES = [(1, -80.0, 15.0, 31), (13, -15.0, 55.0, 32), (25, 50.0, 100.0, 33)]
 #: The wrist's trajectory handles: (along the chord, to the outside of the swing), fractions of the chord.
 WRIST_SWING = (0.25, 0.2)
-#: Colours of the drawn trajectories and of the dots at the inbetween positions (RGBA).
-PATH_RGBA, DOT_RGBA = (0.1, 0.3, 1.0, 1.0), (0.5, 0.02, 0.01, 1.0)
 #: The elbow gap limit (fraction of the arm's length, issue 10's done-when).
 GAP_LIMIT = 0.005
 
@@ -55,7 +53,7 @@ GAP_LIMIT = 0.005
 def pose(frame_index):
     import arm
     _, sa, ea, seed = POSES[frame_index]
-    strokes, n_upper = arm.arm_pose(math.radians(sa), math.radians(ea), seed=seed, jitter=0.006, n_outline=4)
+    strokes, n_upper = arm.arm_pose(math.radians(sa), math.radians(ea), seed=seed, jitter=0.012, n_outline=4)
     return strokes, n_upper
 
 
@@ -83,6 +81,40 @@ def arc(p0, p3, center, n=40):
     r = (1 - s) * np.hypot(*(p0 - c)) + s * np.hypot(*(p3 - c)) + 0.003 * np.sin(17 * s)
     th = a0 + s * da
     return c + r[:, None] * np.stack([np.cos(th), np.sin(th)], axis=1)
+
+
+def sketch(g, obj, frame, eid, points):
+    """Draw ``points`` as a stroke on the plain "Guide" layer, select it and sketch it into
+    the active constraint's trajectory (``transient.sketch_trajectory``, the stroke deleted)."""
+    import numpy as np
+    import drawings as D
+    stroke = D.to_strokes([np.asarray(points, float)], [np.full(len(points), 0.01)])
+    layer = obj.data.layers.get("Guide")
+    if layer is None:
+        g.draw_key(obj, "Guide", 1, stroke)                 # a guide layer: not animated
+    else:
+        g.dio.write_drawing(layer.get_frame_at(1).drawing, stroke)
+    g.select_strokes(obj, "Guide", 1, [0])
+    g.activate(obj, "Arm", frame, eid)
+    g.op("sketch_trajectory", delete_stroke=True)
+
+
+def elbow_gaps(m, ids, frames):
+    """{frame: gap at the elbow / the arm's length}: the upper arm's bone stroke's last
+    point against the forearm's first, on each part's forward strokes (``tools/arm.py``)."""
+    import numpy as np
+    import arm
+    out = {}
+    for f in frames:
+        key = max(k for k in ids if k <= f)
+        up, fo = m.embedding(ids[key]["upper"]), m.embedding(ids[key]["fore"])
+        parts = []
+        for e in (up, fo):
+            s = e.segment_at(f)
+            n = e.keys[s].strokes.n_strokes if e.keys[s].strokes.n_strokes else e.keys[0].strokes.n_strokes
+            parts.append(m.evaluate_embedding(e, s, f).subset(np.arange(n)))
+        out[f] = arm.elbow_gap(*parts)
+    return out
 
 
 def sketch(g, obj, frame, eid, points):
@@ -235,9 +267,7 @@ def build(g, args):
     # the trajectories, drawn on a plain layer of their own colour
     m = g.model(obj, "Arm")
     frames = list(range(f1, f3 + 1))
-    mat = add_materials(g, obj)
-    g.draw_key(obj, "Trajectories", 1, trajectory_strokes(m, frames, mat))
-    obj.data.layers["Trajectories"].use_lights = False    # its own colours (no lamp in the scene)
+    g.draw_trajectories(obj, "Arm", frames)
 
     # the elbow: connected with the follower; without it (a copy of the model) it drifts
     inbetweens = [f for f in frames if f not in (f1, f2, f3)]
@@ -263,7 +293,7 @@ def build(g, args):
                          + (" edited" if any(c.edited) else "") for c in e.constraints)
         notes.append(f"embedding {e.id}: frames {e.start_frame}-{e.end_frame}, "
                      f"{e.keys[0].strokes.n_strokes} strokes, constraints [{cons}]")
-    return {"objects": [obj], "notes": notes, "columns": 9, "frames": frames, "checks": checks,
+    return {"objects": [obj], "notes": notes, "columns": 7, "frames": frames, "checks": checks,
             "headings": ["KEYS 1, 13, 25; BLUE: THE TRAJECTORIES, RED: THE CONSTRAINED POINTS AT EACH FRAME"]}
 
 

@@ -97,23 +97,23 @@ def build(g, args):
     # anticipation: a breakdown at 5, crouched on the ground before the jump
     g.select(obj, "Sack", 5)
     g.op("split_interval", frame=5)
-    g.shift_drawn_key(obj, "Sack", 2, (1.18, 0.74), center=(-0.08, 0.0), bottom=GROUND_Y)
+    g.shift_box(obj, "Sack", 2, (1.18, 0.74), center=(-0.08, 0.0), bottom=GROUND_Y)
     g.op("set_spacing", preset='EASE_IN_OUT', strength=1.0)
     # take-off: stretched, just leaving the ground
     g.op("split_interval", frame=8)
-    g.shift_drawn_key(obj, "Sack", 6, (0.85, 1.25), center=(0.25, 0.0), bottom=GROUND_Y + 0.05)
+    g.shift_box(obj, "Sack", 6, (0.85, 1.25), center=(0.25, 0.0), bottom=GROUND_Y + 0.05)
     # just before landing: stretched by the fall
     g.select(obj, "Sack", 22)
     g.op("split_interval", frame=22)
-    g.shift_drawn_key(obj, "Sack", 14, (0.95, 1.06), center=(2.5, 0.0), bottom=GROUND_Y + 0.1)
+    g.shift_box(obj, "Sack", 14, (0.95, 1.06), center=(2.5, 0.0), bottom=GROUND_Y + 0.1)
 
     g.select(obj, "Sack", 29)
     g.op("split_interval", frame=29)            # both embeddings: a breakdown at 29 (held)
     # the ears go on down and forward, flattened, then settle back
     pts = drawings[25].strokes().subset(ears).points
     c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    g.shift_drawn_key(obj, "Sack", 26, (1.25, 0.7), center=(c[0] + 0.16, c[1] - 0.09),
-                      angle=-math.radians(14), eid=ear_id)
+    g.shift_box(obj, "Sack", 26, (1.25, 0.7), center=(c[0] + 0.16, c[1] - 0.09),
+                angle=-math.radians(14), eid=ear_id)
     g.op("set_spacing", preset='EASE_OUT', strength=1.0)
     g.activate(obj, "Sack", 30, ear_id)
     g.op("set_spacing", preset='EASE_IN_OUT', strength=1.0)   # back to rest at 37

@@ -54,6 +54,8 @@ SHEET_WIDTH = 1100
 HEIGHT, HEIGHT_SMALL = 260, 64
 #: Height of the source-pixel check renders (pixels).
 CHECK_HEIGHT = 96
+#: Colours (linear RGBA) of drawn trajectories and of their points at each inbetween.
+PATH_RGBA, DOT_RGBA = (0.1, 0.3, 1.0, 1.0), (0.5, 0.02, 0.01, 1.0)
 
 
 # -- rough drawings ----------------------------------------------------------------------------
@@ -252,25 +254,22 @@ class Gallery(demo.Demo):
             self.clear_selection(obj, layer_name, nxt)
         return eid
 
-    def shift_drawn_key(self, obj, layer_name, frame, size=(1.0, 1.0), center=None, bottom=None,
-                        angle=0.0, eid=None):
-        """:meth:`shift_box` onto a key that already has a drawing (a breakdown made by
-        Split Interval), and the drawing moved along with its lattice.
-
-        Work-around: ``transient.shift`` moves the key's strokes in the model but
-        not the source key drawing, which the live key drawings then feed back
-        (the drawing is the truth, docs/live_keys.md), so the breakdown would
-        snap back and its strokes go to a new embedding. The key sync is held
-        (the handlers' own busy flag) while the operator runs and the drawing
-        at the key is replaced by the strokes the model now holds there, as
-        the artist moving the drawing with the lattice would.
-        """
-        return self.edit_drawn_key(obj, layer_name, lambda: self.shift_box(
-            obj, layer_name, frame, size, center, bottom, angle, eid))
-
     def edit_drawn_key(self, obj, layer_name, edit):
-        """Run ``edit()`` (a Shift or a Warp of the active embedding's next key, returning
-        the embedding id), then move that key's drawing with it (see :meth:`shift_drawn_key`)."""
+        """Run ``edit()`` (a Warp of the active embedding's next key, returning the
+        embedding id), then move that key's drawing with it.
+
+        Work-around, for ``transient.warp_lattice`` only: on a key that already
+        has a drawing (a breakdown made by Split Interval) the warp moves the
+        key's strokes in the model but not the source key drawing, which the
+        live key drawings then feed back (the drawing is the truth,
+        docs/live_keys.md): the breakdown would snap back and its strokes go
+        to a new embedding. The key sync is held (the handlers' own busy flag)
+        while the warp runs and the drawing at the key is replaced by the
+        strokes the model now holds there, as the artist moving the drawing
+        with the lattice would. ``transient.shift`` needs none of this any
+        more (it moves the drawing too: ``session.set_key_lattice``), so the
+        scripts shift breakdowns with plain :meth:`shift_box`.
+        """
         import importlib
         handlers = importlib.import_module(self.pkg.__name__ + ".grease_pencil.handlers")
         Strokes = importlib.import_module(self.pkg.__name__ + ".core.strokes").Strokes
@@ -301,7 +300,7 @@ class Gallery(demo.Demo):
         rows = []
         for st in steps:
             row = {"name": "", "kind": st[0], "source": (0.0, 0.0), "target": (0.0, 0.0),
-                   "offset": (0.0, 0.0), "angle": 0.0, "scale": (1.0, 1.0)}
+                   "offset": (0.0, 0.0), "angle": 0.0, "scale": (1.0, 1.0), "pin": 0}
             if st[0] == 'DRAG':
                 row["source"], row["target"] = tuple(map(float, st[1])), tuple(map(float, st[2]))
             else:
@@ -338,6 +337,45 @@ class Gallery(demo.Demo):
         e = self.model(obj, layer_name).embedding(eid)
         k = e.keys[e.key_index(frame)]
         return e.lattice.apply(e.lattice.embed(np.asarray(point, float)[None]), k.V)[0]
+
+    def draw_trajectories(self, obj, layer_name, frames, layer="Trajectories"):
+        """Every constraint's trajectory on ``layer_name`` (its Bézier, sampled) and a
+        ring at each inbetween position of its point, drawn on a plain layer in the
+        colours :data:`PATH_RGBA` and :data:`DOT_RGBA` (unlit, so Workbench shows them
+        without a lamp). Followers show their rings only: they ride the leader's path."""
+        import numpy as np
+        import drawings as D
+        bpy = self.bpy
+        first = len(obj.data.materials)
+        for name, rgba in (("Trajectory", PATH_RGBA), ("Trajectory point", DOT_RGBA)):
+            mat = bpy.data.materials.get(name)
+            if mat is None:
+                mat = bpy.data.materials.new(name)
+                bpy.data.materials.create_gpencil_data(mat)
+                mat.grease_pencil.color = rgba
+            obj.data.materials.append(mat)
+        m = self.model(obj, layer_name)
+        lines, radii, mats = [], [], []
+        ring = np.stack([np.cos(np.linspace(0, 2 * np.pi, 9)), np.sin(np.linspace(0, 2 * np.pi, 9))], axis=1)
+        size = max(float(np.max(np.ptp(e.keys[0].V, axis=0))) for e in m.embeddings)
+        for e in m.embeddings:
+            for c in e.constraints:
+                for s, tr in enumerate(c.trajectories):
+                    if c.leader is None and tr.length > 1e-3 * size:
+                        pts = tr(np.linspace(0.0, 1.0, 64))
+                        lines.append(pts)
+                        radii.append(np.full(len(pts), 0.0035 * size))
+                        mats.append(first)
+                    for f in range(e.keys[s].frame + 1, e.keys[s + 1].frame):
+                        if f in frames:
+                            lines.append(m.constraint_point(e.id, c.id, f) + 0.009 * size * ring)
+                            radii.append(np.full(len(ring), 0.006 * size))
+                            mats.append(first + 1)
+        strokes = D.to_strokes(lines, radii)
+        strokes.stroke_attrs["material_index"][:] = mats
+        self.draw_key(obj, layer, 1, strokes)
+        obj.data.layers[layer].use_lights = False
+        return strokes
 
     def ground(self, obj, y, x0, x1, seed=7):
         """A plain (not animated) ground line layer."""
@@ -400,6 +438,38 @@ def render_ink(bpy, frames, path):
         bpy.data.images.remove(img)
         out[f] = int(np.count_nonzero(px[3::4] > 0.1))
     return out
+
+
+def render_rgb(bpy, frames, path_fmt):
+    """Render each frame to ``path_fmt % frame``; {frame: (H, W, 3) float RGB on white}
+    (the frames of ``demo_blender.render_frames``, in colour: drawn trajectories show)."""
+    import numpy as np
+    sc = bpy.context.scene
+    out = {}
+    for f in frames:
+        sc.frame_set(f)
+        path = path_fmt % f
+        bpy.ops.render.render()
+        bpy.data.images["Render Result"].save_render(path, scene=sc)
+        img = bpy.data.images.load(path)
+        w, h = img.size
+        px = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(px)
+        bpy.data.images.remove(img)
+        px = px.reshape(h, w, 4)[::-1]                       # rows from the top
+        out[f] = np.clip(px[..., :3] * px[..., 3:] + (1.0 - px[..., 3:]), 0.0, 1.0)
+    return out
+
+
+def cells_rgb(images, frames, box, kinds, columns, pad=8, width=SHEET_WIDTH):
+    """``demo_blender.cells`` of RGB frames: labelled cells cropped to ``box``, resized."""
+    import numpy as np
+    t, b, l, r = box
+    w = (width - (columns - 1) * pad) // columns
+    h = max(1, int(round(w * (b - t) / (r - l))))
+    return [(*demo.cell_label(f, kinds.get(f)),
+             np.stack([demo.resize(images[f][t:b, l:r, k], h, w) for k in range(3)], axis=2))
+            for f in frames if f in images]
 
 
 # -- the run ------------------------------------------------------------------------------------
@@ -523,7 +593,8 @@ def run(name, title, build, args, log=print):
         t_r = time.perf_counter()
         fdir = os.path.join(args.out, f"{name}_frames")
         os.makedirs(fdir, exist_ok=True)
-        images = demo.render_frames(bpy, frames, os.path.join(fdir, "frame_%04d.png"))
+        colour = render_rgb(bpy, frames, os.path.join(fdir, "frame_%04d.png"))
+        images = {f: c.mean(axis=2) for f, c in colour.items()}      # gray: the checks and the GIF
         ink = {f: int(np.count_nonzero(images[f] < 0.6)) for f in frames}
         blank = [f for f in frames if ink[f] == 0]
         checks.add("frames have ink", not blank,
@@ -535,8 +606,7 @@ def run(name, title, build, args, log=print):
         sections = []
         for o, box, heading in zip(objects, boxes, built.get("headings", [o.name for o in objects])):
             kinds = key_kinds([g.model(o, n) for n in layers[o.name]])
-            sections.append((heading, demo.cells(images, sheet_frames, box, kinds, columns,
-                                                 width=SHEET_WIDTH), columns))
+            sections.append((heading, cells_rgb(colour, sheet_frames, box, kinds, columns), columns))
         sheet = demo.contact_sheet(sections, title=title)
         made = {"blend": blend, "checks": checks.results, "ok": checks.ok, "frames": frames,
                 "kinds": {o.name: key_kinds([g.model(o, n) for n in layers[o.name]]) for o in objects}}

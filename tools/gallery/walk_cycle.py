@@ -78,7 +78,7 @@ def raise_body(g, obj, frame, ids, dy):
         e = g.model(obj, "Walk").embedding(ids[part])
         pts = e.keys[e.key_index(frame)].strokes.points
         c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-        g.shift_drawn_key(obj, "Walk", frame - 1, center=(c[0], c[1] + dy), eid=ids[part])
+        g.shift_box(obj, "Walk", frame - 1, center=(c[0], c[1] + dy), eid=ids[part])
 
 
 def passing(g, obj, frame, ids, support, swing):
@@ -96,8 +96,11 @@ def passing(g, obj, frame, ids, support, swing):
         g.edit_drawn_key(obj, "Walk", lambda eid=eid, drags=drags: g.drag_points(obj, "Walk", eid, frame, drags))
 
 
-def build(g, args):
-    obj = g.new_object("Walker")
+def extremes(g, name):
+    """The walker's two extremes (the first again at the end of the cycle), divided into
+    the same four embeddings, each part registered onto its pose in the next extreme:
+    (object, {frame: Drawing}, {frame: {part: embedding id}})."""
+    obj = g.new_object(name)
     g.ground(obj, 0.0, -0.8, 0.9)
     f1, f2, f3 = 1, 1 + STEP, 1 + 2 * STEP
     draws = {f1: walker("left", 41), f2: walker("right", 42, (5, 3, 2, 4)), f3: None}
@@ -120,13 +123,25 @@ def build(g, args):
         g.clear_selection(obj, "Walk", f)
 
     for f, nxt in ((f1, f2), (f2, f3)):
-        front = "leg_left" if f == f1 else "leg_right"
-        back = "leg_right" if f == f1 else "leg_left"
+        front, back = legs(f)
         for part, angle in (("body", None), ("arms", None), (front, turn(FRONT_LEG, BACK_LEG)),
                             (back, turn(BACK_LEG, FRONT_LEG))):
             g.place_and_register(obj, "Walk", f, eid=ids[f][part], destination=draws[nxt].indices(part),
                                  angle=angle, prealign='NONE', rigidity=10)
+    return obj, draws, ids
+
+
+def legs(f):
+    """(front leg, back leg) of the step starting at extreme ``f``."""
+    return ("leg_left", "leg_right") if f == 1 else ("leg_right", "leg_left")
+
+
+def build(g, args):
+    obj, draws, ids = extremes(g, "Walker")
+    f1, f2, f3 = 1, 1 + STEP, 1 + 2 * STEP
+    for f in (f1, f2):
         # the passing position: the front leg now supports, the back one swings through
+        front, back = legs(f)
         passing(g, obj, f + STEP // 2, ids[f], support=front, swing=back)
         raise_body(g, obj, f + 3, ids[f], -DOWN)        # around it: the down position
         raise_body(g, obj, f + 9, ids[f], UP)           # and the up position
