@@ -11,15 +11,17 @@ down to reaching up, bending at the elbow. With the operators:
   its next pose (``transient.shift``) and registered onto it
   (``transient.register`` on the selected strokes), pose to pose;
 - the upper arm is constrained at the shoulder and at the elbow
-  (``transient.add_constraint``); the elbow's trajectory is shaped into an
-  arc about the shoulder (``transient.edit_trajectory``, its two Bézier
-  handles) and chained G1 into the next interval's upper arm
-  (``transient.chain_constraint(use_g1=True)``), whose elbow trajectory is
-  picked (``transient.select_constraint``) and shaped the same way;
-- the forearm is a follower at the elbow (``transient.add_constraint(follow=True)``):
-  its elbow point follows the upper arm's, at the upper arm's spacing, so
-  the arm stays connected; its wrist gets a trajectory sketched from a
-  guide stroke (``transient.sketch_trajectory``) that swings it out and up.
+  (``transient.add_constraint``); the shoulder is held still and the
+  elbow's trajectory made an arc about the shoulder, each by a guide stroke
+  drawn over the path wanted (``transient.sketch_trajectory``); the elbow is
+  chained G1 into the next interval's upper arm
+  (``transient.chain_constraint(use_g1=True)``), whose elbow constraint is
+  picked (``transient.select_constraint``) and sketched the same way;
+- the forearm is a follower at the elbow (``transient.add_constraint(follow=True)``,
+  at the upper arm's elbow constraint): its elbow point follows the upper
+  arm's, at the upper arm's spacing, so the arm stays connected; its wrist
+  is constrained too, its trajectory's handles pulled out
+  (``transient.edit_trajectory``) so the hand swings wide.
 
 Every constraint's trajectory (the Bézier, sampled) and a dot at each
 inbetween position of its point are drawn into a plain "Trajectories"
@@ -83,20 +85,7 @@ def arc(p0, p3, center, n=40):
     return c + r[:, None] * np.stack([np.cos(th), np.sin(th)], axis=1)
 
 
-def sketch(g, obj, frame, eid, points):
-    """Draw ``points`` as a stroke on the plain "Guide" layer, select it and sketch it into
-    the active constraint's trajectory (``transient.sketch_trajectory``, the stroke deleted)."""
-    import numpy as np
-    import drawings as D
-    stroke = D.to_strokes([np.asarray(points, float)], [np.full(len(points), 0.01)])
-    layer = obj.data.layers.get("Guide")
-    if layer is None:
-        g.draw_key(obj, "Guide", 1, stroke)                 # a guide layer: not animated
-    else:
-        g.dio.write_drawing(layer.get_frame_at(1).drawing, stroke)
-    g.select_strokes(obj, "Guide", 1, [0])
-    g.activate(obj, "Arm", frame, eid)
-    g.op("sketch_trajectory", delete_stroke=True)
+
 
 
 def elbow_gaps(m, ids, frames):
@@ -115,83 +104,6 @@ def elbow_gaps(m, ids, frames):
             parts.append(m.evaluate_embedding(e, s, f).subset(np.arange(n)))
         out[f] = arm.elbow_gap(*parts)
     return out
-
-
-def sketch(g, obj, frame, eid, points):
-    """Draw ``points`` as a stroke on the plain "Guide" layer, select it and sketch it into
-    the active constraint's trajectory (``transient.sketch_trajectory``, the stroke deleted)."""
-    import numpy as np
-    import drawings as D
-    stroke = D.to_strokes([np.asarray(points, float)], [np.full(len(points), 0.01)])
-    layer = obj.data.layers.get("Guide")
-    if layer is None:
-        g.draw_key(obj, "Guide", 1, stroke)                 # a guide layer: not animated
-    else:
-        g.dio.write_drawing(layer.get_frame_at(1).drawing, stroke)
-    g.select_strokes(obj, "Guide", 1, [0])
-    g.activate(obj, "Arm", frame, eid)
-    g.op("sketch_trajectory", delete_stroke=True)
-
-
-def elbow_gaps(m, ids, frames):
-    """{frame: gap at the elbow / the arm's length}: the upper arm's bone stroke's last
-    point against the forearm's first, on each part's forward strokes (``tools/arm.py``)."""
-    import numpy as np
-    import arm
-    out = {}
-    for f in frames:
-        key = max(k for k in ids if k <= f)
-        up, fo = m.embedding(ids[key]["upper"]), m.embedding(ids[key]["fore"])
-        parts = []
-        for e in (up, fo):
-            s = e.segment_at(f)
-            n = e.keys[s].strokes.n_strokes if e.keys[s].strokes.n_strokes else e.keys[0].strokes.n_strokes
-            parts.append(m.evaluate_embedding(e, s, f).subset(np.arange(n)))
-        out[f] = arm.elbow_gap(*parts)
-    return out
-
-
-def trajectory_strokes(m, frames, material):
-    """Strokes drawing every constraint's trajectory (sampled Bézier) and a dot per
-    inbetween position of its point; followers show their dots only (they ride the
-    leader's path)."""
-    import numpy as np
-    import drawings as D
-    lines, radii, mats = [], [], []
-    for e in m.embeddings:
-        for c in e.constraints:
-            for s, tr in enumerate(c.trajectories):
-                a, b = e.keys[s].frame, e.keys[s + 1].frame
-                if c.leader is None and tr.length > 1e-6:
-                    pts = tr(np.linspace(0.0, 1.0, 64))
-                    lines.append(pts)
-                    radii.append(np.full(len(pts), 0.007))
-                    mats.append(material)
-                for f in range(a + 1, b):
-                    if f not in frames:
-                        continue
-                    p = m.constraint_point(e.id, c.id, f)
-                    ring = p + 0.018 * np.stack([np.cos(np.linspace(0, 2 * np.pi, 9)),
-                                                 np.sin(np.linspace(0, 2 * np.pi, 9))], axis=1)
-                    lines.append(ring)
-                    radii.append(np.full(len(ring), 0.012))
-                    mats.append(material + 1)
-    s = D.to_strokes(lines, radii)
-    s.stroke_attrs["material_index"][:] = mats
-    return s
-
-
-def add_materials(g, obj):
-    bpy = g.bpy
-    first = len(obj.data.materials)
-    for name, rgba in (("Trajectory", PATH_RGBA), ("Trajectory dots", DOT_RGBA)):
-        mat = bpy.data.materials.get(name)
-        if mat is None:
-            mat = bpy.data.materials.new(name)
-            bpy.data.materials.create_gpencil_data(mat)
-            mat.grease_pencil.color = rgba
-        obj.data.materials.append(mat)
-    return first
 
 
 def build(g, args):
@@ -238,13 +150,13 @@ def build(g, args):
         g.activate(obj, "Arm", f, up)
         g.op("add_constraint", location=tuple(map(float, shoulder)))
         a, b = trajectory(g, obj, up)
-        sketch(g, obj, f, up, a + (b - a) * np.linspace(0.0, 1.0, 12)[:, None])    # a pivot
+        g.sketch_trajectory(obj, "Arm", f, up, a + (b - a) * np.linspace(0.0, 1.0, 12)[:, None])    # a pivot
         if i == 0:
             g.op("add_constraint", location=tuple(map(float, elbow)))
         else:
             g.op("select_constraint", location=tuple(map(float, elbow)))    # the chained one
         a, b = trajectory(g, obj, up)
-        sketch(g, obj, f, up, arc(a, b, shoulder))
+        g.sketch_trajectory(obj, "Arm", f, up, arc(a, b, shoulder))
         if i == 0:
             g.op("chain_constraint", use_g1=True)     # the next interval's elbow starts here
         g.op("set_spacing", preset='EASE_IN_OUT', strength=1.0)
@@ -254,8 +166,13 @@ def build(g, args):
     for i, f in enumerate((f1, f2)):
         _, elbow, wrist = joints(i)
         fo = ids[f]["fore"]
+        # clicked on the upper arm's elbow constraint (at 13 it is where the chain put it:
+        # the elbow as the first interval's registration carried it there)
+        up = g.model(obj, "Arm").embedding(ids[f]["upper"])
+        at = min((g.model(obj, "Arm").constraint_point(up.id, c.id, f) for c in up.constraints),
+                 key=lambda p: float(np.hypot(*(p - elbow))))
         g.activate(obj, "Arm", f, fo)
-        g.op("add_constraint", location=tuple(map(float, elbow)), follow=True)
+        g.op("add_constraint", location=tuple(map(float, at)), follow=True)
         g.op("add_constraint", location=tuple(map(float, wrist)))
         a, b = trajectory(g, obj, fo)
         d = b - a

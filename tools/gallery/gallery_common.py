@@ -338,6 +338,23 @@ class Gallery(demo.Demo):
         k = e.keys[e.key_index(frame)]
         return e.lattice.apply(e.lattice.embed(np.asarray(point, float)[None]), k.V)[0]
 
+    def sketch_trajectory(self, obj, layer_name, frame, eid, points, guide="Guide"):
+        """Draw ``points`` as one stroke on the plain ``guide`` layer, select it and sketch
+        it into the active constraint's trajectory of embedding ``eid`` at ``frame``
+        (``transient.sketch_trajectory``, the stroke deleted), as the artist draws a
+        guide over the path they want."""
+        import numpy as np
+        import drawings as D
+        stroke = D.to_strokes([np.asarray(points, float)], [np.full(len(points), 0.01)])
+        layer = obj.data.layers.get(guide)
+        if layer is None:
+            self.draw_key(obj, guide, 1, stroke)                 # a guide layer: not animated
+        else:
+            self.dio.write_drawing(layer.get_frame_at(1).drawing, stroke)
+        self.select_strokes(obj, guide, 1, [0])
+        self.activate(obj, layer_name, frame, eid)
+        self.op("sketch_trajectory", delete_stroke=True)
+
     def draw_trajectories(self, obj, layer_name, frames, layer="Trajectories"):
         """Every constraint's trajectory on ``layer_name`` (its Bézier, sampled) and a
         ring at each inbetween position of its point, drawn on a plain layer in the
