@@ -29,7 +29,7 @@ growth:
 # Workbench contact sheet and a GIF into gallery_output/ and docs/gallery/.
 # SMALL=1: reduced size (64-pixel renders, no copy into docs/). The pictures
 # are written with zlib/numpy only: no imaging library to install.
-GALLERY = ball_drop flour_sack head_turn flame walk_cycle
+GALLERY = ball_drop flour_sack head_turn flame walk_cycle walk_bowing articulated_arm
 .PHONY: gallery $(GALLERY)
 
 gallery: $(GALLERY)

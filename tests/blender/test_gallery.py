@@ -6,8 +6,10 @@ Each exercise runs at reduced size (``--small``: 64-pixel renders) into
 ``tmp_path`` through the operators: its printed objective checks must all
 say ok (every frame of the baked output holds strokes and renders ink, no
 point moves farther than the drawing's diameter between consecutive
-frames, no source pixel renders), and the saved .blend holds only
-GENERATED frames on the output layers with the sources kept out of renders.
+frames, no source pixel renders; and the exercise's own: the arm's elbow
+gap, the bowing head on its trajectory), and the saved .blend holds only
+GENERATED frames on the output layers with the sources kept out of renders
+(and, for the constrained exercises, their trajectories on a plain layer).
 
 The farm path, each step in a fresh Python process:
 
@@ -41,8 +43,11 @@ if GALLERY not in sys.path:
 
 import gallery_common as G  # noqa: E402
 
-EXERCISES = ("ball_drop", "flour_sack", "head_turn", "flame", "walk_cycle")
+EXERCISES = ("ball_drop", "flour_sack", "head_turn", "flame", "walk_cycle", "walk_bowing", "articulated_arm")
 CHECKS = ("non-empty output", "no flying strokes", "no source pixels", "frames have ink")
+#: The exercises' own checks, printed after "no flying strokes".
+EXTRA_CHECKS = {"walk_bowing": ("head on its trajectory", "head bows off the free walk"),
+                "articulated_arm": ("elbow gap",)}
 
 
 def run_small(name, out):
@@ -58,10 +63,11 @@ def test_exercise_runs_small_and_its_checks_pass(name, tmp_path):
     registered = hasattr(bpy.types, "TRANSIENT_OT_animate_layer")
     made, lines = run_small(name, tmp_path)
     printed = {line.split(":")[0][len("check "):]: line for line in lines if line.startswith("check ")}
-    assert sorted(printed) == sorted(CHECKS), lines
-    for check in CHECKS:
+    expected = CHECKS[:2] + EXTRA_CHECKS.get(name, ()) + CHECKS[2:]
+    assert sorted(printed) == sorted(expected), lines
+    for check in expected:
         assert printed[check].endswith("... ok"), printed[check]
-    assert made["ok"] and [n for n, ok, _ in made["checks"]] == list(CHECKS)
+    assert made["ok"] and [n for n, ok, _ in made["checks"]] == list(expected)
     assert any(kinds for kinds in made["kinds"].values())
     for key in ("blend", "sheet", "gif"):
         assert os.path.getsize(made[key]) > 0
@@ -83,6 +89,12 @@ def test_exercise_runs_small_and_its_checks_pass(name, tmp_path):
                 assert frames[0] <= made["frames"][0] and frames[-1] >= made["frames"][-1]
                 source = obj.data.layers[layer.name[:-len(" (inbetweens)")]]
                 assert source.viewlayer_render.startswith("(source keys: not rendered")
+            if name in EXTRA_CHECKS:          # the constrained exercises draw their trajectories
+                traj = obj.data.layers["Trajectories"]
+                assert not traj.hide and not traj.use_lights and len(traj.frames) == 1
+                drawing = traj.frames[0].drawing
+                assert drawing.attributes.domain_size("CURVE") > 0
+                assert "Guide" not in obj.data.layers        # the guide strokes were sketched away
     assert outputs >= 1
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
 

@@ -48,6 +48,8 @@ STEP = 12
 POSES = [(1, -80.0, 15.0, 31), (13, -15.0, 55.0, 32), (25, 50.0, 100.0, 33)]
 #: The wrist's trajectory handles: (along the chord, to the outside of the swing), fractions of the chord.
 WRIST_SWING = (0.25, 0.2)
+#: Stroke radii, times those of ``tools/arm.py`` (the arm is seen small beside its trajectories).
+PEN = 1.6
 #: The elbow gap limit (fraction of the arm's length, issue 10's done-when).
 GAP_LIMIT = 0.005
 
@@ -56,6 +58,7 @@ def pose(frame_index):
     import arm
     _, sa, ea, seed = POSES[frame_index]
     strokes, n_upper = arm.arm_pose(math.radians(sa), math.radians(ea), seed=seed, jitter=0.012, n_outline=4)
+    strokes.point_attrs["radius"] *= PEN                # a broader pen than the tests' arm
     return strokes, n_upper
 
 
@@ -108,15 +111,19 @@ def elbow_gaps(m, ids, frames):
 
 def build(g, args):
     import numpy as np
-    import drawings as D
     obj = g.new_object("Arm")
-    (f1, _, _, _), (f2, _, _, _), (f3, _, _, _) = POSES
+    f1, f2, f3 = (p[0] for p in POSES)
     draws = {}
     for i, (f, _, _, _) in enumerate(POSES):
         draws[f], n_upper = pose(i)
         g.draw_key(obj, "Arm", f, draws[f])
-    upper_idx = lambda s: list(range(n_upper))                      # noqa: E731
-    fore_idx = lambda s: list(range(n_upper, s.n_strokes))          # noqa: E731
+
+    def upper_idx(strokes):
+        return list(range(n_upper))
+
+    def fore_idx(strokes):
+        return list(range(n_upper, strokes.n_strokes))
+
     g.select(obj, "Arm", f1)
     g.op("animate_layer")
     g.op("move_boundary", frame=f3 + STEP, new_frame=f3 + 1)       # the arm ends reaching up

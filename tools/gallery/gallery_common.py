@@ -458,11 +458,12 @@ def render_ink(bpy, frames, path):
 
 
 def render_rgb(bpy, frames, path_fmt):
-    """Render each frame to ``path_fmt % frame``; {frame: (H, W, 3) float RGB on white}
-    (the frames of ``demo_blender.render_frames``, in colour: drawn trajectories show)."""
+    """Render each frame to ``path_fmt % frame``; ({frame: (H, W, 3) float RGB on white},
+    {frame: (H, W) float gray on white}): the frames of ``demo_blender.render_frames``
+    (gray: the checks and the GIF), and in colour (the sheet: drawn trajectories show)."""
     import numpy as np
     sc = bpy.context.scene
-    out = {}
+    out, gray = {}, {}
     for f in frames:
         sc.frame_set(f)
         path = path_fmt % f
@@ -475,7 +476,8 @@ def render_rgb(bpy, frames, path_fmt):
         bpy.data.images.remove(img)
         px = px.reshape(h, w, 4)[::-1]                       # rows from the top
         out[f] = np.clip(px[..., :3] * px[..., 3:] + (1.0 - px[..., 3:]), 0.0, 1.0)
-    return out
+        gray[f] = np.clip(px[..., :3].mean(axis=2) * px[..., 3] + (1.0 - px[..., 3]), 0.0, 1.0)
+    return out, gray
 
 
 def cells_rgb(images, frames, box, kinds, columns, pad=8, width=SHEET_WIDTH):
@@ -610,8 +612,7 @@ def run(name, title, build, args, log=print):
         t_r = time.perf_counter()
         fdir = os.path.join(args.out, f"{name}_frames")
         os.makedirs(fdir, exist_ok=True)
-        colour = render_rgb(bpy, frames, os.path.join(fdir, "frame_%04d.png"))
-        images = {f: c.mean(axis=2) for f, c in colour.items()}      # gray: the checks and the GIF
+        colour, images = render_rgb(bpy, frames, os.path.join(fdir, "frame_%04d.png"))
         ink = {f: int(np.count_nonzero(images[f] < 0.6)) for f in frames}
         blank = [f for f in frames if ink[f] == 0]
         checks.add("frames have ink", not blank,
