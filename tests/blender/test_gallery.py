@@ -6,8 +6,8 @@ Each exercise runs at reduced size (``--small``: 64-pixel renders) into
 ``tmp_path`` through the operators: its printed objective checks must all
 say ok (every frame of the baked output holds strokes and renders ink, no
 point moves farther than the drawing's diameter between consecutive
-frames, no source pixel renders; and the exercise's own: the arm's elbow
-gap, the bowing head on its trajectory), and the saved .blend holds only
+frames, no source pixel renders; and the exercise's own: the arm's elbow and
+wrist gaps, the bowing head on its trajectory), and the saved .blend holds only
 GENERATED frames on the output layers with the sources kept out of renders
 (and, for the constrained exercises, their trajectories on a plain layer).
 
@@ -47,7 +47,7 @@ EXERCISES = ("ball_drop", "flour_sack", "head_turn", "flame", "walk_cycle", "wal
 CHECKS = ("non-empty output", "no flying strokes", "no source pixels", "frames have ink")
 #: The exercises' own checks, printed after "no flying strokes".
 EXTRA_CHECKS = {"walk_bowing": ("head on its trajectory", "head bows off the free walk"),
-                "articulated_arm": ("elbow gap",)}
+                "articulated_arm": ("elbow gap", "wrist gap")}
 
 
 def run_small(name, out):

@@ -3,11 +3,12 @@
 (paper Fig. 13, §5.2).
 
 Three rough key drawings of an arm (``tools/arm.py``: an upper arm and a
-forearm, each a rough outline around a bone stroke) raised from hanging
-down to reaching up, bending at the elbow. With the operators:
+forearm, each a rough outline around a bone stroke; and a hand, a mitten
+with a thumb) raised from hanging down to reaching up, bending at the elbow
+and the wrist. With the operators:
 
-- ``transient.new_embedding`` separates the forearm from the upper arm at
-  the first two keys (two embeddings per key), and each part is turned onto
+- ``transient.new_embedding`` separates the forearm and the hand from the
+  upper arm at the first two keys (three embeddings per key), and each part is turned onto
   its next pose (``transient.shift``) and registered onto it
   (``transient.register`` on the selected strokes), pose to pose;
 - the upper arm is constrained at the shoulder and at the elbow
@@ -21,14 +22,20 @@ down to reaching up, bending at the elbow. With the operators:
   at the upper arm's elbow constraint): its elbow point follows the upper
   arm's, at the upper arm's spacing, so the arm stays connected; its wrist
   is constrained too, its trajectory's handles pulled out
-  (``transient.edit_trajectory``) so the hand swings wide.
+  (``transient.edit_trajectory``) so the hand swings wide;
+- the hand follows the forearm's wrist: a constraint there
+  (``transient.add_constraint``) whose leader is chosen as in the panel
+  (``transient.set_leader``: Follow would pick the upper arm, whose lattice
+  reaches the wrist with finer cells).
 
 Every constraint's trajectory (the Bézier, sampled) and a dot at each
 inbetween position of its point are drawn into a plain "Trajectories"
 layer of their own colour, so the renders show them. An extra check
 measures the gap at the elbow (the forearm's bone stroke's first point
 against the upper arm's last, over every inbetween) with the follower
-constraint and, on a copy of the model, without it.
+constraint and, on a copy of the model, without it; another the gap at
+the wrist (the wrist point carried by the forearm's and by the hand's
+lattice).
 
     python tools/gallery/articulated_arm.py [--small] [--out DIR]
     blender -b --python tools/gallery/articulated_arm.py -- [--small] [--out DIR]
@@ -42,12 +49,14 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import gallery_common as G  # noqa: E402
 
 NAME = "articulated_arm"
-TITLE = "ARTICULATED ARM (FIG. 13): 3 KEYS, 2 EMBEDDINGS PER KEY, THE FOREARM FOLLOWS THE ELBOW"
+TITLE = "ARTICULATED ARM (FIG. 13): 3 KEYS, 3 EMBEDDINGS, FOLLOWERS AT THE ELBOW AND THE WRIST"
 STEP = 12
 #: Key poses: (frame, shoulder angle from +x, elbow angle relative to the upper arm (degrees), seed).
 POSES = [(1, -80.0, 15.0, 31), (13, -15.0, 55.0, 32), (25, 50.0, 100.0, 33)]
 #: The wrist's trajectory handles: (along the chord, to the outside of the swing), fractions of the chord.
 WRIST_SWING = (0.25, 0.2)
+#: The hand's bend at the wrist in each key pose (degrees, from the forearm's direction).
+HAND_BEND = (0.0, 15.0, 35.0)
 #: Stroke radii, times those of ``tools/arm.py`` (the arm is seen small beside its trajectories).
 PEN = 1.6
 #: The elbow gap limit (fraction of the arm's length, issue 10's done-when).
@@ -55,11 +64,24 @@ GAP_LIMIT = 0.005
 
 
 def pose(frame_index):
+    """The arm in a key pose: (Strokes, number of upper-arm strokes, number of arm strokes);
+    the hand's strokes come after the arm's."""
+    import numpy as np
     import arm
+    import drawings as D
     _, sa, ea, seed = POSES[frame_index]
     strokes, n_upper = arm.arm_pose(math.radians(sa), math.radians(ea), seed=seed, jitter=0.012, n_outline=4)
+    _, _, wrist = joints(frame_index)
+    a = math.radians(sa + ea + HAND_BEND[frame_index])
+    d, n = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+    hand = G.Drawing()
+    hand.add("hand", G.rough(G.ellipse(wrist + 0.17 * d, 0.21, 0.11, a), 3, seed + 100,
+                             jitter=0.008, arc=0.6))
+    hand.add("hand", G.rough(G.polyline([wrist + 0.1 * d + 0.09 * n, wrist + 0.22 * d + 0.22 * n]), 2,
+                             seed + 101, closed=False, jitter=0.005, arc=0.9))          # the thumb
+    strokes = D.Strokes.concatenate([strokes, hand.strokes()])
     strokes.point_attrs["radius"] *= PEN                # a broader pen than the tests' arm
-    return strokes, n_upper
+    return strokes, n_upper, strokes.n_strokes - hand.strokes().n_strokes
 
 
 def joints(frame_index):
@@ -109,45 +131,58 @@ def elbow_gaps(m, ids, frames):
     return out
 
 
+def wrist_gaps(m, ids, frames, wrists):
+    """{frame: gap at the wrist / the arm's length}: the wrist point of the key drawings
+    (``wrists``: {start frame: (2,)}) carried by the forearm's lattice and by the hand's."""
+    import numpy as np
+    import arm
+    out = {}
+    for f in frames:
+        key = max(k for k in ids if k <= f)
+        pts = []
+        for part in ("fore", "hand"):
+            e = m.embedding(ids[key][part])
+            V, _ = m.lattice_at(e, e.segment_at(f), f)
+            pts.append(e.lattice.apply(e.lattice.embed(np.asarray(wrists[key], float)[None]), V)[0])
+        out[f] = float(np.hypot(*(pts[0] - pts[1]))) / arm.ARM_LENGTH
+    return out
+
+
 def build(g, args):
     import numpy as np
     obj = g.new_object("Arm")
     f1, f2, f3 = (p[0] for p in POSES)
     draws = {}
     for i, (f, _, _, _) in enumerate(POSES):
-        draws[f], n_upper = pose(i)
+        draws[f], n_upper, n_arm = pose(i)
         g.draw_key(obj, "Arm", f, draws[f])
-
-    def upper_idx(strokes):
-        return list(range(n_upper))
-
-    def fore_idx(strokes):
-        return list(range(n_upper, strokes.n_strokes))
+    parts = {"upper": lambda s: list(range(n_upper)), "fore": lambda s: list(range(n_upper, n_arm)),
+             "hand": lambda s: list(range(n_arm, s.n_strokes))}
 
     g.select(obj, "Arm", f1)
     g.op("animate_layer")
     g.op("move_boundary", frame=f3 + STEP, new_frame=f3 + 1)       # the arm ends reaching up
 
-    # two embeddings per key: the upper arm and the forearm (before registering onto them)
+    # three embeddings per key: the upper arm, the forearm, the hand (before registering onto them)
     ids = {}
     for f in (f1, f2):
         ids[f] = {"upper": g.embedding_ids(obj, "Arm", f)[0]}
-        g.select_strokes(obj, "Arm", f, fore_idx(draws[f]))
-        g.select(obj, "Arm", f)
-        g.op("new_embedding")
-        ids[f]["fore"] = obj.transient_state.active_embedding_id
+        for part in ("fore", "hand"):
+            g.select_strokes(obj, "Arm", f, parts[part](draws[f]))
+            g.select(obj, "Arm", f)
+            g.op("new_embedding")
+            ids[f][part] = obj.transient_state.active_embedding_id
         g.clear_selection(obj, "Arm", f)
 
     # pose to pose: each part turned roughly onto its next pose, then registered
     for i, (f, nxt) in enumerate(((f1, f2), (f2, f3))):
         _, sa0, ea0, _ = POSES[i]
         _, sa1, ea1, _ = POSES[i + 1]
-        turn_up = math.radians(sa1 - sa0)
-        turn_fore = math.radians(sa1 + ea1 - sa0 - ea0)
-        g.place_and_register(obj, "Arm", f, eid=ids[f]["upper"], destination=upper_idx(draws[nxt]),
-                             angle=turn_up, prealign='NONE', rigidity=30)
-        g.place_and_register(obj, "Arm", f, eid=ids[f]["fore"], destination=fore_idx(draws[nxt]),
-                             angle=turn_fore, prealign='NONE', rigidity=30)
+        turns = {"upper": sa1 - sa0, "fore": sa1 + ea1 - sa0 - ea0,
+                 "hand": sa1 + ea1 + HAND_BEND[i + 1] - sa0 - ea0 - HAND_BEND[i]}
+        for part in ("upper", "fore", "hand"):
+            g.place_and_register(obj, "Arm", f, eid=ids[f][part], destination=parts[part](draws[nxt]),
+                                 angle=math.radians(turns[part]), prealign='NONE', rigidity=30)
 
     # the upper arm: shoulder and elbow constrained; the shoulder held still and the elbow
     # on an arc about it (guide strokes sketched into trajectories), chained G1 at 13
@@ -186,6 +221,12 @@ def build(g, args):
         out = np.array([d[1], -d[0]])                  # to the outside of the swing
         g.op("edit_trajectory", start_handle=tuple(map(float, a + WRIST_SWING[0] * d + WRIST_SWING[1] * out)),
              end_handle=tuple(map(float, b - WRIST_SWING[0] * d + WRIST_SWING[1] * out)), aligned=False)
+        # the hand: a follower at the wrist, led by the forearm as the forearm is by the upper
+        # arm. Follow would pick the upper arm (its lattice reaches the wrist too, with smaller
+        # cells), so the hand's constraint gets its leader chosen as in the panel (set_leader)
+        g.activate(obj, "Arm", f, ids[f]["hand"])
+        g.op("add_constraint", location=tuple(map(float, a)))
+        g.op("set_leader", leader_id=fo)
     obj.data.layers.remove(obj.data.layers["Guide"])
 
     # the trajectories, drawn on a plain layer of their own colour
@@ -193,22 +234,27 @@ def build(g, args):
     frames = list(range(f1, f3 + 1))
     g.draw_trajectories(obj, "Arm", frames)
 
-    # the elbow: connected with the follower; without it (a copy of the model) it drifts
+    # the elbow and the wrist: connected with the followers; without them (a copy of the
+    # model with the follower constraints removed) the parts drift apart
     inbetweens = [f for f in frames if f not in (f1, f2, f3)]
-    held = elbow_gaps(m, ids, inbetweens)
     free_model = m.copy()
     for f in (f1, f2):
-        e = free_model.embedding(ids[f]["fore"])
-        for c in e.constraints:
-            if c.leader is not None:
-                free_model.remove_constraint(e.id, c.id)
-    free = elbow_gaps(free_model, ids, inbetweens)
-    worst = max(held, key=held.get)
-    checks = [("elbow gap", max(held.values()) <= GAP_LIMIT,
-                       f"forearm's elbow vs the upper arm's, max over {len(inbetweens)} inbetweens "
-                       f"{100 * max(held.values()):.3f}% of the arm's length (frame {worst}; limit "
+        for part in ("fore", "hand"):
+            e = free_model.embedding(ids[f][part])
+            for c in e.constraints:
+                if c.leader is not None:
+                    free_model.remove_constraint(e.id, c.id)
+    wrists = {f: joints(i)[2] for i, f in enumerate((f1, f2))}
+    checks = []
+    for name, gaps in (("elbow gap", elbow_gaps), ("wrist gap", lambda mm, ii, ff: wrist_gaps(mm, ii, ff, wrists))):
+        held, free = gaps(m, ids, inbetweens), gaps(free_model, ids, inbetweens)
+        worst = max(held, key=held.get)
+        what = "forearm's elbow vs the upper arm's" if name == "elbow gap" else "hand's wrist vs the forearm's"
+        checks.append((name, max(held.values()) <= GAP_LIMIT,
+                       f"{what}, max over {len(inbetweens)} inbetweens "
+                       f"{100 * max(held.values()):.3g}% of the arm's length (frame {worst}; limit "
                        f"{100 * GAP_LIMIT:.1f}%); without the follower constraint "
-                       f"{100 * max(free.values()):.1f}% (frame {max(free, key=free.get)})")]
+                       f"{100 * max(free.values()):.1f}% (frame {max(free, key=free.get)})"))
 
     notes = []
     for e in m.embeddings:
