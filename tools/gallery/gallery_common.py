@@ -254,37 +254,6 @@ class Gallery(demo.Demo):
             self.clear_selection(obj, layer_name, nxt)
         return eid
 
-    def edit_drawn_key(self, obj, layer_name, edit):
-        """Run ``edit()`` (a Warp of the active embedding's next key, returning the
-        embedding id), then move that key's drawing with it.
-
-        Work-around, for ``transient.warp_lattice`` only: on a key that already
-        has a drawing (a breakdown made by Split Interval) the warp moves the
-        key's strokes in the model but not the source key drawing, which the
-        live key drawings then feed back (the drawing is the truth,
-        docs/live_keys.md): the breakdown would snap back and its strokes go
-        to a new embedding. The key sync is held (the handlers' own busy flag)
-        while the warp runs and the drawing at the key is replaced by the
-        strokes the model now holds there, as the artist moving the drawing
-        with the lattice would. ``transient.shift`` needs none of this any
-        more (it moves the drawing too: ``session.set_key_lattice``), so the
-        scripts shift breakdowns with plain :meth:`shift_box`.
-        """
-        import importlib
-        handlers = importlib.import_module(self.pkg.__name__ + ".grease_pencil.handlers")
-        Strokes = importlib.import_module(self.pkg.__name__ + ".core.strokes").Strokes
-        busy, handlers._busy = handlers._busy, True      # no key sync until the drawing moved too
-        try:
-            eid = edit()
-            m = self.model(obj, layer_name)
-            e = m.embedding(eid)
-            key = e.keys[e.segment_at(self.bpy.context.scene.frame_current) + 1]
-            drawing = Strokes.concatenate([x.keys[i].strokes for x, i in m.embeddings_starting(key.frame)])
-            self.dio.write_drawing(obj.data.layers[layer_name].get_frame_at(key.frame).drawing, drawing)
-        finally:
-            handlers._busy = busy
-        return eid
-
     _undo = True
 
     def op(self, name, **props):
@@ -297,16 +266,15 @@ class Gallery(demo.Demo):
     def warp(self, steps):
         """``transient.warp_lattice`` with recorded steps: ('DRAG', source, target) or
         ('AFFINE', offset, angle, scale), as the modal tool records them."""
+        import importlib
+        step = importlib.import_module(self.pkg.__name__ + ".operators.warp_lattice").step
         rows = []
         for st in steps:
-            row = {"name": "", "kind": st[0], "source": (0.0, 0.0), "target": (0.0, 0.0),
-                   "offset": (0.0, 0.0), "angle": 0.0, "scale": (1.0, 1.0), "pin": 0}
             if st[0] == 'DRAG':
-                row["source"], row["target"] = tuple(map(float, st[1])), tuple(map(float, st[2]))
+                rows.append(step('DRAG', source=tuple(map(float, st[1])), target=tuple(map(float, st[2]))))
             else:
-                row["offset"], row["angle"], row["scale"] = tuple(map(float, st[1])), float(st[2]), \
-                    tuple(map(float, st[3]))
-            rows.append(row)
+                rows.append(step('AFFINE', offset=tuple(map(float, st[1])), angle=float(st[2]),
+                                 scale=tuple(map(float, st[3]))))
         self.op("warp_lattice", steps=rows)
 
     def drag_points(self, obj, layer_name, eid, frame, drags):

@@ -93,7 +93,7 @@ def passing(g, obj, frame, ids, support, swing):
         g.activate(obj, "Walk", before, eid)
         # the hip pinned under the raised body, then the knee and the foot dragged
         drags = [(top, hip), (rest[1], pose["knee"]), (rest[2], pose["foot"])]
-        g.edit_drawn_key(obj, "Walk", lambda eid=eid, drags=drags: g.drag_points(obj, "Walk", eid, frame, drags))
+        g.drag_points(obj, "Walk", eid, frame, drags)
 
 
 def extremes(g, name):
