@@ -54,6 +54,8 @@ SHEET_WIDTH = 1100
 HEIGHT, HEIGHT_SMALL = 260, 64
 #: Height of the source-pixel check renders (pixels).
 CHECK_HEIGHT = 96
+#: Colours (linear RGBA) of drawn trajectories and of their points at each inbetween.
+PATH_RGBA, DOT_RGBA = (0.1, 0.3, 1.0, 1.0), (0.5, 0.02, 0.01, 1.0)
 
 
 # -- rough drawings ----------------------------------------------------------------------------
@@ -156,6 +158,17 @@ class Gallery(demo.Demo):
         if shown and state.active_embedding_id not in shown:
             state.active_embedding_id = shown[0]
 
+    def active_constraint(self, obj, eid):
+        """Id of embedding ``eid``'s active constraint (the one the trajectory tools act on)."""
+        import importlib
+        ctx = importlib.import_module(self.pkg.__name__ + ".grease_pencil.context")
+        obj_model = None
+        for name in self.session.animated_layers(obj):
+            m = self.model(obj, name)
+            if any(e.id == eid for e in m.embeddings):
+                obj_model = m
+        return ctx.active_constraint(obj, obj_model.embedding(eid)).id
+
     def clear_selection(self, obj, layer_name, frame):
         self.select_strokes(obj, layer_name, frame, [])
 
@@ -241,40 +254,6 @@ class Gallery(demo.Demo):
             self.clear_selection(obj, layer_name, nxt)
         return eid
 
-    def shift_drawn_key(self, obj, layer_name, frame, size=(1.0, 1.0), center=None, bottom=None,
-                        angle=0.0, eid=None):
-        """:meth:`shift_box` onto a key that already has a drawing (a breakdown made by
-        Split Interval), and the drawing moved along with its lattice.
-
-        Work-around: ``transient.shift`` moves the key's strokes in the model but
-        not the source key drawing, which the live key drawings then feed back
-        (the drawing is the truth, docs/live_keys.md), so the breakdown would
-        snap back and its strokes go to a new embedding. The key sync is held
-        (the handlers' own busy flag) while the operator runs and the drawing
-        at the key is replaced by the strokes the model now holds there, as
-        the artist moving the drawing with the lattice would.
-        """
-        return self.edit_drawn_key(obj, layer_name, lambda: self.shift_box(
-            obj, layer_name, frame, size, center, bottom, angle, eid))
-
-    def edit_drawn_key(self, obj, layer_name, edit):
-        """Run ``edit()`` (a Shift or a Warp of the active embedding's next key, returning
-        the embedding id), then move that key's drawing with it (see :meth:`shift_drawn_key`)."""
-        import importlib
-        handlers = importlib.import_module(self.pkg.__name__ + ".grease_pencil.handlers")
-        Strokes = importlib.import_module(self.pkg.__name__ + ".core.strokes").Strokes
-        busy, handlers._busy = handlers._busy, True      # no key sync until the drawing moved too
-        try:
-            eid = edit()
-            m = self.model(obj, layer_name)
-            e = m.embedding(eid)
-            key = e.keys[e.segment_at(self.bpy.context.scene.frame_current) + 1]
-            drawing = Strokes.concatenate([x.keys[i].strokes for x, i in m.embeddings_starting(key.frame)])
-            self.dio.write_drawing(obj.data.layers[layer_name].get_frame_at(key.frame).drawing, drawing)
-        finally:
-            handlers._busy = busy
-        return eid
-
     _undo = True
 
     def op(self, name, **props):
@@ -326,6 +305,62 @@ class Gallery(demo.Demo):
         e = self.model(obj, layer_name).embedding(eid)
         k = e.keys[e.key_index(frame)]
         return e.lattice.apply(e.lattice.embed(np.asarray(point, float)[None]), k.V)[0]
+
+    def sketch_trajectory(self, obj, layer_name, frame, eid, points, guide="Guide"):
+        """Draw ``points`` as one stroke on the plain ``guide`` layer, select it and sketch
+        it into the active constraint's trajectory of embedding ``eid`` at ``frame``
+        (``transient.sketch_trajectory``, the stroke deleted), as the artist draws a
+        guide over the path they want."""
+        import numpy as np
+        import drawings as D
+        stroke = D.to_strokes([np.asarray(points, float)], [np.full(len(points), 0.01)])
+        layer = obj.data.layers.get(guide)
+        if layer is None:
+            self.draw_key(obj, guide, 1, stroke)                 # a guide layer: not animated
+        else:
+            self.dio.write_drawing(layer.get_frame_at(1).drawing, stroke)
+        self.select_strokes(obj, guide, 1, [0])
+        self.activate(obj, layer_name, frame, eid)
+        self.op("sketch_trajectory", delete_stroke=True)
+
+    def draw_trajectories(self, obj, layer_name, frames, layer="Trajectories"):
+        """Every constraint's trajectory on ``layer_name`` (its Bézier, sampled) and a
+        ring at each inbetween position of its point, drawn on a plain layer in the
+        colours :data:`PATH_RGBA` and :data:`DOT_RGBA` (unlit, so Workbench shows them
+        without a lamp). Followers show their rings only: they ride the leader's path."""
+        import numpy as np
+        import drawings as D
+        bpy = self.bpy
+        first = len(obj.data.materials)
+        for name, rgba in (("Trajectory", PATH_RGBA), ("Trajectory point", DOT_RGBA)):
+            mat = bpy.data.materials.get(name)
+            if mat is None:
+                mat = bpy.data.materials.new(name)
+                bpy.data.materials.create_gpencil_data(mat)
+                mat.grease_pencil.color = rgba
+            obj.data.materials.append(mat)
+        m = self.model(obj, layer_name)
+        lines, radii, mats = [], [], []
+        ring = np.stack([np.cos(np.linspace(0, 2 * np.pi, 9)), np.sin(np.linspace(0, 2 * np.pi, 9))], axis=1)
+        size = max(float(np.max(np.ptp(e.keys[0].V, axis=0))) for e in m.embeddings)
+        for e in m.embeddings:
+            for c in e.constraints:
+                for s, tr in enumerate(c.trajectories):
+                    if c.leader is None and tr.length > 1e-3 * size:
+                        pts = tr(np.linspace(0.0, 1.0, 64))
+                        lines.append(pts)
+                        radii.append(np.full(len(pts), 0.0035 * size))
+                        mats.append(first)
+                    for f in range(e.keys[s].frame + 1, e.keys[s + 1].frame):
+                        if f in frames:
+                            lines.append(m.constraint_point(e.id, c.id, f) + 0.009 * size * ring)
+                            radii.append(np.full(len(ring), 0.006 * size))
+                            mats.append(first + 1)
+        strokes = D.to_strokes(lines, radii)
+        strokes.stroke_attrs["material_index"][:] = mats
+        self.draw_key(obj, layer, 1, strokes)
+        obj.data.layers[layer].use_lights = False
+        return strokes
 
     def ground(self, obj, y, x0, x1, seed=7):
         """A plain (not animated) ground line layer."""
@@ -388,6 +423,40 @@ def render_ink(bpy, frames, path):
         bpy.data.images.remove(img)
         out[f] = int(np.count_nonzero(px[3::4] > 0.1))
     return out
+
+
+def render_rgb(bpy, frames, path_fmt):
+    """Render each frame to ``path_fmt % frame``; ({frame: (H, W, 3) float RGB on white},
+    {frame: (H, W) float gray on white}): the frames of ``demo_blender.render_frames``
+    (gray: the checks and the GIF), and in colour (the sheet: drawn trajectories show)."""
+    import numpy as np
+    sc = bpy.context.scene
+    out, gray = {}, {}
+    for f in frames:
+        sc.frame_set(f)
+        path = path_fmt % f
+        bpy.ops.render.render()
+        bpy.data.images["Render Result"].save_render(path, scene=sc)
+        img = bpy.data.images.load(path)
+        w, h = img.size
+        px = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(px)
+        bpy.data.images.remove(img)
+        px = px.reshape(h, w, 4)[::-1]                       # rows from the top
+        out[f] = np.clip(px[..., :3] * px[..., 3:] + (1.0 - px[..., 3:]), 0.0, 1.0)
+        gray[f] = np.clip(px[..., :3].mean(axis=2) * px[..., 3] + (1.0 - px[..., 3]), 0.0, 1.0)
+    return out, gray
+
+
+def cells_rgb(images, frames, box, kinds, columns, pad=8, width=SHEET_WIDTH):
+    """``demo_blender.cells`` of RGB frames: labelled cells cropped to ``box``, resized."""
+    import numpy as np
+    t, b, l, r = box
+    w = (width - (columns - 1) * pad) // columns
+    h = max(1, int(round(w * (b - t) / (r - l))))
+    return [(*demo.cell_label(f, kinds.get(f)),
+             np.stack([demo.resize(images[f][t:b, l:r, k], h, w) for k in range(3)], axis=2))
+            for f in frames if f in images]
 
 
 # -- the run ------------------------------------------------------------------------------------
@@ -465,6 +534,8 @@ def run(name, title, build, args, log=print):
         checks.add("no flying strokes", worst <= 1.0,
                    f"largest move between consecutive frames {worst:.2f} x the drawing's diameter"
                    + (f" ('{where[0]}' {where[1]}->{where[1] + 1})" if where else "") + " (limit 1)")
+        for check in built.get("checks", ()):          # the exercise's own (name, ok, detail)
+            checks.add(*check)
 
         # camera over everything, side by side
         step = 3 if args.small else 1
@@ -509,7 +580,7 @@ def run(name, title, build, args, log=print):
         t_r = time.perf_counter()
         fdir = os.path.join(args.out, f"{name}_frames")
         os.makedirs(fdir, exist_ok=True)
-        images = demo.render_frames(bpy, frames, os.path.join(fdir, "frame_%04d.png"))
+        colour, images = render_rgb(bpy, frames, os.path.join(fdir, "frame_%04d.png"))
         ink = {f: int(np.count_nonzero(images[f] < 0.6)) for f in frames}
         blank = [f for f in frames if ink[f] == 0]
         checks.add("frames have ink", not blank,
@@ -521,8 +592,7 @@ def run(name, title, build, args, log=print):
         sections = []
         for o, box, heading in zip(objects, boxes, built.get("headings", [o.name for o in objects])):
             kinds = key_kinds([g.model(o, n) for n in layers[o.name]])
-            sections.append((heading, demo.cells(images, sheet_frames, box, kinds, columns,
-                                                 width=SHEET_WIDTH), columns))
+            sections.append((heading, cells_rgb(colour, sheet_frames, box, kinds, columns), columns))
         sheet = demo.contact_sheet(sections, title=title)
         made = {"blend": blend, "checks": checks.results, "ok": checks.ok, "frames": frames,
                 "kinds": {o.name: key_kinds([g.model(o, n) for n in layers[o.name]]) for o in objects}}
