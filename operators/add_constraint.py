@@ -5,13 +5,14 @@ from bpy.props import BoolProperty
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from . import trajectory_utils as tu
-from . import utils
+from . import modal, utils
 
 
-class TRANSIENT_OT_add_constraint(utils.CursorLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
+class TRANSIENT_OT_add_constraint(modal.MouseLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
     """Constrain a point of the active embedding: its trajectory becomes an editable
     curve fitted to its current path; with Follow, the point follows the embedding
-    under it (its leader) instead (default location: the 3D cursor)"""
+    under it (its leader) instead (default location: the point under the mouse in the
+    viewport, else the 3D cursor)"""
     bl_idname = "transient.add_constraint"
     bl_label = "Add Constraint"
 

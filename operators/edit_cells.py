@@ -126,6 +126,8 @@ class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.
                    "corners": np.zeros((0, 2)), "mode": self.mode}
         self._begin_modal(context, _draw_preview)
         self._status(context)
+        if modal.is_tool_click(context, event):   # the tool's click starts the paint
+            return self.modal(context, event)
         return {'RUNNING_MODAL'}
 
     def _status(self, context):

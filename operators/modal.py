@@ -162,6 +162,14 @@ def in_viewport_region(context):
             and getattr(context.space_data, "type", None) == 'VIEW_3D')
 
 
+def is_tool_click(context, event):
+    """True when ``event`` (given to ``invoke``) is a left-button press in a 3D viewport's
+    main region: a toolbar tool's click, which a drag or paint tool takes as its first
+    press (a sidebar button, a shortcut or the search menu give no such press)."""
+    return (getattr(event, "type", None) == 'LEFTMOUSE' and getattr(event, "value", None) == 'PRESS'
+            and in_viewport_region(context))
+
+
 class MouseLocationInvoke(utils.CursorLocationInvoke):
     """Mixin: ``invoke`` fills an unset ``location`` with the point under the mouse
     in the drawing plane when invoked in a 3D viewport (a toolbar tool's click),

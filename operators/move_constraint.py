@@ -4,12 +4,13 @@ import bpy
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from . import trajectory_utils as tu
-from . import utils
+from . import modal, utils
 
 
-class TRANSIENT_OT_move_constraint(utils.CursorLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
-    """Move the active constraint to another point of its embedding (default: the
-    3D cursor); unedited trajectories are refit, edited ones keep their handles"""
+class TRANSIENT_OT_move_constraint(modal.MouseLocationInvoke, utils.AnimatedLayerOperator, bpy.types.Operator):
+    """Move the active constraint to another point of its embedding (default: the point
+    under the mouse in the viewport, else the 3D cursor); unedited trajectories are refit,
+    edited ones keep their handles"""
     bl_idname = "transient.move_constraint"
     bl_label = "Move Constraint"
 

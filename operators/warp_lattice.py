@@ -286,6 +286,8 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
         viewport_draw.claim_lattice(self.bl_idname, obj.name, name)
         self._begin_modal(context, _draw_preview)
         self._status(context)
+        if modal.is_tool_click(context, event):   # the tool's click is the drag's press
+            return self.modal(context, event)
         return {'RUNNING_MODAL'}
 
     def _embed_pins(self):

@@ -25,7 +25,7 @@ TOOLS = (
      "Click an embedding's lattice to make it the active one; click again at the same "
      "place to cycle through overlapping ones", ()),
     ("add_constraint", "Add Constraint", "transient.add_constraint", "ops.generic.cursor",
-     "Click to constrain a point of the active embedding (at the 3D cursor): its trajectory "
+     "Click a point of the active embedding to constrain it: its trajectory "
      "becomes an editable curve; with Follow it follows the embedding under it", ("follow",)),
     ("edit_trajectory", "Edit Trajectory", "transient.edit_trajectory", "ops.gpencil.primitive_curve",
      "Drag the Bézier handles of the active constraint's trajectory; the inbetweens follow",

@@ -75,6 +75,13 @@ def modal_context(monkeypatch, obj, **area):
         scene=bpy.context.scene, object=obj, active_object=obj)
 
 
+def in_main_region(context):
+    """``context`` (a :func:`modal_context`) as the viewport's main region, where a
+    toolbar tool's click runs its operator (:func:`..operators.modal.is_tool_click`)."""
+    return SimpleNamespace(**vars(context), region=SimpleNamespace(type='WINDOW', width=200, height=100),
+                           space_data=SimpleNamespace(type='VIEW_3D'))
+
+
 def expect_error(op, match, state, /, **kwargs):
     """Run operator ``op(**kwargs)``, which must fail with a report matching ``match``
     (no traceback) and leave ``state()`` as it was; returns the report."""

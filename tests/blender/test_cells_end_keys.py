@@ -161,6 +161,37 @@ def test_edit_cells_modal_paints_a_stroke_of_cells(modal_context):
     assert len(op.path) == 3
 
 
+def test_edit_cells_tool_click_is_the_first_press(modal_context):
+    e = model().embeddings[0]
+    x0 = e.lattice.corners[:, 0].max() + 0.05
+    y = float(e.lattice.corners[:, 1].mean())
+    # the toolbar tool's click (a press in the viewport's main region) is the stroke's first dab
+    click = harness.in_main_region(modal_context)
+    op = FakeOperator(TRANSIENT_OT_edit_cells, mode='ADD', radius=0.0, location=(0.0, 0.0), path=FakePath())
+    op._set = {"mode", "radius"}
+    assert op.invoke(click, _event('LEFTMOUSE', 'PRESS', (x0, y))) == {'RUNNING_MODAL'}
+    assert op._painting and [tuple(d.location) for d in op.path] == [(x0, y)]
+    op.modal(click, _event('MOUSEMOVE', 'NOTHING', (x0 + 0.1, y)))
+    assert op.modal(click, _event('LEFTMOUSE', 'RELEASE', (x0 + 0.1, y))) == {'FINISHED'}
+    new = model().embeddings[0]
+    for x in (x0, x0 + 0.1):
+        assert not new.lattice.embed([[x, y]]).outside[0]
+    # from a button or a shortcut (no press at invoke) nothing is painted until a press
+    before = file_state()
+    x1 = new.lattice.corners[:, 0].max() + 0.05
+    for context, ev in ((click, _event('NONE')), (modal_context, _event('LEFTMOUSE', 'PRESS', (x1, y)))):
+        op = FakeOperator(TRANSIENT_OT_edit_cells, mode='ADD', radius=0.0, location=(0.0, 0.0),
+                          path=FakePath())
+        op._set = {"mode", "radius"}
+        assert op.invoke(context, ev) == {'RUNNING_MODAL'}
+        assert not op._painting and not len(op.path)
+        assert op.modal(context, _event('MOUSEMOVE', 'NOTHING', (x1 + 0.1, y))) == {'RUNNING_MODAL'}
+        assert op.modal(context, _event('LEFTMOUSE', 'RELEASE', (x1 + 0.1, y))) == {'RUNNING_MODAL'}
+        assert not len(op.path)
+        assert op.modal(context, _event('ESC')) == {'CANCELLED'}
+    assert file_state() == before
+
+
 def test_edit_cells_modal_cancel_restores_exactly(modal_context):
     before = file_state()
     e = model().embeddings[0]

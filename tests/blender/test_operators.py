@@ -486,6 +486,35 @@ def test_warp_lattice_modal_drag_then_grab(modal_context):
     assert np.array_equal(warp_module.replay(warp, op.steps), got)
 
 
+def test_warp_lattice_tool_click_is_the_first_press(modal_context):
+    V = model().embeddings[0].keys[-1].V.copy()
+    c = V.mean(axis=0)
+    # the toolbar tool's click (a press in the viewport's main region) starts the drag at once
+    click = harness.in_main_region(modal_context)
+    op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps(), **WARP_DEFAULTS)
+    assert op.invoke(click, _event('LEFTMOUSE', 'PRESS', c)) == {'RUNNING_MODAL'}
+    assert op._warp.dragging
+    op.modal(click, _event('MOUSEMOVE', 'NOTHING', c + (0.1, 0.0)))
+    op.modal(click, _event('LEFTMOUSE', 'RELEASE', c + (0.2, 0.1)))
+    assert [(s.kind, tuple(s.source), tuple(s.target)) for s in op.steps] == \
+        [('DRAG', tuple(c), tuple(c + (0.2, 0.1)))]
+    assert op.modal(click, _event('RET', 'PRESS', c + (0.2, 0.1))) == {'FINISHED'}
+    assert np.allclose(model().embeddings[0].keys[-1].V, V + (0.2, 0.1), atol=1e-6)
+    # from a button or a shortcut (no press at invoke) nothing is dragged until a press
+    V = model().embeddings[0].keys[-1].V.copy()
+    c = V.mean(axis=0)
+    for context, ev in ((click, _event('NONE')), (click, _event('W', 'PRESS', c)),
+                        (modal_context, _event('LEFTMOUSE', 'PRESS', c))):   # not the main region
+        op = FakeOperator(TRANSIENT_OT_warp_lattice, steps=FakeSteps(), **WARP_DEFAULTS)
+        assert op.invoke(context, ev) == {'RUNNING_MODAL'}
+        assert not op._warp.dragging
+        op.modal(context, _event('MOUSEMOVE', 'NOTHING', c + (0.1, 0.0)))
+        op.modal(context, _event('LEFTMOUSE', 'RELEASE', c + (0.2, 0.1)))
+        assert not len(op.steps)
+        assert op.modal(context, _event('ESC')) == {'CANCELLED'}
+    assert np.array_equal(model().embeddings[0].keys[-1].V, V)
+
+
 def test_warp_lattice_modal_cancel_restores(modal_context):
     before = file_state()
     c = model().embeddings[0].keys[-1].V.mean(axis=0)

@@ -19,6 +19,8 @@ import harness  # noqa: E402
 import scenes  # noqa: E402
 from transient_embeddings.grease_pencil import session  # noqa: E402
 from transient_embeddings.operators import modal  # noqa: E402
+from transient_embeddings.operators.add_constraint import TRANSIENT_OT_add_constraint  # noqa: E402
+from transient_embeddings.operators.move_constraint import TRANSIENT_OT_move_constraint  # noqa: E402
 from transient_embeddings.operators.pick_embedding import TRANSIENT_OT_pick_embedding  # noqa: E402
 from transient_embeddings.ui import overlay, tools  # noqa: E402
 
@@ -450,6 +452,54 @@ def test_pick_embedding_at_the_mouse_in_the_viewport(ball):
                               object=gp(), active_object=gp())
     assert op.invoke(sidebar, event) == {'FINISHED'}
     assert np.allclose(op.location, (0.25, -0.1), atol=1e-6)
+
+
+def _click_at(point, cls, **props):
+    """(operator stand-in, viewport context, event) of a click at plane ``point`` (front view)
+    running ``cls``'s invoke with ``location`` unset and the real ``execute``."""
+    region, rv3d = front_view()
+    context = SimpleNamespace(region=region, region_data=rv3d, space_data=SimpleNamespace(type='VIEW_3D'),
+                              scene=bpy.context.scene, object=gp(), active_object=gp())
+    event = SimpleNamespace(mouse_region_x=point[0] / 0.01 + 100, mouse_region_y=point[1] / 0.01 + 50,
+                            type='LEFTMOUSE', value='PRESS')
+    op = harness.FakeOperator(cls, location=(0.0, 0.0), **props)
+    op._set.clear()
+    op.execute = lambda context: cls.execute(op, bpy.context)
+    return op, context, event
+
+
+def test_add_and_move_constraint_at_the_mouse_in_the_viewport(ball):
+    bpy.context.scene.frame_set(7)
+    gp().transient_state.active_embedding_id = 0
+    bpy.context.scene.cursor.location = (5.0, 0.0, 5.0)      # far from the ball: not used
+    m = model()
+    e = m.embedding(0)
+    V, _ = m.lattice_at(e, 0, 7)
+    here = V[e.lattice.cell_corners[0]].mean(axis=0)
+    n = len(e.constraints)
+    op, context, event = _click_at(here, TRANSIENT_OT_add_constraint, follow=False)
+    assert op.invoke(context, event) == {'FINISHED'}
+    assert np.allclose(op.location, here, atol=1e-5)
+    e = model().embedding(0)
+    assert len(e.constraints) == n + 1
+    c = e.constraints[-1]
+    assert np.allclose(e.constraint_position(c, e.lattice.corners), m.rest_point(0, 7, here), atol=1e-5)
+    # Move Constraint's click takes the active (the new) constraint to the point under the mouse
+    m = model()
+    V, _ = m.lattice_at(e, 0, 7)
+    there = V[e.lattice.cell_corners[1]].mean(axis=0)
+    op, context, event = _click_at(there, TRANSIENT_OT_move_constraint)
+    assert op.invoke(context, event) == {'FINISHED'}, op.reports
+    e = model().embedding(0)
+    c = next(x for x in e.constraints if x.id == c.id)
+    assert np.allclose(e.constraint_position(c, e.lattice.corners), m.rest_point(0, 7, there), atol=1e-5)
+    # the panel's buttons (the sidebar region) keep the 3D cursor: outside the lattice, refused
+    op, context, event = _click_at(here, TRANSIENT_OT_add_constraint, follow=False)
+    context.region = SimpleNamespace(type='UI')
+    op.report = lambda kind, message: op.reports.append((set(kind), message))
+    assert op.invoke(context, event) == {'CANCELLED'}
+    assert np.allclose(op.location, (5.0, 5.0), atol=1e-6) and "outside the lattice" in op.reports[-1][1]
+    assert len(model().embedding(0).constraints) == n + 1
 
 
 # -- drawing, off-screen (bpy 5.3) ---------------------------------------------------
