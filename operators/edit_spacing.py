@@ -85,6 +85,8 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
     bl_idname = "transient.edit_spacing"
     bl_label = "Edit Spacing"
     bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
+    #: It draws the chart being edited itself.
+    overlay_claims = ("spacing",)
 
     preset: EnumProperty(name="Preset", items=(('NONE', "Keep", "Start from the current chart"),) + SPACING_ITEMS,
                          default='NONE', description="Preset applied before the ticks")
@@ -217,6 +219,8 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
         except TransientError as err:
             self.report({'WARNING'}, str(err))
             return {'RUNNING_MODAL'}
+        except Exception as err:  # noqa: BLE001 - a failing run gives the viewport back
+            return self._abort(context, err)
 
     def _modal(self, context, event):
         result = self._navigate_or_finish(context, event)

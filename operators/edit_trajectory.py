@@ -54,6 +54,8 @@ class TRANSIENT_OT_edit_trajectory(modal.ModalTool, utils.AnimatedLayerOperator,
     bl_idname = "transient.edit_trajectory"
     bl_label = "Edit Trajectory"
     bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
+    #: It draws the trajectory being edited and its handles itself.
+    overlay_claims = ("trajectories",)
 
     start_handle: FloatVectorProperty(name="Start Handle", size=2, subtype='XYZ', options={'SKIP_SAVE'},
                                       description="New position of the handle at the segment's first key "
@@ -191,6 +193,12 @@ class TRANSIENT_OT_edit_trajectory(modal.ModalTool, utils.AnimatedLayerOperator,
         return result
 
     def modal(self, context, event):
+        try:
+            return self._modal(context, event)
+        except Exception as err:  # noqa: BLE001 - a failing run gives the viewport back
+            return self._abort(context, err)
+
+    def _modal(self, context, event):
         result = self._navigate_or_finish(context, event)
         if result is not None:
             return result

@@ -95,11 +95,16 @@ def draw_callback(geometry):
 
 class ModalTool:
     """Mixin of the modal viewport tools: the viewport check, the draw handler
-    and modal handler added at the start and removed at the end, the status text,
-    the mouse in the drawing plane (``self._obj``, ``self._layer``, ``self._plane``)."""
+    and modal handler added at the start and removed at the end, the overlay
+    layers the tool draws live claimed from the overlay meanwhile, the status
+    text, the mouse in the drawing plane (``self._obj``, ``self._layer``,
+    ``self._plane``)."""
 
     #: What the tool does in the viewport, for "<label> <verb> in the 3D viewport".
     viewport_verb = "runs"
+    #: Overlay layers (``ui.overlay.layer_name``) the tool draws itself while it runs:
+    #: claimed for ``self._obj``/``self._layer`` by :meth:`_begin_modal`, released by :meth:`_end_modal`.
+    overlay_claims = ()
 
     def _require_viewport(self, context):
         """True in a 3D viewport; otherwise reports why the tool does not start."""
@@ -109,7 +114,10 @@ class ModalTool:
         return False
 
     def _begin_modal(self, context, draw):
-        """Add the tool's POST_VIEW draw handler ``draw`` and the modal handler."""
+        """Claim :attr:`overlay_claims`, add the tool's POST_VIEW draw handler ``draw``
+        and the modal handler."""
+        if self.overlay_claims:
+            viewport_draw.claim(self.bl_idname, self._obj.name, self._layer.name, self.overlay_claims)
         self._handle = bpy.types.SpaceView3D.draw_handler_add(draw, (), 'WINDOW', 'POST_VIEW')
         context.window_manager.modal_handler_add(self)
 
@@ -125,7 +133,9 @@ class ModalTool:
             context.area.tag_redraw()
 
     def _end_modal(self, context):
-        """Remove the draw handler, give the status bar and the header back, redraw."""
+        """Remove the draw handler, give the overlay its layers, the status bar and
+        the header back, redraw."""
+        viewport_draw.release(self.bl_idname)
         handle, self._handle = getattr(self, "_handle", None), None
         if handle is not None:
             bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
@@ -135,6 +145,18 @@ class ModalTool:
             if hasattr(context.area, "header_text_set"):
                 context.area.header_text_set(None)
             context.area.tag_redraw()
+
+    def _abort(self, context, err):
+        """End the run after an unexpected error ``err`` in the tool's own code: the
+        tool's handlers and claims are given back (its ``_finish(cancelled=True)``,
+        at least :meth:`_end_modal`), the error reported; returns {'CANCELLED'}."""
+        try:
+            self._finish(context, cancelled=True)
+        except Exception:  # noqa: BLE001 - the run ends whatever happens
+            pass
+        self._end_modal(context)
+        self.report({'ERROR'}, f"{self.bl_label} stopped: {err or type(err).__name__}")
+        return {'CANCELLED'}
 
     def _navigate_or_finish(self, context, event):
         """{'PASS_THROUGH'} for view navigation, ``self._finish`` on cancel or

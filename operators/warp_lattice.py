@@ -29,7 +29,6 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty
 
-from .. import viewport_draw
 from ..core.bilinear import bilinear_weights
 from ..core.errors import TransientError
 from ..core.warp import PIN_PICK, LatticeWarp, WarpPreview
@@ -195,6 +194,8 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
     bl_idname = "transient.warp_lattice"
     bl_label = "Warp Lattice"
     bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
+    #: It draws the lattice being warped and its pins itself.
+    overlay_claims = ("lattice", "pins")
 
     steps: CollectionProperty(type=TRANSIENT_PG_warp_step, options={'HIDDEN', 'SKIP_SAVE'})
     glide: BoolProperty(
@@ -283,7 +284,6 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
                    "V": self._warp.V, "color": e.color, "pins": [], "mode": self._mode,
                    "strokes": [], "user_pins": (np.zeros((0, 2)), np.zeros((0, 2)))}
         self._show(context, self._warp.V)
-        viewport_draw.claim_lattice(self.bl_idname, obj.name, name)
         self._begin_modal(context, _draw_preview)
         self._status(context)
         return {'RUNNING_MODAL'}
@@ -395,7 +395,6 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
     def _finish(self, context, cancelled):
         global preview
         preview = None
-        viewport_draw.release_lattice(self.bl_idname)
         self._end_modal(context)
         if cancelled or not len(self.steps):
             return {'CANCELLED'}

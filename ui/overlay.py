@@ -31,10 +31,13 @@ returns before reading the model, so a hidden overlay costs nothing.
 - the active embedding's spacing chart beside its lattice (§5.1, Fig. 11; the
   layout of :mod:`..spacing_chart`, which ``transient.edit_spacing`` draws too).
 
-While a tool draws a layer's lattice itself (``transient.warp_lattice`` with
-its own draw handler, :func:`..viewport_draw.lattice_claimed`), the stored
-lattices of that layer are left out. Running tools draw their in-progress
-geometry themselves; this overlay only draws what is stored.
+Running tools draw their in-progress geometry themselves; this overlay only
+draws what is stored. While a tool draws a layer of the overlay live, it
+claims it (:func:`..viewport_draw.claim`: ``transient.warp_lattice`` the
+lattice and pins, ``transient.edit_trajectory`` the trajectories,
+``transient.edit_spacing`` the spacing chart) and :func:`geometry` leaves that
+layer out (:func:`layer_name` names it), so the stored geometry is not drawn
+under the live one.
 
 :func:`geometry` gathers world-space line segments and points (pure numpy,
 tested headless); :func:`..viewport_draw.draw_geometry` draws them with the
@@ -256,8 +259,6 @@ def onion_layer(scene, settings):
 
 
 def lattice_layer(scene, settings):
-    if viewport_draw.lattice_claimed(scene.obj.name, scene.layer.name):
-        return [], []
     act = scene.active()
     lines = []
     for e, _, V in scene.shown():
@@ -418,7 +419,7 @@ def pin_layer(scene, settings):
     drawing (yellow); at the next key they meet once registered. Left to the
     warp tool while it draws this layer's lattice (and its pins) itself."""
     act = scene.active()
-    if act is None or viewport_draw.lattice_claimed(scene.obj.name, scene.layer.name):
+    if act is None:
         return [], []
     e, s, V = act
     src, tgt = pin_positions(e, s, V)
@@ -487,6 +488,12 @@ LAYERS = (
 )
 
 
+def layer_name(switch):
+    """The name a tool claims a layer of :data:`LAYERS` by (:func:`..viewport_draw.claim`):
+    its switch without ``show_`` ("lattice", "pins", "trajectories", "spacing", ...)."""
+    return switch[len("show_"):]
+
+
 def _target(context):
     obj = gp_context.gp_object(context)
     name = gp_context.animated_layer_name(obj) if obj is not None else None
@@ -508,13 +515,14 @@ def geometry(context):
     settings = getattr(context.scene, "transient_settings", None) if context.scene else None
     if settings is None:
         return [], []
-    layers = [fn for switch, fn in LAYERS if getattr(settings, switch, False)]
+    layers = [(switch, fn) for switch, fn in LAYERS if getattr(settings, switch, False)]
     if not layers:
         return [], []
     target = _target(context)
     if target is None:
         return [], []
     obj, layer, model = target
+    layers = [fn for switch, fn in layers if not viewport_draw.claimed(obj.name, layer.name, layer_name(switch))]
     scene = ShownFrame(obj, layer, model, int(context.scene.frame_current), gp_context.active_id(obj))
     lines, points = [], []
     for fn in layers:

@@ -514,3 +514,69 @@ def test_overlays_draw_into_an_offscreen_buffer(tmp_path):
     # the neighbour's chained trajectory dashed: about half of its solid line's pixels
     assert 0.25 * full < chain < 0.75 * full, (chain, full)
     assert chart > 30                                       # the spacing chart's bar and ticks
+
+
+# -- layers a running tool claims (it draws them live itself) ---------------------------
+
+def test_a_claimed_layer_is_left_out_until_it_is_released(ball):
+    from transient_embeddings import viewport_draw
+    only("show_trajectories", "show_spacing", "show_constraints")
+    full = frame_geometry(7)
+    spacing = overlay.spacing_layer(overlay.ShownFrame(gp(), gp().data.layers[LAYER], model(), 7, 0), settings())
+    assert spacing[0] and full[0]
+    viewport_draw.claim("test", gp().name, LAYER, ("trajectories", "spacing"))
+    try:
+        assert viewport_draw.claimed(gp().name, LAYER, "spacing")
+        assert not viewport_draw.claimed(gp().name, LAYER, "lattice")
+        assert not viewport_draw.claimed(gp().name, "Other", "spacing")
+        lines, points = frame_geometry(7)
+        assert lines == []                                    # the curves, ticks, handles and chart are gone
+        only("show_constraints")
+        assert _same((lines, points), frame_geometry(7))      # what is left: the constraint points
+        only("show_trajectories", "show_spacing", "show_constraints")
+    finally:
+        viewport_draw.release("test")
+    assert _same(frame_geometry(7), full)
+
+
+def _same(a, b):
+    return all(len(x) == len(y) and all(p[0] == q[0] and p[2] == q[2] and np.array_equal(p[1], q[1])
+                                        for p, q in zip(x, y)) for x, y in zip(a, b))
+
+
+class _Steps(list):
+    def add(self):
+        self.append(SimpleNamespace())
+        return self[-1]
+
+
+TOOL_PROPS = {"edit_trajectory": {"aligned": True}, "edit_spacing": {"all_embeddings": False, "strength": 1.0},
+              "warp_lattice": {"glide": False, "use_selection": True, "rigidity": 10, "steps": _Steps()}}
+
+
+@pytest.mark.parametrize("tool, switch", [("edit_trajectory", "show_trajectories"),
+                                          ("edit_spacing", "show_spacing"),
+                                          ("warp_lattice", "show_lattice")])
+def test_a_running_tool_claims_its_layer_and_gives_it_back(ball, monkeypatch, tool, switch):
+    import importlib
+    module = importlib.import_module(f"transient_embeddings.operators.{tool}")
+    cls = next(v for k, v in vars(module).items() if k.startswith("TRANSIENT_OT_"))
+    only(switch)
+    full = frame_geometry(7)
+    assert full[0]
+    ctx = harness.modal_context(monkeypatch, gp())
+    for end in ('ESC', 'RET') + (('FAIL',) if tool != "warp_lattice" else ()):
+        op = harness.FakeOperator(cls, **TOOL_PROPS[tool])
+        op._set.clear()
+        assert op.invoke(ctx, harness.event('NONE')) == {'RUNNING_MODAL'}
+        assert frame_geometry(7) == ([], [])                  # the tool draws it live, not the overlay
+        if end == 'FAIL':
+            # an unexpected error in the tool's own code ends the run and gives the layer back
+            monkeypatch.setattr(cls, "_navigate_or_finish", lambda *a: 1 / 0)
+            assert op.modal(ctx, harness.event('MOUSEMOVE', 'NOTHING')) == {'CANCELLED'}
+            assert any("ZeroDivisionError" in m or "division" in m for _, m in op.reports)
+            monkeypatch.undo()
+            ctx = harness.modal_context(monkeypatch, gp())
+        else:
+            assert op.modal(ctx, harness.event(end)) in ({'CANCELLED'}, {'FINISHED'})
+        assert _same(frame_geometry(7), full)
