@@ -16,11 +16,13 @@ is the original). So the
 edit survives save and reload (the layer is found again by identity, the
 panel shows the edit), Remove Animation removes the layer, and its
 ``viewlayer_render`` names :data:`.ownership.HIDDEN_FROM_RENDER` like a
-previewed source: no render shows it.
+previewed source: no render shows it. It shows at the source's own opacity
+(:func:`.preview.saved_opacity`), not the preview's dimmed one: it is what
+the artist redraws.
 """
 
 from ..core.errors import TransientError
-from . import drawing_io, layers, ownership, store
+from . import drawing_io, layers, ownership, preview, store
 from .errors import SessionError
 
 #: Stored field of the entry naming the edit in progress.
@@ -70,6 +72,9 @@ def begin(obj, entry, source, eid, frame, strokes, plane):
     drawing_io.write_drawing(drawing, strokes, plane, data_types=types)
     layers.ensure_drawing(layer, frame + 1, "KEYFRAME")     # shown at the end frame only
     layer.viewlayer_render = ownership.HIDDEN_FROM_RENDER
+    opacity = preview.saved_opacity(entry, source) if store.int_field(entry, "source_saved") else source.opacity
+    if layer.opacity != opacity:
+        layer.opacity = opacity                           # not the preview's dimming of the source
     layer.hide = False
     layer.lock = False
     store.set_fields(entry, **{FIELD: {"layer_id": value, "embedding": int(eid), "frame": int(frame),

@@ -567,3 +567,29 @@ def test_the_end_key_layer_does_not_render(gp, tmp_path):
     scene.render.filepath = shown
     bpy.ops.render.render(write_still=True)
     assert np.abs(_pixels(shown) - _pixels(without)).max() > 0.02
+
+
+def test_the_end_key_layer_shows_at_full_opacity_with_the_preview_on(gp, tmp_path):
+    source = obj_().data.layers[LAYER]
+    session.set_preview(obj_(), False)
+    source.opacity, source.tint_factor, source.tint_color = 0.8, 0.3, (0.1, 0.5, 0.9)
+    session.set_preview(obj_(), True, 0.25)
+    assert source.opacity == pytest.approx(0.8 * 0.25)          # the source is dimmed under its output
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}
+
+    def check():
+        layer, source = end_layer(), obj_().data.layers[LAYER]
+        assert layer.opacity == pytest.approx(0.8)              # the source's own, not its dimming
+        assert layer.tint_factor == pytest.approx(0.3)
+        assert tuple(layer.tint_color) == pytest.approx((0.1, 0.5, 0.9))
+        assert not layer.hide and layer.viewlayer_render == ownership.HIDDEN_FROM_RENDER
+        assert source.opacity == pytest.approx(0.8 * 0.25)      # the source stays dimmed
+    check()
+    path = str(tmp_path / "end_key_opacity.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert session.end_key_edit(obj_(), LAYER)["embedding"] == 0
+    check()
+    obj_().data.layers.active = end_layer()
+    assert bpy.ops.transient.cancel_end_key() == {'FINISHED'}
+    assert end_layer() is None
