@@ -49,7 +49,7 @@ __all__ = ["StoredDataError", "SessionError", "PROP", "DEFAULT_DIM", "animated_l
            "write_key_drawing", "move_key", "remove_key",
            "default_cell_size", "has_stored_data", "layer_notes", "source_layer_name", "check_frames",
            "end_key_edit", "edit_end_key", "apply_end_key", "cancel_end_key", "remove_embedding",
-           "select_embedding_strokes", "embedding_display", "set_embedding_display"]
+           "select_embedding_strokes", "embedding_display", "hidden_embeddings", "set_embedding_display"]
 
 #: Custom property on the GP data-block (``obj.data``) holding every animation.
 PROP = store.PROP
@@ -1099,6 +1099,14 @@ def embedding_display(obj, layer_name):
     """(hidden ids, solo id or -1) of a layer's preview (see :mod:`.display`)."""
     _, _, entry = _entry(obj, layer_name, check=False)
     return display.state(entry)
+
+
+def hidden_embeddings(obj, layer_name, model):
+    """frozenset of the ids of ``model``'s embeddings the layer's live output
+    leaves out (hidden, or not the solo one; see :mod:`.display`): what the
+    output evaluates without (``model.evaluate_visible(frame, hidden)``)."""
+    _, _, entry = _entry(obj, layer_name, check=False)
+    return display.hidden_ids(entry, model)
 
 
 def set_embedding_display(obj, layer_name, mode, eid=-1):

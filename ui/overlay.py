@@ -10,7 +10,8 @@ the current frame with its own switch in the Overlay panel
 returns before reading the model, so a hidden overlay costs nothing.
 
 - lattices in their embedding's colour (the active one's more opaque); the
-  onion skin of the inbetweens;
+  onion skin of the inbetweens, without the embeddings the live output hides
+  (``transient.set_embedding_display``: HIDE, SOLO);
 - constraint points (§5.2) of every shown embedding where the lattice puts
   them at the current frame (the active embedding's larger; a constraint
   switched off on the shown segment hollow);
@@ -99,8 +100,8 @@ DASH_CELLS = 0.25
 
 _handle = None
 _broken = None
-# (frame) -> strokes segment endpoints in the plane, per model object.
-_onion_cache = {"model": None, "frames": {}}
+# (frame) -> strokes segment endpoints in the plane, per model object and hidden set.
+_onion_cache = {"model": None, "hidden": frozenset(), "frames": {}}
 # (model, frame) -> {embedding id: (segment, V)}; models are values (an edit stores a new one).
 _lattice_cache = {"key": None, "lattices": {}}
 
@@ -214,14 +215,17 @@ def lattice_lines(obj, layer, model, frame):
     return out
 
 
-def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35):
+def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35, hidden=frozenset()):
     """[(rgba, (2M, 3) float32)] of the inbetweens at ``frame ± 1..n_frames``.
 
     The nearest frames are the most opaque; frames outside the animation are
-    skipped. Stroke evaluations are cached per model and frame.
+    skipped. The embeddings whose ids are in ``hidden`` are left out, as the
+    live output leaves them (``model.evaluate_visible``). Stroke evaluations
+    are cached per model, hidden set and frame.
     """
-    if _onion_cache["model"] is not model:
-        _onion_cache["model"], _onion_cache["frames"] = model, {}
+    hidden = frozenset(hidden)
+    if _onion_cache["model"] is not model or _onion_cache["hidden"] != hidden:
+        _onion_cache.update(model=model, hidden=hidden, frames={})
     cache = _onion_cache["frames"]
     lo, hi = model.frame_range
     out = []
@@ -233,7 +237,7 @@ def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35):
             if f not in cache:
                 if len(cache) > 64:
                     cache.clear()
-                cache[f] = _segments_2d(model.evaluate(f))
+                cache[f] = _segments_2d(model.evaluate_visible(f, hidden))
             pts2, depth = cache[f]
             if len(pts2):
                 pts = gp_context.plane_to_world(obj, layer, model.plane, pts2, depth).astype(np.float32)
@@ -252,9 +256,10 @@ def _segments_2d(strokes):
 
 
 def onion_layer(scene, settings):
+    hidden = session.hidden_embeddings(scene.obj, scene.layer.name, scene.model)
     lines = [(rgba, pts, ONION_WIDTH) for rgba, pts in
              onion_lines(scene.obj, scene.layer, scene.model, scene.frame,
-                         settings.onion_frames, settings.onion_opacity)]
+                         settings.onion_frames, settings.onion_opacity, hidden)]
     return lines, []
 
 
@@ -559,5 +564,5 @@ def unregister():
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
         _handle = None
-    _onion_cache["model"], _onion_cache["frames"] = None, {}
+    _onion_cache.update(model=None, hidden=frozenset(), frames={})
     _lattice_cache.update(key=None, model=None, lattices={})

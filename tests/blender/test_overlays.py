@@ -580,3 +580,27 @@ def test_a_running_tool_claims_its_layer_and_gives_it_back(ball, monkeypatch, to
         else:
             assert op.modal(ctx, harness.event(end)) in ({'CANCELLED'}, {'FINISHED'})
         assert _same(frame_geometry(7), full)
+
+
+def test_the_onion_skin_leaves_out_the_embeddings_the_output_hides(ball):
+    only("show_onion")
+    settings().onion_frames = 2
+    m = model()
+
+    def onion_points(frame):
+        lines, _ = frame_geometry(frame)
+        return sum(len(pts) for _, pts, _ in lines)
+
+    def expected(frame, hidden):
+        return sum(len(overlay._segments_2d(m.evaluate_visible(f, hidden))[0]) for f in (frame - 2, frame - 1,
+                                                                                        frame + 1, frame + 2))
+    full = onion_points(12)
+    assert full == expected(12, ()) > 0
+    assert session.set_embedding_display(gp(), LAYER, 'HIDE', 0) == [0]
+    assert session.hidden_embeddings(gp(), LAYER, model()) == {0}
+    assert 0 < onion_points(12) == expected(12, {0}) < full    # the frames after 13 (embedding 1) stay
+    assert onion_points(7) == 0                               # frames 5..9 are embedding 0's only
+    session.set_embedding_display(gp(), LAYER, 'SOLO', 0)
+    assert onion_points(7) == expected(7, ()) > 0 and onion_points(12) == expected(12, {1, 2})
+    session.set_embedding_display(gp(), LAYER, 'SHOW_ALL')
+    assert onion_points(12) == full
