@@ -10,7 +10,8 @@ the current frame with its own switch in the Overlay panel
 returns before reading the model, so a hidden overlay costs nothing.
 
 - lattices in their embedding's colour (the active one's more opaque); the
-  onion skin of the inbetweens;
+  onion skin of the inbetweens, without the embeddings the live output hides
+  (``transient.set_embedding_display``: HIDE, SOLO);
 - constraint points (§5.2) of every shown embedding where the lattice puts
   them at the current frame (the active embedding's larger; a constraint
   switched off on the shown segment hollow);
@@ -31,10 +32,13 @@ returns before reading the model, so a hidden overlay costs nothing.
 - the active embedding's spacing chart beside its lattice (§5.1, Fig. 11; the
   layout of :mod:`..spacing_chart`, which ``transient.edit_spacing`` draws too).
 
-While a tool draws a layer's lattice itself (``transient.warp_lattice`` with
-its own draw handler, :func:`..viewport_draw.lattice_claimed`), the stored
-lattices of that layer are left out. Running tools draw their in-progress
-geometry themselves; this overlay only draws what is stored.
+Running tools draw their in-progress geometry themselves; this overlay only
+draws what is stored. While a tool draws a layer of the overlay live, it
+claims it (:func:`..viewport_draw.claim`: ``transient.warp_lattice`` the
+lattice and pins, ``transient.edit_trajectory`` the trajectories,
+``transient.edit_spacing`` the spacing chart) and :func:`geometry` leaves that
+layer out (:func:`layer_name` names it), so the stored geometry is not drawn
+under the live one.
 
 :func:`geometry` gathers world-space line segments and points (pure numpy,
 tested headless); :func:`..viewport_draw.draw_geometry` draws them with the
@@ -96,8 +100,8 @@ DASH_CELLS = 0.25
 
 _handle = None
 _broken = None
-# (frame) -> strokes segment endpoints in the plane, per model object.
-_onion_cache = {"model": None, "frames": {}}
+# (frame) -> strokes segment endpoints in the plane, per model object and hidden set.
+_onion_cache = {"model": None, "hidden": frozenset(), "frames": {}}
 # (model, frame) -> {embedding id: (segment, V)}; models are values (an edit stores a new one).
 _lattice_cache = {"key": None, "lattices": {}}
 
@@ -211,14 +215,17 @@ def lattice_lines(obj, layer, model, frame):
     return out
 
 
-def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35):
+def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35, hidden=frozenset()):
     """[(rgba, (2M, 3) float32)] of the inbetweens at ``frame ± 1..n_frames``.
 
     The nearest frames are the most opaque; frames outside the animation are
-    skipped. Stroke evaluations are cached per model and frame.
+    skipped. The embeddings whose ids are in ``hidden`` are left out, as the
+    live output leaves them (``model.evaluate_visible``). Stroke evaluations
+    are cached per model, hidden set and frame.
     """
-    if _onion_cache["model"] is not model:
-        _onion_cache["model"], _onion_cache["frames"] = model, {}
+    hidden = frozenset(hidden)
+    if _onion_cache["model"] is not model or _onion_cache["hidden"] != hidden:
+        _onion_cache.update(model=model, hidden=hidden, frames={})
     cache = _onion_cache["frames"]
     lo, hi = model.frame_range
     out = []
@@ -230,7 +237,7 @@ def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35):
             if f not in cache:
                 if len(cache) > 64:
                     cache.clear()
-                cache[f] = _segments_2d(model.evaluate(f))
+                cache[f] = _segments_2d(model.evaluate_visible(f, hidden))
             pts2, depth = cache[f]
             if len(pts2):
                 pts = gp_context.plane_to_world(obj, layer, model.plane, pts2, depth).astype(np.float32)
@@ -249,15 +256,14 @@ def _segments_2d(strokes):
 
 
 def onion_layer(scene, settings):
+    hidden = session.hidden_embeddings(scene.obj, scene.layer.name, scene.model)
     lines = [(rgba, pts, ONION_WIDTH) for rgba, pts in
              onion_lines(scene.obj, scene.layer, scene.model, scene.frame,
-                         settings.onion_frames, settings.onion_opacity)]
+                         settings.onion_frames, settings.onion_opacity, hidden)]
     return lines, []
 
 
 def lattice_layer(scene, settings):
-    if viewport_draw.lattice_claimed(scene.obj.name, scene.layer.name):
-        return [], []
     act = scene.active()
     lines = []
     for e, _, V in scene.shown():
@@ -418,7 +424,7 @@ def pin_layer(scene, settings):
     drawing (yellow); at the next key they meet once registered. Left to the
     warp tool while it draws this layer's lattice (and its pins) itself."""
     act = scene.active()
-    if act is None or viewport_draw.lattice_claimed(scene.obj.name, scene.layer.name):
+    if act is None:
         return [], []
     e, s, V = act
     src, tgt = pin_positions(e, s, V)
@@ -487,6 +493,12 @@ LAYERS = (
 )
 
 
+def layer_name(switch):
+    """The name a tool claims a layer of :data:`LAYERS` by (:func:`..viewport_draw.claim`):
+    its switch without ``show_`` ("lattice", "pins", "trajectories", "spacing", ...)."""
+    return switch[len("show_"):]
+
+
 def _target(context):
     obj = gp_context.gp_object(context)
     name = gp_context.animated_layer_name(obj) if obj is not None else None
@@ -508,13 +520,14 @@ def geometry(context):
     settings = getattr(context.scene, "transient_settings", None) if context.scene else None
     if settings is None:
         return [], []
-    layers = [fn for switch, fn in LAYERS if getattr(settings, switch, False)]
+    layers = [(switch, fn) for switch, fn in LAYERS if getattr(settings, switch, False)]
     if not layers:
         return [], []
     target = _target(context)
     if target is None:
         return [], []
     obj, layer, model = target
+    layers = [fn for switch, fn in layers if not viewport_draw.claimed(obj.name, layer.name, layer_name(switch))]
     scene = ShownFrame(obj, layer, model, int(context.scene.frame_current), gp_context.active_id(obj))
     lines, points = [], []
     for fn in layers:
@@ -551,5 +564,5 @@ def unregister():
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
         _handle = None
-    _onion_cache["model"], _onion_cache["frames"] = None, {}
+    _onion_cache.update(model=None, hidden=frozenset(), frames={})
     _lattice_cache.update(key=None, model=None, lattices={})
