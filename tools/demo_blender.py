@@ -433,25 +433,32 @@ def setup_render(bpy, px_w, px_h):
     sc.view_settings.view_transform = 'Standard'
 
 
-def render_frames(bpy, frames, path_fmt):
-    """Render each frame to ``path_fmt % frame``; returns {frame: (H, W) float gray on white}."""
+def render_pixels(bpy, frame, path):
+    """Render ``frame`` with the scene's settings, save it to ``path``; returns its
+    (H, W, 4) float RGBA pixels, rows from the top (what the gallery, the manual's
+    pictures and the demo all read back)."""
     import numpy as np
     sc = bpy.context.scene
-    out = {}
-    for f in frames:
-        sc.frame_set(f)
-        path = path_fmt % f
-        bpy.ops.render.render()
-        bpy.data.images["Render Result"].save_render(path, scene=sc)
-        img = bpy.data.images.load(path)
-        w, h = img.size
-        px = np.empty(w * h * 4, np.float32)
-        img.pixels.foreach_get(px)
-        bpy.data.images.remove(img)
-        px = px.reshape(h, w, 4)[::-1]                       # rows from the top
-        gray = px[..., :3].mean(axis=2) * px[..., 3] + (1.0 - px[..., 3])
-        out[f] = np.clip(gray, 0.0, 1.0)
-    return out
+    sc.frame_set(frame)
+    bpy.ops.render.render()
+    bpy.data.images["Render Result"].save_render(path, scene=sc)
+    img = bpy.data.images.load(path)
+    w, h = img.size
+    px = np.empty(w * h * 4, np.float32)
+    img.pixels.foreach_get(px)
+    bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)[::-1]
+
+
+def on_white(px):
+    """(H, W) float gray on white of (H, W, 4) RGBA pixels."""
+    import numpy as np
+    return np.clip(px[..., :3].mean(axis=2) * px[..., 3] + (1.0 - px[..., 3]), 0.0, 1.0)
+
+
+def render_frames(bpy, frames, path_fmt):
+    """Render each frame to ``path_fmt % frame``; returns {frame: (H, W) float gray on white}."""
+    return {f: on_white(render_pixels(bpy, f, path_fmt % f)) for f in frames}
 
 
 # -- pictures: a bitmap font, a contact sheet, PNG and GIF writers ----------------------------

@@ -134,18 +134,7 @@ class Pictures:
     # -- pictures -----------------------------------------------------------------------
     def render(self, frame):
         """(H, W, 3) float RGB of a Workbench render of ``frame`` on :data:`BACKGROUND`."""
-        np, bpy = self.np, self.bpy
-        sc = bpy.context.scene
-        sc.frame_set(frame)
-        path = os.path.join(self.tmp, "render.png")
-        bpy.ops.render.render()
-        bpy.data.images["Render Result"].save_render(path, scene=sc)
-        img = bpy.data.images.load(path)
-        w, h = img.size
-        px = np.empty(w * h * 4, np.float32)
-        img.pixels.foreach_get(px)
-        bpy.data.images.remove(img)
-        px = px.reshape(h, w, 4)[::-1]
+        px = demo.render_pixels(self.bpy, frame, os.path.join(self.tmp, "render.png"))
         return px[..., :3] * px[..., 3:] + BACKGROUND * (1.0 - px[..., 3:])
 
     def overlay_rgba(self, camera, w, h, extra=None):

@@ -411,18 +411,7 @@ class Checks:
 def render_ink(bpy, frames, path):
     """{frame: number of pixels with ink (alpha > 0.1)} of renders of ``frames``."""
     import numpy as np
-    sc = bpy.context.scene
-    out = {}
-    for f in frames:
-        sc.frame_set(f)
-        bpy.ops.render.render()
-        bpy.data.images["Render Result"].save_render(path, scene=sc)
-        img = bpy.data.images.load(path)
-        px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
-        img.pixels.foreach_get(px)
-        bpy.data.images.remove(img)
-        out[f] = int(np.count_nonzero(px[3::4] > 0.1))
-    return out
+    return {f: int(np.count_nonzero(demo.render_pixels(bpy, f, path)[..., 3] > 0.1)) for f in frames}
 
 
 def render_rgb(bpy, frames, path_fmt):
@@ -430,21 +419,11 @@ def render_rgb(bpy, frames, path_fmt):
     {frame: (H, W) float gray on white}): the frames of ``demo_blender.render_frames``
     (gray: the checks and the GIF), and in colour (the sheet: drawn trajectories show)."""
     import numpy as np
-    sc = bpy.context.scene
     out, gray = {}, {}
     for f in frames:
-        sc.frame_set(f)
-        path = path_fmt % f
-        bpy.ops.render.render()
-        bpy.data.images["Render Result"].save_render(path, scene=sc)
-        img = bpy.data.images.load(path)
-        w, h = img.size
-        px = np.empty(w * h * 4, np.float32)
-        img.pixels.foreach_get(px)
-        bpy.data.images.remove(img)
-        px = px.reshape(h, w, 4)[::-1]                       # rows from the top
+        px = demo.render_pixels(bpy, f, path_fmt % f)
         out[f] = np.clip(px[..., :3] * px[..., 3:] + (1.0 - px[..., 3:]), 0.0, 1.0)
-        gray[f] = np.clip(px[..., :3].mean(axis=2) * px[..., 3] + (1.0 - px[..., 3]), 0.0, 1.0)
+        gray[f] = demo.on_white(px)
     return out, gray
 
 
