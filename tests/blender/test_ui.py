@@ -19,6 +19,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import drawings  # noqa: E402
+import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402  (tests/blender/scenes.py)
 import transient_embeddings as package  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
@@ -397,42 +398,14 @@ def test_overlay_geometry_follows_the_switches(gp):
         viewport_draw.release_lattice("transient.warp_lattice")
 
 
-OFFSCREEN_SCRIPT = r"""
-import sys
-sys.path.insert(0, {tests!r})
-import conftest  # noqa: F401  (loads the checkout as transient_embeddings)
-import bpy, gpu, mathutils, numpy as np
-import drawings
-import transient_embeddings as package
-from transient_embeddings.grease_pencil import drawing_io as dio
+OFFSCREEN_BODY = r"""
 from transient_embeddings.ui import overlay
-gpu.init()
-package.register()
-data = bpy.data.grease_pencils.new("GP")
-obj = bpy.data.objects.new("GP", data)
-bpy.context.scene.collection.objects.link(obj)
-bpy.context.view_layer.objects.active = obj
-layer = data.layers.new("Lines")
-data.layers.active = layer
-dio.write_drawing(layer.frames.new(1).drawing, drawings.rough_ball((0.0, 0.0), 0.5, seed=0))
+obj, layer = ball_object()
 bpy.ops.transient.animate_layer()
 bpy.context.scene.transient_settings.show_lattice = True
 lines, points = overlay.geometry(bpy.context)
-allpts = np.concatenate([p for _, p, _ in lines])
-lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-s = 1.8 / max(hi[0] - lo[0], hi[2] - lo[2])
-M = mathutils.Matrix(((s, 0, 0, -s * (lo[0] + hi[0]) / 2), (0, 0, s, -s * (lo[2] + hi[2]) / 2),
-                      (0, 0.01, 0, 0), (0, 0, 0, 1)))
-off = gpu.types.GPUOffScreen(96, 96)
-with off.bind():
-    fb = gpu.state.active_framebuffer_get()
-    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-    with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-        gpu.matrix.load_matrix(M)
-        gpu.matrix.load_projection_matrix(mathutils.Matrix.Identity(4))
-        overlay.draw_geometry(lines, [((1.0, 1.0, 1.0, 1.0), allpts[:1], 6.0)], (96, 96))
-    px = np.array(fb.read_color(0, 0, 96, 96, 4, 0, 'FLOAT').to_list()).reshape(-1, 4)
-off.free()
+point = [((1.0, 1.0, 1.0, 1.0), np.concatenate([p for _, p, _ in lines])[:1], 6.0)]
+px = render(lines, point, 96, draw=overlay.draw_geometry)
 drawn = px[px[:, 3] > 0.05]
 red = drawn[(drawn[:, 0] > 2 * drawn[:, 1]) & (drawn[:, 0] > 2 * drawn[:, 2])]
 white = drawn[np.all(drawn[:, :3] > 0.9, axis=1)]
@@ -443,18 +416,6 @@ print("PIXELS", len(drawn), len(red), len(white))
 def test_overlay_draws_into_an_offscreen_buffer(tmp_path):
     """The real gpu path (shaders, uniforms, batches) in a separate process:
     ``gpu.init()`` (bpy 5.3 module, software EGL) must not touch this one."""
-    import os
-    import subprocess
-    import sys
-    if not hasattr(__import__("gpu"), "init"):
-        pytest.skip("this bpy build has no gpu.init(): no GPU drawing headless")
-    script = tmp_path / "offscreen.py"
-    script.write_text(OFFSCREEN_SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__))))
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
-    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PIXELS")]
-    if run.returncode != 0 and not line and "gpu" in run.stderr.lower() and "init" in run.stderr.lower():
-        pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
-    assert run.returncode == 0, run.stderr[-2000:]
-    drawn, red, white = (int(x) for x in line[0].split()[1:])
+    drawn, red, white = harness.run_offscreen(OFFSCREEN_BODY, tmp_path)
     # the lattice of embedding 0 is drawn in its colour (red), the point in white
     assert drawn > 300 and red > 0.8 * (drawn - white) and white > 0
