@@ -21,6 +21,7 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import demo_blender as demo  # noqa: E402
+from operator_standin import FakeOperator  # noqa: E402
 import drawings  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(HERE), "docs", "images", "manual")
@@ -31,26 +32,7 @@ SCALE = 2        # rendered and drawn at twice the size, then averaged down (ant
 BACKGROUND = 0.85
 
 
-class StandIn:
-    """Stands in for an operator instance so its ``invoke``/``modal`` run headless
-    (unknown attributes resolve to the operator class's functions bound to it),
-    as the Blender tests drive the modal tools."""
-
-    def __init__(self, cls, **props):
-        import types
-        self._cls, self._types, self.reports = cls, types, []
-        self._set = set(props)
-        for k, v in props.items():
-            setattr(self, k, v)
-        from types import SimpleNamespace
-        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return self._types.MethodType(attr, self) if isinstance(attr, self._types.FunctionType) else attr
+StandIn = FakeOperator   # the operator stand-in the Blender tests use
 
 
 class Steps(list):

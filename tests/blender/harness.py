@@ -20,7 +20,6 @@ integers it prints after ``PIXELS``; it skips where there is no headless GPU.
 import os
 import subprocess
 import sys
-import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -35,28 +34,7 @@ TESTS = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # -- modal tools, headless -----------------------------------------------------------
 
-class FakeOperator:
-    """Stands in for an operator instance so its ``invoke``/``modal`` can run headless.
-
-    ``props`` become attributes and count as set by the caller
-    (``self.properties.is_property_set``; clear ``_set`` for "not set");
-    unknown attributes resolve to the operator class's functions bound to
-    this object; ``report`` calls are kept in ``reports`` as (set(kind), message).
-    """
-
-    def __init__(self, cls, **props):
-        self._cls, self.reports = cls, []
-        self._set = set(props)
-        for k, v in props.items():
-            setattr(self, k, v)
-        self.properties = SimpleNamespace(is_property_set=lambda name: name in self._set)
-
-    def report(self, kind, message):
-        self.reports.append((set(kind), message))
-
-    def __getattr__(self, name):
-        attr = getattr(self._cls, name)
-        return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
+from operator_standin import FakeOperator  # noqa: E402,F401  (tools/operator_standin.py)
 
 
 def event(kind, value='PRESS', at=(0.0, 0.0), **more):
