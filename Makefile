@@ -28,7 +28,8 @@ growth:
 # build a .blend with the operators, bake, print objective checks, render a
 # Workbench contact sheet and a GIF into gallery_output/ and docs/gallery/.
 # SMALL=1: reduced size (64-pixel renders, no copy into docs/). The pictures
-# are written with zlib/numpy only: no imaging library to install.
+# are written by tools/pictures.py with Pillow (tools/venv.sh installs it into
+# the development venvs; never shipped in the extension).
 GALLERY = ball_drop flour_sack head_turn flame walk_cycle walk_bowing articulated_arm
 .PHONY: gallery $(GALLERY)
 

@@ -25,7 +25,7 @@ measured, and copies the README pictures to ``docs/images/``.
 
 Inside Blender the extension is used if it is installed and enabled, else it
 is loaded from this checkout (like ``tools/devpkg.py``). Outputs are plain
-files; pictures are written with zlib/numpy only (no imaging library).
+files; the pictures are written by ``tools/pictures.py`` (Pillow).
 """
 
 import argparse
@@ -34,15 +34,15 @@ import importlib.util
 import json
 import os
 import shutil
-import struct
 import sys
 import time
-import zlib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 EXAMPLE = os.path.join(ROOT, "examples", "rough_keys.json")
 DOCS_IMAGES = os.path.join(ROOT, "docs", "images")
+if HERE not in sys.path:
+    sys.path.insert(0, HERE)                      # tools/: pictures, devpkg (Blender's --python)
 
 #: Layer-plane y of the ground line of the ball drop (the example's ground).
 GROUND_Y = -1.0
@@ -86,6 +86,14 @@ def missing_requirements():
                     "environment (bpy, numpy, scipy).")
         return (f"scipy is missing from this Python ({sys.executable}); install it "
                 "(python -m pip install scipy) or run `make demo`.")
+    if importlib.util.find_spec("PIL") is None:
+        if inside_blender():
+            return (f"Pillow (the demo's picture writer) is not available in this Blender's Python "
+                    f"({sys.executable}); install it:\n"
+                    f"    \"{sys.executable}\" -m pip install pillow\n"
+                    "then run this script again, or pass --no-render; or run `make demo`.")
+        return (f"Pillow is missing from this Python ({sys.executable}); install it "
+                "(python -m pip install pillow) or run `make demo`.")
     if "bpy" not in sys.modules and importlib.util.find_spec("bpy") is None:
         return (f"bpy is missing from this Python ({sys.executable}); run `make demo` (it "
                 "installs the bpy module in .venv/) or `blender -b --python tools/demo_blender.py`.")
@@ -105,8 +113,6 @@ def load_extension():
     if cls is not None:
         root = cls.__module__.rsplit(".operators.", 1)[0]
         return importlib.import_module(root), False
-    if HERE not in sys.path:
-        sys.path.insert(0, HERE)
     import devpkg
     package = devpkg.load()
     package.register()
@@ -117,8 +123,6 @@ def load_extension():
 
 def write_example(path=EXAMPLE):
     """Regenerate ``examples/rough_keys.json`` from the seeded drawings of tools/drawings.py."""
-    if HERE not in sys.path:
-        sys.path.insert(0, HERE)
     import drawings as D
     import numpy as np
     from transient_embeddings.core.strokes import Strokes
@@ -461,226 +465,6 @@ def render_frames(bpy, frames, path_fmt):
     return {f: on_white(render_pixels(bpy, f, path_fmt % f)) for f in frames}
 
 
-# -- pictures: a bitmap font, a contact sheet, PNG and GIF writers ----------------------------
-
-_GLYPHS = {
-    "A": "01110 10001 10001 11111 10001 10001 10001", "B": "11110 10001 10001 11110 10001 10001 11110",
-    "C": "01110 10001 10000 10000 10000 10001 01110", "D": "11110 10001 10001 10001 10001 10001 11110",
-    "E": "11111 10000 10000 11110 10000 10000 11111", "F": "11111 10000 10000 11110 10000 10000 10000",
-    "G": "01110 10001 10000 10111 10001 10001 01111", "H": "10001 10001 10001 11111 10001 10001 10001",
-    "I": "01110 00100 00100 00100 00100 00100 01110", "J": "00111 00010 00010 00010 00010 10010 01100",
-    "K": "10001 10010 10100 11000 10100 10010 10001", "L": "10000 10000 10000 10000 10000 10000 11111",
-    "M": "10001 11011 10101 10101 10001 10001 10001", "N": "10001 10001 11001 10101 10011 10001 10001",
-    "O": "01110 10001 10001 10001 10001 10001 01110", "P": "11110 10001 10001 11110 10000 10000 10000",
-    "Q": "01110 10001 10001 10001 10101 10010 01101", "R": "11110 10001 10001 11110 10100 10010 10001",
-    "S": "01111 10000 10000 01110 00001 00001 11110", "T": "11111 00100 00100 00100 00100 00100 00100",
-    "U": "10001 10001 10001 10001 10001 10001 01110", "V": "10001 10001 10001 10001 10001 01010 00100",
-    "W": "10001 10001 10001 10101 10101 10101 01010", "X": "10001 10001 01010 00100 01010 10001 10001",
-    "Y": "10001 10001 10001 01010 00100 00100 00100", "Z": "11111 00001 00010 00100 01000 10000 11111",
-    "0": "01110 10001 10011 10101 11001 10001 01110", "1": "00100 01100 00100 00100 00100 00100 01110",
-    "2": "01110 10001 00001 00010 00100 01000 11111", "3": "11111 00010 00100 00010 00001 10001 01110",
-    "4": "00010 00110 01010 10010 11111 00010 00010", "5": "11111 10000 11110 00001 00001 10001 01110",
-    "6": "00110 01000 10000 11110 10001 10001 01110", "7": "11111 00001 00010 00100 01000 01000 01000",
-    "8": "01110 10001 10001 01110 10001 10001 01110", "9": "01110 10001 10001 01111 00001 00010 01100",
-    " ": "00000 00000 00000 00000 00000 00000 00000", "-": "00000 00000 00000 11111 00000 00000 00000",
-    ".": "00000 00000 00000 00000 00000 01100 01100", ",": "00000 00000 00000 00000 01100 00100 01000",
-    ":": "00000 01100 01100 00000 01100 01100 00000", "/": "00001 00001 00010 00100 01000 10000 10000",
-    "(": "00010 00100 01000 01000 01000 00100 00010", ")": "01000 00100 00010 00010 00010 00100 01000",
-    ">": "01000 00100 00010 00001 00010 00100 01000", "+": "00000 00100 00100 11111 00100 00100 00000",
-    "%": "11000 11001 00010 00100 01000 10011 00011", "=": "00000 00000 11111 00000 11111 00000 00000",
-    "'": "00100 00100 01000 00000 00000 00000 00000",
-    ";": "00000 01100 01100 00000 01100 00100 01000", "?": "01110 10001 00001 00010 00100 00000 00100",
-}
-
-
-def text_mask(text, scale=1):
-    """(7*scale, 6*len*scale) bool bitmap of ``text`` (5x7 glyphs, upper case)."""
-    import numpy as np
-    cols = []
-    for ch in text.upper():
-        rows = _GLYPHS.get(ch, _GLYPHS["?"]).split()
-        g = np.array([[c == "1" for c in r] for r in rows], bool)
-        cols += [g, np.zeros((7, 1), bool)]
-    m = np.concatenate(cols, axis=1) if cols else np.zeros((7, 0), bool)
-    return np.kron(m, np.ones((scale, scale), bool))
-
-
-def draw_text(canvas, text, top, left, color=(0, 0, 0), scale=1):
-    m = text_mask(text, scale)
-    h = min(m.shape[0], canvas.shape[0] - top)
-    w = min(m.shape[1], canvas.shape[1] - left)
-    if h <= 0 or w <= 0:
-        return 0
-    region = canvas[top:top + h, left:left + w]
-    region[m[:h, :w]] = color
-    return m.shape[1]
-
-
-def _overlap(n_in, n_out):
-    """(n_out, n_in) area weights: how much of output pixel i input pixel j covers."""
-    import numpy as np
-    edges = np.arange(n_out + 1) * (n_in / n_out)
-    j = np.arange(n_in)
-    lo = np.maximum(edges[:-1, None], j[None, :])
-    hi = np.minimum(edges[1:, None], j[None, :] + 1)
-    w = np.clip(hi - lo, 0.0, None)
-    return w / w.sum(axis=1, keepdims=True)
-
-
-def resize(img, height, width):
-    """Area-average resample of a (H, W) float image to (height, width)."""
-    return _overlap(img.shape[0], height) @ img @ _overlap(img.shape[1], width).T
-
-
-def contact_sheet(sections, pad=8, title=None, scale=2):
-    """Assemble sections of labelled cells into one RGB uint8 image.
-
-    ``sections``: [(heading, [(label, rgb, (h, w) float gray or (h, w, 3) RGB image)], columns)];
-    the images of one section share one size. Text uses the 5x7 bitmap font
-    (upper case, digits, a few signs) magnified ``scale`` times.
-    """
-    import numpy as np
-    th = 7 * scale                                   # text height
-    blocks = []
-    for heading, cells, columns in sections:
-        if not cells:
-            continue
-        ch, cw = cells[0][2].shape[:2]
-        rows = (len(cells) + columns - 1) // columns
-        row_h = th + 3 + ch + pad
-        bw = max(columns * (cw + pad) - pad, text_mask(heading, scale).shape[1])
-        block = np.full((th + 6 + rows * row_h, bw, 3), 255, np.uint8)
-        draw_text(block, heading, 0, 0, (30, 30, 30), scale)
-        for i, (label, color, img) in enumerate(cells):
-            r, c = divmod(i, columns)
-            top, left = th + 6 + r * row_h, c * (cw + pad)
-            draw_text(block, label, top, left + 1, color, scale)
-            y = top + th + 3
-            px = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
-            block[y:y + ch, left:left + cw] = px[..., None] if px.ndim == 2 else px   # gray or RGB
-            block[y + ch, left:left + cw] = 200                  # a baseline under each cell
-        blocks.append(block)
-    width = max(b.shape[1] for b in blocks) + 2 * pad
-    parts = []
-    if title:
-        t = np.full((th + 2 * pad + 4, width, 3), 255, np.uint8)
-        draw_text(t, title, pad + 4, pad, (0, 0, 0), scale)
-        parts.append(t)
-    for blk in blocks:
-        row = np.full((blk.shape[0] + 2 * pad, width, 3), 255, np.uint8)
-        row[pad:pad + blk.shape[0], pad:pad + blk.shape[1]] = blk
-        parts.append(row)
-    return np.concatenate(parts, axis=0)
-
-
-def png_bytes(image):
-    """PNG file bytes of a (H, W) or (H, W, 3) uint8 image (zlib, no other library)."""
-    import numpy as np
-    img = np.ascontiguousarray(image, dtype=np.uint8)
-    color = 0 if img.ndim == 2 else 2
-    h, w = img.shape[:2]
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), img.reshape(h, -1)], axis=1).tobytes()
-
-    def chunk(tag, data):
-        return (struct.pack(">I", len(data)) + tag + data
-                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
-
-
-def write_png(path, image):
-    with open(path, "wb") as f:
-        f.write(png_bytes(image))
-    return path
-
-
-def _lzw(indices, min_code_size):
-    """GIF LZW code stream (variable width, clear on a full table) of a bytes object."""
-    clear, eoi = 1 << min_code_size, (1 << min_code_size) + 1
-    out = bytearray()
-    acc, nbits = 0, 0
-    size = min_code_size + 1
-    table = {}
-    nxt = eoi + 1
-
-    def emit(code, width):
-        nonlocal acc, nbits
-        acc |= code << nbits
-        nbits += width
-        while nbits >= 8:
-            out.append(acc & 0xFF)
-            acc >>= 8
-            nbits -= 8
-
-    emit(clear, size)
-    if not indices:
-        emit(eoi, size)
-        return bytes(out) + (bytes([acc]) if nbits else b"")
-    prefix = indices[0]
-    for k in indices[1:]:
-        key = (prefix << 8) | k
-        code = table.get(key)
-        if code is not None:
-            prefix = code
-            continue
-        emit(prefix, size)
-        if nxt < 4096:
-            table[key] = nxt
-            nxt += 1
-            if nxt > (1 << size) and size < 12:
-                size += 1
-        else:
-            emit(clear, size)
-            table.clear()
-            nxt, size = eoi + 1, min_code_size + 1
-        prefix = k
-    emit(prefix, size)
-    emit(eoi, size)
-    if nbits:
-        out.append(acc & 0xFF)
-    return bytes(out)
-
-
-def gif_bytes(frames, delays, levels=16):
-    """Animated GIF bytes of (H, W) float gray frames (0 black .. 1 white), looping.
-
-    Gray is quantized to ``levels`` shades; each frame after the first stores
-    only the rectangle that changed (disposal: leave in place).
-    """
-    import numpy as np
-    bits = max(2, int(np.ceil(np.log2(levels))))
-    q = [np.clip(np.rint(f * (levels - 1)), 0, levels - 1).astype(np.uint8) for f in frames]
-    h, w = q[0].shape
-    palette = bytearray()
-    for i in range(1 << bits):
-        v = int(round(255 * min(i, levels - 1) / (levels - 1)))
-        palette += bytes((v, v, v))
-    out = bytearray(b"GIF89a" + struct.pack("<HHBBB", w, h, 0x80 | (bits - 1), 0, 0) + palette)
-    out += b"\x21\xFF\x0BNETSCAPE2.0\x03\x01\x00\x00\x00"               # loop forever
-    prev = None
-    for img, delay in zip(q, delays):
-        if prev is None:
-            top, left, sub = 0, 0, img
-        else:
-            diff = np.argwhere(img != prev)
-            if len(diff):
-                (t, l), (b, r) = diff.min(axis=0), diff.max(axis=0) + 1
-            else:
-                t, l, b, r = 0, 0, 1, 1
-            top, left, sub = int(t), int(l), img[t:b, l:r]
-        prev = img
-        out += b"\x21\xF9\x04" + struct.pack("<BHBB", 0x04, int(delay), 0, 0)
-        out += b"\x2C" + struct.pack("<HHHHB", left, top, sub.shape[1], sub.shape[0], 0)
-        data = _lzw(np.ascontiguousarray(sub).tobytes(), bits)
-        out.append(bits)
-        for i in range(0, len(data), 255):
-            block = data[i:i + 255]
-            out += bytes([len(block)]) + block
-        out.append(0)
-    out += b"\x3B"
-    return bytes(out)
-
-
 # -- the demo ------------------------------------------------------------------------------------
 
 #: Width of the contact sheet's rows of cells (pixels), and its columns.
@@ -762,6 +546,7 @@ def cell_label(frame, kind):
 
 def cells(images, frames, box, kinds, columns, pad=8, width=SHEET_WIDTH):
     """Labelled cells cropped to ``box`` and resized to fit ``columns`` in ``width``."""
+    from pictures import resize
     t, b, l, r = box
     w = (width - (columns - 1) * pad) // columns
     h = max(1, int(round(w * (b - t) / (r - l))))
@@ -773,6 +558,7 @@ def run(args, log=print):
     """Build, bake, save, render and assemble; returns a dict of what was made."""
     import numpy as np
     import bpy
+    from pictures import contact_sheet, gif_bytes, resize, write_png
     t_start = time.perf_counter()
     # An empty scene; preferences (and so an enabled extension) are left alone.
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -899,8 +685,6 @@ def main(argv=None):
         print("tools/demo_blender.py: " + problem, file=sys.stderr)
         return 1
     if args.write_example:
-        if HERE not in sys.path:
-            sys.path.insert(0, HERE)
         import devpkg
         devpkg.load()
         print("wrote", write_example(args.example))

@@ -20,6 +20,7 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import demo_blender as demo  # noqa: E402
+import pictures  # noqa: E402
 import drawings  # noqa: E402
 
 FRAMES = (1, 4, 7, 10, 13)
@@ -82,12 +83,12 @@ def main(argv):
         bpy.context.view_layer.update()          # what a Grease Pencil tool's edit sends
         after = demo.render_frames(bpy, FRAMES, os.path.join(tmp, "after_%04d.png"))
         shown["after"] = count(13)
-        sheet = demo.contact_sheet([
+        sheet = pictures.contact_sheet([
             ("KEY 13 AS FIRST DRAWN", [(f"FRAME {f}", (40, 40, 40), before[f]) for f in FRAMES], 5),
             ("KEY 13 REDRAWN: THE INBETWEENS FOLLOW", [(f"FRAME {f}", (40, 40, 40), after[f]) for f in FRAMES], 5),
         ], title="LIVE KEY DRAWINGS")
         os.makedirs(os.path.dirname(path), exist_ok=True)
-        demo.write_png(path, sheet)
+        pictures.write_png(path, sheet)
         print(f"key 13 shows {shown['before']} strokes as drawn first, {shown['after']} after the redraw "
               f"(its drawing holds {redrawn.n_strokes}); notes: {d.session.layer_notes(obj, 'Fish')}")
         print(f"wrote {path}")

@@ -21,6 +21,7 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import demo_blender as demo  # noqa: E402
+import pictures  # noqa: E402
 from operator_standin import FakeOperator  # noqa: E402
 import drawings  # noqa: E402
 
@@ -205,9 +206,9 @@ class Pictures:
         img = img.reshape(H, SCALE, W, SCALE, 3).mean(axis=(1, 3))
         canvas = np.full((H + 22, W, 3), 255, np.uint8)
         canvas[22:] = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
-        demo.draw_text(canvas, title, 4, 6, (30, 30, 30), 2)
+        pictures.draw_text(canvas, title, 4, 6, (30, 30, 30))
         path = os.path.join(self.out, name + ".png")
-        demo.write_png(path, canvas)
+        pictures.write_png(path, canvas)
         self.written.append(path)
         print(f"wrote {path}")
 

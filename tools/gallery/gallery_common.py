@@ -28,8 +28,8 @@ for every exercise:
    without the extension), render every frame with Workbench, and write a
    contact sheet (PNG) and an animated GIF, copied to ``docs/gallery/``.
 
-The exit status is 1 when a check fails. Pictures are written with zlib and
-numpy only (the writers of ``tools/demo_blender.py``).
+The exit status is 1 when a check fails. Pictures are written by
+``tools/pictures.py`` (Pillow, a development dependency).
 """
 
 import argparse
@@ -46,7 +46,8 @@ for _p in (TOOLS, HERE):
     if _p not in sys.path:
         sys.path.insert(0, _p)
 
-import demo_blender as demo  # noqa: E402  (render, camera, sheet and GIF writers; no bpy at import)
+import demo_blender as demo  # noqa: E402  (render, camera; no bpy at import)
+import pictures  # noqa: E402  (sheets, PNG and GIF through Pillow)
 
 #: Contact sheet width (pixels) and cells per row.
 SHEET_WIDTH = 1100
@@ -434,7 +435,7 @@ def cells_rgb(images, frames, box, kinds, columns, pad=8, width=SHEET_WIDTH):
     w = (width - (columns - 1) * pad) // columns
     h = max(1, int(round(w * (b - t) / (r - l))))
     return [(*demo.cell_label(f, kinds.get(f)),
-             np.stack([demo.resize(images[f][t:b, l:r, k], h, w) for k in range(3)], axis=2))
+             np.stack([pictures.resize(images[f][t:b, l:r, k], h, w) for k in range(3)], axis=2))
             for f in frames if f in images]
 
 
@@ -572,17 +573,17 @@ def run(name, title, build, args, log=print):
         for o, box, heading in zip(objects, boxes, built.get("headings", [o.name for o in objects])):
             kinds = key_kinds([g.model(o, n) for n in layers[o.name]])
             sections.append((heading, cells_rgb(colour, sheet_frames, box, kinds, columns), columns))
-        sheet = demo.contact_sheet(sections, title=title)
+        sheet = pictures.contact_sheet(sections, title=title)
         made = {"blend": blend, "checks": checks.results, "ok": checks.ok, "frames": frames,
                 "kinds": {o.name: key_kinds([g.model(o, n) for n in layers[o.name]]) for o in objects}}
-        made["sheet"] = demo.write_png(os.path.join(args.out, f"{name}.png"), sheet)
+        made["sheet"] = pictures.write_png(os.path.join(args.out, f"{name}.png"), sheet)
         log(f"contact sheet: {made['sheet']} ({sheet.shape[1]}x{sheet.shape[0]}, "
             f"{os.path.getsize(made['sheet']) // 1024} KB)")
         gh = min(cam.h, 64 if args.small else 240)
         gw = int(round(cam.w * gh / cam.h))
         delays = [max(2, int(round(100 / sc.render.fps)))] * len(frames)
         delays[-1] = 60
-        gif = demo.gif_bytes([demo.resize(images[f], gh, gw) for f in frames], delays)
+        gif = pictures.gif_bytes([pictures.resize(images[f], gh, gw) for f in frames], delays)
         made["gif"] = os.path.join(args.out, f"{name}.gif")
         with open(made["gif"], "wb") as fh:
             fh.write(gif)
