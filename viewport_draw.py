@@ -1,52 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Drawing world-space lines and points in the 3D viewport (``gpu``), and which
-overlay layers a running tool draws itself.
+"""Drawing world-space lines and points in the 3D viewport (``gpu``).
 
 A root module: the interface's overlay and the operators' modal tools both
-draw with :func:`draw_geometry`; a modal tool that draws a layer of the
-overlay live (``transient.warp_lattice`` its lattice and pins,
-``transient.edit_trajectory`` the trajectories and handles,
-``transient.edit_spacing`` the spacing chart) adds and removes its own draw
-handler and says so with :func:`claim`, so the overlay leaves those layers
-of that Grease Pencil layer out while it runs (:func:`claimed`) and the
-stored geometry is not drawn under the live one.
+draw with :func:`draw_geometry` (which overlay layers a running tool draws
+itself: :mod:`.overlay_claims`).
 """
-
-#: owner -> (object name, layer name, frozenset of overlay layer names).
-_CLAIMS = {}
-
-
-def claim(owner, object_name, layer_name, what=("lattice",)):
-    """``owner`` draws the overlay layers ``what`` (names as in
-    ``ui.overlay.LAYERS``: "lattice", "pins", "trajectories", "spacing", ...) of
-    (object, layer) itself until :func:`release` (a new claim by the same owner
-    replaces its old one)."""
-    _CLAIMS[owner] = (object_name, layer_name, frozenset((what,) if isinstance(what, str) else what))
-
-
-def release(owner):
-    """``owner`` no longer draws anything of the overlay's (no-op without a claim)."""
-    _CLAIMS.pop(owner, None)
-
-
-def claimed(object_name, layer_name, what):
-    """True while a running tool draws overlay layer ``what`` of (object, layer) itself."""
-    return any(o == object_name and n == layer_name and what in names
-               for o, n, names in _CLAIMS.values())
-
-
-def claim_lattice(owner, object_name, layer_name):
-    """``owner`` draws the lattices (and their pins) of (object, layer) until :func:`release_lattice`."""
-    claim(owner, object_name, layer_name, ("lattice", "pins"))
-
-
-def release_lattice(owner):
-    release(owner)
-
-
-def lattice_claimed(object_name, layer_name):
-    """True while a running tool draws the lattices of (object, layer) itself."""
-    return claimed(object_name, layer_name, "lattice")
 
 
 def draw_geometry(lines, points, viewport_size):

@@ -13,7 +13,7 @@ holds the plumbing around them.
 import bpy
 import numpy as np
 
-from .. import viewport_draw
+from .. import overlay_claims, viewport_draw
 from ..core.errors import TransientError
 from ..grease_pencil import session
 from . import utils
@@ -117,7 +117,7 @@ class ModalTool:
         """Claim :attr:`overlay_claims`, add the tool's POST_VIEW draw handler ``draw``
         and the modal handler."""
         if self.overlay_claims:
-            viewport_draw.claim(self.bl_idname, self._obj.name, self._layer.name, self.overlay_claims)
+            overlay_claims.claim(self.bl_idname, self._obj.name, self._layer.name, self.overlay_claims)
         self._handle = bpy.types.SpaceView3D.draw_handler_add(draw, (), 'WINDOW', 'POST_VIEW')
         context.window_manager.modal_handler_add(self)
 
@@ -135,7 +135,7 @@ class ModalTool:
     def _end_modal(self, context):
         """Remove the draw handler, give the overlay its layers, the status bar and
         the header back, redraw."""
-        viewport_draw.release(self.bl_idname)
+        overlay_claims.release(self.bl_idname)
         handle, self._handle = getattr(self, "_handle", None), None
         if handle is not None:
             bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')

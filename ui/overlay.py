@@ -34,11 +34,11 @@ returns before reading the model, so a hidden overlay costs nothing.
 
 Running tools draw their in-progress geometry themselves; this overlay only
 draws what is stored. While a tool draws a layer of the overlay live, it
-claims it (:func:`..viewport_draw.claim`: ``transient.warp_lattice`` the
+claims it (:func:`..overlay_claims.claim`: ``transient.warp_lattice`` the
 lattice and pins, ``transient.edit_trajectory`` the trajectories,
 ``transient.edit_spacing`` the spacing chart) and :func:`geometry` leaves that
-layer out (:func:`layer_name` names it), so the stored geometry is not drawn
-under the live one.
+layer out, so the stored geometry is not drawn under the live one. The
+layers' names and order are :data:`..overlay_claims.OVERLAY_LAYERS`.
 
 :func:`geometry` gathers world-space line segments and points (pure numpy,
 tested headless); :func:`..viewport_draw.draw_geometry` draws them with the
@@ -53,7 +53,7 @@ import sys
 import bpy
 import numpy as np
 
-from .. import spacing_chart, viewport_draw
+from .. import overlay_claims, spacing_chart
 from ..core.errors import TransientError
 from ..grease_pencil import context as gp_context
 from ..grease_pencil import session
@@ -479,24 +479,15 @@ def spacing_layer(scene, settings):
     return spacing_chart.draw_lists(geom, scene.world, e.color)
 
 
-#: (switch in Scene.transient_settings, layer), drawn in this order (later on top).
-LAYERS = (
-    ("show_onion", onion_layer),
-    ("show_lattice", lattice_layer),
-    ("show_spacing", spacing_layer),
-    ("show_chains", chain_layer),
-    ("show_trajectories", trajectory_layer),
-    ("show_followers", follower_layer),
-    ("show_pins", pin_layer),
-    ("show_end_key", end_key_layer),
-    ("show_constraints", constraint_layer),
-)
-
-
-def layer_name(switch):
-    """The name a tool claims a layer of :data:`LAYERS` by (:func:`..viewport_draw.claim`):
-    its switch without ``show_`` ("lattice", "pins", "trajectories", "spacing", ...)."""
-    return switch[len("show_"):]
+_LAYER_FUNCTIONS = {
+    "onion": onion_layer, "lattice": lattice_layer, "spacing": spacing_layer,
+    "chains": chain_layer, "trajectories": trajectory_layer, "followers": follower_layer,
+    "pins": pin_layer, "end_key": end_key_layer, "constraints": constraint_layer,
+}
+#: (name, switch in Scene.transient_settings, layer) in the order of
+#: :data:`..overlay_claims.OVERLAY_LAYERS` (later on top).
+LAYERS = tuple((name, "show_" + name, _LAYER_FUNCTIONS[name])
+               for name in overlay_claims.OVERLAY_LAYERS)
 
 
 def _target(context):
@@ -520,14 +511,14 @@ def geometry(context):
     settings = getattr(context.scene, "transient_settings", None) if context.scene else None
     if settings is None:
         return [], []
-    layers = [(switch, fn) for switch, fn in LAYERS if getattr(settings, switch, False)]
+    layers = [(name, fn) for name, switch, fn in LAYERS if getattr(settings, switch, False)]
     if not layers:
         return [], []
     target = _target(context)
     if target is None:
         return [], []
     obj, layer, model = target
-    layers = [fn for switch, fn in layers if not viewport_draw.claimed(obj.name, layer.name, layer_name(switch))]
+    layers = [fn for name, fn in layers if not overlay_claims.claimed(obj.name, layer.name, name)]
     scene = ShownFrame(obj, layer, model, int(context.scene.frame_current), gp_context.active_id(obj))
     lines, points = [], []
     for fn in layers:

@@ -25,7 +25,7 @@ from transient_embeddings.operators.pick_embedding import TRANSIENT_OT_pick_embe
 from transient_embeddings.ui import overlay, tools  # noqa: E402
 
 LAYER = "Lines"
-SWITCHES = [switch for switch, _ in overlay.LAYERS]
+SWITCHES = [switch for _, switch, _ in overlay.LAYERS]
 
 extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
 
@@ -281,7 +281,7 @@ def test_a_follower_is_tied_to_its_leader(ball):
 
 
 def test_pins_from_their_source_carried_to_their_target(ball):
-    from transient_embeddings import viewport_draw
+    from transient_embeddings import overlay_claims
     only("show_pins")
     bpy.context.scene.frame_set(1)
     assert bpy.ops.transient.add_pin(source=(0.0, -0.3), target=(1.3, -0.7)) == {'FINISHED'}
@@ -298,11 +298,11 @@ def test_pins_from_their_source_carried_to_their_target(ball):
         assert np.allclose(to_plane(pair[1]), [carried[0], (1.3, -0.7)], atol=1e-6)
     assert np.allclose(to_plane(src[1]), carried) and not np.allclose(carried, [[0.0, -0.3]])
     # the warp tool draws them (and the lattice) itself while it runs
-    viewport_draw.claim_lattice("test", gp().name, LAYER)
+    overlay_claims.claim("test", gp().name, LAYER, ("lattice", "pins"))
     try:
         assert frame_geometry(7) == ([], [])
     finally:
-        viewport_draw.release_lattice("test")
+        overlay_claims.release("test")
     # embedding 1's segment has none
     assert frame_geometry(15, active_id=1) == ([], [])
 
@@ -569,24 +569,37 @@ def test_overlays_draw_into_an_offscreen_buffer(tmp_path):
 # -- layers a running tool claims (it draws them live itself) ---------------------------
 
 def test_a_claimed_layer_is_left_out_until_it_is_released(ball):
-    from transient_embeddings import viewport_draw
+    from transient_embeddings import overlay_claims
     only("show_trajectories", "show_spacing", "show_constraints")
     full = frame_geometry(7)
     spacing = overlay.spacing_layer(overlay.ShownFrame(gp(), gp().data.layers[LAYER], model(), 7, 0), settings())
     assert spacing[0] and full[0]
-    viewport_draw.claim("test", gp().name, LAYER, ("trajectories", "spacing"))
+    overlay_claims.claim("test", gp().name, LAYER, ("trajectories", "spacing"))
     try:
-        assert viewport_draw.claimed(gp().name, LAYER, "spacing")
-        assert not viewport_draw.claimed(gp().name, LAYER, "lattice")
-        assert not viewport_draw.claimed(gp().name, "Other", "spacing")
+        assert overlay_claims.claimed(gp().name, LAYER, "spacing")
+        assert not overlay_claims.claimed(gp().name, LAYER, "lattice")
+        assert not overlay_claims.claimed(gp().name, "Other", "spacing")
         lines, points = frame_geometry(7)
         assert lines == []                                    # the curves, ticks, handles and chart are gone
         only("show_constraints")
         assert _same((lines, points), frame_geometry(7))      # what is left: the constraint points
         only("show_trajectories", "show_spacing", "show_constraints")
     finally:
-        viewport_draw.release("test")
+        overlay_claims.release("test")
     assert _same(frame_geometry(7), full)
+
+
+def test_overlay_layers_are_one_table(ball):
+    """Every name of OVERLAY_LAYERS is drawn by a layer and has its switch; a claim
+    names only those (a misspelt claim raises instead of silently drawing twice)."""
+    from transient_embeddings import overlay_claims
+    names = overlay_claims.OVERLAY_LAYERS
+    assert tuple(name for name, _, _ in overlay.LAYERS) == names
+    for name, switch, fn in overlay.LAYERS:
+        assert callable(fn) and hasattr(settings(), switch), name
+    with pytest.raises(ValueError, match="no overlay layer named 'lattices'"):
+        overlay_claims.claim("test", gp().name, LAYER, ("lattices",))
+    assert not overlay_claims.claimed(gp().name, LAYER, "lattice")
 
 
 def _same(a, b):

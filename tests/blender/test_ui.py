@@ -27,7 +27,7 @@ from transient_embeddings.grease_pencil import session, store  # noqa: E402
 from transient_embeddings.operators import utils  # noqa: E402
 from transient_embeddings.operators import warp_lattice  # noqa: E402
 from transient_embeddings.operators.register_embeddings import TRANSIENT_OT_register  # noqa: E402
-from transient_embeddings import preferences, viewport_draw  # noqa: E402
+from transient_embeddings import overlay_claims, preferences, viewport_draw  # noqa: E402
 from transient_embeddings.ui import embedding_list, menus, overlay, panels  # noqa: E402
 
 LAYER = "Lines"
@@ -387,7 +387,7 @@ def test_overlay_geometry_follows_the_switches(gp):
     # operator's own draw handler, which claims the layer's lattice from the overlay
     warp_lattice.preview = {"object": gp.name, "layer": LAYER, "plane": "FRONT", "lattice": e.lattice,
                             "V": e.keys[-1].V, "color": e.color, "pins": [(0.0, 0.0)], "mode": 'WARP'}
-    viewport_draw.claim_lattice("transient.warp_lattice", gp.name, LAYER)
+    overlay_claims.claim("transient.warp_lattice", gp.name, LAYER, ("lattice", "pins"))
     try:
         settings.show_onion = False
         assert overlay.geometry(bpy.context) == ([], [])
@@ -395,7 +395,7 @@ def test_overlay_geometry_follows_the_switches(gp):
         assert [rgba for rgba, _, _ in lines] == [e.color + (1.0,)] and len(points) == 1
     finally:
         warp_lattice.preview = None
-        viewport_draw.release_lattice("transient.warp_lattice")
+        overlay_claims.release("transient.warp_lattice")
 
 
 OFFSCREEN_BODY = r"""
