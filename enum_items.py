@@ -7,7 +7,7 @@ A root module: operators and the interface both use it; neither owns it.
 
 from .core.animation import FADES
 from .core.prealign import PREALIGN_MODES
-from .core.spacing import PRESETS
+from .core.spacing import SPACING_PRESETS
 
 _PREALIGN = {
     "NONE": ("None", "Local registration only (as in the paper)"),
@@ -20,14 +20,6 @@ _PREALIGN = {
 PREALIGN_DESCRIPTION = ("Global alignment before the local registration. Auto (the default) tries "
                         "rigid and with uniform scale and keeps the scale only when it lowers the "
                         "mean distance by 10% or more")
-_SPACING = {
-    "LINEAR": ("Linear", "Even spacing"),
-    "EASE_IN": ("Ease In", "Slow out of the start key, accelerating"),
-    "EASE_OUT": ("Ease Out", "Decelerating into the end key"),
-    "EASE_IN_OUT": ("Ease In-Out", "Slow at both keys"),
-    "HALVES_START": ("Halves to Start", "Each drawing halfway to the previous one, bunched toward the start key"),
-    "HALVES_END": ("Halves to End", "Each drawing halfway to the next one, bunched toward the end key"),
-}
 _FADE = {
     "NONE": ("None", "Cross-fade forward and backward strokes"),
     "IN": ("Fade In", "The strokes appear at the rate of the interpolation"),
@@ -41,7 +33,7 @@ def _items(names, labels):
 
 
 PREALIGN_ITEMS = _items(PREALIGN_MODES, _PREALIGN)
-SPACING_ITEMS = _items(PRESETS, _SPACING)
+SPACING_ITEMS = tuple((name, p.label, p.description) for name, p in SPACING_PRESETS.items())
 FADE_ITEMS = _items(FADES, _FADE)
 #: ``LayerAnimation.register(copy=...)``.
 COPY_ITEMS = (

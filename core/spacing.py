@@ -70,13 +70,11 @@ from linear (0) to exact halves (1); larger values count as 1.
 import bisect
 import math
 import numbers
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from .errors import SpacingError
-
-#: Presets accepted by :meth:`SpacingChart.from_preset`.
-PRESETS = ("LINEAR", "EASE_IN", "EASE_OUT", "EASE_IN_OUT", "HALVES_START", "HALVES_END")
 
 #: Largest easing strength: ticks ``x**5`` (Blender's strongest polynomial
 #: ease, quintic).  Stronger eases would squeeze the ticks next to a key below
@@ -97,6 +95,69 @@ _SNAP = 1e-14
 
 #: Tolerance of the per-interval monotonicity check (relative to the secant).
 _MONO_TOL = 1e-9
+
+
+class SpacingPreset(NamedTuple):
+    """One preset chart (§6 "Spacing & trajectories"): how its ticks are made,
+    and how the interface names it.
+
+    ``ticks(n, strength)`` returns the (n + 1,) ticks of an interval of ``n``
+    frames at ``strength > 0`` (raising :class:`SpacingError` past the preset's
+    limits); ``key`` is the key that picks it in ``transient.edit_spacing``.
+    """
+    label: str
+    description: str
+    key: str
+    ticks: Callable
+
+
+def _ease(shape):
+    """Preset ticks ``shape(x, p)`` at ``x = k / n``, ``p = 1 + strength`` (module docstring)."""
+    def ticks(n, strength):
+        if strength > MAX_EASE_STRENGTH:
+            raise SpacingError(f"ease strength {strength} is above the maximum {MAX_EASE_STRENGTH}")
+        return shape(np.arange(n + 1) / n, 1.0 + strength)
+    return ticks
+
+
+def _halves(toward_start):
+    """Ticks on halves toward the end key (or its mirror), blended with linear below strength 1."""
+    def ticks(n, strength):
+        if n > MAX_HALVES_FRAMES:
+            raise SpacingError(f"halves need an interval of at most {MAX_HALVES_FRAMES} frames "
+                               f"(got {n}); use an ease preset for long intervals")
+        w = min(strength, 1.0)
+        halves = np.concatenate([1.0 - 0.5 ** np.arange(n), [1.0]])
+        if toward_start:
+            halves = 1.0 - halves[::-1]
+        x = np.arange(n + 1) / n
+        return halves if w == 1.0 else (1.0 - w) * x + w * halves
+    return ticks
+
+
+#: name -> :class:`SpacingPreset`: the one table the presets, the interface's
+#: enum items and the Edit Spacing keys and status text come from. Adding a
+#: preset is one entry here (and its test).
+SPACING_PRESETS = {
+    "LINEAR": SpacingPreset("Linear", "Even spacing", "1",
+                            lambda n, strength: np.arange(n + 1) / n),
+    "EASE_IN": SpacingPreset("Ease In", "Slow out of the start key, accelerating", "2",
+                             _ease(lambda x, p: x ** p)),
+    "EASE_OUT": SpacingPreset("Ease Out", "Decelerating into the end key", "3",
+                              _ease(lambda x, p: 1.0 - (1.0 - x) ** p)),
+    "EASE_IN_OUT": SpacingPreset(
+        "Ease In-Out", "Slow at both keys", "4",
+        _ease(lambda x, p: np.where(x <= 0.5, 0.5 * (2.0 * x) ** p, 1.0 - 0.5 * (2.0 * (1.0 - x)) ** p))),
+    "HALVES_START": SpacingPreset(
+        "Halves to Start", "Each drawing halfway to the previous one, bunched toward the start key",
+        "Shift H", _halves(toward_start=True)),
+    "HALVES_END": SpacingPreset(
+        "Halves to End", "Each drawing halfway to the next one, bunched toward the end key",
+        "H", _halves(toward_start=False)),
+}
+
+#: Presets accepted by :meth:`SpacingChart.from_preset`, in the interface's order.
+PRESETS = tuple(SPACING_PRESETS)
 
 
 def _frame(value, name):
@@ -296,28 +357,9 @@ class SpacingChart:
         if not (math.isfinite(strength) and strength >= 0):
             raise SpacingError(f"preset strength must be >= 0, got {strength}")
         n = f1 - f0
-        x = np.arange(n + 1) / n
         if preset == "LINEAR" or strength == 0:
             return cls(f0, f1)
-        if preset.startswith("EASE"):
-            if strength > MAX_EASE_STRENGTH:
-                raise SpacingError(f"ease strength {strength} is above the maximum {MAX_EASE_STRENGTH}")
-            p = 1.0 + strength
-            if preset == "EASE_IN":
-                ticks = x ** p
-            elif preset == "EASE_OUT":
-                ticks = 1.0 - (1.0 - x) ** p
-            else:
-                ticks = np.where(x <= 0.5, 0.5 * (2.0 * x) ** p, 1.0 - 0.5 * (2.0 * (1.0 - x)) ** p)
-        else:
-            if n > MAX_HALVES_FRAMES:
-                raise SpacingError(f"halves need an interval of at most {MAX_HALVES_FRAMES} frames "
-                                   f"(got {n}); use an ease preset for long intervals")
-            w = min(strength, 1.0)
-            halves = np.concatenate([1.0 - 0.5 ** np.arange(n), [1.0]])
-            if preset == "HALVES_START":
-                halves = 1.0 - halves[::-1]
-            ticks = halves if w == 1.0 else (1.0 - w) * x + w * halves
+        ticks = np.array(SPACING_PRESETS[preset].ticks(n, strength), dtype=float)
         ticks[0], ticks[-1] = 0.0, 1.0
         if np.any(np.diff(ticks) <= 0):
             raise SpacingError(f"{preset} at strength {strength:g} is too strong for {n} frames "

@@ -26,7 +26,7 @@ from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatPrope
 
 from .. import spacing_chart
 from ..core.errors import TransientError
-from ..core.spacing import MAX_EASE_STRENGTH
+from ..core.spacing import MAX_EASE_STRENGTH, SPACING_PRESETS
 from ..enum_items import SPACING_ITEMS
 from ..grease_pencil import session
 from . import modal, utils
@@ -36,19 +36,25 @@ from .set_spacing import ALL_EMBEDDINGS_DESCRIPTION, install_spacing, spacing_ta
 #: {'object', 'layer', 'plane', 'eid', 'segment', 'bbox', 'frame', 'active_frame'} or None.
 preview = None
 
-#: Keys of the presets in the modal: (event type, shift) -> preset.
-PRESET_KEYS = {
-    ('ONE', False): 'LINEAR', ('NUMPAD_1', False): 'LINEAR',
-    ('TWO', False): 'EASE_IN', ('NUMPAD_2', False): 'EASE_IN',
-    ('THREE', False): 'EASE_OUT', ('NUMPAD_3', False): 'EASE_OUT',
-    ('FOUR', False): 'EASE_IN_OUT', ('NUMPAD_4', False): 'EASE_IN_OUT',
-    ('H', False): 'HALVES_END', ('H', True): 'HALVES_START',
-}
+_DIGITS = ("ZERO", "ONE", "TWO", "THREE", "FOUR", "FIVE", "SIX", "SEVEN", "EIGHT", "NINE")
+
+
+def _events(key):
+    """Blender's (event type, shift) pairs of a preset's key ("1", "H", "Shift H")."""
+    shift, _, name = key.rpartition(" ")
+    if name.isdigit():
+        return [(_DIGITS[int(name)], bool(shift)), ("NUMPAD_" + name, bool(shift))]
+    return [(name.upper(), bool(shift))]
+
+
+#: Keys of the presets in the modal: (event type, shift) -> preset (from the presets' table).
+PRESET_KEYS = {event: name for name, p in SPACING_PRESETS.items() for event in _events(p.key)}
 #: Strength step of +/- in the modal.
 STRENGTH_STEP = 0.5
 
-STATUS = ("Edit Spacing: drag a tick, 1 linear, 2 ease in, 3 ease out, 4 ease in-out, "
-          "H/Shift+H halves to end/start, +/- strength, Enter confirm, Esc/right-click cancel")
+STATUS = ("Edit Spacing: drag a tick, "
+          + ", ".join(f"{p.key} {p.label.lower()}" for p in SPACING_PRESETS.values())
+          + ", +/- strength, Enter confirm, Esc/right-click cancel")
 
 
 class TRANSIENT_PG_spacing_tick(bpy.types.PropertyGroup):

@@ -17,7 +17,7 @@ bpy = pytest.importorskip("bpy")
 import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
 from transient_embeddings import spacing_chart  # noqa: E402
-from transient_embeddings.core.spacing import CLAMP_EPS, SpacingChart  # noqa: E402
+from transient_embeddings.core.spacing import CLAMP_EPS, SPACING_PRESETS, SpacingChart  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import session, store  # noqa: E402
 from transient_embeddings.operators import edit_spacing as edit_module  # noqa: E402
@@ -392,3 +392,17 @@ def test_the_chart_draws_into_an_offscreen_buffer(tmp_path):
     assert height > 90 and width < 20
     assert red > 150 and white > 20 and blue > 4
     assert abs(blue_row - 64) <= 4
+
+
+def test_the_keys_and_the_status_come_from_the_presets_table():
+    """Every preset of core/spacing.SPACING_PRESETS has its key in the modal and its
+    name in the status text; nothing else is bound."""
+    keys = edit_module.PRESET_KEYS
+    assert set(keys.values()) == set(SPACING_PRESETS)
+    assert keys[('TWO', False)] == keys[('NUMPAD_2', False)] == 'EASE_IN'
+    assert keys[('H', False)] == 'HALVES_END' and keys[('H', True)] == 'HALVES_START'
+    for p in SPACING_PRESETS.values():
+        assert f"{p.key} {p.label.lower()}" in edit_module.STATUS
+    items = bpy.ops.transient.set_spacing.get_rna_type().properties["preset"].enum_items
+    assert [(i.identifier, i.name) for i in items] == [(n, p.label) for n, p in SPACING_PRESETS.items()]
+

@@ -8,7 +8,7 @@ import pytest
 
 from transient_embeddings.core.errors import SpacingError
 from transient_embeddings.core.spacing import (CLAMP_EPS, MAX_EASE_STRENGTH, PRESETS,
-                                               SpacingChart, merge)
+                                               SPACING_PRESETS, SpacingChart, merge)
 
 
 def random_ticks(rng, n):
@@ -187,6 +187,21 @@ def test_strength_grows_the_effect_and_stays_monotone(preset):
     # stronger: more contrast between the slowest and the fastest spacing
     ratios = [d.max() / d.min() for d in firsts]
     assert all(a < b for a, b in zip(ratios, ratios[1:]))
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_every_preset_of_the_table_is_a_chart(preset):
+    """One table entry is a preset: its ticks run 0 -> 1, strictly increasing, at
+    every strength the interface offers; its label and key are its own."""
+    entry = SPACING_PRESETS[preset]
+    for strength in (0.5, 1.0, 2.0):
+        for n in (1, 2, 12, 40):
+            c = SpacingChart.from_preset(5, 5 + n, preset, strength)
+            assert c.ticks[0] == 0.0 and c.ticks[-1] == 1.0
+            assert np.all(np.diff(c.ticks) > 0) and np.all(np.diff(c(dense(c, 10))) > 0)
+    others = [p for name, p in SPACING_PRESETS.items() if name != preset]
+    assert entry.label and entry.key
+    assert entry.label not in {p.label for p in others} and entry.key not in {p.key for p in others}
 
 
 def test_preset_validation():
