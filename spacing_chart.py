@@ -45,10 +45,6 @@ Functions (the signatures other modules call)
 ``draw_lists(geometry, to_world, rgb, width=2.0) -> (lines, points)``
     ``geometry`` mapped by ``to_world((N, 2)) -> (N, 3)`` into the lists
     :func:`.viewport_draw.draw_geometry` takes.
-``edited_chart(chart, preset, strength, ticks) -> SpacingChart``
-    What ``transient.edit_spacing`` installs: ``chart`` (or the ``preset`` on
-    its frames, unless ``preset == 'NONE'``) with the ``(frame, value)``
-    ticks set, rebuilt once through every tick (Fritsch–Carlson).
 ``clamped_value(chart, frame, value) -> float``
     ``value`` clamped by :meth:`~.core.spacing.SpacingChart.set_tick`'s rule
     (``S(f-1) < S(f) < S(f+1)``, :data:`~.core.spacing.CLAMP_EPS` of the gap
@@ -234,36 +230,3 @@ def clamped_value(chart, frame, value):
     if not lo < v32 < hi:
         v32 = float(ticks[k])   # the gap is below float32 resolution: the tick stays
     return v32
-
-
-def edited_chart(chart, preset="NONE", strength=1.0, ticks=()):
-    """``chart`` (or ``preset`` on its frames) with ``ticks`` set (see the module docstring).
-
-    Parameters
-    ----------
-    chart : SpacingChart
-    preset : str
-        ``'NONE'`` (keep ``chart``) or one of :data:`~.core.spacing.PRESETS`.
-    strength : float
-        The preset's strength.
-    ticks : iterable of (int, float)
-        ``(frame, value)`` pairs, frames strictly between the keys; a later
-        pair for the same frame wins.
-
-    Raises
-    ------
-    SpacingError
-        A frame not strictly inside, or values that do not increase strictly.
-    """
-    base = chart if preset == "NONE" else SpacingChart.from_preset(chart.f0, chart.f1, preset, strength)
-    ticks = list(ticks)
-    if not ticks:
-        return base
-    values = base.ticks.copy()
-    for frame, value in ticks:
-        frame = int(frame)
-        if not base.f0 < frame < base.f1:
-            raise SpacingError(f"only ticks strictly between the keys can move: frame {frame} "
-                               f"is not inside ({base.f0}, {base.f1})")
-        values[frame - base.f0] = float(value)
-    return base.with_ticks(values)

@@ -472,6 +472,39 @@ class SpacingChart:
         """
         return SpacingChart(f0, f1, self._knots, self._values, self._slopes)
 
+    def edited(self, preset="NONE", strength=1.0, ticks=()):
+        """What ``transient.edit_spacing`` installs: this chart (or ``preset`` on
+        its frames) with the ``(frame, value)`` ``ticks`` set, rebuilt once
+        through every tick (Fritsch–Carlson).
+
+        Parameters
+        ----------
+        preset : str
+            ``'NONE'`` (keep this chart) or one of :data:`PRESETS`.
+        strength : float
+            The preset's strength.
+        ticks : iterable of (int, float)
+            ``(frame, value)`` pairs, frames strictly between the keys; a later
+            pair for the same frame wins.
+
+        Raises
+        ------
+        SpacingError
+            A frame not strictly inside, or values that do not increase strictly.
+        """
+        base = self if preset == "NONE" else SpacingChart.from_preset(self.f0, self.f1, preset, strength)
+        ticks = list(ticks)
+        if not ticks:
+            return base
+        values = base.ticks.copy()
+        for frame, value in ticks:
+            frame = int(frame)
+            if not base.f0 < frame < base.f1:
+                raise SpacingError(f"only ticks strictly between the keys can move: frame {frame} "
+                                   f"is not inside ({base.f0}, {base.f1})")
+            values[frame - base.f0] = float(value)
+        return base.with_ticks(values)
+
     def with_ticks(self, values):
         """Fritsch–Carlson chart through new ticks at every frame ``f0..f1``.
 

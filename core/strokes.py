@@ -202,12 +202,6 @@ class Strokes:
         pa[name] = np.asarray(values)
         return Strokes(self.points, self.offsets, pa, self.stroke_attrs, validate=False)
 
-    def point_mask(self, stroke_indices):
-        """(N,) bool, True on the points of the given strokes."""
-        keep = np.zeros(self.n_strokes, bool)
-        keep[np.asarray(stroke_indices, dtype=np.int64)] = True
-        return np.repeat(keep, self.lengths)
-
     def subset(self, stroke_indices):
         """The given strokes (in the given order) as a new :class:`Strokes`."""
         sel = np.asarray(stroke_indices, dtype=np.int64).reshape(-1)

@@ -110,7 +110,7 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
         bases = bases or {}
         targets = spacing_targets(model, frame, e, s, self.all_embeddings)
         base = bases.get(e.id, e.segments[s].spacing)
-        chart = spacing_chart.edited_chart(base, preset, strength, ticks)
+        chart = base.edited(preset, strength, ticks)
         out = [(e.id, s, chart)]
         for t, ts in targets[1:]:
             sp = t.segments[ts].spacing
@@ -185,8 +185,7 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
 
     def _chart(self):
         """The chart the run has built so far (from the stored one at invoke)."""
-        return spacing_chart.edited_chart(self._bases[self._eid], self._preset, self.strength,
-                                          sorted(self._ticks.items()))
+        return self._bases[self._eid].edited(self._preset, self.strength, sorted(self._ticks.items()))
 
     def _store(self, context):
         """Install the run's chart now (the inbetweens follow while dragging)."""

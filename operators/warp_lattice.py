@@ -34,7 +34,6 @@ from ..core.errors import TransientError
 from ..core.warp import PIN_PICK, LatticeWarp, WarpPreview
 from ..grease_pencil import session
 from . import modal, utils
-from .modal import mouse_to_plane  # noqa: F401  (public here since the warp tool had it first)
 
 #: The warp in progress (one at a time), drawn by the operator's own draw handler:
 #: {'object', 'layer', 'plane', 'lattice', 'V', 'color', 'pins', 'mode', 'strokes', 'user_pins'}

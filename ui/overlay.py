@@ -204,17 +204,6 @@ def inbetween_ticks(e, s, trajectory, half):
 # Each layer is ``fn(scene, settings) -> (lines, points)`` in the drawing plane's
 # world: lines [(rgba, (2M, 3) float32, width)], points [(rgba, (P, 3) float32, size)].
 
-def lattice_lines(obj, layer, model, frame):
-    """[(rgb, (2E, 3) float32 world endpoints)] of the lattices shown at ``frame``."""
-    out = []
-    for e, s in gp_context.shown_embeddings(model, frame):
-        V, _ = model.lattice_at(e, s, frame)
-        edges = e.lattice.edges()
-        pts = gp_context.plane_to_world(obj, layer, model.plane, V[edges].reshape(-1, 2))
-        out.append((tuple(e.color), pts.astype(np.float32)))
-    return out
-
-
 def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35, hidden=frozenset()):
     """[(rgba, (2M, 3) float32)] of the inbetweens at ``frame ± 1..n_frames``.
 

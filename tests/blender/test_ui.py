@@ -320,11 +320,12 @@ def test_lattice_overlay_geometry(gp):
     gp.location = (1.0, 2.0, 3.0)
     bpy.context.view_layer.update()
     m = session.get_model(gp, LAYER)
-    lines = overlay.lattice_lines(gp, gp.data.layers[LAYER], m, 7)
+    scene = overlay.ShownFrame(gp, gp.data.layers[LAYER], m, 7, -1)    # no active one: the first
+    lines, points = overlay.lattice_layer(scene, None)
     shown = utils.shown_embeddings(m, 7)
-    assert len(lines) == len(shown)
-    (rgb, pts), (e, s) = lines[0], shown[0]
-    assert rgb == e.color
+    assert len(lines) == len(shown) and points == []
+    (rgba, pts, width), (e, s) = lines[0], shown[0]
+    assert rgba == tuple(e.color) + (0.8,) and width == overlay.LATTICE_WIDTH
     V, _ = m.lattice_at(e, s, 7)
     plane = V[e.lattice.edges()].reshape(-1, 2)
     assert pts.shape == (len(plane), 3) and pts.dtype == np.float32

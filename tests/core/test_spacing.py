@@ -204,6 +204,20 @@ def test_every_preset_of_the_table_is_a_chart(preset):
     assert entry.label not in {p.label for p in others} and entry.key not in {p.key for p in others}
 
 
+def test_edited_chart_is_the_preset_then_the_ticks():
+    ch = SpacingChart.from_preset(1, 13, "EASE_IN_OUT")
+    assert ch.edited() is ch
+    assert ch.edited("LINEAR") == SpacingChart.linear(1, 13)
+    assert ch.edited("HALVES_END") == SpacingChart.from_preset(1, 13, "HALVES_END")
+    got = ch.edited("EASE_OUT", 2.0, [(4, 0.6), (5, 0.7), (4, 0.65)])
+    want = SpacingChart.from_preset(1, 13, "EASE_OUT", 2.0).set_tick(4, 0.65).set_tick(5, 0.7)
+    assert got == want and got(4) == 0.65
+    with pytest.raises(SpacingError, match="strictly between the keys"):
+        ch.edited("NONE", 1.0, [(13, 0.5)])
+    with pytest.raises(SpacingError, match="increase strictly"):
+        ch.edited("NONE", 1.0, [(4, 0.9)])
+
+
 def test_preset_validation():
     with pytest.raises(SpacingError, match="unknown"):
         SpacingChart.from_preset(0, 5, "BOUNCE")

@@ -89,20 +89,6 @@ def test_clamped_value_follows_set_ticks_rule_in_float32():
         sc.clamped_value(ch, 1, 0.1)
 
 
-def test_edited_chart_is_the_preset_then_the_ticks():
-    ch = ease()
-    assert sc.edited_chart(ch) is ch
-    assert sc.edited_chart(ch, "LINEAR") == SpacingChart.linear(1, 13)
-    assert sc.edited_chart(ch, "HALVES_END") == SpacingChart.from_preset(1, 13, "HALVES_END")
-    got = sc.edited_chart(ch, "EASE_OUT", 2.0, [(4, 0.6), (5, 0.7), (4, 0.65)])
-    want = SpacingChart.from_preset(1, 13, "EASE_OUT", 2.0).set_tick(4, 0.65).set_tick(5, 0.7)
-    assert got == want and got(4) == 0.65
-    with pytest.raises(SpacingError, match="strictly between the keys"):
-        sc.edited_chart(ch, "NONE", 1.0, [(13, 0.5)])
-    with pytest.raises(SpacingError, match="increase strictly"):
-        sc.edited_chart(ch, "NONE", 1.0, [(4, 0.9)])
-
-
 def test_draw_lists_map_every_role_to_world_points():
     ch = ease()
     g = sc.chart_geometry(ch.ticks, ch.frames, BBOX, current_frame=3, active_frame=3)
