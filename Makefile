@@ -1,13 +1,17 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 # `make demo`, `make test` and `make build` do all set-up themselves (virtual
 # environments under .venv/ with bpy, numpy, scipy and pytest from PyPI).
-.PHONY: demo test bench build clean soak benchmarks growth
+.PHONY: demo test bench build clean soak benchmarks growth architecture
 
 demo:
 	@tools/demo.sh
 
 test:
 	@tools/test.sh
+
+# The house picture of docs/architecture.md, drawn from the imports (tools/layering.py).
+architecture:
+	@python3 tools/layering.py --write
 
 bench:
 	@$$(tools/venv.sh) bench/bench_core.py
