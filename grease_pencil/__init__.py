@@ -3,30 +3,33 @@
 
 Everything here may import ``bpy``; nothing in ``core/`` may. Only this
 package reads or writes Blender data: operators and panels call
-:mod:`.session`, which calls the modules below.
+:mod:`.session`, which calls the rooms below it. Top to bottom (each room
+imports only rooms further down; ``tools/layering.py`` checks it and draws
+the picture in ``docs/architecture.md``):
 
-- :mod:`.session` — the facade operators and panels call: animate a layer,
-  edit its model by value (``edit_model``), key drawings in and out
-  (``key_strokes``, ``selected_stroke_indices``, ``write_key_drawing``,
-  ``move_key``, ``remove_key``), preview, bake, dope-sheet sync, status.
-- :mod:`.drawing_io` — the one place that reads a GP drawing into
-  :class:`~..core.strokes.Strokes` and writes strokes back (bulk
-  ``foreach_get``/``foreach_set`` only; ``WriteRecord`` sends only changed
-  values), plus a byte fingerprint of a drawing.
-- :mod:`.layers` — layers and frames: the output layer directly above its
-  source, copying display settings, keyframes (types, exact-frame drawings,
-  moving and removing keys).
+- :mod:`.handlers` — every ``bpy.app.handlers`` entry (frame change, load,
+  undo/redo, depsgraph) and the interface's subscriptions.
+- :mod:`.guides`, :mod:`.context` — guide layers for sketched trajectories;
+  the interface's state of an object (active layer, embedding, constraint).
+- :mod:`.session` — the facade: animate a layer, edit its model by value
+  (``edit_model``), key drawings in and out, preview, bake, sync, status.
+- :mod:`.end_key` — the end-key layer (an end key's strokes for redrawing).
+- :mod:`.runtime`, :mod:`.sync`, :mod:`.bake`, :mod:`.preview` — the live
+  output written on a frame change; source keys versus interval boundaries
+  and changed key drawings; inbetweens as ``GENERATED`` keyframes; the
+  source's dimming and render exclusion.
+- :mod:`.ownership`, :mod:`.display` — which layers are ours (identity, the
+  check before every write); which embeddings the output shows.
 - :mod:`.store` — the model persisted as a custom property on the GP
   data-block (encoding, validation on load) and the cache of loaded models.
-- :mod:`.runtime` — the ``@persistent`` handlers (frame change, load,
-  undo/redo) writing the live output layer; failures pause a layer.
-- :mod:`.sync` — source keys versus interval boundaries, the
-  ``depsgraph_update_post`` handler that follows keys moved in the dope sheet.
-- :mod:`.bake` — inbetweens as ``GENERATED`` keyframes.
-- :mod:`.compat` — the few differences between Blender 5.0 and 5.3.
-- :mod:`.errors` — the typed errors of this side (``SessionError``,
-  ``StoredDataError``).
+- :mod:`.layers`, :mod:`.state` — layers and frames (output placement,
+  display settings, moving and removing keys); per-layer runtime state.
+- :mod:`.drawing_io` — the one place that reads a GP drawing into
+  :class:`~..core.strokes.Strokes` and writes strokes back (bulk
+  ``foreach_get``/``foreach_set`` only), plus a drawing's fingerprint.
+- :mod:`.compat`, :mod:`.errors` — Blender 5.0 / 5.3 differences; the typed
+  errors of this side.
 
-Importing this package registers nothing; ``runtime.register()`` adds the
+Importing this package registers nothing; ``handlers.register()`` adds the
 handlers (called by the add-on's ``register``).
 """

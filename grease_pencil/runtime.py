@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Live preview: the handlers that write inbetweens into output layers (SPEC F9).
+"""Live preview: writing inbetweens into output layers (SPEC F9).
 
-The frame-change handler writes, for every Grease Pencil object of the scene
+What the handlers of :mod:`.handlers` call. On a frame change
+(:func:`update_scene`) it writes, for every Grease Pencil object of the scene
 with a stored animation and every animated layer that is neither paused nor
 baked, the strokes of the frame (``model.evaluate(frame)``, less the embeddings
 hidden in the preview, :mod:`.display`) into the output
@@ -21,8 +22,9 @@ undo, redo, load, :func:`refresh_entry` with ``full``) forgets all that.
 Handlers never raise into Blender. A layer that fails is recorded once (its
 reason, printed once to stderr, and shown by ``session.layer_status``) and
 paused; it resumes as soon as its stored token changes (an edit, undo,
-redo, file load). ``load_post`` forgets every cache and refreshes,
-``undo_post``/``redo_post`` refresh so the output matches the restored model.
+redo, file load). On ``load_post`` every cache is forgotten and every layer
+refreshed; on ``undo_post``/``redo_post`` layers are refreshed so the output
+matches the restored model (the handlers themselves: :mod:`.handlers`).
 
 Facts (bpy 5.0.1 and 5.3.0, checked by tests/blender/test_session.py):
 

@@ -7,7 +7,8 @@ name; layers, frames and drawings are re-fetched by name and frame number on
 every call (nothing survives undo or file load).
 
 Where things live: the stored model and its cache in :mod:`.store`, the
-handlers and the live output in :mod:`.runtime`, bake in :mod:`.bake`, key
+live output in :mod:`.runtime` (every ``bpy.app.handlers`` entry in
+:mod:`.handlers`, above this facade), bake in :mod:`.bake`, key
 synchronization in :mod:`.sync`, drawings in :mod:`.drawing_io`, layers and
 frames in :mod:`.layers`.
 

@@ -62,8 +62,9 @@ def _drop(table, grease_pencil, key=None):
 class Live:
     """What the handler last did for one animated layer, to skip repeated work.
 
-    ``written``: (token, frame, plane, drawing pointer) of the last write — the
-    same again means the drawing already holds that frame; ``record``: the
+    ``written``: (token, frame, plane, drawing pointer, hidden embedding ids)
+    of the last write — the same again means the drawing already holds that
+    frame; ``record``: the
     :class:`~.drawing_io.WriteRecord` of the live drawing (only changed
     values are sent); ``settings``: the source's display settings as last
     copied to the output layer; ``layers``: (layer identities, (source id,
