@@ -32,13 +32,28 @@ over the whole interval (``w_forward = 1``, ``w_backward = 0``).
 
 Fade tags
 ---------
-An embedding tagged as fading in or out appears or disappears at the rate of
-the interpolation (linear in ``t``, hence following the spacing chart): this
-is how parts hidden at one key (occluded, or absent from the other drawing)
-appear or vanish instead of popping.  A tag overrides the two rules above:
+A segment tagged as fading in or out switches to the *linear* cross-fade, so
+strokes appear or disappear at the rate of the interpolation (following the
+spacing chart; §6: "we use linear cross-fading in the latter case"), and
+cross-fading is on even when the end key holds no strokes: this is how parts
+hidden at one key (occluded, or absent from the other drawing) appear or
+vanish instead of popping.  The rule kept is that *a key frame shows that
+key's drawing, whatever the tags*: at ``t = 0`` the forward strokes are at
+full thickness and the backward ones absent, at ``t = 1`` the reverse.
 
-* ``'OUT'``: ``w_forward = w_backward = 1 - t`` (gone at the end key),
-* ``'IN'``:  ``w_forward = w_backward = t`` (absent at the start key).
+* ``'OUT'``: the forward strokes thin linearly to zero, ``w_forward = 1 - t``;
+  the end key's strokes, if any, grow linearly from zero, ``w_backward = t``.
+  With an empty end key the strokes are gone at the end key.
+* ``'IN'``: the mirror (time reversed, forward and backward swapped): the
+  end key's strokes grow linearly from zero, ``w_backward = t``, while the
+  forward strokes thin linearly to zero, ``w_forward = 1 - t``.
+
+The linear cross-fade is its own mirror, so both tags give the same weights;
+the tag says which set the segment is about (the part that goes, or the part
+that comes), the weights never hide a key's own drawing at its key.
+(Earlier versions weighted both sets ``1 - t`` under 'OUT' and ``t`` under
+'IN', which showed the next key's strokes at full thickness on a fade-out's
+start key and hid a fade-in's start key drawing.)
 """
 
 import numpy as np
@@ -47,6 +62,8 @@ from .errors import TransientError
 
 #: Fade tags accepted by :func:`crossfade_weights`.
 FADES = ("NONE", "IN", "OUT")
+#: The tags that switch to the linear cross-fade (both: a key shows its drawing).
+_LINEAR = ("IN", "OUT")
 
 
 def _forward(t):
@@ -63,7 +80,7 @@ def crossfade_weights(t, fade="NONE", has_backward=True):
         Interpolation parameter ``t = S(f)``; clamped to ``[0, 1]`` (NaN stays
         NaN).
     fade : {'NONE', 'IN', 'OUT'}
-        Fade tag of the embedding (linear fades, see the module docstring).
+        Fade tag of the segment (linear cross-fade, see the module docstring).
     has_backward : bool
         False when the end key holds no strokes: no cross-fade (forward 1,
         backward 0) unless a fade tag is set.
@@ -87,11 +104,8 @@ def crossfade_weights(t, fade="NONE", has_backward=True):
     if fade not in FADES:
         raise TransientError(f"unknown fade tag {fade!r}; use one of {', '.join(FADES)}")
     t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
-    if fade == "OUT":
-        w = 1.0 - t
-        return w, w.copy()
-    if fade == "IN":
-        return t.copy(), t.copy()
+    if fade in _LINEAR:
+        return 1.0 - t, t.copy()
     if not has_backward:
         return np.ones_like(t), np.zeros_like(t)
     return _forward(t), _forward(1.0 - t)

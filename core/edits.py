@@ -19,7 +19,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from .embedding import (BREAKDOWN, END, FADES, PALETTE, START, Constraint, Embedding, Key, Segment,
-                        frame_number)
+                        SplitLink, frame_number)
 from .errors import AnimationError, TransientError
 from .lattice import Lattice
 from .spacing import SpacingChart, merge as merge_charts
@@ -205,14 +205,19 @@ class Edits:
 
         Every embedding spanning it gets a breakdown key there with the lattice
         V(S(f)) and the strokes it displays at f (cross-fade weights baked into
-        their radius), so the motion looks the same; spacing charts and
-        trajectories are split (De Casteljau).  Fades: the first half keeps
-        the segment's tag; the second half keeps 'OUT' (its breakdown strokes
-        already carry the faded thickness) and turns 'IN' into 'NONE' (they
-        are already faded in at the split).  With ``make_end_keys`` the
-        breakdowns become end keys and a new embedding starts at ``frame`` on a
-        fresh axis-aligned lattice that inherits the remaining target
-        transformation (beyond the paper's §6 limitation).
+        their radius); spacing charts and trajectories are split (De
+        Casteljau), both halves keep the fade tag and the S(f) of the split
+        is kept as their shares of the motion (:attr:`Segment.share`).
+
+        A split is invisible until edited: both halves stay linked to the
+        interval they were split from (:class:`~.embedding.SplitLink`) and
+        show exactly what it showed, at every frame, until one is edited;
+        then it uses its own keys, chart and trajectories (the paper's
+        breakdown).  With ``make_end_keys`` the breakdowns become end keys
+        and a new embedding starts at ``frame`` on a fresh axis-aligned
+        lattice that inherits the remaining target transformation (beyond
+        the paper's §6 limitation); it too shows the old embedding's
+        intervals until edited.
         """
         frame = frame_number(frame)
         k = self.interval_at(frame)
@@ -226,14 +231,17 @@ class Edits:
             if s is None:
                 embs.append(e)
                 continue
-            V_split, t = self.lattice_at(e, s, frame)
+            seg = e.segments[s]
+            V_split, _ = self.lattice_at(e, s, frame)
             shown = self.evaluate_embedding(e, s, frame)
             if shown.n_points == 0:
                 shown = Strokes.empty(e.keys[s].strokes)
-            left_sp, right_sp = e.segments[s].spacing.split(frame)
-            fade = e.segments[s].fade
-            left_seg = Segment(left_sp, fade)
-            right_seg = Segment(right_sp, "OUT" if fade == "OUT" else "NONE")
+            t = float(seg.spacing(frame))          # the segment's own S(f)
+            left_sp, right_sp = seg.spacing.split(frame)
+            parent, corners = _parent_of(e, s)
+            share = seg.share_or_length()
+            left_seg = Segment(left_sp, seg.fade, share=share * t, link=SplitLink(parent, corners))
+            right_seg = Segment(right_sp, seg.fade, share=share * (1.0 - t), link=SplitLink(parent, corners))
             halves = [c.trajectories[s].split(t) for c in e.constraints]
             if not make_end_keys:
                 keys = e.keys[:s + 1] + (Key(frame, BREAKDOWN, V_split, shown),) + e.keys[s + 1:]
@@ -257,7 +265,17 @@ class Edits:
             nkeys = [Key(frame, START, new_lat.corners, shown)]
             for old in e.keys[s + 1:]:
                 nkeys.append(Key(old.frame, old.kind, e.lattice.apply(carrier, old.V), old.strokes))
-            nsegs = (right_seg,) + e.segments[s + 1:]
+            # the new lattice rides on the lattice each interval is evaluated in
+            carriers = {id(e.lattice): carrier}
+            if parent.lattice is not e.lattice:
+                V_p, _ = self.lattice_at(parent, 0, frame)
+                carriers[id(parent.lattice)] = parent.lattice.embed_deformed(new_lat.corners, V_p)
+            nsegs = []
+            for j, sg in enumerate((right_seg,) + e.segments[s + 1:]):
+                p_j, _ = (parent, None) if j == 0 else _parent_of(e, s + j)
+                link = carriers.get(id(p_j.lattice))
+                link = None if link is None else SplitLink(p_j, link)
+                nsegs.append(sg.replace(link=link))
             ncons = []
             for c, h in zip(e.constraints, halves):
                 p = h[1].start
@@ -270,17 +288,43 @@ class Edits:
             new_embs.append(Embedding(nid, PALETTE[nid % len(PALETTE)], new_lat, nkeys, nsegs,
                                       ncons))
             nid += 1
+        # a chain that continued an embedding now continues the one its end went to
+        ends = {(x.constraints[0].chain_prev[0], x.end_frame): x.id for x in new_embs if x.constraints}
+        embs = [self._chains_moved(x, ends, {n.id: n for n in new_embs}) for x in embs] + new_embs
         b = sorted(self.boundaries + (frame,))
-        self._install(b, tuple(embs) + tuple(new_embs), nid)
+        self._install(b, embs, nid)
         return self
+
+    @staticmethod
+    def _chains_moved(x, ends, new):
+        """``x`` with its constraints chained from an embedding that a split
+        ended early chained from the new embedding that reaches ``x`` instead."""
+        def moved(c):
+            if c.chain_prev is None or (c.chain_prev[0], x.start_frame) not in ends:
+                return c
+            nid = ends[(c.chain_prev[0], x.start_frame)]
+            if c.chain_prev[1] not in [k.id for k in new[nid].constraints]:
+                return c
+            return c.replace(chain_prev=(nid, c.chain_prev[1]))
+        if not any(c.chain_prev is not None for c in x.constraints):
+            return x
+        return x.replace(constraints=[moved(c) for c in x.constraints])
 
     def remove_interval(self, frame):
         """Remove the interval starting at boundary ``frame`` (Fig. 4b).
 
         Per embedding with a key there: an end key extends to the next
         boundary; a breakdown is removed and its neighbours reconnected
-        (spacing merged, active constraints kept, trajectories refit on the
-        new default ARAP path); an embedding starting there is deleted.
+        (spacing merged at the S(f) of the split that made the breakdown,
+        active constraints kept, unedited trajectories refit on the new
+        default ARAP path); an embedding starting there is deleted.
+
+        Removing a boundary a split made gives back what was there before
+        it, exactly, while the halves are unedited (their
+        :class:`~.embedding.SplitLink`): the two halves of a breakdown
+        become the interval they were split from, and an end key with the
+        embedding the split started there (``make_end_keys``) become the
+        embedding it was.
         """
         frame = self._check_boundary(frame)
         nxt = self._next_boundary(frame)
@@ -288,6 +332,7 @@ class Edits:
             raise AnimationError("cannot remove the only interval; remove the animation instead")
         deleted = {e.id for e in self.embeddings if e.start_frame == frame}
         embs = []
+        moved = {}          # embedding id -> the id its constraints now live in (a rejoin)
         for e in self.embeddings:
             if e.id in deleted:
                 continue
@@ -295,35 +340,136 @@ class Edits:
             if i is None:
                 embs.append(e)
             elif e.keys[i].kind == END:
+                joined = self._rejoined(e, [x for x in self.embeddings if x.id in deleted
+                                            and x.id not in moved])
+                if joined is not None:
+                    new, fid = joined
+                    moved[fid] = e.id
+                    embs.append(new)
+                    continue
                 keys = e.keys[:-1] + (e.keys[-1].replace(frame=nxt),)
                 last = e.segments[-1]
                 segs = e.segments[:-1] + (last.replace(spacing=last.spacing.retimed(last.spacing.f0, nxt)),)
                 embs.append(e.replace(keys=keys, segments=segs))
             else:
                 embs.append(self._without_breakdown(e, i))
-        # references to deleted embeddings are dropped (chains independent)
-        embs = [self._drop_refs(e, deleted) for e in embs]
+        # references to deleted embeddings are dropped (chains independent),
+        # those to an embedding rejoined with its origin follow it
+        embs = [self._drop_refs(e, deleted, moved) for e in embs]
         b = [x for x in self.boundaries if x != frame]
         self._install(b, embs)
         return self
 
     @staticmethod
-    def _drop_refs(e, deleted):
+    def _drop_refs(e, deleted, moved=None):
+        """``e`` without chain and leader references to ``deleted`` embeddings
+        (those in ``moved``, embedding id -> id, point there instead)."""
+        moved = moved or {}
+
+        def ref(r):
+            if r is None or r[0] not in deleted:
+                return r
+            return (moved[r[0]], r[1]) if r[0] in moved else None
         if not deleted or not any((c.chain_prev and c.chain_prev[0] in deleted) or
                                   (c.leader and c.leader[0] in deleted) for c in e.constraints):
             return e
-        cons = tuple(c.replace(chain_prev=None if c.chain_prev and c.chain_prev[0] in deleted else c.chain_prev,
-                               leader=None if c.leader and c.leader[0] in deleted else c.leader)
-                     for c in e.constraints)
-        return e.replace(constraints=cons)
+        return e.replace(constraints=[c.replace(chain_prev=ref(c.chain_prev), leader=ref(c.leader))
+                                      for c in e.constraints])
+
+    def _rejoined(self, e, starting):
+        """(``e`` joined again with the embedding that a split with new
+        embeddings started at ``e``'s end key, that embedding's id), or None.
+
+        Only while both are unedited: ``e``'s last segment and every segment
+        of the other one are linked to ``e``'s intervals before the split
+        (:class:`~.embedding.SplitLink`).  The other embedding's keys become
+        ``e``'s (its breakdowns with ``e``'s lattice on the path they show,
+        the keys its intervals end on as they were), its segments ``e``'s,
+        and the end key a breakdown, which is then removed.
+        """
+        last = e.segments[-1].link
+        if last is None or (last.corners is None and last.parent.lattice is not e.lattice):
+            return None
+        lat, cm = last.parent.lattice, last.corners
+
+        def own(V):     # corners of the parents' lattice -> e's
+            return V if cm is None else lat.apply(cm, V)
+        for f in starting:
+            links = [sg.link for sg in f.segments]
+            if any(x is None for x in links) or not links[0].same_parent(last) \
+                    or any(not x.parent.lattice.equals(lat) for x in links):
+                continue
+            parents = [last.parent if x.same_parent(last) else
+                       x.parent if x.parent.lattice is lat else x.parent.replace(lattice=lat) for x in links]
+            keys = list(e.keys[:-1]) + [e.keys[-1].replace(kind=BREAKDOWN)]
+            for k, p in zip(f.keys[1:], parents):
+                if k.frame == p.keys[1].frame and cm is None:
+                    keys.append(p.keys[1] if p.keys[1].kind == k.kind else p.keys[1].replace(kind=k.kind))
+                elif k.frame == p.keys[1].frame:
+                    keys.append(Key(k.frame, k.kind, own(p.keys[1].V), p.keys[1].strokes))
+                else:
+                    keys.append(Key(k.frame, k.kind, own(self.lattice_at(p, 0, k.frame)[0]), k.strokes))
+            segs = e.segments + tuple(sg.replace(link=SplitLink(p, cm)) for sg, p in zip(f.segments, parents))
+            try:
+                cons = [c.replace(active=c.active + tuple(r[0] for r in rows),
+                                  trajectories=c.trajectories + tuple(r[1] for r in rows),
+                                  edited=c.edited + tuple(r[2] for r in rows))
+                        for c in e.constraints
+                        for rows in [self._constraint_rows(f, c.id, parents)]]
+            except AnimationError:
+                continue
+            whole = e.replace(keys=keys, segments=segs, constraints=cons)
+            return self._without_breakdown(whole, len(e.keys) - 1), f.id
+        return None
+
+    @staticmethod
+    def _constraint_rows(f, cid, parents):
+        """[(active, trajectory, edited)] of constraint ``cid`` on each segment
+        of ``f``: ``f``'s own, else its parent interval's."""
+        own = [c for c in f.constraints if c.id == cid]
+        if own:
+            c = own[0]
+            return list(zip(c.active, c.trajectories, c.edited))
+        rows = []
+        for p in parents:
+            c = p.constraint(cid)
+            rows.append((c.active[0], c.trajectories[0], c.edited[0]))
+        return rows
 
     def _without_breakdown(self, e, i):
-        """Embedding ``e`` without its breakdown key ``i``; segments i-1 and i merged."""
+        """Embedding ``e`` without its breakdown key ``i``; segments i-1 and i merged.
+
+        The charts are joined at ``S = share_left / (share_left + share_right)``
+        (the S(f) of the split that made the key, :attr:`Segment.share`).
+        Two unedited halves of one split give back the interval they were
+        split from: the same keys, chart, fade and trajectories when they
+        span it, else a segment still linked to it.
+        """
         left, right = e.segments[i - 1], e.segments[i]
-        spacing = merge_charts(left.spacing, right.spacing)
-        fade = left.fade if left.fade != "NONE" else right.fade
         keys = e.keys[:i] + e.keys[i + 1:]
-        segs = e.segments[:i - 1] + (Segment(spacing, fade),) + e.segments[i + 1:]
+        link = left.link if (left.link is not None and right.link is not None
+                             and left.link.same_parent(right.link)
+                             and (left.link.corners is None) == (right.link.corners is None)) else None
+        if link is not None and link.corners is None and link.parent.lattice is e.lattice \
+                and link.frames == (keys[i - 1].frame, keys[i].frame):
+            p = link.parent
+            try:
+                rows = [p.constraint(c.id) for c in e.constraints]
+            except AnimationError:
+                rows = None
+            if rows is not None:
+                segs = e.segments[:i - 1] + (p.segments[0],) + e.segments[i + 1:]
+                cons = [c.replace(active=c.active[:i - 1] + r.active + c.active[i + 1:],
+                                  trajectories=c.trajectories[:i - 1] + r.trajectories + c.trajectories[i + 1:],
+                                  edited=c.edited[:i - 1] + r.edited + c.edited[i + 1:])
+                        for c, r in zip(e.constraints, rows)]
+                return e.replace(keys=keys, segments=segs, constraints=cons)
+        wl, wr = left.share_or_length(), right.share_or_length()
+        spacing = merge_charts(left.spacing, right.spacing, at=wl / (wl + wr))
+        fade = left.fade if left.fade != "NONE" else right.fade
+        share = None if left.share is None and right.share is None else wl + wr
+        merged = Segment(spacing, fade, share=share)
+        segs = e.segments[:i - 1] + (merged,) + e.segments[i + 1:]
         placeholder = [c.replace(active=c.active[:i - 1] + (c.active[i - 1] or c.active[i],) + c.active[i + 1:],
                                  trajectories=c.trajectories[:i - 1] + (c.trajectories[i - 1],)
                                  + c.trajectories[i + 1:],
@@ -335,6 +481,11 @@ class Edits:
             new = new.replace(constraints=[c.replace(trajectories=c.trajectories[:i - 1] + (tr,)
                                                      + c.trajectories[i:])
                                            for c, tr in zip(placeholder, trajs)])
+        if link is not None:
+            # the joined halves still show the interval they were split from
+            segs = list(new.segments)
+            segs[i - 1] = merged.replace(link=SplitLink(link.parent, link.corners))
+            new = new.replace(segments=segs)
         return new
 
     def add_interval(self, length, before=False):
@@ -495,6 +646,8 @@ class Edits:
             return e
         trajs = {c.id: list(c.trajectories) for c in e.constraints}
         for s in (range(e.n_segments) if segments is None else segments):
+            if e.segments[s].link is not None:
+                continue    # an unedited half of a split shows its parent's trajectories
             free = [c for c in e.constraints if not c.edited[s]]
             if free:
                 for c, tr in zip(free, _default_trajectories(e, s, free)):
@@ -869,6 +1022,21 @@ def _with_endpoints(tr, start, end):
         cp[-1, 3] += d
         cp[-1, 2] += d
     return BezierTrajectory(cp)
+
+
+def _parent_of(e, s):
+    """(parent, corners) the halves of a split of segment ``s`` of ``e`` show
+    (:class:`~.embedding.SplitLink`): the segment's own link, or the segment
+    itself as a one-segment embedding (its keys, segment and constraints,
+    sharing ``e``'s caches)."""
+    link = e.segments[s].link
+    if link is not None:
+        return link.parent, link.corners
+    seg = e.segments[s]
+    view = e.replace(keys=e.keys[s:s + 2], segments=(seg,), constraints=[
+        c.replace(active=c.active[s:s + 1], trajectories=c.trajectories[s:s + 1], edited=c.edited[s:s + 1],
+                  chain_prev=None) for c in e.constraints])
+    return view, None
 
 
 def _default_trajectories(e, s, constraints):

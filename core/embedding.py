@@ -30,7 +30,7 @@ from .spacing import SpacingChart
 from .strokes import RADIUS, Strokes
 
 __all__ = ["START", "BREAKDOWN", "END", "KINDS", "FADES", "PALETTE", "frame_number", "Key",
-           "Segment", "Constraint", "Embedding", "InputCache", "check_embedding"]
+           "Segment", "SplitLink", "Constraint", "Embedding", "InputCache", "check_embedding"]
 
 START, BREAKDOWN, END = "START", "BREAKDOWN", "END"
 KINDS = (START, BREAKDOWN, END)
@@ -106,16 +106,113 @@ class Segment(_Value):
         drawn) and the target ``(x, y)`` in the next key drawing's.  Kept
         read-only; default none.  A split or merge of the segment drops them
         (their target space is another key).
+    share : float, optional
+        The segment's share of the motion, in frames: None (the default)
+        means its length.  A split at ``f`` gives the two halves
+        ``share * S(f)`` and ``share * (1 - S(f))``, so removing the key
+        between two segments joins their charts at
+        ``S = share_left / (share_left + share_right)`` — the S(f) of the
+        split that made that key, whatever was retimed since (§5.1).
+    link : SplitLink, optional
+        Set by a split while the segment is unedited: it is then evaluated
+        as the interval it was split from (see :class:`SplitLink`).
     """
 
-    __slots__ = ("spacing", "fade", "pins")
+    __slots__ = ("spacing", "fade", "pins", "share", "link")
 
-    def __init__(self, spacing, fade="NONE", pins=None):
+    def __init__(self, spacing, fade="NONE", pins=None, share=None, link=None):
         self.spacing = spacing
         self.fade = fade
         P = np.zeros((0, 4)) if pins is None else np.array(pins, dtype=np.float64).reshape(-1, 4)
         P.flags.writeable = False
         self.pins = P
+        self.share = None if share is None else float(share)
+        self.link = link
+
+    def share_or_length(self):
+        """The share of the motion (:attr:`share`), its length when none is stored."""
+        return self.share if self.share is not None else float(self.spacing.f1 - self.spacing.f0)
+
+
+class SplitLink(_Value):
+    """The interval an unedited half of a split still shows (§3.2, Fig. 4a; §5.2).
+
+    ARAP interpolation is not transitive (§5.2) and a breakdown holds one
+    stroke set (Fig. 2b), so two halves interpolated from the breakdown's
+    lattice and strokes would show other strokes than the interval did.
+    Until a half is edited it is evaluated as its ``parent``: the parent's
+    ARAP path and constraints at the parent's ``t = S(f)``, cross-fading the
+    parent's key strokes — every frame shows exactly what it showed before
+    the split.  Its own keys, chart and trajectories (what the paper's
+    split makes) take over at its first edit.
+
+    Parameters
+    ----------
+    parent : Embedding
+        The interval split, as a one-segment embedding (its two keys, its
+        segment, its constraints with one entry each).
+    corners : LatticeEmbedding, optional
+        The owner's rest corners in the parent's lattice, when the owner has
+        another lattice (a split with new embeddings: the new embedding's
+        fresh lattice rides on the old one); None when the lattices are the
+        same object.
+    inputs : tuple, optional
+        What the owner's segment was made of when the link was set (its
+        keys' lattices and strokes, chart, fade, pins, constraints; see
+        :func:`segment_inputs`).  None until an :class:`Embedding` adopts
+        the link; an embedding whose segment differs from them drops it,
+        so any edit of a half (a key's lattice or strokes, the spacing,
+        the fade, a constraint, the lattice, a retime of its keys) makes
+        it use its own data.
+    """
+
+    __slots__ = ("parent", "corners", "inputs")
+
+    def __init__(self, parent, corners=None, inputs=None):
+        self.parent = parent
+        self.corners = corners
+        self.inputs = inputs
+
+    @property
+    def frames(self):
+        """(f0, f1) of the parent interval."""
+        return self.parent.keys[0].frame, self.parent.keys[1].frame
+
+    def same_parent(self, other):
+        """True when ``other`` (a SplitLink) shows the same parent interval (the
+        same object, or one of equal content, e.g. after a save and reload)."""
+        p, q = self.parent, other.parent
+        if p is q:
+            return True
+        if not p.lattice.equals(q.lattice) or p.segments[0].spacing != q.segments[0].spacing \
+                or p.segments[0].fade != q.segments[0].fade:
+            return False
+        return all(a.frame == b.frame and a.kind == b.kind and np.array_equal(a.V, b.V)
+                   and a.strokes.equals(b.strokes) for a, b in zip(p.keys, q.keys))
+
+
+def _trajectory_bytes(tr):
+    return None if tr is None else np.asarray(tr.control_points).tobytes()
+
+
+def segment_inputs(e, s):
+    """What segment ``s`` of ``e`` is made of, as ``(objects, values)``.
+
+    ``objects`` (compared by identity: they are never modified in place)
+    are the lattice and the two keys' corners and strokes; ``values``
+    (compared by value) the key frames, the chart, the fade, the pins and
+    every constraint's location, flags, leader and trajectory on ``s``.
+    """
+    k0, k1, seg = e.keys[s], e.keys[s + 1], e.segments[s]
+    objects = (e.lattice, k0.V, k0.strokes, k1.V, k1.strokes)
+    values = (k0.frame, k1.frame, seg.spacing, seg.fade, seg.pins.tobytes(), tuple(
+        (c.id, c.cell, c.uv.tobytes(), c.active[s], c.edited[s], c.leader,
+         _trajectory_bytes(c.trajectories[s])) for c in e.constraints))
+    return objects, values
+
+
+def _same_inputs(a, b):
+    return all(x is y for x, y in zip(a[0], b[0])) and a[1] == b[1]
 
 
 class Constraint(_Value):
@@ -184,8 +281,10 @@ class Embedding:
         self.color = tuple(float(c) for c in color)
         self.lattice = lattice
         self.keys = tuple(keys)
-        self.segments = tuple(segments)
         self.constraints = tuple(constraints)
+        self.segments = tuple(segments)
+        if any(sg.link is not None for sg in self.segments):
+            self.segments = self._checked_links()
         self.name = str(name)
         self._cache = InputCache()
         # per-segment results of this object (its inputs never change): what a
@@ -206,6 +305,25 @@ class Embedding:
         new = Embedding(**d)
         new._cache = self._cache.kept(new._inputs())
         return new
+
+    def _checked_links(self):
+        """The segments with their split links adopted (inputs recorded) or,
+        where the segment is no longer what it was linked with, dropped."""
+        out = []
+        for s, sg in enumerate(self.segments):
+            if sg.link is not None:
+                try:
+                    now = segment_inputs(self, s)
+                except (IndexError, AttributeError, TypeError):
+                    now = None      # malformed: check_embedding reports it
+                if now is None:
+                    sg = sg.replace(link=None)
+                elif sg.link.inputs is None:
+                    sg = sg.replace(link=sg.link.replace(inputs=now))
+                elif not _same_inputs(sg.link.inputs, now):
+                    sg = sg.replace(link=None)
+            out.append(sg)
+        return tuple(out)
 
     def _inputs(self):
         """ids of the objects the engine caches of this embedding may depend on."""
@@ -412,6 +530,10 @@ def check_embedding(e, bset, by_id):
             raise AnimationError(f"{where}: segment {s} fade must be one of {FADES}")
         if seg.pins.ndim != 2 or seg.pins.shape[1] != 4 or not np.all(np.isfinite(seg.pins)):
             raise AnimationError(f"{where}: segment {s} pins must be (P, 4) finite")
+        if seg.share is not None and not (np.isfinite(seg.share) and seg.share > 0):
+            raise AnimationError(f"{where}: segment {s} share must be a positive number")
+        if seg.link is not None:
+            _check_link(seg.link, frames[s], frames[s + 1], K, f"{where}: segment {s} link")
     cids = [c.id for c in e.constraints]
     if len(set(cids)) != len(cids):
         raise AnimationError(f"{where}: constraint ids must be unique")
@@ -431,3 +553,33 @@ def check_embedding(e, bset, by_id):
                                      f"{what} constraint {ref}")
             if what == "leader" and ref[0] == e.id:
                 raise AnimationError(f"{where}: constraint {c.id} cannot lead itself")
+
+
+def _check_link(link, f0, f1, K, where):
+    """Raise AnimationError unless ``link`` is a split link a segment on frames
+    ``[f0, f1]`` of an embedding with K corners can be evaluated by."""
+    p = link.parent if isinstance(link, SplitLink) else None
+    if not isinstance(p, Embedding) or len(p.keys) != 2 or len(p.segments) != 1 \
+            or p.segments[0].link is not None:
+        raise AnimationError(f"{where}: the parent must be a one-segment embedding")
+    g0, g1 = link.frames
+    if not g0 <= f0 < f1 <= g1:
+        raise AnimationError(f"{where}: the parent interval {g0}..{g1} does not hold {f0}..{f1}")
+    sp = p.segments[0].spacing
+    if not isinstance(sp, SpacingChart) or (sp.f0, sp.f1) != (g0, g1) or p.segments[0].fade not in FADES:
+        raise AnimationError(f"{where}: the parent's spacing must span frames {g0}..{g1}")
+    Kp = p.lattice.n_corners
+    for k in p.keys:
+        if k.V.shape != (Kp, 2) or not np.all(np.isfinite(k.V)) or not isinstance(k.strokes, Strokes):
+            raise AnimationError(f"{where}: the parent's keys must hold ({Kp}, 2) finite corners and strokes")
+    for c in p.constraints:
+        if not 0 <= c.cell < p.lattice.n_cells or len(c.active) != 1 or len(c.trajectories) != 1 \
+                or len(c.edited) != 1 or c.trajectories[0] is None:
+            raise AnimationError(f"{where}: the parent's constraint {c.id} is malformed")
+    cm = link.corners
+    if cm is None:
+        if Kp != K:
+            raise AnimationError(f"{where}: the parent's lattice has {Kp} corners, not {K}")
+    elif len(cm) != K or (K and not (0 <= cm.cell.min() and cm.cell.max() < p.lattice.n_cells)) \
+            or not np.all(np.isfinite(cm.uv)):
+        raise AnimationError(f"{where}: the corner map must place {K} corners in the parent's lattice")

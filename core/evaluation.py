@@ -45,7 +45,12 @@ class Evaluation:
 
     def _leader_position(self, ref, frame):
         """Position of a leader constraint at ``frame`` along its own trajectory,
-        timed by the leader's spacing (§5.2 hierarchical constraints)."""
+        timed by the leader's spacing (§5.2 hierarchical constraints).
+
+        Past the leader's end key the constraint chained from it (D1(0) =
+        D0(1), e.g. the one a split with new embeddings continues it with)
+        leads on; a linked segment of the leader is its parent interval's
+        (:class:`~.embedding.SplitLink`)."""
         try:
             le = self.embedding(ref[0])
             lc = le.constraint(ref[1])
@@ -53,17 +58,46 @@ class Evaluation:
             return None
         ls = le.segment_at(frame)
         if ls is None:
+            if frame >= le.end_frame:
+                for e2 in self.embeddings:
+                    if e2.start_frame != le.end_frame:     # a chain goes forward in time
+                        continue
+                    for c2 in e2.constraints:
+                        if c2.chain_prev == tuple(ref):
+                            p = self._leader_position((e2.id, c2.id), frame)
+                            if p is not None:
+                                return p
             # the leader's end key: its trajectory ends there
             if frame == le.end_frame:
                 return lc.trajectories[-1].end
             return None
+        link = le.segments[ls].link
+        if link is not None:
+            le, ls = link.parent, 0
+            try:
+                lc = le.constraint(lc.id)
+            except AnimationError:
+                return None
         if not lc.active[ls]:
             return None
         return lc.trajectories[ls](le.segments[ls].spacing(frame))
 
     def lattice_at(self, e, s, frame=None, t=None):
-        """V(t) (K, 2) of segment ``s`` of embedding ``e`` at a frame (or a given t)."""
+        """(V(t) (K, 2), t) of segment ``s`` of embedding ``e`` at a frame (or a given t).
+
+        A segment linked to the interval a split made it from
+        (:class:`~.embedding.SplitLink`) is that interval's path at the
+        frame (``t`` is then the parent's ``S(f)``), its corners carried into
+        ``e``'s lattice when ``e`` has another one; a given ``t`` without a
+        frame is the segment's own parameter (its own path).
+        """
         seg = e.segments[s]
+        link = seg.link
+        if link is not None and frame is not None:
+            V, t = self.lattice_at(link.parent, 0, frame)
+            if link.corners is not None:
+                V = link.parent.lattice.apply(link.corners, V)
+            return V, t
         if t is None:
             t = float(seg.spacing(frame))
         active = tuple(c.id for c in e.constraints if c.active[s])
@@ -81,8 +115,13 @@ class Evaluation:
         carried by V(t): the symmetric ARAP interpolation makes the inverse
         transformation T(t)⁻¹ land on the same lattice (§5, Appendix A).
         Their radius is scaled by the cross-fade weights (§6); a set whose
-        weight is zero is left out.
+        weight is zero is left out.  A segment linked to the interval a
+        split made it from shows what that interval shows at ``frame``
+        (:class:`~.embedding.SplitLink`: a split is invisible until edited).
         """
+        link = e.segments[s].link
+        if link is not None:
+            return self.evaluate_embedding(link.parent, 0, frame)
         V, t = self.lattice_at(e, s, frame, t)
         seg = e.segments[s]
         fwd, Bf, rf = e._carrier(s, "fwd")

@@ -9,42 +9,67 @@ boundaries, keys on boundaries).  Errors are :class:`StorageError` naming the
 offending path (``embeddings[2].keys[1].V``).  A round trip is exact: floats
 are stored as Python floats (float64), other numeric arrays with their dtype.
 
-Layout (schema 1)::
+Layout (schema 2)::
 
-    {"schema": 1, "plane": "FRONT", "next_id": int, "boundaries": [int, ...],
+    {"schema": 2, "plane": "FRONT", "next_id": int, "boundaries": [int, ...],
      "embeddings": [{"id", "name", "color": [r, g, b],
                      "lattice": {"cell_size", "origin": [x, y],
                                  "cells": [i0, j0, i1, j1, ...],
                                  "corner_grid": [...]},
                      "keys": [{"frame", "kind", "V": [x0, y0, ...], "strokes": STROKES}],
-                     "segments": [{"spacing": SPACING, "fade",
-                                   "pins": [sx, sy, tx, ty, ...]}],   # pins optional
-                     "constraints": [{"id", "cell", "uv": [u, v], "active": [0/1, ...],
-                                      "trajectories": [TRAJECTORY, ...],
-                                      "chain_prev": [eid, cid] or [], "leader": [...] or [],
-                                      "edited": [0/1, ...] (optional, default none)}]}]}
+                     "segments": [SEGMENT],
+                     "constraints": [CONSTRAINT],
+                     "parents": [PARENT]}]}                         # optional (schema 2)
+    SEGMENT = {"spacing": SPACING, "fade",
+               "pins": [sx, sy, tx, ty, ...],                       # optional
+               "share": float,                                      # optional (schema 2)
+               "link": {"parent": j, "cell": [...], "uv": [...]}}   # optional (schema 2)
+    CONSTRAINT = {"id", "cell", "uv": [u, v], "active": [0/1, ...],
+                  "trajectories": [TRAJECTORY, ...],
+                  "chain_prev": [eid, cid] or [], "leader": [...] or [],
+                  "edited": [0/1, ...] (optional, default none)}
+    PARENT = {"lattice": LATTICE (optional: the embedding's own),
+              "keys": [KEY, KEY], "segment": SEGMENT, "constraints": [CONSTRAINT]}
     STROKES = {"points": [...], "offsets": [...],
                "point_attrs": {name: ARRAY}, "stroke_attrs": {name: ARRAY}}
     ARRAY = {"dtype": "<f4", "shape": [trailing dims], "data": [...]}
 
 Booleans are stored as 0/1 ints (Blender ID properties hold no bool arrays
 on every supported version).
+
+A segment's ``link`` (an unedited half of a split,
+:class:`~.embedding.SplitLink`) points at one of its embedding's
+``parents``: the interval it was split from, stored whole (its two keys, its
+segment, its constraints with one entry each; the lattice when it is not the
+embedding's own, with the embedding's corners in it as ``cell``/``uv``).
+Schema 1 forms (no shares, no links) read through :data:`MIGRATIONS`.
 """
 
 import numpy as np
 
 from .animation import (Constraint, Embedding, FADES, KINDS, Key, LayerAnimation, Segment)
+from .embedding import SplitLink
 from .errors import StorageError, TransientError
-from .lattice import Lattice
+from .lattice import Lattice, LatticeEmbedding
 from .spacing import SpacingChart
 from .strokes import Strokes
 from .trajectory import BezierTrajectory
 
-SCHEMA = 1
+SCHEMA = 2
+
+
+def _schema_1_to_2(d):
+    """Schema 2 adds optional fields only (a segment's ``share`` and ``link``,
+    an embedding's ``parents``): a schema-1 form reads as it is.  Its
+    segments have no share (their length stands in: a breakdown removal
+    joins the charts at the time fraction, as it did) and no split link
+    (splits made before show their breakdowns' own strokes)."""
+    return dict(d, schema=2)
+
 
 #: Upgrades of older stored forms: ``MIGRATIONS[v](d)`` returns the form of
-#: version ``v + 1``.  None exist yet; add one when the schema changes.
-MIGRATIONS = {}
+#: version ``v + 1``.
+MIGRATIONS = {1: _schema_1_to_2}
 
 
 # -- writing -------------------------------------------------------------------
@@ -69,25 +94,64 @@ def strokes_to_dict(s, lists=True):
             "stroke_attrs": {k: _array(v, lists) for k, v in s.stroke_attrs.items()}}
 
 
+def _lattice_to_dict(lat, lists):
+    return {"cell_size": float(lat.cell_size), "origin": lat.origin.tolist(),
+            "cells": _flat(lat.cells, lists), "corner_grid": _flat(lat.corner_grid, lists)}
+
+
+def _keys_to_list(keys, lists):
+    return [{"frame": k.frame, "kind": k.kind, "V": _flat(k.V, lists),
+             "strokes": strokes_to_dict(k.strokes, lists)} for k in keys]
+
+
+def _segment_to_dict(sg, parents=None, lists=True):
+    d = {"spacing": sg.spacing.to_dict(), "fade": sg.fade}
+    if len(sg.pins):
+        d["pins"] = _flat(sg.pins, lists)
+    if sg.share is not None:
+        d["share"] = float(sg.share)
+    if sg.link is not None and parents is not None:
+        link = {"parent": parents[id(sg.link.parent)]}
+        if sg.link.corners is not None:
+            link["cell"] = _flat(sg.link.corners.cell, lists)
+            link["uv"] = _flat(sg.link.corners.uv, lists)
+        d["link"] = link
+    return d
+
+
+def _constraints_to_list(constraints):
+    return [{"id": c.id, "cell": c.cell, "uv": c.uv.tolist(),
+             "active": [int(a) for a in c.active],
+             "trajectories": [t.to_dict() for t in c.trajectories],
+             "chain_prev": list(c.chain_prev or ()), "leader": list(c.leader or ()),
+             "edited": [int(x) for x in c.edited]}
+            for c in constraints]
+
+
+def _parent_to_dict(p, owner, lists):
+    d = {"keys": _keys_to_list(p.keys, lists), "segment": _segment_to_dict(p.segments[0], lists=lists),
+         "constraints": _constraints_to_list(p.constraints)}
+    if p.lattice is not owner.lattice:
+        d["lattice"] = _lattice_to_dict(p.lattice, lists)
+    return d
+
+
 def _embedding_to_dict(e, lists=True):
-    lat = e.lattice
-    return {
+    parents = {}
+    for sg in e.segments:
+        if sg.link is not None and id(sg.link.parent) not in parents:
+            parents[id(sg.link.parent)] = (len(parents), sg.link.parent)
+    index = {k: v[0] for k, v in parents.items()}
+    d = {
         "id": e.id, "name": e.name, "color": list(e.color),
-        "lattice": {"cell_size": float(lat.cell_size), "origin": lat.origin.tolist(),
-                    "cells": _flat(lat.cells, lists),
-                    "corner_grid": _flat(lat.corner_grid, lists)},
-        "keys": [{"frame": k.frame, "kind": k.kind, "V": _flat(k.V, lists),
-                  "strokes": strokes_to_dict(k.strokes, lists)} for k in e.keys],
-        "segments": [dict({"spacing": sg.spacing.to_dict(), "fade": sg.fade},
-                          **({"pins": _flat(sg.pins, lists)} if len(sg.pins) else {}))
-                     for sg in e.segments],
-        "constraints": [{"id": c.id, "cell": c.cell, "uv": c.uv.tolist(),
-                         "active": [int(a) for a in c.active],
-                         "trajectories": [t.to_dict() for t in c.trajectories],
-                         "chain_prev": list(c.chain_prev or ()), "leader": list(c.leader or ()),
-                         "edited": [int(x) for x in c.edited]}
-                        for c in e.constraints],
+        "lattice": _lattice_to_dict(e.lattice, lists),
+        "keys": _keys_to_list(e.keys, lists),
+        "segments": [_segment_to_dict(sg, index, lists) for sg in e.segments],
+        "constraints": _constraints_to_list(e.constraints),
     }
+    if parents:
+        d["parents"] = [_parent_to_dict(p, e, lists) for _, p in parents.values()]
+    return d
 
 
 def to_dict(model, lists=True):
@@ -214,12 +278,7 @@ def _ref(v, path):
     return int(a[0]), int(a[1])
 
 
-def _embedding_from(d, path):
-    eid = int(_get(d, "id", path, "int"))
-    name = _get(d, "name", path, "str")
-    color = _numbers(_get(d, "color", path), f"{path}.color", length=3)
-    ld = _get(d, "lattice", path, "dict")
-    lp = f"{path}.lattice"
+def _lattice_from(ld, lp):
     h = float(_get(ld, "cell_size", lp, "number"))
     if h <= 0:
         raise StorageError(f"{lp}.cell_size", "must be positive")
@@ -235,35 +294,59 @@ def _embedding_from(d, path):
     if lat.n_cells != len(cells) or not np.array_equal(lat.corner_grid, grid):
         raise StorageError(f"{lp}.corner_grid", "does not match the cells (duplicate cells or "
                                                 "corners out of order)")
-    K = lat.n_corners
+    return lat
+
+
+def _keys_from(items, K, path):
     keys = []
-    for i, kd in enumerate(_get(d, "keys", path, "list")):
-        kp = f"{path}.keys[{i}]"
+    for i, kd in enumerate(items):
+        kp = f"{path}[{i}]"
         kind = _get(kd, "kind", kp, "str")
         if kind not in KINDS:
             raise StorageError(f"{kp}.kind", f"must be one of {KINDS}")
         V = _numbers(_get(kd, "V", kp), f"{kp}.V", length=2 * K).reshape(K, 2)
         keys.append(Key(int(_get(kd, "frame", kp, "int")), kind, V,
                         strokes_from_dict(_get(kd, "strokes", kp, "dict"), f"{kp}.strokes")))
-    segs = []
-    for s, sd in enumerate(_get(d, "segments", path, "list")):
-        sp = f"{path}.segments[{s}]"
-        fade = _get(sd, "fade", sp, "str")
-        if fade not in FADES:
-            raise StorageError(f"{sp}.fade", f"must be one of {FADES}")
-        try:
-            chart = SpacingChart.from_dict(_to_plain(_get(sd, "spacing", sp, "dict")))
-        except TransientError as err:
-            raise StorageError(f"{sp}.spacing", str(err)) from None
-        except (TypeError, ValueError, KeyError, IndexError) as err:
-            raise StorageError(f"{sp}.spacing", f"unreadable ({err})") from None
-        pins = None   # optional (files saved before pins have none)
-        if "pins" in sd:
-            pins = _numbers(sd["pins"], f"{sp}.pins", multiple=4).reshape(-1, 4)
-        segs.append(Segment(chart, fade, pins))
+    return keys
+
+
+def _segment_from(sd, sp, parents=None, K=0):
+    fade = _get(sd, "fade", sp, "str")
+    if fade not in FADES:
+        raise StorageError(f"{sp}.fade", f"must be one of {FADES}")
+    try:
+        chart = SpacingChart.from_dict(_to_plain(_get(sd, "spacing", sp, "dict")))
+    except TransientError as err:
+        raise StorageError(f"{sp}.spacing", str(err)) from None
+    except (TypeError, ValueError, KeyError, IndexError) as err:
+        raise StorageError(f"{sp}.spacing", f"unreadable ({err})") from None
+    pins = None   # optional (files saved before pins have none)
+    if "pins" in sd:
+        pins = _numbers(sd["pins"], f"{sp}.pins", multiple=4).reshape(-1, 4)
+    share = None  # optional (schema 2): the segment's share of the motion
+    if "share" in sd:
+        share = float(_get(sd, "share", sp, "number"))
+        if share <= 0:
+            raise StorageError(f"{sp}.share", "must be positive")
+    link = None   # optional (schema 2): an unedited half of a split
+    if "link" in sd and parents is not None:
+        lp = f"{sp}.link"
+        j = int(_get(sd["link"], "parent", lp, "int"))
+        if not 0 <= j < len(parents):
+            raise StorageError(f"{lp}.parent", f"must be in 0..{len(parents) - 1}")
+        corners = None
+        if "cell" in sd["link"]:
+            cell = _numbers(_get(sd["link"], "cell", lp), f"{lp}.cell", np.int64, length=K)
+            uv = _numbers(_get(sd["link"], "uv", lp), f"{lp}.uv", length=2 * K).reshape(K, 2)
+            corners = LatticeEmbedding(cell, uv)
+        link = SplitLink(parents[j], corners)
+    return Segment(chart, fade, pins, share, link)
+
+
+def _constraints_from(items, lat, path):
     cons = []
-    for j, cd in enumerate(_get(d, "constraints", path, "list")):
-        cp = f"{path}.constraints[{j}]"
+    for j, cd in enumerate(items):
+        cp = f"{path}[{j}]"
         cell = int(_get(cd, "cell", cp, "int"))
         if not 0 <= cell < lat.n_cells:
             raise StorageError(f"{cp}.cell", f"must be in 0..{lat.n_cells - 1}")
@@ -287,6 +370,34 @@ def _embedding_from(d, path):
         cons.append(Constraint(int(_get(cd, "id", cp, "int")), cell, uv, active.astype(bool), trajs,
                                _ref(_get(cd, "chain_prev", cp), f"{cp}.chain_prev"),
                                _ref(_get(cd, "leader", cp), f"{cp}.leader"), edited))
+    return cons
+
+
+def _parent_from(pd, owner_lattice, eid, color, name, path):
+    lat = owner_lattice
+    if _is_mapping(pd) and "lattice" in pd:
+        lat = _lattice_from(_get(pd, "lattice", path, "dict"), f"{path}.lattice")
+        lat = owner_lattice if lat.equals(owner_lattice) else lat
+    keys = _keys_from(_get(pd, "keys", path, "list"), lat.n_corners, f"{path}.keys")
+    seg = _segment_from(_get(pd, "segment", path, "dict"), f"{path}.segment")
+    cons = _constraints_from(_get(pd, "constraints", path, "list"), lat, f"{path}.constraints")
+    if len(keys) != 2 or any(len(c.active) != 1 or len(c.trajectories) != 1 for c in cons):
+        raise StorageError(path, "a parent interval needs two keys and one entry per constraint")
+    return Embedding(eid, color, lat, keys, [seg], cons, name)
+
+
+def _embedding_from(d, path):
+    eid = int(_get(d, "id", path, "int"))
+    name = _get(d, "name", path, "str")
+    color = _numbers(_get(d, "color", path), f"{path}.color", length=3)
+    lat = _lattice_from(_get(d, "lattice", path, "dict"), f"{path}.lattice")
+    K = lat.n_corners
+    keys = _keys_from(_get(d, "keys", path, "list"), K, f"{path}.keys")
+    parents = [_parent_from(pd, lat, eid, color, name, f"{path}.parents[{j}]")
+               for j, pd in enumerate(_get(d, "parents", path, "list") if "parents" in d else ())]
+    segs = [_segment_from(sd, f"{path}.segments[{s}]", parents, K)
+            for s, sd in enumerate(_get(d, "segments", path, "list"))]
+    cons = _constraints_from(_get(d, "constraints", path, "list"), lat, f"{path}.constraints")
     return Embedding(eid, color, lat, keys, segs, cons, name)
 
 
