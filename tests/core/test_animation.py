@@ -408,12 +408,12 @@ def test_crossfade_invariants_and_fade_tags():
     assert np.allclose(half.point_attrs["radius"], np.concatenate([rf, rb]))   # both full at ½
     at1 = model.evaluate_embedding(e, 0, 12, t=1.0)
     assert at1.n_points == nb and np.allclose(at1.point_attrs["radius"], rb)
-    for fade, w in (("OUT", lambda t: 1 - t), ("IN", lambda t: t)):
+    for fade in ("OUT", "IN"):     # linear cross-fades: the forward set thins, the backward one grows
         model.set_fade(eid, 0, fade)
         e = model.embedding(eid)
         for t in (0.25, 0.5, 0.75):
             out = model.evaluate_embedding(e, 0, 0, t=t)
-            assert np.allclose(out.point_attrs["radius"], w(t) * np.concatenate([rf, rb]))
+            assert np.allclose(out.point_attrs["radius"], np.concatenate([(1 - t) * rf, t * rb]))
     with pytest.raises(AnimationError):
         model.set_fade(eid, 0, "SIDEWAYS")
 

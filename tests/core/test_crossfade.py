@@ -40,16 +40,17 @@ def test_no_backward_strokes_means_no_crossfade():
     assert np.all(wf == 1.0) and np.all(wb == 0.0)
 
 
-def test_fade_tags_are_linear_and_override():
+def test_fade_tags_are_linear_cross_fades_that_show_the_key_at_the_key():
     for has_backward in (True, False):
-        wf, wb = crossfade_weights(T, "OUT", has_backward)
-        assert np.array_equal(wf, 1 - T) and np.array_equal(wb, 1 - T)
-        wf, wb = crossfade_weights(T, "IN", has_backward)
-        assert np.array_equal(wf, T) and np.array_equal(wb, T)
-    wf, wb = crossfade_weights([0.0, 1.0], "OUT")
-    assert np.array_equal(wf, [1, 0])   # fully there at the start key, gone at the end
-    wf, wb = crossfade_weights([0.0, 1.0], "IN")
-    assert np.array_equal(wf, [0, 1])
+        for fade in ("OUT", "IN"):      # mirrors of each other: the linear cross-fade is its own mirror
+            wf, wb = crossfade_weights(T, fade, has_backward)
+            assert np.array_equal(wf, 1 - T) and np.array_equal(wb, T)
+            # time reversed, forward and backward swapped: the same weights
+            rf, rb = crossfade_weights(1 - T, fade, has_backward)
+            assert np.allclose(rb, wf, atol=1e-15) and np.allclose(rf, wb, atol=1e-15)
+    for fade in FADES:                  # whatever the tag: the start key's drawing alone at t = 0
+        wf, wb = crossfade_weights([0.0, 1.0], fade)
+        assert np.array_equal(wf, [1, 0]) and np.array_equal(wb, [0, 1])
 
 
 def test_broadcasting_clamping_and_validation():
