@@ -13,10 +13,11 @@ After every step it checks what SPEC §6 promises:
   the hand edits themselves, undo/redo and reload;
 - every output layer holds finite strokes;
 - after a hand edit of a key drawing (and the update a tool's edit sends),
-  every live animated layer in sync shows exactly its drawing at each key
-  (keys starting a segment tagged fade in/out excepted: those tags are
-  linear fades of both stroke sets, see ``core/crossfade.py``; and layers
-  hiding an embedding, whose output leaves it out on purpose);
+  every live animated layer in sync shows exactly its drawing at each key,
+  whatever the fade tags (layers hiding an embedding excepted: their output
+  leaves it out on purpose);
+- after every split, the layer it split shows what it showed at every frame
+  (a split is invisible until edited);
 - at the end (and at every reload step) the file saves and reloads.
 
 Run it headless (``make soak`` runs 2,000 steps; the test suite 200)::
@@ -174,7 +175,9 @@ class RandomSession:
             self.op("trace", mode=rng.choice(["BREAKDOWN", "NEW_EMBEDDING"]),
                     length=rng.choice([0, 5, 12, 10 ** 8, 2 ** 31 - 1]))
         elif kind == "split_interval":
-            self.op("split_interval", frame=self.frame(), make_end_keys=rng.random() < 0.5)
+            before = self.models()
+            if self.op("split_interval", frame=self.frame(), make_end_keys=rng.random() < 0.5) == {'FINISHED'}:
+                self.check_split(i, before)
         elif kind == "remove_interval":
             self.op("remove_interval", frame=self.frame())
         elif kind == "move_boundary":
@@ -359,14 +362,45 @@ class RandomSession:
             if out is None or out.hide:
                 continue
             for f in model.boundaries[:-1]:
-                if any(e.segments[e.segment_at(f)].fade != "NONE" for e, _ in model.embeddings_at(f)):
-                    continue   # fade tags are linear fades of both sets (core/crossfade.py)
                 bpy.context.scene.frame_set(f)
                 shown = self.dio.read_drawing(out.frames[0].drawing, validate=False)
                 drawn = session.key_strokes(obj, name, f)
                 if _signature(shown) != _signature(drawn):
                     raise SessionFailure(f"step {i}: layer '{name}' at key {f} shows "
                                          f"{shown.n_strokes} strokes, its drawing has {drawn.n_strokes}")
+
+    def models(self):
+        """{layer name: model} of the readable animated layers."""
+        from transient_embeddings.grease_pencil import session
+        out = {}
+        try:
+            names = session.animated_layers(self.obj)
+        except Exception:  # noqa: BLE001 - unreadable stored data: no model
+            return out
+        for name in names:
+            try:
+                out[name] = session.get_model(self.obj, name)
+            except Exception:  # noqa: BLE001 - not readable
+                pass
+        return out
+
+    def check_split(self, i, before):
+        """A split is invisible until edited (SPEC F2): the layer it split shows at
+        every frame the same strokes as before (count, lengths, positions, radius,
+        opacity)."""
+        for name, model in self.models().items():
+            old = before.get(name)
+            if old is None or len(model.boundaries) != len(old.boundaries) + 1:
+                continue
+            for f in range(old.boundaries[0], old.boundaries[-1]):
+                a, b = old.evaluate(f), model.evaluate(f)
+                same = a.n_strokes == b.n_strokes and np.array_equal(a.offsets, b.offsets) \
+                    and np.abs(a.points - b.points).max(initial=0) <= 1e-9 and all(
+                        np.abs(np.asarray(a.point_attrs[k], float) - np.asarray(b.point_attrs[k], float))
+                        .max(initial=0) <= 1e-9 for k in a.point_attrs)
+                if not same:
+                    raise SessionFailure(f"step {i}: the split of layer '{name}' changed frame {f} "
+                                         f"({a.n_strokes} strokes before, {b.n_strokes} after)")
 
     def reload(self):
         bpy = self.bpy
