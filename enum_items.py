@@ -30,8 +30,10 @@ _SPACING = {
 }
 _FADE = {
     "NONE": ("None", "Cross-fade forward and backward strokes"),
-    "IN": ("Fade In", "The strokes appear at the rate of the interpolation"),
-    "OUT": ("Fade Out", "The strokes disappear at the rate of the interpolation"),
+    "IN": ("Fade In", "Linear cross-fade: the end key's strokes appear at the rate of the interpolation "
+                      "(each key still shows its own drawing)"),
+    "OUT": ("Fade Out", "Linear cross-fade: the strokes thin away at the rate of the interpolation "
+                        "(each key still shows its own drawing)"),
 }
 
 

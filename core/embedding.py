@@ -10,6 +10,12 @@ ways, an end key's backward (an end key may be empty).  Each key-to-key
 *segment* has a spacing chart (§5.1) and a fade tag (§6 "Cross-fading");
 each :class:`Constraint` has a Bézier trajectory per segment (§5.2).
 
+A split (Fig. 4a) links both halves to the interval they were split from
+(:class:`SplitLink`): until a half is edited it shows exactly what the
+interval showed (``docs/exact_edits.md``).  An embedding checks its links
+against its segments' inputs when it is built and drops a stale one, so any
+edit of a half makes it use its own keys.
+
 Value semantics: :class:`Key`, :class:`Segment`, :class:`Constraint` and
 :class:`Embedding` are never modified in place; ``replace`` builds a new
 one.  An embedding caches its engine results (ARAP interpolations and
@@ -269,7 +275,9 @@ class Embedding:
     keys : sequence of Key
         ``START, BREAKDOWN*, END`` with strictly increasing frames.
     segments : sequence of Segment
-        ``len(keys) - 1`` of them.
+        ``len(keys) - 1`` of them.  A segment's :class:`SplitLink` is adopted
+        (its inputs recorded) when it has none yet, and dropped when the
+        segment is no longer made of the inputs it recorded.
     constraints : sequence of Constraint
     name : str
     """

@@ -16,18 +16,9 @@ from transient_embeddings.core.animation import LayerAnimation
 from transient_embeddings.core.spacing import PRESETS, SpacingChart
 from transient_embeddings.core.storage import from_dict, to_dict
 from transient_embeddings.core.strokes import Strokes
+from test_animation import H, shift_V
 
-H = 0.25
 CASES = 24
-
-
-def shift_V(e, dx=0.0, dy=0.0, angle=0.0, bend=0.0):
-    V = e.lattice.corners
-    c = V.mean(axis=0)
-    ca, sa = np.cos(angle), np.sin(angle)
-    W = (V - c) @ np.array([[ca, -sa], [sa, ca]]).T
-    W[:, 1] += bend * W[:, 0] ** 2
-    return W + c + [dx, dy]
 
 
 def random_chart(rng, f0, f1):
