@@ -2,8 +2,9 @@
 """Gallery: a head turn with ears fading in and out (paper Fig. 18).
 
 Three rough key drawings of a head turning from three-quarter left through
-front to three-quarter right. The first key also holds the far ear drawn
-where it is hidden behind the head (the paper's dashed, occluded strokes).
+front to three-quarter right. The first key also holds the rim of the far
+ear peeking out behind the head (every key frame shows its key drawing,
+whatever the fade tags: docs/exact_edits.md).
 With the operators:
 
 - ``transient.new_embedding`` separates the head's outline, the face and
@@ -43,7 +44,9 @@ def head(theta, seed, hidden_ears=False):
 
     A feature at longitude ``phi`` on the head sits at ``x = R sin(phi)``;
     an ear (at ``theta -+ 90°``) is drawn when it is in view
-    (``cos(phi) > -0.2``), or where it hides, when ``hidden_ears``.
+    (``cos(phi) > -0.2``), or, with ``hidden_ears``, as the rim of it that
+    peeks out behind the head's edge (a key shows its own drawing, so what
+    the key holds of a hidden ear is what can be seen of it).
     """
     import numpy as np
     d = G.Drawing()
@@ -78,6 +81,11 @@ def head(theta, seed, hidden_ears=False):
         phi = theta + side * math.pi / 2
         visible = math.cos(phi) > -0.2
         if not (visible or hidden_ears):
+            continue
+        if not visible:                             # the rim peeking out behind the head's edge
+            c = np.array([math.copysign(R * 0.92 + 0.012, math.sin(phi)), 0.0])
+            d.add(part, G.rough(G.ellipse(c, 0.018, 0.09), 2, seed + 50 + k, jitter=0.003, arc=0.6,
+                                radius=0.008))
             continue
         c = at(phi, 0.0)
         if abs(math.sin(phi)) > 0.9:                # on the silhouette: sticking out sideways
