@@ -257,3 +257,35 @@ def test_fades_are_linear_cross_fades(fade):
     model.set_key_strokes(eid, 12, Strokes.empty(e.keys[0].strokes))
     r = model.evaluate(9).point_attrs["radius"]
     assert np.allclose(r, 0.25 * rf, atol=1e-12)
+
+
+def test_a_redrawn_breakdown_is_the_first_edit_of_both_halves():
+    model, eid = edited_half_case()
+    model.split_interval(6)
+    drawn = model.embedding(eid).keys[1].strokes
+    redrawn = drawings.restroke(drawn, seed=3, jitter=0.01, split_prob=0.0)
+    model.set_key_strokes(eid, 6, redrawn)        # what a live edit of the breakdown drawing feeds
+    e = model.embedding(eid)
+    assert all(sg.link is None for sg in e.segments)
+    out = model.evaluate(6)
+    assert out.n_strokes == redrawn.n_strokes and np.abs(out.points - redrawn.points).max() <= 1e-9
+
+
+def test_stored_links_shares_and_older_forms():
+    from transient_embeddings.core.errors import StorageError
+    model, eid = edited_half_case()
+    old = to_dict(model)
+    old["schema"] = 1                              # a file saved before splits were linked
+    assert from_dict(old).embedding(eid).segments[0].link is None
+    model.split_interval(6)
+    d = to_dict(model)
+    assert d["schema"] == 2 and len(d["embeddings"][0]["parents"]) == 1
+    assert [s["link"]["parent"] for s in d["embeddings"][0]["segments"]] == [0, 0]
+    assert all("share" in s for s in d["embeddings"][0]["segments"])
+    d["embeddings"][0]["segments"][1]["link"]["parent"] = 3
+    with pytest.raises(StorageError, match=r"segments\[1\]\.link\.parent"):
+        from_dict(d)
+    d = to_dict(model)
+    d["embeddings"][0]["segments"][0]["share"] = -1.0
+    with pytest.raises(StorageError, match="share"):
+        from_dict(d)
