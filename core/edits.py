@@ -153,7 +153,7 @@ class Edits:
             keys.append(Key(k.frame, k.kind, e.lattice.apply(carrier, k.V), Strokes.empty(moved)))
         nid_e, nid = self._new_id()
         new = Embedding(nid_e, PALETTE[nid_e % len(PALETTE)], new_lat, keys,
-                        [Segment(sg.spacing, sg.fade) for sg in e.segments])
+                        [Segment(sg.spacing, sg.fade, share=sg.share) for sg in e.segments])
         old = e.replace(keys=(e.keys[0].replace(strokes=start.subset(rest)),) + e.keys[1:])
         embs = self._replace_embedding(self.embeddings, old) + (new,)
         self._install(self.boundaries, embs, nid)
