@@ -29,7 +29,8 @@ Layout (schema 2)::
                   "chain_prev": [eid, cid] or [], "leader": [...] or [],
                   "edited": [0/1, ...] (optional, default none)}
     PARENT = {"lattice": LATTICE (optional: the embedding's own),
-              "keys": [KEY, KEY], "segment": SEGMENT, "constraints": [CONSTRAINT]}
+              "keys": [KEY or {"key": i}, ...two],       # i: one of the embedding's keys
+              "segment": SEGMENT, "constraints": [CONSTRAINT]}
     STROKES = {"points": [...], "offsets": [...],
                "point_attrs": {name: ARRAY}, "stroke_attrs": {name: ARRAY}}
     ARRAY = {"dtype": "<f4", "shape": [trailing dims], "data": [...]}
@@ -129,7 +130,11 @@ def _constraints_to_list(constraints):
 
 
 def _parent_to_dict(p, owner, lists):
-    d = {"keys": _keys_to_list(p.keys, lists), "segment": _segment_to_dict(p.segments[0], lists=lists),
+    # a parent key the embedding holds itself (the usual case) is stored as its index;
+    # an owner key may be a stand-in for the real one, held as its ``key``
+    held = {id(getattr(k, "key", k)): i for i, k in enumerate(owner.keys)}
+    keys = [{"key": held[id(k)]} if id(k) in held else _keys_to_list([k], lists)[0] for k in p.keys]
+    d = {"keys": keys, "segment": _segment_to_dict(p.segments[0], lists=lists),
          "constraints": _constraints_to_list(p.constraints)}
     if p.lattice is not owner.lattice:
         d["lattice"] = _lattice_to_dict(p.lattice, lists)
@@ -297,17 +302,17 @@ def _lattice_from(ld, lp):
     return lat
 
 
+def _key_from(kd, K, kp):
+    kind = _get(kd, "kind", kp, "str")
+    if kind not in KINDS:
+        raise StorageError(f"{kp}.kind", f"must be one of {KINDS}")
+    V = _numbers(_get(kd, "V", kp), f"{kp}.V", length=2 * K).reshape(K, 2)
+    return Key(int(_get(kd, "frame", kp, "int")), kind, V,
+               strokes_from_dict(_get(kd, "strokes", kp, "dict"), f"{kp}.strokes"))
+
+
 def _keys_from(items, K, path):
-    keys = []
-    for i, kd in enumerate(items):
-        kp = f"{path}[{i}]"
-        kind = _get(kd, "kind", kp, "str")
-        if kind not in KINDS:
-            raise StorageError(f"{kp}.kind", f"must be one of {KINDS}")
-        V = _numbers(_get(kd, "V", kp), f"{kp}.V", length=2 * K).reshape(K, 2)
-        keys.append(Key(int(_get(kd, "frame", kp, "int")), kind, V,
-                        strokes_from_dict(_get(kd, "strokes", kp, "dict"), f"{kp}.strokes")))
-    return keys
+    return [_key_from(kd, K, f"{path}[{i}]") for i, kd in enumerate(items)]
 
 
 def _segment_from(sd, sp, parents=None, K=0):
@@ -373,12 +378,21 @@ def _constraints_from(items, lat, path):
     return cons
 
 
-def _parent_from(pd, owner_lattice, eid, color, name, path):
+def _parent_from(pd, owner_lattice, owner_keys, eid, color, name, path):
     lat = owner_lattice
     if _is_mapping(pd) and "lattice" in pd:
         lat = _lattice_from(_get(pd, "lattice", path, "dict"), f"{path}.lattice")
         lat = owner_lattice if lat.equals(owner_lattice) else lat
-    keys = _keys_from(_get(pd, "keys", path, "list"), lat.n_corners, f"{path}.keys")
+    keys = []
+    for i, kd in enumerate(_get(pd, "keys", path, "list")):
+        kp = f"{path}.keys[{i}]"
+        if _is_mapping(kd) and "key" in kd:
+            j = int(_get(kd, "key", kp, "int"))
+            if not 0 <= j < len(owner_keys) or lat is not owner_lattice:
+                raise StorageError(f"{kp}.key", f"must be a key of the embedding (0..{len(owner_keys) - 1})")
+            keys.append(owner_keys[j])
+        else:
+            keys.append(_key_from(kd, lat.n_corners, kp))
     seg = _segment_from(_get(pd, "segment", path, "dict"), f"{path}.segment")
     cons = _constraints_from(_get(pd, "constraints", path, "list"), lat, f"{path}.constraints")
     if len(keys) != 2 or any(len(c.active) != 1 or len(c.trajectories) != 1 for c in cons):
@@ -393,7 +407,7 @@ def _embedding_from(d, path):
     lat = _lattice_from(_get(d, "lattice", path, "dict"), f"{path}.lattice")
     K = lat.n_corners
     keys = _keys_from(_get(d, "keys", path, "list"), K, f"{path}.keys")
-    parents = [_parent_from(pd, lat, eid, color, name, f"{path}.parents[{j}]")
+    parents = [_parent_from(pd, lat, keys, eid, color, name, f"{path}.parents[{j}]")
                for j, pd in enumerate(_get(d, "parents", path, "list") if "parents" in d else ())]
     segs = [_segment_from(sd, f"{path}.segments[{s}]", parents, K)
             for s, sd in enumerate(_get(d, "segments", path, "list"))]

@@ -395,10 +395,11 @@ class _ModelView:
 
 
 class _KeyView:
-    __slots__ = ("frame", "kind", "V", "strokes")
+    __slots__ = ("frame", "kind", "V", "strokes", "key")
 
     def __init__(self, key, strokes):
         self.frame, self.kind, self.V, self.strokes = key.frame, key.kind, key.V, strokes
+        self.key = key      # the real key (a split's parent interval refers to it)
 
 
 class _EmbeddingView:
