@@ -933,8 +933,9 @@ class Edits:
 
         The point is ``location`` (the follower's start-key coordinates), by
         default the one under the leader's constrained point at the
-        follower's start key.  Where the leader does not cover a frame the
-        point follows its own trajectory.  The constraint is hard: at the follower's
+        follower's start key.  Past the leader's end key the constraint
+        chained from it leads on; where no leader covers a frame the point
+        follows its own trajectory.  The constraint is hard: at the follower's
         later keys the point goes where the leader's is, even if the
         follower's key lattice put it elsewhere; deactivate it on a segment
         to release the follower there.  Returns the follower's constraint id."""
