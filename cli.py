@@ -6,8 +6,10 @@ Commands:
 ``bake [--frame-start N --frame-end M] [--output PATH] [--no-save]``
     Bake every animated layer of every Grease Pencil object of the file
     (GENERATED keyframes, see ``transient.bake``), then save the file (or
-    save it as ``PATH``). Exit status 0 on success, 1 when a layer failed
-    (the others are still baked and saved), 2 on bad arguments.
+    save it as ``PATH``; ``//`` is Blender's "next to the open .blend").
+    Exit status 0 on success, 1 when a layer failed (the others are still
+    baked and saved) or the file could not be saved (one line on stderr
+    says why), 2 on bad arguments.
 
 Registered with ``bpy.utils.register_cli_command`` where that exists
 (Blender 4.2+); :func:`main` is the same function, callable from scripts.
@@ -78,17 +80,33 @@ def main(argv):
         baked, failed = bake_all(args.frame_start, args.frame_end)
         for obj_name, layer, message in failed:
             print(f"{COMMAND}: {obj_name} / {layer}: {message}", file=sys.stderr)
+        saved = True
         if not args.no_save and baked:
-            if args.output:
-                bpy.ops.wm.save_as_mainfile(filepath=bpy.path.abspath(args.output), copy=False)
-            elif bpy.data.filepath:
-                bpy.ops.wm.save_mainfile()
+            if args.output or bpy.data.filepath:
+                saved = _save(bpy.path.abspath(args.output) if args.output else None)
             else:
                 print(f"{COMMAND}: the file was never saved; pass --output PATH", file=sys.stderr)
                 return 1
-        print(f"{COMMAND}: baked {len(baked)} layer(s), {len(failed)} failed")
-        return 1 if failed else 0
+        print(f"{COMMAND}: baked {len(baked)} layer(s), {len(failed)} failed" + ("" if saved else ", not saved"))
+        return 1 if failed or not saved else 0
     return 2
+
+
+def _save(path):
+    """Save the open file in place (``path`` None) or as ``path``; False, with one
+    line on stderr, when Blender cannot write it (no such folder, no permission)."""
+    target = path or bpy.data.filepath
+    try:
+        if path:
+            bpy.ops.wm.save_as_mainfile(filepath=path, copy=False)
+        else:
+            bpy.ops.wm.save_mainfile()
+    except RuntimeError as err:
+        reason = str(err).strip().splitlines()[-1] if str(err).strip() else "unknown error"
+        reason = reason.removeprefix("Error: ")
+        print(f"{COMMAND}: could not save {target}: {reason}", file=sys.stderr)
+        return False
+    return True
 
 
 def register():

@@ -196,6 +196,23 @@ def test_cli_bake_range_and_output(enabled, tmp_path):
     assert not session.layer_status(bpy.data.objects["GP"], "A")["baked"]
 
 
+def test_cli_failed_save_exits_1_with_one_line(enabled, tmp_path, capsys):
+    # docs/farm.md's example once wrote into a folder that did not exist: the
+    # save raised out of cli.main (a traceback, no exit code)
+    path = _animated_file(tmp_path)
+    out = tmp_path / "missing" / "shot.baked.blend"
+    capsys.readouterr()
+    assert cli.main(["bake", "--output", str(out)]) == 1
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.startswith(cli.COMMAND)]
+    assert len(lines) == 1 and "could not save" in lines[0] and str(out) in lines[0]
+    assert "No such file or directory" in lines[0] and "Traceback" not in captured.err
+    assert "baked 2 layer(s), 0 failed, not saved" in captured.out
+    assert not out.exists()
+    bpy.ops.wm.open_mainfile(filepath=path)  # the original was not overwritten either
+    assert not session.layer_status(bpy.data.objects["GP"], "A")["baked"]
+
+
 def test_cli_bad_arguments_and_failures(enabled, tmp_path, capsys):
     _animated_file(tmp_path)
     assert cli.main([]) == 2
