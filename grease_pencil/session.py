@@ -45,6 +45,7 @@ from .layers import FRAME_MAX, FRAME_MIN
 __all__ = ["StoredDataError", "SessionError", "PROP", "DEFAULT_DIM", "animated_layers",
            "get_model", "edit_model", "animate_layer", "remove_animation", "refresh",
            "layer_status", "set_preview", "preview_enabled", "check_bake", "bake", "clear_bake",
+           "baked_range",
            "sync_report", "apply_sync", "key_strokes", "selected_stroke_indices",
            "write_key_drawing", "move_key", "remove_key",
            "default_cell_size", "has_stored_data", "layer_notes", "source_layer_name", "check_frames",
@@ -650,6 +651,20 @@ def bake(obj, layer_name, frame_start=0, frame_end=0, progress=None):
     _bake.mark_baked(entry, a, b)
     state.clear_failure(grease_pencil, key)
     return n
+
+
+def baked_range(obj, layer_name):
+    """(a, b), the inclusive frames of the layer's bake, or None when the layer is live.
+
+    ``bake(obj, layer_name, a, b)`` bakes the same frames again (a bake of the
+    whole animation ends on the empty frame ``bn`` either way).
+    """
+    grease_pencil, key, entry = _entry(obj, layer_name)
+    if not store.int_field(entry, "baked"):
+        return None
+    store.check_entry(key, entry)
+    a, b = (int(v) for v in entry["baked_range"])
+    return a, b
 
 
 def clear_bake(obj, layer_name):

@@ -8,7 +8,9 @@ by :meth:`~..core.spacing.SpacingChart.set_tick`'s rule), the scene jumps to
 the dragged frame and its inbetween is rewritten while the mouse moves.
 Presets are one key away. Enter/Space confirms (one undo step for the whole
 run, as Blender's modal tools push one step when they finish); Esc or
-right-click restores the stored spacing exactly (and the frame).
+right-click restores the stored spacing exactly (and the frame). On a baked
+layer the first edit clears the bake (the inbetweens follow live, as after
+any edit); a cancel bakes the same frames again.
 
 From a script, the same edit is ``preset`` (``'NONE'`` keeps the chart) then
 ``ticks`` (``(frame, value)`` pairs), on the active embedding's segment at the
@@ -131,9 +133,7 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
             return {'CANCELLED'}
         try:
             obj, name, model, e, s = utils.active_segment(context)
-            if session.layer_status(obj, name)["baked"]:
-                raise utils.OperatorInputError("the layer is baked: Clear Bake first, then edit its spacing "
-                                               "(the chart shows on the live inbetweens)")
+            baked = session.baked_range(obj, name)
             sp = e.segments[s].spacing
             if sp.f1 - sp.f0 < 2:
                 raise utils.OperatorInputError(f"embedding {e.id} has no frame between its keys "
@@ -145,6 +145,8 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
         self._obj, self._name, self._layer = obj, name, obj.data.layers[name]
         self._plane, self._eid, self._segment = model.plane, e.id, s
         self._frame0 = frame
+        # the first stored edit clears a bake, like every edit; a cancel bakes these frames again
+        self._baked = baked
         self._bbox = bbox            # fixed for the run: the chart stays put while its ticks move
         targets = spacing_targets(model, frame, e, s, self.all_embeddings)
         self._originals = [(t.id, ts, t.segments[ts].spacing) for t, ts in targets]
@@ -200,8 +202,10 @@ class TRANSIENT_OT_edit_spacing(modal.ModalTool, utils.AnimatedLayerOperator, bp
                 # back to the stored charts themselves: the stored form is the one before, bit for bit
                 try:
                     session.edit_model(self._obj, self._name, lambda m: install_spacing(m, self._originals))
+                    if self._baked is not None:
+                        session.bake(self._obj, self._name, *self._baked)
                 except TransientError as err:
-                    self.report({'ERROR'}, f"could not restore the spacing: {err}; use Undo")
+                    self.report({'ERROR'}, f"could not restore the spacing or the bake: {err}; use Undo")
             if context.scene.frame_current != self._frame0:
                 context.scene.frame_set(self._frame0)
             return {'CANCELLED'}

@@ -257,11 +257,31 @@ def test_modal_refusals(ctx):
     assert op.modal(ctx, _event('MIDDLEMOUSE')) == {'PASS_THROUGH'}
     assert op.modal(ctx, _event('RET')) == {'CANCELLED'}       # nothing edited: nothing to confirm
     assert file_state() == before
-    # a baked layer is refused (a cancel could not give the bake back)
+
+
+def test_on_a_baked_layer_the_first_edit_clears_the_bake_and_a_cancel_bakes_again(ctx):
+    # README: "any later edit clears the bake"; Edit Spacing once refused a baked layer instead
+    obj = gp()
     assert bpy.ops.transient.bake() == {'FINISHED'}
-    op = FakeOperator(TRANSIENT_OT_edit_spacing)
-    assert op.invoke(ctx, _event('NONE')) == {'CANCELLED'} and "baked" in op.reports[-1][1]
-    assert edit_module.preview is None
+    baked = file_state()
+    chart = spacing()
+    for cancel in (True, False):
+        op = started(ctx)
+        assert session.layer_status(obj, LAYER)["baked"]        # starting edits nothing
+        op.modal(ctx, _event('LEFTMOUSE', 'PRESS', tick_point(op, 9)))
+        op.modal(ctx, _event('MOUSEMOVE', 'NOTHING', at_value(op, 0.9)))
+        assert not session.layer_status(obj, LAYER)["baked"]    # cleared: the inbetween follows live
+        assert np.allclose(output_points(), model().evaluate(9).points, atol=1e-6)
+        op.modal(ctx, _event('LEFTMOUSE', 'RELEASE', at_value(op, 0.9)))
+        if cancel:
+            assert op.modal(ctx, _event('ESC')) == {'CANCELLED'}
+            assert spacing() == chart and session.baked_range(obj, LAYER) == (1, 25)
+            assert file_state() == baked                        # the same bake, frame for frame
+        else:
+            assert op.modal(ctx, _event('RET')) == {'FINISHED'}
+            assert spacing() != chart and session.baked_range(obj, LAYER) is None
+            out = obj.data.layers[LAYER + " (inbetweens)"]
+            assert len(out.frames) == 1                         # the live output's one frame
 
 
 def test_no_frame_between_the_keys_is_refused(ctx):
