@@ -23,8 +23,9 @@ class TRANSIENT_AP_preferences(bpy.types.AddonPreferences):
         default=0.0, min=0.0, soft_max=1.0, precision=3, subtype='DISTANCE')
     default_rigidity: IntProperty(
         name="Default Rigidity",
-        description="Regularize repetitions N_r of a pose-to-pose registration "
-                    "(more is more rigid)",
+        description="Regularize repetitions N_r of a pose-to-pose registration (more is more "
+                    "rigid): the sidebar's Rigidity until a scene sets its own, and Register "
+                    "run from a menu or search",
         default=10, min=0, soft_max=50, max=200)
     source_dim: FloatProperty(
         name="Preview Dimming",

@@ -21,8 +21,19 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
+from .. import preferences
 from ..grease_pencil import context as gp_context
 from ..enum_items import COPY_ITEMS, PREALIGN_DESCRIPTION, PREALIGN_ITEMS, SPACING_ITEMS, TRACE_ITEMS
+
+
+def _get_rigidity(self):
+    """The scene's own rigidity once set, else the add-on preference *Default Rigidity*."""
+    value = self.get("rigidity")
+    return int(value) if isinstance(value, int) else int(preferences.get().default_rigidity)
+
+
+def _set_rigidity(self, value):
+    self["rigidity"] = int(value)
 
 
 class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
@@ -35,8 +46,9 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
         default=True)
     rigidity: IntProperty(
         name="Rigidity",
-        description="Regularize repetitions N_r (more is more rigid)",
-        default=10, min=0, soft_max=50, max=200)
+        description="Regularize repetitions N_r (more is more rigid); until set here, the add-on "
+                    "preference Default Rigidity",
+        default=10, min=0, soft_max=50, max=200, get=_get_rigidity, set=_set_rigidity)
     prealign: EnumProperty(name="Pre-alignment", items=PREALIGN_ITEMS, default='AUTO',
                            description=PREALIGN_DESCRIPTION)
     copy: EnumProperty(name="End Key Strokes", items=COPY_ITEMS, default='DESTINATION',

@@ -299,6 +299,31 @@ def test_dope_sheet_entries_only_in_grease_pencil_mode_on_animated_layers(gp):
     assert entries('DOPESHEET') == []
 
 
+def test_default_rigidity_preference_is_the_sidebar_register_default(gp, monkeypatch, tmp_path):
+    # the preference once did nothing for the sidebar: its Register passed the scene's 10
+    animate(gp)
+    settings = bpy.context.scene.transient_settings
+    prefs = SimpleNamespace(**{k: getattr(preferences.get(), k)
+                               for k in ("default_cell_size", "default_rigidity", "source_dim")})
+    prefs.default_rigidity = 25
+    monkeypatch.setattr(preferences, "get", lambda context=None: prefs)
+
+    def passed():
+        log = draw_panel(panels.VIEW3D_PT_transient_registration).log
+        return {e[1]: e[3] for e in log if e[0] == "set" and e[2] == "rigidity"}
+    assert settings.rigidity == 25
+    assert passed() == {"transient.register": 25, "transient.warp_lattice": 25}   # Register and Glide
+    prefs.default_rigidity = 3                         # follows the preference until the scene sets its own
+    assert passed() == {"transient.register": 3, "transient.warp_lattice": 3}
+    settings.rigidity = 40
+    prefs.default_rigidity = 7
+    assert settings.rigidity == 40 and passed()["transient.register"] == 40
+    path = str(tmp_path / "rigidity.blend")              # the scene's own value is saved with it
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert bpy.context.scene.transient_settings.rigidity == 40
+
+
 def test_preferences_and_redo_panel_draw():
     layout = FakeLayout()
     prefs = preferences.TRANSIENT_AP_preferences
