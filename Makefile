@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 # `make demo`, `make test` and `make build` do all set-up themselves (virtual
 # environments under .venv/ with bpy, numpy, scipy and pytest from PyPI).
-.PHONY: demo test bench build clean soak benchmarks growth
+.PHONY: demo test bench build clean soak benchmarks growth operators-doc
 
 demo:
 	@tools/demo.sh
@@ -36,6 +36,11 @@ gallery: $(GALLERY)
 
 $(GALLERY):
 	@$$(tools/venv.sh) tools/gallery/$@.py $${SMALL:+--small}
+
+# docs/operators.md, the operator reference, from the operators' RNA and the
+# source of ui/ (tests/blender/test_operators_doc.py fails when it is stale).
+operators-doc:
+	@$$(tools/venv.sh) tools/operators_doc.py
 
 # 2,000 random steps of operators, hand edits, renames, undo and reloads
 # (tools/random_session.py); prints its seed (SEED=n replays one).
