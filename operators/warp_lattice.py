@@ -122,12 +122,18 @@ class TRANSIENT_PG_warp_step(bpy.types.PropertyGroup):
                               ('DRAG', "Drag", "Drag a lattice point; earlier ones stay pinned"),
                               ('PIN', "Pin", "Move the target of one of the segment's pins"),
                               ('ADD_PIN', "Add Pin", "Pin a point of the start key (source) to a target")),
-                       name="Kind", default='DRAG')
-    source: FloatVectorProperty(name="Source", size=2, description="Dragged point (drawing plane)")
-    target: FloatVectorProperty(name="Target", size=2, description="Where it was left")
-    offset: FloatVectorProperty(name="Offset", size=2)
-    angle: FloatProperty(name="Angle", subtype='ANGLE')
-    scale: FloatVectorProperty(name="Scale", size=2, default=(1.0, 1.0))
+                       name="Kind", default='DRAG', description="What the step does")
+    source: FloatVectorProperty(name="Source", size=2,
+                                description="DRAG: the lattice point dragged; ADD_PIN: the pinned point "
+                                            "(drawing plane)")
+    target: FloatVectorProperty(name="Target", size=2,
+                                description="DRAG: where the point was left; PIN, ADD_PIN: the pin's target")
+    offset: FloatVectorProperty(name="Offset", size=2, description="AFFINE: the move, in drawing-plane units")
+    angle: FloatProperty(name="Angle", subtype='ANGLE',
+                         description="AFFINE: the turn, about the mean of the lattice's corners")
+    scale: FloatVectorProperty(name="Scale", size=2, default=(1.0, 1.0),
+                               description="AFFINE: the scale along u and v, about the mean of the "
+                                           "lattice's corners")
     pin: IntProperty(name="Pin", min=0, description="Index of the pin a 'PIN' step moves")
 
 
@@ -197,7 +203,11 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
     #: It draws the lattice being warped and its pins itself.
     overlay_claims = ("lattice", "pins")
 
-    steps: CollectionProperty(type=TRANSIENT_PG_warp_step, options={'HIDDEN', 'SKIP_SAVE'})
+    steps: CollectionProperty(
+        type=TRANSIENT_PG_warp_step, options={'HIDDEN', 'SKIP_SAVE'},
+        description="The steps the tool recorded, replayed in order. From a script: dicts with every "
+                    "field; operators.warp_lattice.step(kind, **fields) fills the others, e.g. "
+                    "step('DRAG', source=(0, 0), target=(0.1, 0))")
     glide: BoolProperty(
         name="Glide", default=False,
         description="Re-run the registration onto the next key drawing from the lattice after "

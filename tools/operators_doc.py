@@ -118,7 +118,7 @@ def one_line(text):
 
 def fmt_description(prop):
     parts = [one_line(prop.description) or "—"]
-    if parts[0][-1] not in ".!?)":
+    if parts[0] != "—" and parts[0][-1] not in ".!?)":
         parts[0] += "."
     if prop.type == 'ENUM':
         items = [f"`'{i.identifier}'` {one_line(i.name)}" + (f": {one_line(i.description)}" if i.description else "")
