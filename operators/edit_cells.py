@@ -57,7 +57,9 @@ _draw_preview = modal.draw_callback(lambda: preview_geometry())
 class TRANSIENT_PG_cell_dab(bpy.types.PropertyGroup):
     """One brush position of an Edit Cells stroke (drawing plane, at the current frame)."""
 
-    location: FloatVectorProperty(name="Location", size=2)
+    location: FloatVectorProperty(name="Location", size=2,
+                                  description="Brush position in the drawing plane, as seen at the "
+                                              "current frame")
 
 
 class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.types.Operator):
@@ -69,13 +71,16 @@ class TRANSIENT_OT_edit_cells(modal.ModalTool, utils.AnimatedLayerOperator, bpy.
     bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
     viewport_verb = "paints"
 
-    mode: EnumProperty(items=MODE_ITEMS, name="Mode", default='ADD')
+    mode: EnumProperty(items=MODE_ITEMS, name="Mode", default='ADD',
+                       description="What the brush does to the cells it covers")
     location: FloatVectorProperty(name="Location", size=2, subtype='XYZ',
                                   description="Brush position in the drawing plane, as seen at the "
                                               "current frame")
     radius: FloatProperty(name="Radius", min=0.0, default=0.0,
                           description="Brush radius in drawing-plane units (0: the cell under the point)")
-    path: CollectionProperty(type=TRANSIENT_PG_cell_dab, options={'HIDDEN', 'SKIP_SAVE'})
+    path: CollectionProperty(type=TRANSIENT_PG_cell_dab, options={'HIDDEN', 'SKIP_SAVE'},
+                             description="The brush positions of a stroke, in order (the tool records "
+                                         "them; empty: the one position location)")
 
     # -- the edit (also what a script or the redo panel runs) -------------------------
     def _rest(self, model, e, frame, dab):

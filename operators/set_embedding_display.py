@@ -20,7 +20,7 @@ class TRANSIENT_OT_set_embedding_display(utils.AnimatedLayerOperator, bpy.types.
     bl_idname = "transient.set_embedding_display"
     bl_label = "Embedding Display"
 
-    mode: EnumProperty(items=MODES, name="Mode", default='HIDE')
+    mode: EnumProperty(items=MODES, name="Mode", default='HIDE', description="What to do with the embedding")
     embedding: IntProperty(name="Embedding", default=-1, min=-1,
                            description="Embedding id (-1: the active embedding)")
 
