@@ -200,11 +200,11 @@ def _loop_env(node, env):
 class _Reader:
     """Walks the ``draw`` functions of one ui module, following the helpers they call."""
 
-    def __init__(self, tree, labels):
+    def __init__(self, tree, buttons):
         self.functions = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
         self.class_methods = {c.name: _methods(c) for c in _classes(tree)}
-        self.labels = labels          # {'settings': {prop: name}, 'preferences': {prop: name}}
-        self.buttons = []             # (where, bl_idname, text node, icon node, env, [(prop, node, env)])
+        self.buttons = buttons        # shared, in reading order: [where, bl_idname, text node,
+        #                               icon node, env, [(prop, node, env)]]
         self.lists = {}               # UIList idname -> where it is drawn
 
     def walk(self, fn, where, methods, stack=()):
@@ -269,31 +269,36 @@ class _Reader:
         for child in ast.iter_child_nodes(node):
             self._node(child, where, methods, env, ops, stack)
 
-    # -- rendering -----------------------------------------------------------------------
-    def value(self, node, env):
-        consts = _constants(node, env)
-        if consts is not None:
-            return " / ".join(repr(c) for c in dict.fromkeys(consts))
-        if isinstance(node, ast.Attribute):
-            base = node.value
-            if isinstance(base, ast.Name) and base.id == "settings" and node.attr in self.labels["settings"]:
-                return f"the panel's *{self.labels['settings'][node.attr]}*"
-            if isinstance(base, ast.Call) and isinstance(base.func, ast.Attribute) \
-                    and base.func.attr == "get" and node.attr in self.labels["preferences"]:
-                return f"the preference *{self.labels['preferences'][node.attr]}*"
-        return "the row's"
 
-    def text(self, button, label):
-        _, _, text, icon, env, _ = button
-        if text is None:
-            return f"**{label}**"
-        consts = _constants(text, env)
-        if consts is None:
-            return f"one button per row (*{label}*)"
-        if consts == [""]:
-            icons = _constants(icon, env) if icon is not None else None
-            return "the icon button " + " / ".join(f"`{i}`" for i in dict.fromkeys(icons or ["?"]))
-        return " / ".join(f"**{c}**" for c in dict.fromkeys(consts))
+# -- a button as text ------------------------------------------------------------------------
+
+def _value(node, env, labels):
+    """What a button passes to a property: a constant, a panel field, a preference."""
+    consts = _constants(node, env)
+    if consts is not None:
+        return " / ".join(repr(c) for c in dict.fromkeys(consts))
+    if isinstance(node, ast.Attribute):
+        base = node.value
+        if isinstance(base, ast.Name) and base.id == "settings" and node.attr in labels["settings"]:
+            return f"the panel's *{labels['settings'][node.attr]}*"
+        if isinstance(base, ast.Call) and isinstance(base.func, ast.Attribute) \
+                and base.func.attr == "get" and node.attr in labels["preferences"]:
+            return f"the preference *{labels['preferences'][node.attr]}*"
+    return "the row's"
+
+
+def _text(button, label):
+    """The button's text (the operator's ``label`` when it gives none)."""
+    _, _, text, icon, env, _ = button
+    if text is None:
+        return f"**{label}**"
+    consts = _constants(text, env)
+    if consts is None:
+        return f"one button per row (*{label}*)"
+    if consts == [""]:
+        icons = _constants(icon, env) if icon is not None else None
+        return "the icon button " + " / ".join(f"`{i}`" for i in dict.fromkeys(icons or ["?"]))
+    return " / ".join(f"**{c}**" for c in dict.fromkeys(consts))
 
 
 def _classes(tree):
@@ -331,7 +336,6 @@ def ui_locations(bpy, package, labels_of):
     """{bl_idname: [lines]}: every place of the interface that runs the operator."""
     from importlib import import_module
     panels = import_module(f"{package.__name__}.ui.panels")
-    menus = import_module(f"{package.__name__}.ui.menus")
     tools = import_module(f"{package.__name__}.ui.tools")
     keymaps = import_module(f"{package.__name__}.ui.keymaps")
     settings = import_module(f"{package.__name__}.ui.properties").TRANSIENT_PG_settings
@@ -339,52 +343,55 @@ def ui_locations(bpy, package, labels_of):
     labels = {"settings": {p.identifier: p.name for p in properties(settings.bl_rna)},
               "preferences": {p.identifier: p.name for p in properties(prefs.bl_rna)}}
     places = {}
-    readers = []
+    # every module of ui/: its syntax tree, a reader, its classes (a panel's parent may
+    # live in another module)
+    names = sorted(f[:-3] for f in os.listdir(os.path.join(ROOT, "ui")) if f.endswith(".py") and f != "__init__.py")
+    modules = [(name, _parse(name)) for name in names]
+    buttons = []
+    readers = {name: _Reader(tree, buttons) for name, tree in modules}
+    classes = {c.name: c for _, tree in modules for c in _classes(tree)}
+
+    def kind(cls, base, method):
+        return base in _bases(cls) and method in _methods(cls)
 
     # sidebar panels: the path of labels down from the tab
-    tree = _parse("panels")
-    reader = _Reader(tree, labels)
-    classes = {c.name: c for c in _classes(tree)}
-
     def path(cls):
         parent = _class_attr(cls, "bl_parent_id", classes)
         up = path(classes[parent]) if parent in classes else [f"Sidebar (N) ▸ {panels.CATEGORY} tab"]
-        return up + [_class_attr(cls, "bl_label")]
-    for cls in classes.values():
-        if "Panel" in _bases(cls) and "draw" in _methods(cls):
-            reader.walk(_methods(cls)["draw"], " ▸ ".join(path(cls)) + " panel", _methods(cls))
-    readers.append(reader)
-    lists = reader.lists
+        return up + [_class_attr(cls, "bl_label", classes)]
+    for name, tree in modules:
+        for cls in _classes(tree):
+            if kind(cls, "Panel", "draw"):
+                readers[name].walk(_methods(cls)["draw"], " ▸ ".join(path(cls)) + " panel", _methods(cls))
+    lists = {k: v for r in readers.values() for k, v in r.lists.items()}
 
-    # the dope sheet's submenu, appended to the menus listed in ui/menus.py
-    tree = _parse("menus")
-    reader = _Reader(tree, labels)
-    parents = " and ".join("the right-click menu" if m.endswith("_context_menu")
-                           else f"the *{getattr(bpy.types, m).bl_label}* menu" for m in menus.MENUS)
-    for cls in _classes(tree):
-        if "Menu" in _bases(cls):
-            where = (f"Dope Sheet (Grease Pencil mode, an animated layer active) ▸ {parents} "
-                     f"▸ {_class_attr(cls, 'bl_label')}")
-            reader.walk(_methods(cls)["draw"], where, _methods(cls))
-    readers.append(reader)
+    # menus: the dope sheet's submenu is appended to the menus its module lists (MENUS)
+    for name, tree in modules:
+        appended = getattr(import_module(f"{package.__name__}.ui.{name}"), "MENUS", ())
+        parents = " and ".join("the right-click menu" if m.endswith("_context_menu")
+                               else f"the *{getattr(bpy.types, m).bl_label}* menu" for m in appended)
+        for cls in _classes(tree):
+            if kind(cls, "Menu", "draw"):
+                label = _class_attr(cls, "bl_label", classes)
+                where = (f"Dope Sheet (Grease Pencil mode, an animated layer active) ▸ {parents} ▸ {label}"
+                         if parents else f"the *{label}* menu")
+                readers[name].walk(_methods(cls)["draw"], where, _methods(cls))
 
     # rows of the UI lists, where the panels draw them
-    tree = _parse("embedding_list")
-    reader = _Reader(tree, labels)
-    for cls in _classes(tree):
-        idname = _class_attr(cls, "bl_idname")
-        if "UIList" in _bases(cls) and idname in lists:
-            reader.walk(_methods(cls)["draw_item"], f"{lists[idname]}: each row of the list", _methods(cls))
-    readers.append(reader)
+    for name, tree in modules:
+        for cls in _classes(tree):
+            idname = _class_attr(cls, "bl_idname", classes)
+            if kind(cls, "UIList", "draw_item") and idname in lists:
+                readers[name].walk(_methods(cls)["draw_item"], f"{lists[idname]}: each row of the list",
+                                   _methods(cls))
 
-    for reader in readers:
-        for button in reader.buttons:
-            where, idname = button[0], button[1]
-            line = f"{where}: {reader.text(button, labels_of(idname))}"
-            sets = [f"`{prop}` = {reader.value(node, env)}" for prop, node, env in button[5]]
-            if sets:
-                line += " (" + ", ".join(sets) + ")"
-            places.setdefault(idname, []).append(line)
+    for button in buttons:
+        where, idname = button[0], button[1]
+        line = f"{where}: {_text(button, labels_of(idname))}"
+        sets = [f"`{prop}` = {_value(node, env, labels)}" for prop, node, env in button[5]]
+        if sets:
+            line += " (" + ", ".join(sets) + ")"
+        places.setdefault(idname, []).append(line)
 
     modes = " and ".join(MODE_NAMES.get(m, m) for m in tools.MODES)
     for _, label, idname, _, _, settings in tools.TOOLS:
@@ -392,9 +399,10 @@ def ui_locations(bpy, package, labels_of):
         line += f"; its header shows {', '.join(f'`{s}`' for s in settings)})" if settings else ")"
         places.setdefault(idname, []).append(line)
 
-    for node in ast.walk(_parse("keymaps")):
+    for node in (n for _, tree in modules for n in ast.walk(tree)):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "new" \
-                and len(node.args) >= 2 and all(isinstance(a, ast.Constant) for a in node.args[:2]):
+                and len(node.args) >= 2 and all(isinstance(a, ast.Constant) for a in node.args[:2]) \
+                and str(node.args[0].value).startswith("transient."):
             idname, key = node.args[0].value, node.args[1].value
             mods = [k.arg.capitalize() for k in node.keywords
                     if k.arg in ("ctrl", "alt", "shift", "oskey") and getattr(k.value, "value", False)]
