@@ -5,10 +5,11 @@ What each entry says comes from the code, never from a hand-kept list:
 
 - label, tooltip, options and every property (type, default, range,
   description, enum items) from the registered operators' RNA;
-- where the operator is in the interface from the source of ``ui/``: the
-  sidebar panels' and the dope sheet menu's ``draw`` (read with :mod:`ast`,
-  so a button drawn only in some states is found too, with the properties
-  the button sets), the toolbar tools (``ui.tools.TOOLS``) and the keymap.
+- where the operator is in the interface from the source of every module of
+  ``ui/``: the ``draw`` of each panel and menu and the ``draw_item`` of each
+  list (read with :mod:`ast`, following the helpers they call, so a button
+  drawn only in some states is found too, with the properties it sets), the
+  toolbar tools (``ui.tools.TOOLS``) and the keymap entries.
 
 Regenerate with ``make operators-doc``; ``--check`` exits 1 when the committed
 file differs (``tests/blender/test_operators_doc.py`` runs the same check)::
