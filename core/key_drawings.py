@@ -12,7 +12,8 @@ shows or copies it (see ``docs/live_keys.md``):
   end keys holding the forward strokes (``copy='FORWARD'``) are not fed.
 
 Ownership without stroke ids: a stroke identical (positions) to a stored
-stroke keeps its owner; every other stroke goes to the embedding whose
+stroke keeps its owner (identical copies told apart by their rank among
+them, :mod:`.stroke_owners`); every other stroke goes to the embedding whose
 lattice at that key covers the largest share of its points (the rule of
 registration onto several embeddings); among the shown keys, strokes no
 lattice covers become a new static embedding. Strokes are embedded in the
@@ -24,20 +25,10 @@ import numpy as np
 
 from .animation import END
 from .errors import AnimationError
-from .stroke_owners import stroke_keys
+from .stroke_owners import match, shown_keys, stroke_keys
 from .strokes import Strokes
 
 __all__ = ["shown_keys", "arriving_keys", "held_strokes", "same_strokes", "feed", "describe"]
-
-
-def shown_keys(model, frame):
-    """[(embedding, key index)] of the start and breakdown keys at ``frame``, by id."""
-    out = []
-    for e in model.embeddings:
-        i = e.key_index(frame)
-        if i is not None and e.keys[i].kind != END:
-            out.append((e, i))
-    return sorted(out, key=lambda ei: ei[0].id)
 
 
 def arriving_keys(model, frame):
@@ -113,17 +104,9 @@ def _assign(entries, drawing, require_cover):
     owner = np.full(S, -1)
     if not entries or not S:
         return owner
-    known = {}
-    for j, (e, i) in enumerate(entries):
-        for k in stroke_keys(e.keys[i].strokes):
-            known.setdefault(k, j)
-    keys = stroke_keys(drawing)
-    todo = []
-    for s, k in enumerate(keys):
-        if k in known:
-            owner[s] = known[k]
-        else:
-            todo.append(s)
+    held, _ = match(drawing, [e.keys[i].strokes for e, i in entries])   # copies told apart by rank
+    owner[held >= 0] = held[held >= 0]
+    todo = np.flatnonzero(held < 0).tolist()
     if todo:
         share, dist = _coverage(entries, drawing)
         score = share - 1e-9 * dist / (1.0 + dist.max())

@@ -6,6 +6,13 @@ its positions: a key drawing holds float32 positions and the model keeps them
 widened to float64 exactly, so a stroke of the drawing and its copy in a key
 of the model have the same :func:`stroke_keys` entry; any edit of the stroke
 changes it.
+
+Identical strokes (a paste in place, a duplicate whose move was cancelled)
+share one key, so a stroke is matched on its key *and its rank* among the
+identical strokes (:func:`stroke_ranks`): the r-th copy in the drawing's order
+is the r-th copy held by the keys at that frame, taken in embedding-id order
+(:func:`ranked_owners`). Each copy then has exactly one owner, and what an
+embedding erases, selects or moves is exactly its own copies.
 """
 
 import numpy as np
@@ -13,7 +20,8 @@ import numpy as np
 from .animation import END, START
 from .errors import AnimationError
 
-__all__ = ["stroke_keys", "key_owners", "selection_plan"]
+__all__ = ["stroke_keys", "stroke_ranks", "ranked_owners", "match", "shown_keys", "drawing_owners",
+           "key_owners", "selection_plan"]
 
 
 def stroke_keys(strokes):
@@ -27,6 +35,81 @@ def stroke_keys(strokes):
     pts = np.ascontiguousarray(strokes.points, dtype=np.float32)
     o = strokes.offsets
     return [pts[a:b].tobytes() for a, b in zip(o[:-1].tolist(), o[1:].tolist())]
+
+
+def stroke_ranks(keys):
+    """(S,) int64: for each of the :func:`stroke_keys` ``keys``, how many identical
+    strokes come before it (0 for a stroke with no copy before it).
+
+    >>> stroke_ranks([b"a", b"b", b"a", b"a"]).tolist()
+    [0, 0, 1, 2]
+    """
+    seen = {}
+    out = np.zeros(len(keys), np.int64)
+    for s, k in enumerate(keys):
+        r = seen.get(k, 0)
+        out[s] = r
+        seen[k] = r + 1
+    return out
+
+
+def ranked_owners(stroke_sets):
+    """{(stroke key, rank): (set index, stroke index)} over ``stroke_sets`` taken in order:
+    the r-th stroke identical to a given one, counting across the sets."""
+    out, seen = {}, {}
+    for j, strokes in enumerate(stroke_sets):
+        for i, k in enumerate(stroke_keys(strokes)):
+            r = seen.get(k, 0)
+            seen[k] = r + 1
+            out[(k, r)] = (j, i)
+    return out
+
+
+def match(drawing, stroke_sets):
+    """Which of ``stroke_sets`` holds each stroke of ``drawing``, copies told apart by rank.
+
+    Returns
+    -------
+    (which (S,) int64, index (S,) int64)
+        The set holding stroke s and the stroke's index in it; -1 for both
+        when no set holds it (or holds fewer copies of it than the drawing).
+    """
+    known = ranked_owners(stroke_sets)
+    keys = stroke_keys(drawing)
+    which = np.full(len(keys), -1, np.int64)
+    index = np.full(len(keys), -1, np.int64)
+    for s, (k, r) in enumerate(zip(keys, stroke_ranks(keys).tolist())):
+        hit = known.get((k, r))
+        if hit is not None:
+            which[s], index[s] = hit
+    return which, index
+
+
+def shown_keys(model, frame):
+    """[(embedding, key index)] of the start and breakdown keys at ``frame``, by id."""
+    out = []
+    for e in model.embeddings:
+        i = e.key_index(frame)
+        if i is not None and e.keys[i].kind != END:
+            out.append((e, i))
+    return sorted(out, key=lambda ei: ei[0].id)
+
+
+def drawing_owners(model, frame, drawing):
+    """Which embedding holds each stroke of the key drawing at ``frame``.
+
+    The start and breakdown keys there (:func:`shown_keys`) hold every stroke
+    of that drawing; identical copies are told apart by rank (module docstring).
+
+    Returns
+    -------
+    (eids (S,) int64, index (S,) int64)
+        The embedding id (-1: none) and the stroke's index in that key's strokes.
+    """
+    shown = shown_keys(model, frame)
+    which, index = match(drawing, [e.keys[i].strokes for e, i in shown])
+    ids = np.array([e.id for e, _ in shown] + [-1], np.int64)
+    return ids[which], index
 
 
 def key_owners(model, frame):
@@ -46,8 +129,12 @@ def key_owners(model, frame):
     return out
 
 
-def selection_plan(model, frame, selected):
+def selection_plan(model, frame, selected, ranks=None):
     """What making a new embedding of ``selected`` strokes of the key drawing at ``frame`` means.
+
+    ``ranks`` (K,): the selected strokes' :func:`stroke_ranks` in the whole key
+    drawing, which tells identical copies apart (default: ranks within
+    ``selected``, right when no unselected copy comes before a selected one).
 
     Returns ``('NEW', None, None)`` when no embedding holds any of them (they
     become a new static embedding), or ``('SEPARATE', eid, indices)`` when
@@ -60,8 +147,19 @@ def selection_plan(model, frame, selected):
         The selection mixes embeddings or new strokes, holds a breakdown of an
         embedding starting earlier, or is all of one embedding's strokes.
     """
-    found = key_owners(model, frame)
-    hits = [found.get(k) for k in stroke_keys(selected)]
+    shown = shown_keys(model, frame)
+    held = {k for e, i in shown for k in stroke_keys(e.keys[i].strokes)}
+    ends = [(e, e.keys[i]) for e in model.embeddings for i in [e.key_index(frame)]
+            if i is not None and e.keys[i].kind == END]
+    ends = sorted(ends, key=lambda ek: ek[0].id)
+    owners = [(e.id, e.keys[i].kind) for e, i in shown] + [(e.id, END) for e, _ in ends]
+    found = ranked_owners([e.keys[i].strokes for e, i in shown] + [k.strokes for _, k in ends])
+    keys = stroke_keys(selected)
+    ranks = stroke_ranks(keys) if ranks is None else np.asarray(ranks, np.int64)
+    hits = []
+    for k, r in zip(keys, ranks.tolist()):
+        hit = found.get((k, r)) if k in held else found.get((k, 0))   # an end key's copy: its first
+        hits.append(None if hit is None else owners[hit[0]] + (hit[1],))
     if all(h is None for h in hits):
         return "NEW", None, None
     eids = {h[0] for h in hits if h is not None}

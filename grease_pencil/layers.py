@@ -132,6 +132,42 @@ def ensure_drawing(layer, frame_number, keyframe_type=None):
     return frame.drawing
 
 
+def own_drawing(layer, frame_number):
+    """The drawing of the keyframe at exactly ``frame_number``, made single-user first.
+
+    A drawing instanced at several keys (``frames.copy(..., instance_drawing=True)``,
+    a linked duplicate in the dope sheet) changes at every key that shows it;
+    before a drawing is written through one key, that key gets its own copy
+    (same content, same keyframe type; ``frame.drawing = other`` copies) and
+    the other keys keep the shared drawing. Returns None when there is no
+    keyframe there. Raises LayerError when no other key showing the drawing
+    can be found to copy it from (nothing is changed then).
+    """
+    frame = frame_at(layer, frame_number)
+    if frame is None or frame.drawing is None:
+        return None
+    drawing = frame.drawing
+    if drawing.user_count <= 1:
+        return drawing
+    pointer, kind, select = drawing.as_pointer(), frame.keyframe_type, frame.select
+    other = next(((la, f.frame_number) for la in layer.id_data.layers for f in la.frames
+                  if f.drawing is not None and f.drawing.as_pointer() == pointer
+                  and not (la == layer and f.frame_number == frame_number)), None)
+    if other is None:
+        raise LayerError(f"the drawing at frame {frame_number} of layer '{layer.name}' is shared with "
+                         "another key that cannot be found; make it single-user in the dope sheet first")
+    check_editable(layer, "layer")
+    layer.frames.remove(frame_number)
+    copy = layer.frames.new(frame_number)
+    copy.drawing = frame_at(*other).drawing            # a copy of the content, not shared
+    copy = frame_at(layer, frame_number)
+    if copy.keyframe_type != kind:
+        copy.keyframe_type = kind
+    if copy.select != select:
+        copy.select = select
+    return copy.drawing
+
+
 @contextmanager
 def unlocked(layer):
     """Unlock ``layer`` for frame edits and lock it again.

@@ -784,6 +784,15 @@ def _source_layer_for_edit(obj, layer_name):
     return source
 
 
+def _own_key_drawing(source, frame):
+    """The source key drawing at exactly ``frame``, made single-user before it is written
+    (:func:`.layers.own_drawing`: the other keys sharing it keep it as it was)."""
+    try:
+        return layers.own_drawing(source, int(frame))
+    except TransientError as err:
+        raise SessionError(str(err)) from None
+
+
 def remove_key(obj, layer_name, frame):
     """Remove the source layer's keyframe at exactly ``frame`` (remove interval).
 
@@ -843,8 +852,8 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
                            f"{frame}; it is left as it is")
     held = layers.drawing_at(source, frame - 1)
     types = drawing_io.attribute_types(held) if held is not None else None
-    drawing = layers.ensure_drawing(source, frame, keyframe_type)
-    drawing_io.write_drawing(drawing, strokes, plane, data_types=types)
+    layers.ensure_drawing(source, frame, keyframe_type)
+    drawing_io.write_drawing(_own_key_drawing(source, frame), strokes, plane, data_types=types)
     if entry is not None:
         key = ownership.find_entry(grease_pencil, layer_name)[0]
         try:
@@ -871,7 +880,8 @@ def edit_key(obj, layer_name, eid, frame, fn):
     Returns ``fn``'s result.
     """
     frame = int(frame)
-    before = get_model(obj, layer_name).embedding(eid)
+    model = get_model(obj, layer_name)
+    before = model.embedding(eid)
     i = before.key_index(frame)
     old = before.keys[i] if i is not None else None
 
@@ -888,14 +898,15 @@ def edit_key(obj, layer_name, eid, frame, fn):
             return
         plane = _plane(ownership.find_entry(obj.data, layer_name)[1], m)
         drawing = drawing_io.read_drawing(fr.drawing, plane, validate=False)
-        where = {k: j for j, k in enumerate(stroke_owners.stroke_keys(old.strokes))}
-        idx = [(i, where[k]) for i, k in enumerate(stroke_owners.stroke_keys(drawing)) if k in where]
-        if not idx:
+        owner, where = stroke_owners.drawing_owners(model, frame, drawing)
+        idx = np.flatnonzero(owner == eid)
+        if not len(idx):
             return
         points = np.array(drawing.points, dtype=np.float64)
-        for i, j in idx:     # one slice per stroke
+        for i in idx.tolist():     # one slice per stroke
+            j = int(where[i])
             points[drawing.offsets[i]:drawing.offsets[i + 1]] = new.points[new.offsets[j]:new.offsets[j + 1]]
-        drawing_io.write_drawing(fr.drawing, drawing.with_points(points), plane)
+        drawing_io.write_drawing(_own_key_drawing(source, frame), drawing.with_points(points), plane)
 
     return edit_model(obj, layer_name, fn, source_edit=source_edit)
 
@@ -1033,10 +1044,9 @@ def _owned_strokes(obj, layer_name, model, e):
             drawing = drawing_io.read_drawing(fr.drawing, plane)
         except TransientError as err:
             raise SessionError(f"layer '{layer_name}', key drawing at frame {k.frame}: {err}") from None
-        mine = set(stroke_owners.stroke_keys(k.strokes))
-        idx = [i for i, sk in enumerate(stroke_owners.stroke_keys(drawing)) if sk in mine]
-        if idx:
-            out[k.frame] = (drawing, idx)
+        idx = np.flatnonzero(stroke_owners.drawing_owners(model, k.frame, drawing)[0] == e.id)
+        if len(idx):
+            out[k.frame] = (drawing, idx.tolist())
     return out
 
 
@@ -1068,7 +1078,7 @@ def remove_embedding(obj, layer_name, eid, delete_strokes=False):
     def source_edit(m, result):
         source = _source_layer_for_edit(obj, layer_name)
         for f, (_, idx) in erase.items():
-            drawing_io.remove_strokes(layers.frame_at(source, f).drawing, idx)
+            drawing_io.remove_strokes(_own_key_drawing(source, f), idx)
 
     return edit_model(obj, layer_name, fn, source_edit=source_edit if erase else None)
 
@@ -1089,8 +1099,7 @@ def select_embedding_strokes(obj, layer_name, eid, frame):
     if fr is None or fr.drawing is None:
         raise SessionError(f"layer '{layer_name}' has no key drawing at frame {frame}")
     drawing = drawing_io.read_drawing(fr.drawing, _plane(entry, model), validate=False)
-    mine = set(stroke_owners.stroke_keys(e.keys[i].strokes))
-    mask = np.array([sk in mine for sk in stroke_owners.stroke_keys(drawing)], bool)
+    mask = stroke_owners.drawing_owners(model, int(frame), drawing)[0] == eid
     drawing_io.select_strokes(fr.drawing, mask)
     return int(mask.sum())
 

@@ -44,7 +44,8 @@ class TRANSIENT_OT_new_embedding(utils.AnimatedLayerOperator, bpy.types.Operator
                     f"select the strokes of the key drawing at frame {start} (Edit Mode) to make "
                     "a new embedding of; none is selected")
             selected = drawing.subset(indices)
-            kind, eid, own = stroke_owners.selection_plan(model, start, selected)
+            ranks = stroke_owners.stroke_ranks(stroke_owners.stroke_keys(drawing))[indices]
+            kind, eid, own = stroke_owners.selection_plan(model, start, selected, ranks)
             cell = (self.cell_size or layer_cell_size(model, start)
                     or preferences.get(context).default_cell_size)
             if kind == "NEW":
