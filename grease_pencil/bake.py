@@ -14,11 +14,27 @@ previous frame's (holds, frames after the end) shares the previous frame's
 drawing (``frames.copy(..., instance_drawing=True)``); otherwise the
 previous frame is copied and overwritten, which keeps the stroke layout
 (``write_drawing`` then only overwrites values, no reallocation).
+
+Touch-ups. A baked layer is an artist's to fix: unlocked, a baked frame can
+be redrawn by hand. So the bake records a checksum of every baked frame's
+drawing (:data:`SUMS`, one int32 per frame of the range; held frames share
+a drawing and its checksum; selecting strokes changes none), and whatever
+clears the bake first moves the frames whose drawing no longer matches —
+with their frame numbers and keyframe types, instanced frames still sharing
+one drawing — to a new plain layer ``'<source> (touch-ups)'`` directly above
+the output (:func:`keep_touch_ups`), which the extension never writes again.
+A bake stored before checksums existed has none: its frames are cleared as
+before.
 """
 
-from . import drawing_io, layers, store
+import numpy as np
+
+from . import drawing_io, layers, ownership, store
 from .errors import SessionError
 from .ownership import GENERATED, check_output
+
+#: Entry field: int32 checksum of each baked frame's drawing, frames a..b of ``baked_range``.
+SUMS = "baked_sums"
 
 
 #: Most memory the drawings of one bake may take, bytes (also at most half of
@@ -131,9 +147,108 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset()):
     return n
 
 
-def mark_baked(entry, a, b):
+def touch_up_layer_name(source_name):
+    return f"{source_name} (touch-ups)"
+
+
+def checksum(drawing):
+    """int32 checksum of a drawing's content (every attribute but the selection)."""
+    return int(np.array([int(drawing_io.drawing_fingerprint(drawing, selection=False)[:8], 16)],
+                        np.uint32).view(np.int32)[0])
+
+
+def checksums(out, a, b):
+    """(b - a + 1,) int32 checksums of the drawings of ``out`` at frames a..b (0 where
+    there is no keyframe); one per drawing, held frames sharing it share its value."""
+    sums = np.zeros(b - a + 1, np.int32)
+    seen = {}
+    for f in out.frames:
+        n, drawing = f.frame_number, f.drawing
+        if drawing is None or not a <= n <= b:
+            continue
+        pointer = drawing.as_pointer()
+        if pointer not in seen:
+            seen[pointer] = checksum(drawing)
+        sums[n - a] = seen[pointer]
+    return sums
+
+
+def touched_frames(out, entry):
+    """[frame numbers] of ``out`` whose drawing is not what the bake wrote there
+    (in frame order); [] when the bake recorded no checksums (an older file)."""
+    sums = entry.get(SUMS) if hasattr(entry, "get") else None
+    rng = entry.get("baked_range") if hasattr(entry, "get") else None
+    if sums is None or not hasattr(sums, "typecode") or rng is None or len(rng) != 2:
+        return []
+    a, b = int(rng[0]), int(rng[1])
+    sums = np.asarray(sums, np.int64)
+    if len(sums) != b - a + 1:
+        return []
+    out_sums, seen, touched = {}, {}, []
+    for f in out.frames:
+        n, drawing = f.frame_number, f.drawing
+        if drawing is None:
+            continue
+        pointer = drawing.as_pointer()
+        if pointer not in seen:
+            seen[pointer] = checksum(drawing)
+        out_sums[n] = seen[pointer]
+        if not a <= n <= b or sums[n - a] != out_sums[n]:
+            touched.append(n)
+    return touched
+
+
+def keep_touch_ups(obj, entry, source, out):
+    """Move the touched-up frames of a baked ``out`` to a new layer above it; returns
+    (the new layer's name, [frame numbers]) or (None, []) when none was touched.
+
+    Each frame keeps its number and keyframe type; frames that shared one
+    drawing still share it; the touch-ups layer gets an empty keyframe where
+    the output's next frame was, so each drawing shows exactly where it showed.
+    The layer is a plain one (no identity, unlocked, shown and rendered like the output):
+    the extension never writes it again.
+    """
+    touched = touched_frames(out, entry)
+    if not touched:
+        return None, []
+    grease_pencil = obj.data
+    drawing_io.check_editable(grease_pencil, "layer stack")
+    numbers = [f.frame_number for f in out.frames]
+    kinds = {f.frame_number: f.keyframe_type for f in out.frames}
+    pointers = {f.frame_number: f.drawing.as_pointer() for f in out.frames if f.drawing is not None}
+    name = layers.unique_layer_name(grease_pencil, touch_up_layer_name(source.name))
+    keep, _ = layers.ensure_output_layer(obj, source, name)
+    ownership.release_output(grease_pencil, keep)          # a plain layer: no identity, unlocked
+    layers.move_layer_above(grease_pencil, keep, out)
+    first = {}
+    for n in touched:
+        p = pointers[n]
+        if p in first:
+            keep.frames.copy(first[p], n, instance_drawing=True)
+        else:
+            keep.frames.new(n).drawing = layers.frame_at(out, n).drawing    # a copy of the content
+            first[p] = n
+        layers.set_keyframe_type(keep, n, kinds[n])
+    moved = set(touched)
+    for n, nxt in zip(numbers[:-1], numbers[1:]):
+        if n in moved and nxt not in moved:
+            layers.ensure_drawing(keep, nxt, kinds[nxt])      # shown up to where the output's next frame was
+    viewlayer = ownership.source_viewlayer(source, entry)
+    if keep.viewlayer_render != viewlayer:
+        keep.viewlayer_render = viewlayer
+    if keep.opacity != out.opacity:
+        keep.opacity = out.opacity                          # the source's own, not the preview's dimming
+    return keep.name, touched
+
+
+def mark_baked(entry, a, b, sums=None):
+    """Record a bake of frames a..b (``sums``: :func:`checksums` of what it wrote)."""
     store.set_fields(entry, baked=1, baked_range=[int(a), int(b)], baked_token=store.token(entry) or "")
+    if sums is not None:
+        store.set_fields(entry, **{SUMS: np.asarray(sums, np.int32)})
 
 
 def mark_live(entry):
     store.set_fields(entry, baked=0, baked_range=[0, 0], baked_token="")
+    if hasattr(entry, "get") and SUMS in entry:
+        del entry[SUMS]

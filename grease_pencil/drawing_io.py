@@ -636,10 +636,12 @@ def _check_shapes(strokes):
                 raise StrokeError(f"{kind} attribute '{name}' has {np.shape(values)[:1]} rows, expected {rows}")
 
 
-def drawing_fingerprint(drawing):
+def drawing_fingerprint(drawing, selection=True):
     """Hex digest of a drawing's offsets and every attribute's name, type and bytes.
 
-    Internal attributes are included; attributes are taken in (domain, name)
+    Internal attributes are included (the selection ones, ``.selection*``,
+    only with ``selection``: selecting strokes is no change of the drawing);
+    attributes are taken in (domain, name)
     order, so two drawings with the same content have the same fingerprint
     whatever order their attributes were created in. Vertex groups are not
     covered (not reachable as attributes).
@@ -653,7 +655,8 @@ def drawing_fingerprint(drawing):
         offsets = np.empty(n_strokes + 1, np.int32)
         drawing.curve_offsets.foreach_get("value", offsets)
         h.update(offsets.tobytes())
-    entries = sorted((domain, name, data_type) for name, domain, data_type in _table(attributes))
+    entries = sorted((domain, name, data_type) for name, domain, data_type in _table(attributes)
+                     if selection or not name.startswith(".selection"))
     for domain, name, data_type in entries:
         count = attributes.domain_size(domain)
         h.update(f"\0{domain}\0{name}\0{data_type}\0".encode())

@@ -94,15 +94,58 @@ def read(layer, frame, plane):
         raise SessionError(f"the end-key layer '{layer.name}': {err}") from None
 
 
+def kept_layer_name(source_name):
+    return f"{layer_name(source_name)} kept"
+
+
+def drawn_frames(layer, frame):
+    """[frame numbers] of the end-key layer's keys, other than the end key at ``frame``,
+    that hold strokes (drawn there by the artist)."""
+    return [f.frame_number for f in layer.frames if f.frame_number != frame and f.drawing is not None
+            and f.drawing.attributes.domain_size("CURVE")]
+
+
 def finish(grease_pencil, entry):
-    """Remove the end-key layer (when it is there) and forget the edit."""
+    """Remove the end-key layer (when it is there) and forget the edit.
+
+    Apply and Cancel act on the end key only: when the layer also holds
+    strokes at another frame (drawn there, or at a new key), the layer is
+    kept instead — its end key taken off (the key emptied, so what was drawn
+    elsewhere shows where it showed), renamed ``'<source> (end key) kept'``,
+    no longer owned (no identity, unlocked) and rendered like its source.
+    Returns (the kept layer's name, [frames holding strokes]) or (None, []).
+    """
     layer = None
     try:
         layer = find_layer(grease_pencil, entry)
     except SessionError:
         pass
+    kept = None, []
     if layer is not None:
         drawing_io.check_editable(grease_pencil, "layer stack")
-        grease_pencil.layers.remove(layer)
+        state = edit_state(entry)
+        drawn = drawn_frames(layer, state["frame"])
+        if drawn:
+            kept = _keep(grease_pencil, entry, layer, state["frame"]), drawn
+        else:
+            grease_pencil.layers.remove(layer)
     if hasattr(entry, "get") and FIELD in entry:
         del entry[FIELD]
+    return kept
+
+
+def _keep(grease_pencil, entry, layer, frame):
+    """Take the end key at ``frame`` off the end-key layer and make it a plain layer; its name."""
+    with layers.unlocked(layer):
+        earlier = any(f.frame_number < frame for f in layer.frames)
+        layers.remove_keyframe(layer, frame)
+        if earlier:
+            layers.ensure_drawing(layer, frame, "KEYFRAME")     # the drawing before it still ends here
+    ownership.release_output(grease_pencil, layer)
+    source = ownership.source_layer(grease_pencil, entry)
+    name = source.name if source is not None else (store.entry_name(entry) or layer.name)
+    layer.name = layers.unique_layer_name(grease_pencil, kept_layer_name(name))
+    viewlayer = ownership.source_viewlayer(source, entry) if source is not None else ""
+    if layer.viewlayer_render != viewlayer:
+        layer.viewlayer_render = viewlayer
+    return layer.name

@@ -49,7 +49,8 @@ __all__ = ["StoredDataError", "SessionError", "PROP", "DEFAULT_DIM", "animated_l
            "write_key_drawing", "move_key", "remove_key",
            "default_cell_size", "has_stored_data", "layer_notes", "source_layer_name", "check_frames",
            "end_key_edit", "edit_end_key", "apply_end_key", "cancel_end_key", "remove_embedding",
-           "select_embedding_strokes", "embedding_display", "hidden_embeddings", "set_embedding_display"]
+           "select_embedding_strokes", "embedding_display", "hidden_embeddings", "set_embedding_display",
+           "take_kept"]
 
 #: Custom property on the GP data-block (``obj.data``) holding every animation.
 PROP = store.PROP
@@ -191,6 +192,45 @@ def default_cell_size(drawings):
     return max(4.0 * float(max(radii)) if radii else 0.0, 1e-3)
 
 
+#: Sentences saying what a call kept rather than delete (touched-up baked frames, strokes
+#: drawn on the end-key layer), for the operator that made it to report (:func:`take_kept`).
+_KEPT = []
+
+
+def take_kept():
+    """The sentences of what the calls since the last take kept rather than delete
+    (each also a note of its layer, :func:`layer_notes`); clears them."""
+    said = list(_KEPT)
+    _KEPT.clear()
+    return said
+
+
+def _frames_text(frames):
+    """'7', '7, 9' or '7, 9, 10, ... (14 frames)'."""
+    frames = list(frames)
+    text = ", ".join(str(f) for f in frames[:8])
+    return text + (f", ... ({len(frames)} frames)" if len(frames) > 8 else "")
+
+
+def _clear_bake(obj, entry, source, out):
+    """Remove the baked frames of ``out``; the ones touched up by hand since the bake are
+    moved first to a layer '<source> (touch-ups)' above it (:func:`.bake.keep_touch_ups`).
+    Returns the sentence saying so, or None."""
+    name, frames = _bake.keep_touch_ups(obj, entry, source, out)
+    _bake.clear_frames(out)
+    if not name:
+        return None
+    return (f"baked frame(s) {_frames_text(frames)} of '{source.name}' were touched up by hand: "
+            f"moved to layer '{name}' (the extension never writes it)")
+
+
+def _say_kept(grease_pencil, key, said):
+    """Note ``said`` (when any) for the layer's panel and for the operator to report."""
+    if said:
+        store.add_note(grease_pencil, key, said)
+        _KEPT.append(said)
+
+
 # -- queries -----------------------------------------------------------------------
 
 def animated_layers(obj):
@@ -245,7 +285,8 @@ def edit_model(obj, layer_name, fn, source_edit=None):
     :func:`write_key_drawing`, remove interval and retime call
     :func:`remove_key` / :func:`move_key`) — and the model is stored (new
     token), a bake is cleared (back to the live preview) and the output
-    layer is refreshed at the current frame. If ``fn``, the validation or
+    layer is refreshed at the current frame (touched-up baked frames are
+    kept on a layer of their own first, see :func:`_clear_bake`). If ``fn``, the validation or
     ``source_edit`` raises (a TransientError, before writing anything),
     nothing changes. Returns ``fn``'s result.
     """
@@ -267,12 +308,12 @@ def edit_model(obj, layer_name, fn, source_edit=None):
         source_edit(candidate, result)
     fields = _entry_fields(entry)
     fields.update(model=form, baked=0, baked_range=[0, 0], baked_token="")
-    if was_baked and out is not None:
-        _bake.clear_frames(out)
+    kept = _clear_bake(obj, entry, source, out) if was_baked and out is not None else None
     tok = store.write_entry(grease_pencil, key, fields)
     entry = store.entry_by_key(grease_pencil, key)
     store.remember(grease_pencil, key, tok, candidate, entry)
     store.clear_notes(grease_pencil, key)
+    _say_kept(grease_pencil, key, kept)
     state.clear_failure(grease_pencil, key)
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
     sync.note_synced(grease_pencil, key, entry, source, candidate)
@@ -490,6 +531,10 @@ def remove_animation(obj, layer_name):
         layers.set_layer_id(grease_pencil, source, 0)
     said = f"Removed the animation of '{layer_name}'"
     if out is not None and out != source:
+        if store.int_field(entry, "baked") and source is not None and ownership.only_generated(out):
+            kept = _clear_bake(obj, entry, source, out)
+            if kept:
+                said += f"; {kept}"
         if ownership.only_generated(out):
             grease_pencil.layers.remove(out)
         else:
@@ -497,7 +542,9 @@ def remove_animation(obj, layer_name):
             said += (f"; its output layer '{out.name}' holds drawn keys "
                      f"({', '.join(str(f) for f, _ in ownership.foreign_frames(out))}) and was kept")
     try:
-        end_key.finish(grease_pencil, entry)   # an end key being edited: its layer goes too
+        kept = _end_key_kept(*end_key.finish(grease_pencil, entry))   # an end key being edited: its layer goes too
+        if kept:
+            said += f"; {kept}"
     except TransientError:
         pass
     store.remove_entry(grease_pencil, key)
@@ -640,14 +687,17 @@ def bake(obj, layer_name, frame_start=0, frame_end=0, progress=None):
     source = _source(grease_pencil, entry)
     a, b = _bake.resolve_range(model, frame_start, frame_end)
     out = runtime.ensure_output(obj, entry, source, full=True)
+    kept = _clear_bake(obj, entry, source, out) if store.int_field(entry, "baked") else None
     try:
         n = _bake.bake_frames(out, model, _plane(entry, model), a, b, progress,
                               hidden=display.hidden_ids(entry, model))
     except BaseException:
         _bake.clear_frames(out)
+        _bake.mark_live(entry)
         _refresh_one(obj, key, entry, _current_frame(obj, None))
         raise
-    _bake.mark_baked(entry, a, b)
+    _bake.mark_baked(entry, a, b, _bake.checksums(out, a, b))
+    _say_kept(grease_pencil, key, kept)
     state.clear_failure(grease_pencil, key)
     return n
 
@@ -657,10 +707,12 @@ def clear_bake(obj, layer_name):
     grease_pencil, key, entry = _entry(obj, layer_name)
     _editable(grease_pencil)
     out = runtime.output_layer(grease_pencil, entry)
+    kept = None
     if out is not None and store.int_field(entry, "baked"):
-        _bake.clear_frames(out)
+        kept = _clear_bake(obj, entry, _source(grease_pencil, entry), out)
     _bake.mark_live(entry)
     _refresh_one(obj, key, entry, _current_frame(obj, None))
+    _say_kept(grease_pencil, key, kept)
 
 
 # -- sync -------------------------------------------------------------------------------------
@@ -981,7 +1033,8 @@ def _outside_refusal(e, strokes):
 
 
 def apply_end_key(obj, layer_name):
-    """Write the end-key layer's strokes into the model's end key and remove the layer.
+    """Write the end-key layer's strokes into the model's end key and remove the layer
+    (kept, without the end key, when it holds strokes elsewhere: :func:`.end_key.finish`).
 
     Points outside the end key's deformed lattice are refused (§4.1), nothing
     applied; the edit stays open. Returns the number of strokes applied.
@@ -1009,20 +1062,29 @@ def apply_end_key(obj, layer_name):
         return strokes.n_strokes
 
     n = edit_model(obj, layer_name, fn)
-    end_key.finish(grease_pencil, store.entry_by_key(grease_pencil, key))
+    _say_kept(grease_pencil, key, _end_key_kept(*end_key.finish(grease_pencil, store.entry_by_key(grease_pencil, key))))
     source = ownership.source_layer(grease_pencil, store.entry_by_key(grease_pencil, key))
     if source is not None:
         grease_pencil.layers.active = source
     return n
 
 
+def _end_key_kept(name, frames):
+    """The sentence saying the end-key layer was kept for its other strokes, or None."""
+    if not name:
+        return None
+    return (f"the end-key layer also held strokes at frame(s) {_frames_text(frames)}: it is kept, "
+            f"without the end key, as layer '{name}' (unlocked; the extension never writes it)")
+
+
 def cancel_end_key(obj, layer_name):
-    """Remove the end-key layer; the model is unchanged."""
-    grease_pencil, _, entry = _entry(obj, layer_name, check=False)
+    """Remove the end-key layer; the model is unchanged. Strokes drawn on that layer
+    elsewhere than the end key keep it (see :func:`.end_key.finish`)."""
+    grease_pencil, key, entry = _entry(obj, layer_name, check=False)
     _editable(grease_pencil)
     if end_key.edit_state(entry) is None:
         raise SessionError(f"no end key of layer '{layer_name}' is being edited")
-    end_key.finish(grease_pencil, entry)
+    _say_kept(grease_pencil, key, _end_key_kept(*end_key.finish(grease_pencil, entry)))
     source = ownership.source_layer(grease_pencil, entry)
     if source is not None:
         grease_pencil.layers.active = source
@@ -1151,7 +1213,7 @@ def set_embedding_display(obj, layer_name, mode, eid=-1):
         out = runtime.output_layer(grease_pencil, entry)
         if out is not None:
             ownership.check_output(out, _source(grease_pencil, entry))
-            _bake.clear_frames(out)
+            _say_kept(grease_pencil, key, _clear_bake(obj, entry, _source(grease_pencil, entry), out))
         _bake.mark_live(entry)
     display.set_state(entry, hidden, solo)
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)

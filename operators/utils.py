@@ -11,6 +11,8 @@ Operators stay thin: they gather input here, call :mod:`..grease_pencil.session`
 ``{'CANCELLED'}`` (:func:`cancel`); ``edit_model`` guarantees nothing changed.
 """
 
+import functools
+
 import numpy as np
 
 from ..core.errors import TransientError
@@ -110,10 +112,40 @@ class CursorLocationInvoke:
         return self.execute(context)
 
 
+def reports_kept(fn):
+    """``fn`` (an operator's ``execute`` or ``modal``), then a ``{'WARNING'}`` report for
+    each thing the call kept rather than delete (:func:`..grease_pencil.session.take_kept`:
+    touched-up baked frames moved to a layer of their own, strokes drawn on the end-key
+    layer), whichever edit it was that cleared the bake."""
+    def report(op, result):
+        for said in session.take_kept():
+            op.report({'WARNING'}, said[0].upper() + said[1:])
+        return result
+
+    if fn.__code__.co_argcount == 3:                 # modal(self, context, event): RNA counts the arguments
+        @functools.wraps(fn)
+        def wrapped(self, context, event):
+            session.take_kept()                      # what handlers kept is in the panel's notes
+            return report(self, fn(self, context, event))
+    else:
+        @functools.wraps(fn)
+        def wrapped(self, context):
+            session.take_kept()
+            return report(self, fn(self, context))
+    return wrapped
+
+
 class AnimatedLayerOperator:
     """Mixin of the operators acting on the active object's animated layer:
-    undoable, available when the active layer is animated."""
+    undoable, available when the active layer is animated; ``execute`` and
+    ``modal`` report what the call kept rather than delete (:func:`reports_kept`)."""
     bl_options = {'REGISTER', 'UNDO'}
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        for name in ("execute", "modal"):
+            if name in cls.__dict__:
+                setattr(cls, name, reports_kept(cls.__dict__[name]))
 
     @classmethod
     def poll(cls, context):

@@ -225,3 +225,169 @@ def test_remove_interval_of_an_instanced_key_leaves_the_other_key():
     before = fingerprint(1)
     assert bpy.ops.transient.remove_interval(frame=13) == {'FINISHED'}
     assert fingerprint(1) == before and fingerprint(25) == before
+
+
+# -- 2. touched-up bakes are kept --------------------------------------------------------------------
+
+OUT = LAYER + " (inbetweens)"
+TOUCH = LAYER + " (touch-ups)"
+
+
+def touched_up_bake(frame=7):
+    """The balls baked; the output unlocked and a stroke added to baked frame ``frame``
+    by hand. Returns the touched drawing's fingerprint."""
+    scenes.animated_balls()
+    assert bpy.ops.transient.bake() == {'FINISHED'}
+    out = obj_().data.layers[OUT]
+    out.lock = False
+    drawing = out.get_frame_at(frame).drawing
+    fix = drawings.rough_ball((0.2, 0.2), 0.1, seed=7, n_strokes=1)
+    dio.write_drawing(drawing, Strokes.concatenate([dio.read_drawing(drawing), fix]))
+    bpy.context.view_layer.update()
+    return fingerprint(frame, OUT)
+
+
+def touch_ups():
+    """{frame: (keyframe type, fingerprint or None when empty)} of the touch-ups layer, or None."""
+    keep = obj_().data.layers.get(TOUCH)
+    if keep is None:
+        return None
+    return {f.frame_number: (f.keyframe_type, dio.drawing_fingerprint(f.drawing)
+                             if f.drawing.attributes.domain_size("CURVE") else None) for f in keep.frames}
+
+
+def set_fade_reports():
+    from transient_embeddings.operators.set_fade import TRANSIENT_OT_set_fade
+    import harness
+    activate(4, 0)
+    op = harness.FakeOperator(TRANSIENT_OT_set_fade, mode='IN')
+    assert op.execute(bpy.context) == {'FINISHED'}
+    return [text for _, text in op.reports]
+
+
+def test_an_edit_clearing_a_bake_keeps_the_touched_up_frame_and_says_so():
+    touched = touched_up_bake(7)
+    reports = set_fade_reports()
+    assert not session.layer_status(obj_(), LAYER)["baked"]
+    assert touch_ups() == {7: ('GENERATED', touched), 8: ('GENERATED', None)}   # shown at 7 only
+    assert any("frame(s) 7 " in r and TOUCH in r for r in reports)
+    assert any("frame(s) 7 " in n for n in session.layer_notes(obj_(), LAYER))
+    keep = obj_().data.layers[TOUCH]
+    assert keep.prev_node == obj_().data.layers[OUT] and not keep.lock
+    assert session.source_layer_name(obj_(), keep) == TOUCH        # a plain layer: not owned
+    assert keep.viewlayer_render == ""                              # renders (the source's own setting)
+
+
+def test_touch_ups_survive_undo_redo_and_reload(tmp_path):
+    touched = touched_up_bake(7)
+    bpy.ops.ed.undo_push(message="touched up")
+    activate(4, 0)
+    assert bpy.ops.transient.set_fade(mode='IN') == {'FINISHED'}
+    bpy.ops.ed.undo_push(message="set fade")
+    kept = touch_ups()
+    assert kept[7] == ('GENERATED', touched)
+    bpy.ops.ed.undo()
+    assert touch_ups() is None and fingerprint(7, OUT) == touched     # the touched bake is back
+    bpy.ops.ed.redo()
+    assert touch_ups() == kept
+    path = str(tmp_path / "touch_ups.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert touch_ups() == kept
+    assert bpy.ops.transient.set_fade(mode='NONE') == {'FINISHED'}      # a later edit leaves it alone
+    assert touch_ups() == kept
+
+
+def test_a_touched_up_bake_reloaded_is_still_recognized(tmp_path):
+    touched = touched_up_bake(7)
+    path = str(tmp_path / "baked.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert bpy.ops.transient.clear_bake() == {'FINISHED'}
+    assert touch_ups()[7] == ('GENERATED', touched)
+
+
+def test_held_frames_sharing_a_touched_drawing_move_together():
+    """Frames after the end share one baked drawing (instanced): a touch-up there shows at
+    every one of them, so all move and still share it; untouched frames are cleared."""
+    scenes.animated_balls()
+    assert bpy.ops.transient.bake(frame_start=20, frame_end=30) == {'FINISHED'}
+    out = obj_().data.layers[OUT]
+    out.lock = False
+    assert out.get_frame_at(27).drawing.user_count > 1
+    fix = drawings.rough_ball((0.2, 0.2), 0.1, seed=7, n_strokes=1)
+    dio.write_drawing(out.get_frame_at(27).drawing, fix)
+    shared = [f.frame_number for f in out.frames if f.drawing.user_count > 1]
+    assert bpy.ops.transient.clear_bake() == {'FINISHED'}
+    kept = obj_().data.layers[TOUCH]
+    assert [f.frame_number for f in kept.frames] == shared
+    assert len({f.drawing.as_pointer() for f in kept.frames}) == 1
+
+
+def test_selecting_strokes_of_a_baked_frame_is_no_touch_up():
+    scenes.animated_balls()
+    assert bpy.ops.transient.bake() == {'FINISHED'}
+    out = obj_().data.layers[OUT]
+    dio.select_strokes(out.get_frame_at(7).drawing, np.ones(out.get_frame_at(7).drawing.attributes.domain_size("CURVE"), bool))
+    assert bpy.ops.transient.clear_bake() == {'FINISHED'}
+    assert touch_ups() is None
+
+
+def test_remove_animation_of_a_touched_up_bake_keeps_the_touch_up():
+    touched = touched_up_bake(7)
+    assert bpy.ops.transient.remove_animation() == {'FINISHED'}
+    assert OUT not in obj_().data.layers and touch_ups()[7] == ('GENERATED', touched)
+
+
+# -- 3. strokes on the end-key layer are kept ----------------------------------------------------
+
+END = LAYER + " (end key)"
+KEPT = LAYER + " (end key) kept"
+
+
+def end_key_layer_with_strokes_elsewhere(new_key):
+    """Edit End Key of embedding 0 (end frame 13); the artist also draws on the end-key
+    layer at frame 20 (on the blank key after the end key, or at a new key there).
+    Returns the fingerprint of what was drawn there."""
+    scenes.animated_balls()
+    activate(4, 0)
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}
+    end = obj_().data.layers[END]
+    extra = drawings.rough_ball((2.0, 2.0), 0.3, seed=9, n_strokes=2)
+    drawing = end.frames.new(20).drawing if new_key else end.get_frame_at(20).drawing
+    dio.write_drawing(drawing, extra)
+    return fingerprint(20, END)
+
+
+def run(cls):
+    import harness
+    op = harness.FakeOperator(cls)
+    assert op.execute(bpy.context) == {'FINISHED'}
+    return [text for _, text in op.reports]
+
+
+@pytest.mark.parametrize("new_key", [False, True])
+@pytest.mark.parametrize("how", ["apply", "cancel"])
+def test_apply_and_cancel_end_key_keep_other_strokes_of_the_end_key_layer(how, new_key):
+    from transient_embeddings.operators import end_key as ops
+    drawn = end_key_layer_with_strokes_elsewhere(new_key)
+    end_strokes = model().embedding(0).keys[-1].strokes
+    reports = run(ops.TRANSIENT_OT_apply_end_key if how == "apply" else ops.TRANSIENT_OT_cancel_end_key)
+    assert session.end_key_edit(obj_(), LAYER) is None
+    kept = obj_().data.layers.get(KEPT)
+    assert kept is not None and END not in obj_().data.layers
+    assert not kept.lock and kept.viewlayer_render == ""
+    assert session.source_layer_name(obj_(), kept) == KEPT          # a plain layer, not owned
+    assert fingerprint(20, KEPT) == drawn
+    at = 20 if new_key else 14                                           # the blank key after the end key
+    assert [f.frame_number for f in kept.frames if f.drawing.attributes.domain_size("CURVE")] == [at]
+    assert any(KEPT in r and f"frame(s) {at}:" in r for r in reports)
+    assert model().embedding(0).keys[-1].strokes.equals(end_strokes)   # the end key as it was
+    activate(4, 0)
+    assert bpy.ops.transient.edit_end_key() == {'FINISHED'}              # a new edit can start
+
+
+def test_remove_animation_during_an_end_key_edit_keeps_other_strokes():
+    drawn = end_key_layer_with_strokes_elsewhere(True)
+    assert bpy.ops.transient.remove_animation() == {'FINISHED'}
+    assert fingerprint(20, KEPT) == drawn and END not in obj_().data.layers
