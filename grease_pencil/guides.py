@@ -112,6 +112,8 @@ def delete_guide_stroke(obj, layer_name, frame, index):
         raise SessionError(f"guide layer '{layer_name}' has no stroke {index} at frame {frame}")
     try:
         drawing_io.check_editable(grease_pencil, "Grease Pencil data")
+        # a drawing shared with other keys keeps its stroke there (made single-user first)
+        drawing = layers.own_drawing(layer, layer.get_frame_at(frame).frame_number)
     except TransientError as err:
         raise SessionError(str(err)) from None
     drawing.remove_strokes(indices=[int(index)])

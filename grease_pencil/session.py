@@ -18,11 +18,25 @@ Rules every function keeps (SPEC §6):
   ``AnimationError``/``LatticeError``/...) with a message naming the
   problem, *before* anything is written: the model, the file and the source
   drawings are exactly as they were.
-- Only :func:`write_key_drawing`, :func:`move_key` and :func:`remove_key`
-  change source keys (trace and split write one, retime moves one, remove
-  interval removes one; operators pass them as ``edit_model``'s
-  ``source_edit``, run after the new model validated). Every other
+- Source key drawings change only through the operators whose job is to
+  write strokes, each as ``edit_model``'s ``source_edit`` (run after the new
+  model validated): :func:`write_key_drawing` (Trace and Split write a key
+  drawing), :func:`move_key` (retime, Move Boundary, dope-sheet sync),
+  :func:`remove_key` (Remove Interval), :func:`edit_key` (Shift and Warp
+  Lattice of a drawn breakdown move its strokes), :func:`remove_embedding`
+  with ``delete_strokes`` (erases the embedding's strokes); and
+  :func:`select_embedding_strokes` writes ``.selection`` only. Every other
   function leaves source drawings byte-identical.
+- None of them loses a stroke the artist drew (``docs/ownership.md``):
+  identical copies are told apart by rank (:mod:`..core.stroke_owners`), so
+  an embedding erases, selects or moves only its own copies; a drawing
+  instanced at several keys is made single-user (:func:`.layers.own_drawing`)
+  before it is written through one key; whatever clears a bake first moves
+  the frames touched up by hand to a layer ``'<source> (touch-ups)'``
+  (:func:`.bake.keep_touch_ups`); Apply / Cancel End Key keep the end-key
+  layer's other strokes as ``'<source> (end key) kept'`` (:func:`.end_key.finish`).
+  What was kept is said in the layer's notes and by :func:`take_kept`, which
+  the operators report.
 - Stored data that cannot be read raises :class:`StoredDataError`, is shown
   by :func:`layer_status` and is never modified or deleted.
 """

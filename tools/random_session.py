@@ -12,6 +12,21 @@ After every step it checks what SPEC §6 promises:
   apply and cancel), the retime that moves a key (move boundary, dope-sheet sync),
   the hand edits themselves, undo/redo and reload;
 - every output layer holds finite strokes;
+- no stroke an artist drew is lost (issue 17): the strokes of the hand-drawn
+  layers (every layer but the owned outputs) only go by a step whose job is
+  to remove them, and by exactly what it removes — Remove Embedding with its
+  strokes the embedding's own strokes (its start and breakdown keys), Remove
+  Interval the key drawing it removes, Apply / Cancel End Key (and Remove
+  Animation during an edit) the end key's strokes, nothing else — while the
+  steps below make the identical copies, instanced keys, touch-ups and
+  end-key-layer strokes those operators must leave alone: ``paste_copy`` (a
+  paste in place of a stroke of a key drawing, half the time made its own
+  embedding), ``instance_key`` (a key drawing instanced at a free frame, as a
+  linked duplicate in the dope sheet makes), ``touch_up`` (strokes added by
+  hand to a frame of an unlocked bake) and ``end_key_stroke`` (strokes drawn on
+  the end-key layer at another frame or a new key); a touched-up baked drawing
+  is always somewhere: in its bake, or on a hand-drawn layer once the bake is
+  cleared;
 - after a hand edit of a key drawing (and the update a tool's edit sends),
   every live animated layer in sync shows exactly its drawing at each key
   (keys starting a segment tagged fade in/out excepted: those tags are
@@ -45,7 +60,14 @@ WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary", "sync_
            "reload", "rename", "duplicate", "remove_animation", "animate_layer", "move_layer",
            "preview", "hand_property",
            # issue 11: a stroke-erasing removal, the selection, the end-key layer's life
-           "remove_embedding", "select_embedding_strokes", "end_key", "apply_end_key", "cancel_end_key"}
+           "remove_embedding", "select_embedding_strokes", "end_key", "apply_end_key", "cancel_end_key",
+           # issue 17: the paths that must lose no stroke
+           "paste_copy", "instance_key", "end_key_stroke"}
+#: Steps that may remove strokes of hand-drawn layers, each by exactly what it removes
+#: (:meth:`RandomSession.allowed_loss`), and those that may remove anything (hand edits,
+#: undo/redo and reload bring back or take away whatever the artist did).
+REMOVERS = {"remove_embedding", "remove_interval", "apply_end_key", "cancel_end_key", "remove_animation"}
+ANY_LOSS = {"hand_stroke", "hand_key", "hand_delete_key", "hand_move_key", "undo", "redo", "reload"}
 
 
 class SessionFailure(AssertionError):
@@ -69,6 +91,8 @@ class RandomSession:
         import drawings
         self.drawings = drawings
         self.tmp = tempfile.mkdtemp(prefix="transient_soak_")
+        self.touched = set()     # drawing_fingerprint of every touched-up baked drawing
+        self.allowed = None      # hand-drawn strokes the current step may remove (None: any)
 
     # -- scene --------------------------------------------------------------------------
     def setup(self):
@@ -110,12 +134,67 @@ class RandomSession:
             pass
         return out
 
+    def output_ids(self):
+        """Identities of the owned outputs (a duplicate carrying one is not hand-drawn either)."""
+        ids = set()
+        try:
+            for _, entry in self.store.entries(self.obj.data):
+                ids.add(self.store.int_field(entry, "output_id"))
+        except self.store.StoredDataError:
+            pass
+        return ids - {0}
+
+    def hand_layer_list(self):
+        from transient_embeddings.grease_pencil import layers as gl
+        outs, ids = self.owned_outputs(), self.output_ids()
+        values = gl.layer_ids(self.obj.data)
+        return [layer for layer, v in zip(self.obj.data.layers, values)
+                if all(layer != o for o in outs) and v not in ids]
+
     def hand_layers(self):
-        outs = self.owned_outputs()
         return {layer.name: tuple((f.frame_number, f.keyframe_type,
                                    self.dio.drawing_fingerprint(f.drawing) if f.drawing is not None else None)
                                   for f in layer.frames)
-                for layer in self.obj.data.layers if all(layer != o for o in outs)}
+                for layer in self.hand_layer_list()}
+
+    def hand_strokes(self):
+        """Total strokes of the hand-drawn layers' keys (a drawing counted at each key showing it)."""
+        return sum(f.drawing.attributes.domain_size("CURVE") for layer in self.hand_layer_list()
+                   for f in layer.frames if f.drawing is not None)
+
+    def allowed_loss(self, kind):
+        """How many hand-drawn strokes a step of ``kind`` may remove if it runs (None: any)."""
+        from transient_embeddings.grease_pencil import context as gctx, end_key, session
+        obj = self.obj
+        if kind in ANY_LOSS:
+            return None
+        if kind not in REMOVERS:
+            return 0
+        try:
+            name = gctx.animated_layer_name(obj)
+            if name is None:
+                return 0
+            edit = session.end_key_edit(obj, name)
+            model = session.get_model(obj, name)
+        except Exception:  # noqa: BLE001 - unreadable or not animated: the step is refused
+            return 0
+        src = obj.data.layers.get(name)
+
+        def strokes_at(layer, frame):
+            fr = layer.get_frame_at(frame) if layer is not None else None
+            return fr.drawing.attributes.domain_size("CURVE") if fr is not None and \
+                fr.frame_number == frame and fr.drawing is not None else 0
+        if kind in ("apply_end_key", "cancel_end_key", "remove_animation"):
+            if edit is None or edit["layer"] is None:
+                return 0
+            return strokes_at(obj.data.layers.get(edit["layer"]), edit["frame"])
+        if kind == "remove_interval":
+            return max([strokes_at(src, f) for f in model.boundaries[:-1]] or [0])
+        try:      # remove_embedding: the active embedding's start and breakdown strokes
+            e, _ = gctx.active_embedding(obj, model, self.bpy.context.scene.frame_current)
+        except Exception:  # noqa: BLE001 - no active embedding: refused
+            return 0
+        return sum(k.strokes.n_strokes for k in e.keys[:-1] if strokes_at(src, k.frame))
 
     # -- actions ------------------------------------------------------------------------
     def op(self, name, **kwargs):
@@ -159,9 +238,11 @@ class RandomSession:
                            "hand_key", "hand_delete_key", "hand_move_key", "rename", "move_layer",
                            "duplicate", "undo", "redo", "reload", "animate_layer", "remove_animation",
                            "hand_property", "edit_cells", "set_cell_size", "end_key", "apply_end_key",
-                           "cancel_end_key", "remove_embedding", "select_embedding_strokes", "display"])
+                           "cancel_end_key", "remove_embedding", "select_embedding_strokes", "display",
+                           "paste_copy", "instance_key", "touch_up", "end_key_stroke"])
         if kind in ("remove_animation", "reload", "hand_property") and rng.random() < 0.7:
             kind = "scrub"
+        self.allowed = self.allowed_loss(kind)     # what the step may remove, seen before it runs
         scene = bpy.context.scene
         if kind == "register":
             self.op("register", rigidity=rng.choice([0, 3, 10, 10 ** 6]),
@@ -260,7 +341,94 @@ class RandomSession:
         elif kind == "display":
             self.op("set_embedding_display", mode=rng.choice(["HIDE", "SHOW", "SOLO", "SHOW_ALL"]),
                     embedding=rng.choice([-1, 0, 1, 2, 99]))
+        elif kind in ("paste_copy", "instance_key", "touch_up", "end_key_stroke"):
+            getattr(self, kind)(i)
         return kind
+
+    # -- issue 17: identical copies, instanced keys, touch-ups, end-key-layer strokes ---------------
+    def _updated(self):
+        self.obj.data.update_tag()               # what a Grease Pencil tool's edit sends
+        self.bpy.context.view_layer.update()
+
+    def paste_copy(self, i):
+        """Paste in place a copy of a stroke of the source key drawing shown now; half the
+        time the copy (selected) becomes its own embedding with New Embedding."""
+        layer = self.obj.data.layers.get(LAYER)
+        fr = layer.get_frame_at(self.bpy.context.scene.frame_current) if layer is not None else None
+        if fr is None or fr.drawing is None or not fr.drawing.attributes.domain_size("CURVE"):
+            return
+        s = self.dio.read_drawing(fr.drawing, validate=False)
+        j = self.rng.randrange(s.n_strokes)
+        try:
+            self.dio.write_drawing(fr.drawing, s.subset(np.r_[np.arange(s.n_strokes), j]))
+        except Exception:  # noqa: BLE001 - attribute layouts of odd drawings
+            return
+        self._updated()
+        if self.rng.random() < 0.5:
+            mask = np.zeros(s.n_strokes + 1, bool)
+            mask[-1] = True
+            self.dio.select_strokes(fr.drawing, mask)
+            self.op("new_embedding")
+            self.dio.select_strokes(layer.get_frame_at(fr.frame_number).drawing,
+                                    np.zeros(s.n_strokes + 1, bool))
+
+    def instance_key(self, i):
+        """A key drawing of the source instanced at a free frame (a linked duplicate)."""
+        layer = self.obj.data.layers.get(LAYER)
+        if layer is None:
+            return
+        frames = [f.frame_number for f in layer.frames if f.drawing is not None]
+        taken = {f.frame_number for f in layer.frames}
+        free = [g for g in range(-2, 41) if g not in taken]
+        if not frames or not free:
+            return
+        layer.frames.copy(self.rng.choice(frames), self.rng.choice(free), instance_drawing=True)
+        self._updated()
+        if self.rng.random() < 0.5:
+            self.op("sync_dopesheet")
+
+    def touch_up(self, i):
+        """Strokes added by hand to a frame of a baked output (unlocked first)."""
+        from transient_embeddings.core.strokes import Strokes
+        try:
+            items = self.store.entries(self.obj.data)
+        except self.store.StoredDataError:
+            return
+        for _, entry in items:
+            try:
+                out = self.ownership.output_layer(self.obj.data, entry)
+            except Exception:  # noqa: BLE001 - ambiguous identities
+                continue
+            if out is None or not self.store.int_field(entry, "baked"):
+                continue                         # a live output is rewritten at every frame
+            frames = [f.frame_number for f in out.frames if f.drawing is not None]
+            if not frames or any(f.keyframe_type != "GENERATED" for f in out.frames):
+                continue
+            out.lock = False
+            d = out.get_frame_at(self.rng.choice(frames)).drawing
+            s = self.dio.read_drawing(d, validate=False)
+            extra = self.drawings.rough_ball((self.rng.uniform(-1, 2), 0.0), 0.15, seed=i % 97, n_strokes=1)
+            try:
+                self.dio.write_drawing(d, Strokes.concatenate([s, extra]) if s.n_strokes else extra)
+            except Exception:  # noqa: BLE001 - attribute layouts of odd drawings
+                continue
+            self.touched.add(self.dio.drawing_fingerprint(d, selection=False))
+            return
+
+    def end_key_stroke(self, i):
+        """Strokes drawn on the end-key layer at another frame, or at a new key there."""
+        layer = self.obj.data.layers.get(f"{LAYER} (end key)")
+        if layer is None or not len(layer.frames):
+            return
+        extra = self.drawings.rough_ball((self.rng.uniform(-1, 2), 1.0), 0.2, seed=i % 97, n_strokes=2)
+        taken = {f.frame_number for f in layer.frames}
+        if self.rng.random() < 0.5:
+            f = max(taken) + self.rng.randint(1, 6)
+            d = layer.frames.new(f).drawing
+        else:
+            d = layer.frames[len(layer.frames) - 1].drawing     # the blank key after the end key
+        if d is not None:
+            self.dio.write_drawing(d, extra)
 
     def warp(self):
         bpy = self.bpy
@@ -375,14 +543,22 @@ class RandomSession:
         bpy.ops.wm.open_mainfile(filepath=path)
 
     # -- checks ------------------------------------------------------------------------------
-    def check(self, i, kind, before):
+    def check(self, i, kind, before, strokes=None, allowed=None):
         bad = self.state.unexpected_failures()
         if bad:
             raise SessionFailure(f"step {i} ({kind}): a handler failed with a bug: {bad[-1]}")
         after = self.hand_layers()
         if kind not in WRITERS and after != before:
             changed = [n for n in set(before) | set(after) if before.get(n) != after.get(n)]
-            raise SessionFailure(f"step {i} ({kind}): hand-drawn layers changed: {changed}")
+            new = [n for n in changed if n not in before and " (touch-ups)" in n]
+            if set(changed) != set(new):         # only a touch-ups layer may appear (a cleared bake)
+                raise SessionFailure(f"step {i} ({kind}): hand-drawn layers changed: {changed}")
+        if strokes is not None:
+            now = self.hand_strokes()
+            if allowed is not None and strokes - now > allowed:
+                raise SessionFailure(f"step {i} ({kind}): {strokes - now} hand-drawn stroke(s) lost "
+                                     f"(the step may remove {allowed})")
+        self.check_touch_ups(i, kind)
         for out in self.owned_outputs():
             for f in out.frames:
                 if f.drawing is None or not f.drawing.attributes.domain_size("POINT"):
@@ -393,14 +569,26 @@ class RandomSession:
                                          f"{f.frame_number} holds non-finite points")
         return after
 
+    def check_touch_ups(self, i, kind):
+        """Every touched-up baked drawing is in its bake or on a hand-drawn layer."""
+        if not self.touched:
+            return
+        seen = {self.dio.drawing_fingerprint(f.drawing, selection=False)
+                for layer in self.obj.data.layers for f in layer.frames if f.drawing is not None}
+        missing = self.touched - seen
+        if missing and kind not in ANY_LOSS:
+            raise SessionFailure(f"step {i} ({kind}): {len(missing)} touched-up baked drawing(s) lost")
+        self.touched -= missing      # undone, or deleted by hand
+
     def run(self, steps):
         self.setup()
         state = self.hand_layers()
         kinds = {}
         for i in range(steps):
+            strokes = self.hand_strokes()
             kind = self.step(i)
             kinds[kind] = kinds.get(kind, 0) + 1
-            state = self.check(i, kind, state)
+            state = self.check(i, kind, state, strokes, self.allowed)
         self.reload()
         self.check(steps, "final reload", self.hand_layers())
         return kinds

@@ -344,6 +344,18 @@ def test_sketch_trajectory_from_a_guide_stroke(arm_scene):
     assert gp().data.layers["Guide"].get_frame_at(1).drawing.attributes.domain_size("CURVE") == 1
 
 
+def test_sketch_trajectory_deletes_the_guide_stroke_at_its_key_only(arm_scene):
+    """A guide drawing instanced at another key (a linked duplicate) keeps its stroke
+    there: the key the stroke was taken from gets its own copy first (issue 17)."""
+    broken_down(arm_scene)
+    guide_stroke(arm_scene)
+    gp().data.layers["Guide"].frames.copy(1, 30, instance_drawing=True)
+    assert bpy.ops.transient.sketch_trajectory('EXEC_DEFAULT', True) == {'FINISHED'}
+    guide = gp().data.layers["Guide"]
+    assert guide.get_frame_at(1).drawing.attributes.domain_size("CURVE") == 0
+    assert guide.get_frame_at(30).drawing.attributes.domain_size("CURVE") == 1
+
+
 # -- chains ------------------------------------------------------------------------------------
 
 def test_chain_constraint_into_the_next_embedding_with_g1(arm_scene):
