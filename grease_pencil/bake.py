@@ -151,12 +151,6 @@ def touch_up_layer_name(source_name):
     return f"{source_name} (touch-ups)"
 
 
-def checksum(drawing):
-    """int32 checksum of a drawing's content (every attribute but the selection)."""
-    return int(np.array([int(drawing_io.drawing_fingerprint(drawing, selection=False)[:8], 16)],
-                        np.uint32).view(np.int32)[0])
-
-
 def checksums(out, a, b):
     """(b - a + 1,) int32 checksums of the drawings of ``out`` at frames a..b (0 where
     there is no keyframe); one per drawing, held frames sharing it share its value."""
@@ -168,7 +162,7 @@ def checksums(out, a, b):
             continue
         pointer = drawing.as_pointer()
         if pointer not in seen:
-            seen[pointer] = checksum(drawing)
+            seen[pointer] = drawing_io.drawing_checksum(drawing)
         sums[n - a] = seen[pointer]
     return sums
 
@@ -191,7 +185,7 @@ def touched_frames(out, entry):
             continue
         pointer = drawing.as_pointer()
         if pointer not in seen:
-            seen[pointer] = checksum(drawing)
+            seen[pointer] = drawing_io.drawing_checksum(drawing)
         out_sums[n] = seen[pointer]
         if not a <= n <= b or sums[n - a] != out_sums[n]:
             touched.append(n)

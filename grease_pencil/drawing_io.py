@@ -57,6 +57,7 @@ as ``FLOAT_COLOR`` (not ``QUATERNION``/``FLOAT4``) unless told otherwise.
 """
 
 import hashlib
+import zlib
 
 import bpy
 import numpy as np
@@ -636,36 +637,53 @@ def _check_shapes(strokes):
                 raise StrokeError(f"{kind} attribute '{name}' has {np.shape(values)[:1]} rows, expected {rows}")
 
 
+def _content(drawing, selection=True):
+    """The byte chunks (bytes or contiguous arrays) of a drawing's content: its counts, offsets and every attribute's
+    name, type and bytes, attributes in (domain, name) order (the selection ones,
+    ``.selection*``, only with ``selection``)."""
+    attributes = drawing.attributes
+    n_points = attributes.domain_size("POINT")
+    n_strokes = attributes.domain_size("CURVE")
+    yield np.array([n_points, n_strokes], np.int64).tobytes()
+    if n_strokes:
+        offsets = np.empty(n_strokes + 1, np.int32)
+        drawing.curve_offsets.foreach_get("value", offsets)
+        yield offsets.tobytes()
+    entries = sorted((domain, name, data_type) for name, domain, data_type in _table(attributes)
+                     if selection or not name.startswith(".selection"))
+    for domain, name, data_type in entries:
+        count = attributes.domain_size(domain)
+        yield f"\0{domain}\0{name}\0{data_type}\0".encode()
+        attribute = attributes[name]
+        if data_type in DATA_TYPES:
+            yield np.ascontiguousarray(_get(attribute, data_type, count))   # a buffer: no copy
+        elif data_type == "STRING":  # no bulk access exists; rare enough to loop
+            yield b"\0".join(item.value for item in attribute.data)
+
+
 def drawing_fingerprint(drawing, selection=True):
     """Hex digest of a drawing's offsets and every attribute's name, type and bytes.
 
     Internal attributes are included (the selection ones, ``.selection*``,
     only with ``selection``: selecting strokes is no change of the drawing);
-    attributes are taken in (domain, name)
-    order, so two drawings with the same content have the same fingerprint
-    whatever order their attributes were created in. Vertex groups are not
-    covered (not reachable as attributes).
+    attributes are taken in (domain, name) order, so two drawings with the
+    same content have the same fingerprint whatever order their attributes
+    were created in. Vertex groups are not covered (not reachable as attributes).
     """
-    attributes = drawing.attributes
-    n_points = attributes.domain_size("POINT")
-    n_strokes = attributes.domain_size("CURVE")
     h = hashlib.blake2b(digest_size=20)
-    h.update(np.array([n_points, n_strokes], np.int64).tobytes())
-    if n_strokes:
-        offsets = np.empty(n_strokes + 1, np.int32)
-        drawing.curve_offsets.foreach_get("value", offsets)
-        h.update(offsets.tobytes())
-    entries = sorted((domain, name, data_type) for name, domain, data_type in _table(attributes)
-                     if selection or not name.startswith(".selection"))
-    for domain, name, data_type in entries:
-        count = attributes.domain_size(domain)
-        h.update(f"\0{domain}\0{name}\0{data_type}\0".encode())
-        attribute = attributes[name]
-        if data_type in DATA_TYPES:
-            h.update(np.ascontiguousarray(_get(attribute, data_type, count)).tobytes())
-        elif data_type == "STRING":  # no bulk access exists; rare enough to loop
-            h.update(b"\0".join(item.value for item in attribute.data))
+    for chunk in _content(drawing, selection):
+        h.update(chunk)
     return h.hexdigest()
+
+
+def drawing_checksum(drawing):
+    """int32 Adler-32 of the same content as :func:`drawing_fingerprint`, the selection
+    left out: several times cheaper, for telling whether a drawing changed since it
+    was written (a bake's touch-ups), not for telling drawings apart."""
+    h = 1
+    for chunk in _content(drawing, selection=False):
+        h = zlib.adler32(chunk, h)
+    return int(np.array([h], np.uint32).view(np.int32)[0])
 
 
 def selected_strokes(drawing, n_strokes):

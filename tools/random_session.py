@@ -66,7 +66,8 @@ WRITERS = {"trace", "split_interval", "remove_interval", "move_boundary", "sync_
 #: Steps that may remove strokes of hand-drawn layers, each by exactly what it removes
 #: (:meth:`RandomSession.allowed_loss`), and those that may remove anything (hand edits,
 #: undo/redo and reload bring back or take away whatever the artist did).
-REMOVERS = {"remove_embedding", "remove_interval", "apply_end_key", "cancel_end_key", "remove_animation"}
+REMOVERS = {"remove_embedding", "remove_interval", "apply_end_key", "cancel_end_key", "remove_animation",
+            "end_key"}     # end_key: the end key being edited, redrawn by hand
 ANY_LOSS = {"hand_stroke", "hand_key", "hand_delete_key", "hand_move_key", "undo", "redo", "reload"}
 
 
@@ -170,6 +171,10 @@ class RandomSession:
             return None
         if kind not in REMOVERS:
             return 0
+        if kind == "end_key":     # the step redraws the first key of the end-key layer by hand
+            layer = obj.data.layers.get(f"{LAYER} (end key)")
+            first = layer.frames[0].drawing if layer is not None and len(layer.frames) else None
+            return first.attributes.domain_size("CURVE") if first is not None else 0
         try:
             name = gctx.animated_layer_name(obj)
             if name is None:
@@ -331,7 +336,7 @@ class RandomSession:
         elif kind == "end_key":
             self.op("edit_end_key")
             layer = self.obj.data.layers.get(f"{LAYER} (end key)")
-            if layer is not None and len(layer.frames) and rng.random() < 0.5:   # redrawn
+            if layer is not None and len(layer.frames) and rng.random() < 0.5:   # the end key redrawn
                 self.dio.write_drawing(layer.frames[0].drawing,
                                        self.drawings.rough_ball((rng.uniform(-1, 2), 0.0), 0.3, seed=i))
         elif kind in ("apply_end_key", "cancel_end_key", "select_embedding_strokes"):
@@ -428,7 +433,12 @@ class RandomSession:
         else:
             d = layer.frames[len(layer.frames) - 1].drawing     # the blank key after the end key
         if d is not None:
-            self.dio.write_drawing(d, extra)
+            from transient_embeddings.core.strokes import Strokes
+            s = self.dio.read_drawing(d, validate=False)
+            try:
+                self.dio.write_drawing(d, Strokes.concatenate([s, extra]) if s.n_strokes else extra)
+            except Exception:  # noqa: BLE001 - attribute layouts of odd drawings
+                pass
 
     def warp(self):
         bpy = self.bpy
