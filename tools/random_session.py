@@ -411,6 +411,7 @@ class RandomSession:
                 continue
             out.lock = False
             d = out.get_frame_at(self.rng.choice(frames)).drawing
+            self.touched.discard(self.dio.drawing_fingerprint(d, selection=False))   # touched up again
             s = self.dio.read_drawing(d, validate=False)
             extra = self.drawings.rough_ball((self.rng.uniform(-1, 2), 0.0), 0.15, seed=i % 97, n_strokes=1)
             try:
