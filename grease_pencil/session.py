@@ -1076,7 +1076,8 @@ def apply_end_key(obj, layer_name):
         return strokes.n_strokes
 
     n = edit_model(obj, layer_name, fn)
-    _say_kept(grease_pencil, key, _end_key_kept(*end_key.finish(grease_pencil, store.entry_by_key(grease_pencil, key))))
+    kept = end_key.finish(grease_pencil, store.entry_by_key(grease_pencil, key))
+    _say_kept(grease_pencil, key, _end_key_kept(*kept))
     source = ownership.source_layer(grease_pencil, store.entry_by_key(grease_pencil, key))
     if source is not None:
         grease_pencil.layers.active = source
