@@ -19,11 +19,25 @@ Rules every function keeps (SPEC §6):
   ``AnimationError``/``LatticeError``/...) with a message naming the
   problem, *before* anything is written: the model, the file and the source
   drawings are exactly as they were.
-- Only :func:`write_key_drawing`, :func:`move_key` and :func:`remove_key`
-  change source keys (trace and split write one, retime moves one, remove
-  interval removes one; operators pass them as ``edit_model``'s
-  ``source_edit``, run after the new model validated). Every other
+- Source key drawings change only through the operators whose job is to
+  write strokes, each as ``edit_model``'s ``source_edit`` (run after the new
+  model validated): :func:`write_key_drawing` (Trace and Split write a key
+  drawing), :func:`move_key` (retime, Move Boundary, dope-sheet sync),
+  :func:`remove_key` (Remove Interval), :func:`edit_key` (Shift and Warp
+  Lattice of a drawn breakdown move its strokes), :func:`remove_embedding`
+  with ``delete_strokes`` (erases the embedding's strokes); and
+  :func:`select_embedding_strokes` writes ``.selection`` only. Every other
   function leaves source drawings byte-identical.
+- None of them loses a stroke the artist drew (``docs/ownership.md``):
+  identical copies are told apart by rank (:mod:`..core.stroke_owners`), so
+  an embedding erases, selects or moves only its own copies; a drawing
+  instanced at several keys is made single-user (:func:`.layers.own_drawing`)
+  before it is written through one key; whatever clears a bake first moves
+  the frames touched up by hand to a layer ``'<source> (touch-ups)'``
+  (:func:`.bake.keep_touch_ups`); Apply / Cancel End Key keep the end-key
+  layer's other strokes as ``'<source> (end key) kept'`` (:func:`.end_key.finish`).
+  What was kept is said in the layer's notes and by :func:`take_kept`, which
+  the operators report.
 - Stored data that cannot be read raises :class:`StoredDataError`, is shown
   by :func:`layer_status` and is never modified or deleted.
 """
@@ -51,7 +65,8 @@ __all__ = ["StoredDataError", "SessionError", "PROP", "DEFAULT_DIM", "animated_l
            "write_key_drawing", "move_key", "remove_key",
            "default_cell_size", "has_stored_data", "layer_notes", "source_layer_name", "check_frames",
            "end_key_edit", "edit_end_key", "apply_end_key", "cancel_end_key", "remove_embedding",
-           "select_embedding_strokes", "embedding_display", "hidden_embeddings", "set_embedding_display"]
+           "select_embedding_strokes", "embedding_display", "hidden_embeddings", "set_embedding_display",
+           "take_kept"]
 
 #: Custom property on the GP data-block (``obj.data``) holding every animation.
 PROP = store.PROP
@@ -193,6 +208,45 @@ def default_cell_size(drawings):
     return max(4.0 * float(max(radii)) if radii else 0.0, 1e-3)
 
 
+#: Sentences saying what a call kept rather than delete (touched-up baked frames, strokes
+#: drawn on the end-key layer), for the operator that made it to report (:func:`take_kept`).
+_KEPT = []
+
+
+def take_kept():
+    """The sentences of what the calls since the last take kept rather than delete
+    (each also a note of its layer, :func:`layer_notes`); clears them."""
+    said = list(_KEPT)
+    _KEPT.clear()
+    return said
+
+
+def _frames_text(frames):
+    """'7', '7, 9' or '7, 9, 10, ... (14 frames)'."""
+    frames = list(frames)
+    text = ", ".join(str(f) for f in frames[:8])
+    return text + (f", ... ({len(frames)} frames)" if len(frames) > 8 else "")
+
+
+def _clear_bake(obj, entry, source, out):
+    """Remove the baked frames of ``out``; the ones touched up by hand since the bake are
+    moved first to a layer '<source> (touch-ups)' above it (:func:`.bake.keep_touch_ups`).
+    Returns the sentence saying so, or None."""
+    name, frames = _bake.keep_touch_ups(obj, entry, source, out)
+    _bake.clear_frames(out)
+    if not name:
+        return None
+    return (f"baked frame(s) {_frames_text(frames)} of '{source.name}' were touched up by hand: "
+            f"moved to layer '{name}' (the extension never writes it)")
+
+
+def _say_kept(grease_pencil, key, said):
+    """Note ``said`` (when any) for the layer's panel and for the operator to report."""
+    if said:
+        store.add_note(grease_pencil, key, said)
+        _KEPT.append(said)
+
+
 # -- queries -----------------------------------------------------------------------
 
 def animated_layers(obj):
@@ -247,7 +301,8 @@ def edit_model(obj, layer_name, fn, source_edit=None):
     :func:`write_key_drawing`, remove interval and retime call
     :func:`remove_key` / :func:`move_key`) — and the model is stored (new
     token), a bake is cleared (back to the live preview) and the output
-    layer is refreshed at the current frame. If ``fn``, the validation or
+    layer is refreshed at the current frame (touched-up baked frames are
+    kept on a layer of their own first, see :func:`_clear_bake`). If ``fn``, the validation or
     ``source_edit`` raises (a TransientError, before writing anything),
     nothing changes. Returns ``fn``'s result.
     """
@@ -269,12 +324,12 @@ def edit_model(obj, layer_name, fn, source_edit=None):
         source_edit(candidate, result)
     fields = _entry_fields(entry)
     fields.update(model=form, baked=0, baked_range=[0, 0], baked_token="")
-    if was_baked and out is not None:
-        _bake.clear_frames(out)
+    kept = _clear_bake(obj, entry, source, out) if was_baked and out is not None else None
     tok = store.write_entry(grease_pencil, key, fields)
     entry = store.entry_by_key(grease_pencil, key)
     store.remember(grease_pencil, key, tok, candidate, entry)
     store.clear_notes(grease_pencil, key)
+    _say_kept(grease_pencil, key, kept)
     state.clear_failure(grease_pencil, key)
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
     sync.note_synced(grease_pencil, key, entry, source, candidate)
@@ -492,6 +547,10 @@ def remove_animation(obj, layer_name):
         layers.set_layer_id(grease_pencil, source, 0)
     said = f"Removed the animation of '{layer_name}'"
     if out is not None and out != source:
+        if store.int_field(entry, "baked") and source is not None and ownership.only_generated(out):
+            kept = _clear_bake(obj, entry, source, out)
+            if kept:
+                said += f"; {kept}"
         if ownership.only_generated(out):
             grease_pencil.layers.remove(out)
         else:
@@ -499,7 +558,9 @@ def remove_animation(obj, layer_name):
             said += (f"; its output layer '{out.name}' holds drawn keys "
                      f"({', '.join(str(f) for f, _ in ownership.foreign_frames(out))}) and was kept")
     try:
-        end_key.finish(grease_pencil, entry)   # an end key being edited: its layer goes too
+        kept = _end_key_kept(*end_key.finish(grease_pencil, entry))   # an end key being edited: its layer goes too
+        if kept:
+            said += f"; {kept}"
     except TransientError:
         pass
     store.remove_entry(grease_pencil, key)
@@ -642,14 +703,17 @@ def bake(obj, layer_name, frame_start=0, frame_end=0, progress=None):
     source = _source(grease_pencil, entry)
     a, b = _bake.resolve_range(model, frame_start, frame_end)
     out = runtime.ensure_output(obj, entry, source, full=True)
+    kept = _clear_bake(obj, entry, source, out) if store.int_field(entry, "baked") else None
     try:
         n = _bake.bake_frames(out, model, _plane(entry, model), a, b, progress,
                               hidden=display.hidden_ids(entry, model))
     except BaseException:
         _bake.clear_frames(out)
+        _bake.mark_live(entry)
         _refresh_one(obj, key, entry, _current_frame(obj, None))
         raise
-    _bake.mark_baked(entry, a, b)
+    _bake.mark_baked(entry, a, b, _bake.checksums(out, a, b))
+    _say_kept(grease_pencil, key, kept)
     state.clear_failure(grease_pencil, key)
     return n
 
@@ -673,10 +737,12 @@ def clear_bake(obj, layer_name):
     grease_pencil, key, entry = _entry(obj, layer_name)
     _editable(grease_pencil)
     out = runtime.output_layer(grease_pencil, entry)
+    kept = None
     if out is not None and store.int_field(entry, "baked"):
-        _bake.clear_frames(out)
+        kept = _clear_bake(obj, entry, _source(grease_pencil, entry), out)
     _bake.mark_live(entry)
     _refresh_one(obj, key, entry, _current_frame(obj, None))
+    _say_kept(grease_pencil, key, kept)
 
 
 # -- sync -------------------------------------------------------------------------------------
@@ -800,6 +866,15 @@ def _source_layer_for_edit(obj, layer_name):
     return source
 
 
+def _own_key_drawing(source, frame):
+    """The source key drawing at exactly ``frame``, made single-user before it is written
+    (:func:`.layers.own_drawing`: the other keys sharing it keep it as it was)."""
+    try:
+        return layers.own_drawing(source, int(frame))
+    except TransientError as err:
+        raise SessionError(str(err)) from None
+
+
 def remove_key(obj, layer_name, frame):
     """Remove the source layer's keyframe at exactly ``frame`` (remove interval).
 
@@ -859,8 +934,8 @@ def write_key_drawing(obj, layer_name, frame, strokes, keyframe_type="KEYFRAME")
                            f"{frame}; it is left as it is")
     held = layers.drawing_at(source, frame - 1)
     types = drawing_io.attribute_types(held) if held is not None else None
-    drawing = layers.ensure_drawing(source, frame, keyframe_type)
-    drawing_io.write_drawing(drawing, strokes, plane, data_types=types)
+    layers.ensure_drawing(source, frame, keyframe_type)
+    drawing_io.write_drawing(_own_key_drawing(source, frame), strokes, plane, data_types=types)
     if entry is not None:
         key = ownership.find_entry(grease_pencil, layer_name)[0]
         try:
@@ -887,7 +962,8 @@ def edit_key(obj, layer_name, eid, frame, fn):
     Returns ``fn``'s result.
     """
     frame = int(frame)
-    before = get_model(obj, layer_name).embedding(eid)
+    model = get_model(obj, layer_name)
+    before = model.embedding(eid)
     i = before.key_index(frame)
     old = before.keys[i] if i is not None else None
 
@@ -904,14 +980,15 @@ def edit_key(obj, layer_name, eid, frame, fn):
             return
         plane = _plane(ownership.find_entry(obj.data, layer_name)[1], m)
         drawing = drawing_io.read_drawing(fr.drawing, plane, validate=False)
-        where = {k: j for j, k in enumerate(stroke_owners.stroke_keys(old.strokes))}
-        idx = [(i, where[k]) for i, k in enumerate(stroke_owners.stroke_keys(drawing)) if k in where]
-        if not idx:
+        owner, where = stroke_owners.drawing_owners(model, frame, drawing)
+        idx = np.flatnonzero(owner == eid)
+        if not len(idx):
             return
         points = np.array(drawing.points, dtype=np.float64)
-        for i, j in idx:     # one slice per stroke
+        for i in idx.tolist():     # one slice per stroke
+            j = int(where[i])
             points[drawing.offsets[i]:drawing.offsets[i + 1]] = new.points[new.offsets[j]:new.offsets[j + 1]]
-        drawing_io.write_drawing(fr.drawing, drawing.with_points(points), plane)
+        drawing_io.write_drawing(_own_key_drawing(source, frame), drawing.with_points(points), plane)
 
     return edit_model(obj, layer_name, fn, source_edit=source_edit)
 
@@ -986,7 +1063,8 @@ def _outside_refusal(e, strokes):
 
 
 def apply_end_key(obj, layer_name):
-    """Write the end-key layer's strokes into the model's end key and remove the layer.
+    """Write the end-key layer's strokes into the model's end key and remove the layer
+    (kept, without the end key, when it holds strokes elsewhere: :func:`.end_key.finish`).
 
     Points outside the end key's deformed lattice are refused (§4.1), nothing
     applied; the edit stays open. Returns the number of strokes applied.
@@ -1014,20 +1092,30 @@ def apply_end_key(obj, layer_name):
         return strokes.n_strokes
 
     n = edit_model(obj, layer_name, fn)
-    end_key.finish(grease_pencil, store.entry_by_key(grease_pencil, key))
+    kept = end_key.finish(grease_pencil, store.entry_by_key(grease_pencil, key))
+    _say_kept(grease_pencil, key, _end_key_kept(*kept))
     source = ownership.source_layer(grease_pencil, store.entry_by_key(grease_pencil, key))
     if source is not None:
         grease_pencil.layers.active = source
     return n
 
 
+def _end_key_kept(name, frames):
+    """The sentence saying the end-key layer was kept for its other strokes, or None."""
+    if not name:
+        return None
+    return (f"the end-key layer also held strokes at frame(s) {_frames_text(frames)}: it is kept, "
+            f"without the end key, as layer '{name}' (unlocked; the extension never writes it)")
+
+
 def cancel_end_key(obj, layer_name):
-    """Remove the end-key layer; the model is unchanged."""
-    grease_pencil, _, entry = _entry(obj, layer_name, check=False)
+    """Remove the end-key layer; the model is unchanged. Strokes drawn on that layer
+    elsewhere than the end key keep it (see :func:`.end_key.finish`)."""
+    grease_pencil, key, entry = _entry(obj, layer_name, check=False)
     _editable(grease_pencil)
     if end_key.edit_state(entry) is None:
         raise SessionError(f"no end key of layer '{layer_name}' is being edited")
-    end_key.finish(grease_pencil, entry)
+    _say_kept(grease_pencil, key, _end_key_kept(*end_key.finish(grease_pencil, entry)))
     source = ownership.source_layer(grease_pencil, entry)
     if source is not None:
         grease_pencil.layers.active = source
@@ -1049,10 +1137,9 @@ def _owned_strokes(obj, layer_name, model, e):
             drawing = drawing_io.read_drawing(fr.drawing, plane)
         except TransientError as err:
             raise SessionError(f"layer '{layer_name}', key drawing at frame {k.frame}: {err}") from None
-        mine = set(stroke_owners.stroke_keys(k.strokes))
-        idx = [i for i, sk in enumerate(stroke_owners.stroke_keys(drawing)) if sk in mine]
-        if idx:
-            out[k.frame] = (drawing, idx)
+        idx = np.flatnonzero(stroke_owners.drawing_owners(model, k.frame, drawing)[0] == e.id)
+        if len(idx):
+            out[k.frame] = (drawing, idx.tolist())
     return out
 
 
@@ -1084,7 +1171,7 @@ def remove_embedding(obj, layer_name, eid, delete_strokes=False):
     def source_edit(m, result):
         source = _source_layer_for_edit(obj, layer_name)
         for f, (_, idx) in erase.items():
-            drawing_io.remove_strokes(layers.frame_at(source, f).drawing, idx)
+            drawing_io.remove_strokes(_own_key_drawing(source, f), idx)
 
     return edit_model(obj, layer_name, fn, source_edit=source_edit if erase else None)
 
@@ -1105,8 +1192,7 @@ def select_embedding_strokes(obj, layer_name, eid, frame):
     if fr is None or fr.drawing is None:
         raise SessionError(f"layer '{layer_name}' has no key drawing at frame {frame}")
     drawing = drawing_io.read_drawing(fr.drawing, _plane(entry, model), validate=False)
-    mine = set(stroke_owners.stroke_keys(e.keys[i].strokes))
-    mask = np.array([sk in mine for sk in stroke_owners.stroke_keys(drawing)], bool)
+    mask = stroke_owners.drawing_owners(model, int(frame), drawing)[0] == eid
     drawing_io.select_strokes(fr.drawing, mask)
     return int(mask.sum())
 
@@ -1158,7 +1244,7 @@ def set_embedding_display(obj, layer_name, mode, eid=-1):
         out = runtime.output_layer(grease_pencil, entry)
         if out is not None:
             ownership.check_output(out, _source(grease_pencil, entry))
-            _bake.clear_frames(out)
+            _say_kept(grease_pencil, key, _clear_bake(obj, entry, _source(grease_pencil, entry), out))
         _bake.mark_live(entry)
     display.set_state(entry, hidden, solo)
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
