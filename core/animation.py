@@ -29,7 +29,7 @@ import numpy as np
 
 from .edits import TRAJECTORY_SAMPLES, TRAJECTORY_TOLERANCE, Edits
 from .embedding import (BREAKDOWN, END, FADES, KINDS, PALETTE, START, Constraint, Embedding, Key,
-                        Segment, check_embedding, frame_number)
+                        Segment, check_embedding, check_new_constraints, frame_number)
 from .errors import AnimationError, TransientError
 from .evaluation import Evaluation
 from .lattice_edits import LatticeEdits
@@ -90,6 +90,10 @@ class LayerAnimation(Evaluation, Edits, Matching, LatticeEdits):
         candidate.plane = self.plane
         candidate.next_id = self.next_id if next_id is None else int(next_id)
         candidate.validate()
+        before = {e.id: e for e in self.embeddings}
+        for e in candidate.embeddings:
+            if before.get(e.id) is not e:
+                check_new_constraints(e, before.get(e.id))
         self.boundaries, self.embeddings, self.next_id = (
             candidate.boundaries, candidate.embeddings, candidate.next_id)
         return self

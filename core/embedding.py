@@ -23,18 +23,23 @@ its animation (``LayerAnimation.validate`` runs it on every edit).
 
 import numpy as np
 
-from .arap import ARAPInterpolation, BilinearConstraints
+from .arap import CONSTRAINT_RCOND, ARAPInterpolation, BilinearConstraints
 from .bilinear import bilinear_weights
 from .errors import AnimationError
 from .spacing import SpacingChart
 from .strokes import RADIUS, Strokes
 
 __all__ = ["START", "BREAKDOWN", "END", "KINDS", "FADES", "PALETTE", "frame_number", "Key",
-           "Segment", "Constraint", "Embedding", "InputCache", "check_embedding"]
+           "Segment", "Constraint", "Embedding", "InputCache", "check_embedding",
+           "CONSTRAINT_SEPARATION", "check_new_constraints"]
 
 START, BREAKDOWN, END = "START", "BREAKDOWN", "END"
 KINDS = (START, BREAKDOWN, END)
 FADES = ("NONE", "IN", "OUT")
+
+#: Two constraints of one embedding closer than this many cell sizes (at the
+#: start key) are the same point: the second one is refused.
+CONSTRAINT_SEPARATION = 1e-3
 
 #: Display colours given to new embeddings in turn (linear RGB).
 PALETTE = (
@@ -431,3 +436,55 @@ def check_embedding(e, bset, by_id):
                                      f"{what} constraint {ref}")
             if what == "leader" and ref[0] == e.id:
                 raise AnimationError(f"{where}: constraint {c.id} cannot lead itself")
+
+
+def check_new_constraints(e, before=None):
+    """Raise AnimationError unless the constraints ``e`` gained can be met (§5.2, Appendix A).
+
+    A constraint is *new* when ``before`` (the same embedding before the
+    edit, or None) has none with its id at the same place in the same
+    lattice: added, moved, chained, a follower, or carried by a trace or a
+    split into a new lattice.  A new constraint is refused within
+    :data:`CONSTRAINT_SEPARATION` cell sizes of another one of ``e`` (the
+    message names it), or when the bilinear rows of all of ``e``'s
+    constraints are dependent (rank-deficient ``C``, the criterion of the
+    ARAP solve: more than four in one cell, …).  Constraints ``e`` already
+    held are not judged again, so an older file keeps loading and editing.
+
+    Parameters
+    ----------
+    e : Embedding
+    before : Embedding or None
+    """
+    if not e.constraints:
+        return
+    same_lattice = before is not None and before.lattice is e.lattice
+    old = {c.id: c for c in before.constraints} if same_lattice else {}
+    new = [c for c in e.constraints
+           if c.id not in old or old[c.id].cell != c.cell or not np.array_equal(old[c.id].uv, c.uv)]
+    if not new:
+        return
+    P = np.array([e.constraint_position(c, e.lattice.corners) for c in e.constraints])
+    ids = [c.id for c in e.constraints]
+    tol = CONSTRAINT_SEPARATION * e.lattice.cell_size
+    for c in new:
+        i = ids.index(c.id)
+        d = np.hypot(*(P - P[i]).T)
+        d[i] = np.inf
+        j = int(np.argmin(d))
+        if d[j] <= tol:
+            raise AnimationError(
+                f"embedding {e.id} already has constraint {ids[j]} at ({P[j, 0]:.4g}, {P[j, 1]:.4g}) "
+                f"(within {CONSTRAINT_SEPARATION:g} of a cell): select it (Select Constraint) "
+                "instead of adding another there")
+    idx, w = e.constraint_rows(e.constraints)
+    C = BilinearConstraints(idx, w).matrix(e.lattice.n_corners)
+    ev = np.linalg.eigvalsh((C @ C.T).toarray())
+    if ev[-1] <= 0 or ev[0] <= CONSTRAINT_RCOND * ev[-1]:
+        c = new[-1]
+        near = [ids[k] for k in range(len(ids))
+                if ids[k] != c.id and np.intersect1d(idx[k], idx[ids.index(c.id)]).size]
+        raise AnimationError(
+            f"constraint {c.id} of embedding {e.id} cannot be met together with constraint(s) "
+            f"{', '.join(map(str, near)) or 'already there'} (their lattice cells hold more "
+            "constraints than they have corners): move or remove one (Select Constraint)")

@@ -261,3 +261,63 @@ def test_g1_at_a_breakdown():
     assert cross < 1e-6 and dot > 0 and c.edited == (True, True)
     with pytest.raises(AnimationError, match="no breakdown key at frame 12"):
         model.align_breakdown_g1(0, cid, 12)
+
+
+# -- constraints that cannot be met are refused (issue 22 §3) ---------------------
+
+def test_a_constraint_on_an_existing_one_is_refused_and_nothing_changes():
+    model = upper_arm_model()
+    cid = model.add_constraint(0, ELBOW)
+    before = model.embeddings
+    near = (ELBOW[0] + 0.5e-3 * H, ELBOW[1])             # within 1e-3 of a cell
+    for location in (ELBOW, near):
+        with pytest.raises(AnimationError, match=f"already has constraint {cid} at .*Select Constraint"):
+            model.add_constraint(0, location)
+        assert model.embeddings is before
+    other = model.add_constraint(0, (ELBOW[0] - 0.2 * H, ELBOW[1]))     # a fifth of a cell away: fine
+    with pytest.raises(AnimationError, match=f"already has constraint {cid}"):
+        model.move_constraint(0, other, near)
+    assert len(model.embedding(0).constraints) == 2
+
+
+def test_more_constraints_than_a_cell_can_meet_are_refused():
+    model = upper_arm_model()
+    e = model.embedding(0)
+    cell = e.lattice.cell_corners[len(e.lattice.cell_corners) // 2]
+    lo, hi = e.lattice.corners[cell].min(axis=0), e.lattice.corners[cell].max(axis=0)
+    inside = [lo + (hi - lo) * f for f in ((0.2, 0.2), (0.8, 0.2), (0.8, 0.8), (0.2, 0.8))]
+    ids = [model.add_constraint(0, p) for p in inside]
+    before = model.embeddings
+    with pytest.raises(AnimationError, match="cannot be met together with constraint"):
+        model.add_constraint(0, lo + (hi - lo) * 0.5)      # a fifth in the same cell: C is rank 4
+    assert model.embeddings is before and len(ids) == 4
+
+
+def test_chain_and_follow_are_refused_on_an_existing_constraint():
+    model = upper_arm_model()
+    model.set_key_lattice(0, 12, rotated(model.embedding(0), np.pi / 3))
+    cid = model.add_constraint(0, ELBOW)
+    other = model.add_constraint(0, SHOULDER)
+    model.trace(0, mode="NEW_EMBEDDING")               # carries both, chained
+    nxt = model.embeddings[-1].id
+    link = next(c for c in model.embedding(nxt).constraints if c.chain_prev == (0, cid))
+    model.set_chain(nxt, link.id, (0, other))           # the elbow's end now continues another one
+    before = model.embeddings
+    with pytest.raises(AnimationError, match=f"already has constraint {link.id}"):
+        model.chain_constraint(0, cid, nxt)              # would add a second one on the same point
+    assert model.embeddings is before
+    end = model.embedding(0).constraint(cid).trajectories[-1].end
+    with pytest.raises(AnimationError, match=f"already has constraint {link.id}"):
+        model.add_follower(0, cid, nxt, location=end)
+    assert model.embeddings is before
+
+
+def test_coincident_constraints_of_an_older_file_still_load_and_edit():
+    model = upper_arm_model()
+    cid = model.add_constraint(0, ELBOW)
+    e = model.embedding(0)
+    twin = e.constraint(cid).replace(id=cid + 1)
+    old = LayerAnimation(model.boundaries, [e.replace(constraints=e.constraints + (twin,))])
+    old.set_spacing(0, 0, old.embedding(0).segments[0].spacing)     # other edits go on
+    with pytest.raises(AnimationError, match=f"already has constraint"):
+        old.add_constraint(0, ELBOW)
