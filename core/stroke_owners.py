@@ -13,7 +13,7 @@ import numpy as np
 from .animation import END, START
 from .errors import AnimationError
 
-__all__ = ["stroke_keys", "key_owners", "selection_plan"]
+__all__ = ["stroke_keys", "key_owners", "selection_plan", "continuation"]
 
 
 def stroke_keys(strokes):
@@ -78,3 +78,44 @@ def selection_plan(model, frame, selected):
                              f"Mode): with all of embedding {eid}'s strokes selected there is "
                              "nothing to separate")
     return "SEPARATE", eid, own
+
+
+def _most_shared(strokes, candidates):
+    """The candidates [(embedding, Strokes)] sharing the most strokes with
+    ``strokes`` (ties kept; none when no candidate shares one)."""
+    mine = set(stroke_keys(strokes))
+    counts = [(len(mine.intersection(stroke_keys(other))), e) for e, other in candidates]
+    best = max((n for n, _ in counts), default=0)
+    return [e for n, e in counts if n == best] if best else []
+
+
+def continuation(model, eid, frame):
+    """The embedding shown at ``frame`` that continues embedding ``eid`` across keys.
+
+    Walking key to key toward ``frame``: the successor of an embedding is
+    the one starting at its end key that shares the most strokes with that
+    end key (after Register or Trace the end key holds copies of the next
+    key drawing); its predecessor is the one ending at its start key whose
+    end key shares the most strokes with that start key.
+
+    Returns
+    -------
+    (Embedding or None, list of int)
+        The embedding reached (None when the walk stops: no embedding
+        shares a stroke, or several share as many — their ids are the
+        second item), and the ids the walk could not choose between.
+    """
+    e = model.embedding(eid)
+    for _ in range(len(model.embeddings)):
+        if e.segment_at(frame) is not None:
+            return e, []
+        if frame >= e.end_frame:
+            found = _most_shared(e.keys[-1].strokes, [(x, x.keys[0].strokes) for x in model.embeddings
+                                                      if x.start_frame == e.end_frame])
+        else:
+            found = _most_shared(e.keys[0].strokes, [(x, x.keys[-1].strokes) for x in model.embeddings
+                                                     if x.end_frame == e.start_frame])
+        if len(found) != 1:
+            return None, sorted(x.id for x in found)
+        e = found[0]
+    return None, []

@@ -9,6 +9,7 @@ embedding) are read here by attribute, without importing ``ui``.
 
 import numpy as np
 
+from ..core import stroke_owners
 from ..core.errors import TransientError
 from . import session
 from .drawing_io import PLANES
@@ -78,29 +79,42 @@ def active_embedding(obj, model, frame):
     """(embedding, segment index) of the object's active embedding at ``frame``.
 
     The active embedding is an identity (its id), which follows it across
-    frames; an operator whose active embedding is not shown at ``frame`` is
-    refused. Before one was ever chosen (or once it is gone) the position in
-    the embedding list decides.
+    frames. Where it is not shown, the embedding shown there that continues
+    it acts: its successor or predecessor across keys (the one sharing the
+    most strokes with its end or start key, ``stroke_owners.continuation``),
+    else the only one shown; when that is ambiguous the operator is refused,
+    naming the choices. Before one was ever chosen (or once it is gone) the
+    position in the embedding list decides.
     """
     shown = shown_embeddings(model, frame)
     if not shown:
         raise OperatorInputError(f"no embedding is shown at frame {frame}")
     eid = active_id(obj)
-    if eid >= 0:
-        for e, s in shown:
-            if e.id == eid:
-                return e, s
-        if any(e.id == eid for e in model.embeddings):
-            ids = ", ".join(str(e.id) for e, _ in shown)
-            raise OperatorInputError(f"the active embedding {eid} is not shown at frame {frame} "
-                                     f"(shown: {ids}); pick one shown here (Pick Embedding, or the "
-                                     "Transient sidebar's embedding list)")
+    if eid >= 0 and any(e.id == eid for e in model.embeddings):
+        found = acting_embedding(model, eid, frame)
+        if found is not None:
+            return found
+        ids = ", ".join(str(e.id) for e, _ in shown)
+        raise OperatorInputError(f"the active embedding {eid} is not shown at frame {frame} and "
+                                 f"no single embedding shown there continues it (shown: {ids}); "
+                                 "pick one (Pick Embedding, or the Transient sidebar's embedding list)")
     i = active_index(obj)
     if not 0 <= i < len(shown):
         raise OperatorInputError(f"the active embedding index {i} is out of range: "
                                  f"{len(shown)} embedding(s) are shown at frame {frame}; "
                                  "pick one in the Transient sidebar's embedding list")
     return shown[i]
+
+
+def acting_embedding(model, eid, frame):
+    """(embedding, segment) acting for embedding ``eid`` at ``frame``: itself
+    when shown, else its continuation across keys, else the only embedding
+    shown; None when ambiguous."""
+    shown = shown_embeddings(model, frame)
+    e, _ = stroke_owners.continuation(model, eid, frame)
+    if e is not None:
+        return e, e.segment_at(frame)
+    return shown[0] if len(shown) == 1 else None
 
 
 def reset_active_embedding(obj):
@@ -125,11 +139,16 @@ def set_active_embedding(obj, model, frame, eid):
 
 
 def follow_active_row(obj, model, frame):
-    """Put the list position on the active embedding's row at ``frame`` (if shown there)."""
+    """Put the list position on the row of the embedding acting for the active
+    one at ``frame`` (itself, or what continues it there; see :func:`active_embedding`)."""
     state = getattr(obj, "transient_state", None)
     eid = active_id(obj)
-    if state is None or eid < 0:
+    if state is None or eid < 0 or not any(e.id == eid for e in model.embeddings):
         return
+    acting = acting_embedding(model, eid, frame)
+    if acting is None:
+        return
+    eid = acting[0].id
     ids = [e.id for e, _ in shown_embeddings(model, frame)]
     if eid in ids and state.active_embedding != ids.index(eid):
         _set_index(state, ids.index(eid))
@@ -207,6 +226,39 @@ def embeddings_under(model, frame, location):
         V, _ = model.lattice_at(e, s, frame)
         if not e.lattice.embed_deformed(p, V).outside[0]:
             out.append(e)
+    return out
+
+
+def covering_layers(obj, name, frame, location):
+    """[(layer name, embedding id)] of the *other* animated layers of ``obj``
+    whose embeddings shown at ``frame`` cover ``location`` (a point of layer
+    ``name``'s drawing plane, carried through world space); never raises.
+
+    A leader must be on its follower's layer (the constraint system is one
+    layer's); this only lets a refusal say which layer holds what the artist
+    sees under the point.
+    """
+    layers = obj.data.layers
+    src = layers.get(name)
+    out = []
+    try:
+        others = [n for n in session.animated_layers(obj) if n != name]
+    except TransientError:
+        return out
+    for other in others:
+        layer = layers.get(other)
+        try:
+            model = session.get_model(obj, other)
+            if src is not None and layer is not None:
+                import mathutils
+                plane = session.get_model(obj, name).plane
+                world = mathutils.Vector(plane_to_world(obj, src, plane, location)[0])
+                p = world_to_plane(obj, layer, model.plane, world)
+            else:
+                p = location
+            out += [(other, e.id) for e in embeddings_under(model, frame, p)]
+        except TransientError:
+            continue
     return out
 
 

@@ -32,9 +32,7 @@ class TRANSIENT_OT_add_constraint(modal.MouseLocationInvoke, utils.AnimatedLayer
             if self.follow:
                 found = tu.leader_candidates(model, e, frame, location)
                 if not found:
-                    raise utils.OperatorInputError(
-                        f"no other embedding shown at frame {frame} covers ({location[0]:.4g}, "
-                        f"{location[1]:.4g}); a follower needs a leader under its point")
+                    raise tu.no_leader_error(obj, name, frame, location)
                 leader = found[0]
 
             def edit(m):

@@ -26,6 +26,8 @@ class TRANSIENT_OT_set_leader(utils.AnimatedLayerOperator, bpy.types.Operator):
                 return {'FINISHED'}
             point = model.constraint_point(e.id, c.id, frame)
             found = {x.id: x for x in tu.leader_candidates(model, e, frame, point)}
+            if not found:
+                raise tu.no_leader_error(obj, name, frame, point)
             if self.leader_id not in found:
                 ids = ", ".join(str(i) for i in found) or "none"
                 raise utils.OperatorInputError(

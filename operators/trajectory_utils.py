@@ -38,6 +38,22 @@ def leader_candidates(model, e, frame, location):
     return sorted(under, key=lambda x: (x.lattice.cell_size, x.id))
 
 
+def no_leader_error(obj, name, frame, location):
+    """The refusal of a follower with no leader under ``location``: it names
+    the embeddings of other layers that cover the point (a leader must be on
+    the follower's layer)."""
+    where = f"({location[0]:.4g}, {location[1]:.4g})"
+    elsewhere = utils.covering_layers(obj, name, frame, location)
+    if elsewhere:
+        found = ", ".join(f"embedding {eid} on layer '{layer}'" for layer, eid in elsewhere)
+        return utils.OperatorInputError(
+            f"the leader must be on the same layer ('{name}'): {found} covers {where} at frame "
+            f"{frame}, but no other embedding of '{name}' does; move the strokes onto one layer "
+            "to make one follow the other")
+    return utils.OperatorInputError(f"no other embedding shown at frame {frame} covers {where}; "
+                                    "a follower needs a leader under its point")
+
+
 def leader_constraint(m, leader, frame, location):
     """Id of ``leader``'s constraint at the point seen at ``location`` at
     ``frame`` (within a quarter cell there), added when it has none; runs on

@@ -17,7 +17,8 @@ from ..core.errors import TransientError
 
 from ..grease_pencil import session
 from ..grease_pencil.context import (active_embedding, active_id, active_index,  # noqa: F401
-                                     animated_layer_name, current_frame, embeddings_under, gp_object,
+                                     animated_layer_name, covering_layers, current_frame,
+                                     embeddings_under, gp_object,
                                      layer_matrix, layer_name, plane_to_world, reset_active_embedding,
                                      set_active_embedding, shown_embeddings, world_to_plane,
                                      active_constraint, set_active_constraint)

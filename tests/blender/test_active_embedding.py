@@ -43,9 +43,10 @@ def separated():
 
 
 def test_the_active_embedding_stays_itself_across_frames(separated):
-    bpy.context.scene.frame_set(15)      # only embedding 1 (13 -> 25) is shown here
-    with pytest.raises(RuntimeError, match=f"active embedding {separated} is not shown at frame 15"):
-        bpy.ops.transient.set_spacing(preset='EASE_IN')
+    bpy.context.scene.frame_set(15)      # only embedding 1 (13 -> 25) is shown here: it acts
+    assert bpy.ops.transient.set_spacing(preset='EASE_OUT') == {'FINISHED'}
+    assert model().embedding(1).segments[0].spacing.to_dict() != model().embedding(0).segments[0].spacing.to_dict()
+    assert gp().transient_state.active_embedding_id == separated
     bpy.context.scene.frame_set(7)       # embeddings 0 and 2 are shown: the index would say 0 or 1
     before = {e.id: e.segments[0].spacing.to_dict() for e in model().embeddings}
     assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}

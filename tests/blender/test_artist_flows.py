@@ -1,0 +1,123 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Exact edits III (issue 22): the active embedding, Pick and constraints follow the artist.
+
+- the active embedding follows the frame: where it is not shown, what
+  continues it across keys acts (or the only embedding shown);
+- Pick cycles only on a second click at the same place, else picks the
+  embedding whose strokes are nearest; New Embedding shrinks the lattice it
+  separated strokes from;
+- constraints that cannot be met are refused (the operators' side);
+- a key drawing cleared to be redrawn keeps its embeddings;
+- a follower across layers is refused saying why;
+- clear_pins with no pins, clear_bake(all_layers).
+"""
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import scenes  # noqa: E402
+from harness import expect_error  # noqa: E402
+from transient_embeddings.grease_pencil import context as gp_context  # noqa: E402
+from transient_embeddings.grease_pencil import session  # noqa: E402
+
+LAYER = "Lines"
+
+
+extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
+
+
+def gp():
+    return bpy.data.objects["GP"]
+
+
+def model(layer=LAYER):
+    return session.get_model(gp(), layer)
+
+
+def spacings():
+    return {e.id: str(e.segments[0].spacing.to_dict()) for e in model().embeddings}
+
+
+def active():
+    return gp().transient_state.active_embedding_id
+
+
+# -- §1 the active embedding follows the frame ---------------------------------------
+
+@pytest.fixture
+def traced():
+    """Balls at 1 (keys 1 -> 13); strokes 0, 2 separated into embedding 1, traced
+    into a new embedding 2 at 13 (the active one)."""
+    scenes.animated_balls(frames=(1,))
+    bpy.context.scene.frame_set(1)
+    scenes.select_strokes(gp(), LAYER, 1, [0, 2])
+    assert bpy.ops.transient.new_embedding() == {'FINISHED'}
+    sep = active()
+    bpy.context.scene.frame_set(5)
+    assert bpy.ops.transient.trace(mode='NEW_EMBEDDING') == {'FINISHED'}
+    new = active()
+    assert model().embedding(new).start_frame == model().embedding(sep).end_frame
+    return sep, new
+
+
+def test_operators_act_on_the_predecessor_of_a_traced_embedding(traced):
+    sep, new = traced
+    bpy.context.scene.frame_set(5)       # embeddings 0 and `sep` are shown, not `new`
+    before = spacings()
+    assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}
+    after = spacings()
+    assert [eid for eid in after if after[eid] != before[eid]] == [sep]
+    assert active() == new               # the identity stays: back at 13 it acts again
+    bpy.context.scene.frame_set(15)
+    before = spacings()
+    assert bpy.ops.transient.set_spacing(preset='EASE_OUT') == {'FINISHED'}
+    after = spacings()
+    assert [eid for eid in after if after[eid] != before[eid]] == [new]
+
+
+def test_the_list_row_follows_to_the_continuing_embedding(traced):
+    sep, new = traced
+    obj = gp()
+    bpy.context.scene.frame_set(5)
+    gp_context.follow_active_row(obj, model(), 5)
+    ids = [e.id for e, _ in gp_context.shown_embeddings(model(), 5)]
+    assert ids[obj.transient_state.active_embedding] == sep
+    assert active() == new
+
+
+def test_ambiguous_continuations_are_refused_naming_the_choices():
+    scenes.animated_balls()                 # static embeddings 0 (1 -> 13) and 1 (13 -> 25)
+    bpy.context.scene.frame_set(1)
+    scenes.select_strokes(gp(), LAYER, 1, [0, 2])
+    assert bpy.ops.transient.new_embedding() == {'FINISHED'}
+    sep = active()
+    gp_context.set_active_embedding(gp(), model(), 14, 1)
+    bpy.context.scene.frame_set(5)          # end keys empty: nothing continues 1 backwards
+    expect_error(bpy.ops.transient.set_spacing,
+                 f"active embedding 1 is not shown at frame 5 .*shown: 0, {sep}", spacings,
+                 preset='EASE_IN')
+    # where only one embedding is shown, it acts
+    gp_context.set_active_embedding(gp(), model(), 5, sep)
+    bpy.context.scene.frame_set(15)
+    before = spacings()
+    assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}
+    after = spacings()
+    assert [eid for eid in after if after[eid] != before[eid]] == [1]
+
+
+# -- §5 a follower across layers ----------------------------------------------------
+
+def test_a_follower_across_layers_says_the_leader_must_be_on_the_same_layer():
+    obj = scenes.new_gp_object()
+    scenes.add_key_layer(obj, "Body", scenes.ball_keys((1,)))
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    scenes.add_key_layer(obj, "Arm", scenes.ball_keys((1,)))
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    bpy.context.scene.frame_set(5)
+    state = lambda: [len(e.constraints) for name in ("Arm", "Body") for e in model(name).embeddings]  # noqa: E731
+    expect_error(bpy.ops.transient.add_constraint,
+                 r"leader must be on the same layer \('Arm'\): embedding 0 on layer 'Body' covers",
+                 state, location=(0.0, 0.0), follow=True)
