@@ -128,7 +128,9 @@ class Edits:
     def separate_strokes(self, eid, stroke_indices, cell_size=None):
         """Move some start-key strokes of an embedding into a new embedding.
 
-        The rest stay in their embedding (whose lattice is unchanged).  The new
+        The rest stay in their embedding, whose lattice is rebuilt over them
+        keeping its motion and the cells added with Edit Cells
+        (:func:`.lattice_edits.shrunk_to_strokes`).  The new
         embedding gets a fresh axis-aligned lattice and the same keys as the
         old one, its corners carried through each key's transformation, so the
         moved strokes keep their motion; breakdown and end strokes stay with
@@ -155,6 +157,8 @@ class Edits:
         new = Embedding(nid_e, PALETTE[nid_e % len(PALETTE)], new_lat, keys,
                         [Segment(sg.spacing, sg.fade) for sg in e.segments])
         old = e.replace(keys=(e.keys[0].replace(strokes=start.subset(rest)),) + e.keys[1:])
+        from .lattice_edits import shrunk_to_strokes     # lattice_edits builds on this module
+        old = shrunk_to_strokes(old, start)
         embs = self._replace_embedding(self.embeddings, old) + (new,)
         self._install(self.boundaries, embs, nid)
         return nid_e

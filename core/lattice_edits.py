@@ -44,7 +44,7 @@ from .lattice import MAX_CELLS, Lattice
 from .strokes import Strokes
 from .warp import arap_deform
 
-__all__ = ["LatticeEdits", "CELL_MODES"]
+__all__ = ["LatticeEdits", "CELL_MODES", "shrunk_to_strokes"]
 
 #: Modes of :meth:`LatticeEdits.edit_cells`.
 CELL_MODES = ("ADD", "REMOVE", "FILL")
@@ -155,6 +155,54 @@ def _stroke_cells(e):
         rows = lat.find_cells(grid.decode(keys))
         carried[rows[rows >= 0]] = True
     return carried
+
+
+def _carried_to(e, new):
+    """``e`` on lattice ``new`` (same grid), keeping its motion: each new corner
+    goes, at every key, where the old lattice's map takes it; constraints keep
+    their points, flags and trajectories (endpoints set on the carried points)."""
+    old = e.lattice
+    Vs = _carried_corners(old, new.corners, e.keys)
+    keys = [k.replace(V=new.corners if i == 0 else V) for i, (k, V) in enumerate(zip(e.keys, Vs))]
+    cons = []
+    for c in e.constraints:
+        pe = new.embed(np.reshape(e.constraint_position(c, old.corners), (1, 2)))
+        c2 = c.replace(cell=int(pe.cell[0]), uv=pe.uv[0])
+        idx, w = new.cell_corners[c2.cell], bilinear_weights(c2.uv[None])[0]
+        tr = [_with_endpoints(t, w @ keys[s].V[idx], w @ keys[s + 1].V[idx])
+              for s, t in enumerate(c.trajectories)]
+        cons.append(c2.replace(trajectories=tr))
+    return e.replace(lattice=new, keys=keys, constraints=cons)
+
+
+def shrunk_to_strokes(e, drawn):
+    """``e`` whose start key lost strokes, on a lattice rebuilt over what it still holds.
+
+    The new lattice (same grid) covers its start-key strokes, the cells its
+    other keys' strokes cross (F1 coverage), the cells the artist added with
+    Edit Cells — those of the lattice that one built over ``drawn`` (the
+    start key's strokes before) lacks — and its constraint points; its motion
+    is carried as :meth:`LatticeEdits.set_cell_size` does (§6).
+
+    Parameters
+    ----------
+    e : Embedding
+        With its remaining start-key strokes.
+    drawn : Strokes
+        Its start-key strokes before (what its lattice was built over).
+    """
+    old = e.lattice
+    h = old.cell_size
+    with _as_animation_error():
+        base = Lattice.from_strokes(drawn, h, origin=old.origin)
+        have = {tuple(c) for c in base.cells.tolist()}
+        added = np.array([c not in have for c in map(tuple, old.cells.tolist())], bool)
+        keep = added | _stroke_cells(e)
+        points = [old.origin + h * (old.cells[keep] + 0.5)]
+        points += [np.reshape(e.constraint_position(c, old.corners), (1, 2)) for c in e.constraints]
+        new = Lattice.from_strokes(e.keys[0].strokes, h, origin=old.origin)
+        new = new.with_points(np.concatenate(points), fill_holes=True)
+    return _carried_to(e, new)
 
 
 class LatticeEdits:
@@ -318,20 +366,7 @@ class LatticeEdits:
             new = Lattice.from_strokes(start, h, origin=old.origin)
             new = new.with_points(np.concatenate([support] + [np.reshape(p, (1, 2)) for p in points]),
                                   fill_holes=True)
-        Vs = _carried_corners(old, new.corners, e.keys)
-        keys = [k.replace(V=new.corners if i == 0 else V) for i, (k, V) in enumerate(zip(e.keys, Vs))]
-        cons = []
-        for c, p in zip(e.constraints, points):
-            pe = new.embed(np.reshape(p, (1, 2)))
-            c2 = Constraint(c.id, int(pe.cell[0]), pe.uv[0], c.active, c.trajectories,
-                            chain_prev=c.chain_prev, leader=c.leader)
-            tr = list(c.trajectories)
-            idx, w = new.cell_corners[c2.cell], bilinear_weights(c2.uv[None])[0]
-            for s in range(len(tr)):
-                tr[s] = _with_endpoints(tr[s], w @ keys[s].V[idx], w @ keys[s + 1].V[idx])
-            cons.append(c2.replace(trajectories=tr))
-        self._install(self.boundaries, self._replace_embedding(
-            self.embeddings, e.replace(lattice=new, keys=keys, constraints=cons)))
+        self._install(self.boundaries, self._replace_embedding(self.embeddings, _carried_to(e, new)))
         return new.n_cells
 
     def remove_motion(self, eid, keep_strokes=True):

@@ -13,7 +13,7 @@ import numpy as np
 from .animation import END, START
 from .errors import AnimationError
 
-__all__ = ["stroke_keys", "key_owners", "selection_plan", "continuation"]
+__all__ = ["stroke_keys", "key_owners", "selection_plan", "continuation", "stroke_distance"]
 
 
 def stroke_keys(strokes):
@@ -119,3 +119,27 @@ def continuation(model, eid, frame):
             return None, sorted(x.id for x in found)
         e = found[0]
     return None, []
+
+
+def stroke_distance(strokes, point):
+    """Distance from ``point`` (2,) to the nearest segment of ``strokes`` (inf when empty).
+
+    Every polyline segment counts (a stroke drawn with few points is as near
+    as it looks); a one-point stroke counts as its point.
+
+    >>> from transient_embeddings.core.strokes import Strokes
+    >>> s = Strokes.from_polylines([[(0.0, 0.0), (2.0, 0.0)], [(5.0, 5.0)]])
+    >>> float(stroke_distance(s, (1.0, 1.0)))
+    1.0
+    """
+    P = np.asarray(strokes.points, dtype=np.float64)[:, :2]
+    if not len(P):
+        return np.inf
+    q = np.asarray(point, dtype=np.float64).reshape(2)
+    a, b = P[:-1], P[1:]
+    same = strokes.stroke_index[:-1] == strokes.stroke_index[1:]
+    a, b = a[same], b[same]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+    seg = np.hypot(*(a + t[:, None] * ab - q).T)
+    return float(min(seg.min(initial=np.inf), np.hypot(*(P - q).T).min()))

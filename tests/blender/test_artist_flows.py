@@ -121,3 +121,57 @@ def test_a_follower_across_layers_says_the_leader_must_be_on_the_same_layer():
     expect_error(bpy.ops.transient.add_constraint,
                  r"leader must be on the same layer \('Arm'\): embedding 0 on layer 'Body' covers",
                  state, location=(0.0, 0.0), follow=True)
+
+
+# -- §2 Pick means what it looks like ----------------------------------------------
+
+def _stroke_point(layer, frame, eid, j=0):
+    """A point of embedding ``eid``'s strokes as shown at ``frame`` (float32, as
+    the operator receives it)."""
+    m = model(layer)
+    e = m.embedding(eid)
+    s = m.evaluate_embedding(e, e.segment_at(frame), frame)
+    return tuple(float(np.float32(x)) for x in s.points[s.offsets[j] + 1])
+
+
+def test_pick_takes_the_embedding_whose_strokes_are_nearest():
+    obj, upper, fore, _ = scenes.articulated_arm(register=False)
+    bpy.context.scene.frame_set(1)
+    on_fore, on_upper = _stroke_point("Arm", 1, fore), _stroke_point("Arm", 1, upper)
+    gp_context.set_active_embedding(obj, model("Arm"), 1, fore)
+    assert bpy.ops.transient.pick_embedding(location=on_upper) == {'FINISHED'}
+    assert active() == upper
+    assert bpy.ops.transient.pick_embedding(location=on_fore) == {'FINISHED'}
+    assert active() == fore           # the forearm's strokes are nearest, not "the next one"
+
+
+def test_pick_cycles_only_on_a_second_click_at_the_same_place():
+    obj, upper, fore, _ = scenes.articulated_arm(register=False)
+    bpy.context.scene.frame_set(1)
+    m = model("Arm")
+    # a point both lattices cover, on the forearm's strokes: the elbow
+    e = m.embedding(fore)
+    under = lambda p: sorted(x.id for x in gp_context.embeddings_under(m, 1, p))  # noqa: E731
+    pts = e.keys[0].strokes.points
+    elbow = next(tuple(map(float, np.float32(p))) for p in pts if under(tuple(p)) == sorted([upper, fore]))
+    assert bpy.ops.transient.pick_embedding(location=elbow) == {'FINISHED'}
+    first = active()
+    assert bpy.ops.transient.pick_embedding(location=elbow) == {'FINISHED'}
+    assert active() != first          # the same place again: the next one
+    assert bpy.ops.transient.pick_embedding(location=elbow) == {'FINISHED'}
+    assert active() == first == fore  # and round; the elbow's point is on the forearm's strokes
+    # viewport clicks: within 5 pixels is the same place (pixels decide), further is a new pick
+    hand = tuple(map(float, pts[-1]))
+    assert bpy.ops.transient.pick_embedding(location=hand, pixel=(100, 100)) == {'FINISHED'}
+    assert active() == fore
+    assert bpy.ops.transient.pick_embedding(location=elbow, pixel=(104, 102)) == {'FINISHED'}
+    assert active() == upper
+    assert bpy.ops.transient.pick_embedding(location=elbow, pixel=(120, 100)) == {'FINISHED'}
+    assert active() == first          # a new click: the nearest strokes again
+
+
+def test_new_embedding_shrinks_the_lattice_pick_and_follow_see():
+    obj, upper, fore, _ = scenes.articulated_arm(register=False)
+    m = model("Arm")
+    hand = tuple(map(float, m.embedding(fore).keys[0].strokes.points[-1]))
+    assert [x.id for x in gp_context.embeddings_under(m, 1, hand)] == [fore]

@@ -239,3 +239,30 @@ def test_evaluate_visible_leaves_hidden_embeddings_out():
     assert only_a.n_points == a.n_points
     assert np.array_equal(only_a.points, full.points[:a.n_points])
     assert m.evaluate_visible(4, ()).equals(full)
+
+
+def test_new_embedding_shrinks_the_lattice_it_separates_strokes_from():
+    """Issue 22 §2: after the forearm is separated, the upper arm's lattice no
+    longer reaches it; the upper arm keeps its motion and the cells added with
+    Edit Cells."""
+    import arm
+    strokes, n_upper = arm.arm_pose()
+    m = LayerAnimation.from_key_drawings({0: strokes}, end_frame=12, cell_size=0.1)
+    e = m.embeddings[0]
+    m.set_key_lattice(e.id, 12, bent(e, bend=0.1, dx=0.2, angle=0.4))
+    above = np.array([0.3, e.lattice.corners[:, 1].max() + 0.15])      # an added patch over the upper arm
+    m.edit_cells(e.id, "ADD", m.brush_cells(e.id, [above], 0.05))
+    e = m.embeddings[0]
+    hand = strokes.subset([strokes.n_strokes - 1]).points[-1:]            # the forearm's far end
+    assert not e.lattice.embed(hand).outside[0]
+    V12 = e.lattice.apply(e.lattice.embed(strokes.subset(np.arange(n_upper)).points), e.keys[-1].V)
+    fore = m.separate_strokes(e.id, np.arange(n_upper, strokes.n_strokes))
+    up = m.embedding(e.id)
+    assert up.lattice.n_cells < e.lattice.n_cells
+    assert up.lattice.embed(hand).outside[0]                                # no longer reaching the hand
+    assert not up.lattice.embed(above[None]).outside[0]                     # the artist's cells stay
+    assert up.lattice.embed(up.keys[0].strokes.points).outside.sum() == 0
+    # its motion: the upper arm's strokes go where they went at the end key
+    carried = up.lattice.apply(up.lattice.embed(up.keys[0].strokes.points), up.keys[-1].V)
+    assert np.abs(carried - V12).max() < 1e-9
+    assert m.embedding(fore).lattice.embed(hand).outside[0] == False        # noqa: E712
