@@ -157,8 +157,7 @@ class Edits:
         new = Embedding(nid_e, PALETTE[nid_e % len(PALETTE)], new_lat, keys,
                         [Segment(sg.spacing, sg.fade) for sg in e.segments])
         old = e.replace(keys=(e.keys[0].replace(strokes=start.subset(rest)),) + e.keys[1:])
-        from .lattice_edits import shrunk_to_strokes     # lattice_edits builds on this module
-        old = shrunk_to_strokes(old, start)
+        old = self._shrunk_to_strokes(old, start)       # LatticeEdits (mixed in beside these)
         embs = self._replace_embedding(self.embeddings, old) + (new,)
         self._install(self.boundaries, embs, nid)
         return nid_e

@@ -206,6 +206,7 @@ def shrunk_to_strokes(e, drawn):
 
 
 class LatticeEdits:
+    _shrunk_to_strokes = staticmethod(shrunk_to_strokes)
     """The lattice edits of :class:`~.animation.LayerAnimation` (§6 "Strokes & lattices")."""
 
     def rest_location(self, eid, location, frame=None):
