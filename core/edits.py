@@ -412,6 +412,8 @@ class Edits:
     def set_key_strokes(self, eid, frame, strokes):
         """Replace the strokes of a key.
 
+        A start key may be emptied (its key drawing cleared to be redrawn):
+        the embedding keeps its lattice, keys, spacing and constraints.
         At a start key the lattice grows to cover new strokes (new corners are
         carried through each later key by the nearest cell's map, §4.1); at
         breakdown and end keys the strokes are embedded in the key's deformed
@@ -423,11 +425,9 @@ class Edits:
             raise AnimationError(f"embedding {eid} has no key at frame {frame}")
         with _as_animation_error():
             strokes.validate()
-        if i == 0 and strokes.n_points == 0:
-            raise AnimationError("a start key needs strokes; remove the embedding instead")
         lat = e.lattice
         keys = list(e.keys)
-        if i == 0:
+        if i == 0 and strokes.n_points:
             with _as_animation_error():
                 lat = lat.with_strokes(strokes)
             if lat.n_corners > e.lattice.n_corners:

@@ -17,7 +17,12 @@ lattice at that key covers the largest share of its points (the rule of
 registration onto several embeddings); among the shown keys, strokes no
 lattice covers become a new static embedding. Strokes are embedded in the
 key's (deformed) lattice by inverse bilinear interpolation — no
-re-registration. An embedding left with no stroke at its start key is removed.
+re-registration. An embedding left with no stroke at its start key is kept,
+empty, with its lattice, keys, spacing and constraints (a key cleared to be
+redrawn keeps its animation): strokes drawn there again join it by the same
+coverage rule; the artist removes it with Remove Embedding. While the
+drawing is empty the end keys arriving there keep their copies, and the
+first strokes drawn there again feed them.
 """
 
 import numpy as np
@@ -157,7 +162,8 @@ def feed(model, frame, drawing, end_keys="COPIES", cell_size=None):
     -------
     dict
         ``{'assigned': {eid: n strokes that changed owner or are new},
-        'new_embedding': (eid, n strokes) or None, 'removed': [eids],
+        'new_embedding': (eid, n strokes) or None, 'emptied': [eids of
+        embeddings left with no stroke at their start key, kept],
         'ends': {eid: n strokes}}``.
     """
     if frame not in model.boundaries[:-1]:
@@ -167,12 +173,17 @@ def feed(model, frame, drawing, end_keys="COPIES", cell_size=None):
     before_keys = set(stroke_keys(before)) if before is not None else set()
     if end_keys == "ALL":
         ends = arriving_keys(model, frame)
+    elif end_keys == "COPIES" and drawing.n_strokes == 0:
+        ends = []       # a key cleared to be redrawn: the end keys keep their copies until then
     elif end_keys == "COPIES":
+        # a copy of the drawing as the model held it; after the key was cleared
+        # (it held nothing) the copies kept from before
         ends = [(e, i) for e, i in arriving_keys(model, frame)
-                if e.keys[i].strokes.n_strokes and set(stroke_keys(e.keys[i].strokes)) <= before_keys]
+                if e.keys[i].strokes.n_strokes
+                and (not before_keys or set(stroke_keys(e.keys[i].strokes)) <= before_keys)]
     else:
         ends = []
-    report = {"assigned": {}, "new_embedding": None, "removed": [], "ends": {}}
+    report = {"assigned": {}, "new_embedding": None, "emptied": [], "ends": {}}
     keys = stroke_keys(drawing)
 
     owner = _assign(shown, drawing, require_cover=True)
@@ -187,10 +198,8 @@ def feed(model, frame, drawing, end_keys="COPIES", cell_size=None):
         if changed:
             report["assigned"][e.id] = changed
         if strokes.n_strokes == 0 and i == 0:
-            model.remove_embedding(e.id)
-            report["removed"].append(e.id)
-        else:
-            model.set_key_strokes(e.id, frame, strokes)
+            report["emptied"].append(e.id)
+        model.set_key_strokes(e.id, frame, strokes)
     outside = np.flatnonzero(owner == -1)
     if len(outside):
         if cell_size is None:
@@ -220,7 +229,8 @@ def describe(frame, report):
     if report["new_embedding"] is not None:
         eid, n = report["new_embedding"]
         parts.append(f"{n} stroke{'s' if n != 1 else ''} outside every lattice → new embedding {eid}")
-    parts += [f"embedding {eid} removed (no stroke left)" for eid in report["removed"]]
+    parts += [f"embedding {eid} kept empty (draw there again, or Remove Embedding)"
+              for eid in report["emptied"]]
     if not parts and not report["ends"]:
         return None
     return f"frame {frame}: " + ("; ".join(parts) if parts else "the redrawn key updated the end keys")

@@ -25,7 +25,7 @@ interval keeps its length).
 
 from .errors import AnimationError
 
-__all__ = ["frame_sets", "match_keys", "detect", "pure_moves", "retime", "apply_sync"]
+__all__ = ["frame_sets", "match_keys", "reordered", "detect", "pure_moves", "retime", "apply_sync"]
 
 
 def frame_sets(key_frames, boundaries):
@@ -38,19 +38,11 @@ def frame_sets(key_frames, boundaries):
     return sorted(s - b), sorted(b - s)
 
 
-def match_keys(recorded, keys):
-    """(moved, added, deleted) between recorded ``((frame, id), ...)`` and current keys.
-
-    ``moved`` is ``[(old frame, new frame)]`` sorted; a move that would change
-    the order of the keys makes every move a delete plus an add.
-
-    >>> match_keys(((1, 10), (13, 11)), [(1, 10, 'KEYFRAME'), (15, 11, 'KEYFRAME')])
-    ([(13, 15)], [], [])
-    """
+def _id_moves(recorded, keys):
+    """(moved, added, used recorded frames) by drawing identity, order not checked."""
     by_id = {}
     for f, p in recorded:
         by_id.setdefault(p, []).append(f)
-    old_frames = {f for f, _ in recorded}
     moved, added, used, pending = [], [], set(), []
     for f, p, _ in keys:
         if f in [x for x in by_id.get(p, []) if x not in used]:  # an instance still at its frame
@@ -64,23 +56,56 @@ def match_keys(recorded, keys):
             moved.append((cands[0], f))
         else:
             added.append(f)
-    deleted = sorted(old_frames - used)
     moved.sort()
+    return moved, added, used
+
+
+def _reorders(moved, used):
+    """True when the moves change the order of the keys (or land on a kept one)."""
     news = [n for _, n in moved]
     kept = sorted(used - {o for o, _ in moved})
     seq = sorted(moved + [(k, k) for k in kept])
-    if any(b[1] <= a[1] for a, b in zip(seq, seq[1:])) or set(news) & set(kept):
-        added = sorted(set(added) | set(news))
+    return any(b[1] <= a[1] for a, b in zip(seq, seq[1:])) or bool(set(news) & set(kept))
+
+
+def match_keys(recorded, keys):
+    """(moved, added, deleted) between recorded ``((frame, id), ...)`` and current keys.
+
+    ``moved`` is ``[(old frame, new frame)]`` sorted; a move that would change
+    the order of the keys makes every move a delete plus an add.
+
+    >>> match_keys(((1, 10), (13, 11)), [(1, 10, 'KEYFRAME'), (15, 11, 'KEYFRAME')])
+    ([(13, 15)], [], [])
+    """
+    moved, added, used = _id_moves(recorded, keys)
+    deleted = sorted({f for f, _ in recorded} - used)
+    if _reorders(moved, used):
+        added = sorted(set(added) | {n for _, n in moved})
         deleted = sorted(set(deleted) | {o for o, _ in moved})
         moved = []
     return moved, sorted(added), deleted
+
+
+def reordered(recorded, keys):
+    """[(old frame, new frame)]: key drawings moved past a neighbour (by identity), or [].
+
+    Syncing them as a delete plus an add would remove the embeddings keyed
+    there and split others; :func:`apply_sync` refuses them instead.
+
+    >>> reordered(((1, 10), (13, 11), (25, 12)), [(1, 10, 'KEYFRAME'), (25, 12, 'KEYFRAME'),
+    ...                                           (30, 11, 'KEYFRAME')])
+    [(13, 30)]
+    """
+    moved, _, used = _id_moves(recorded, keys)
+    return moved if moved and _reorders(moved, used) else []
 
 
 def detect(keys, boundaries, recorded=None):
     """{'moved': [(old, new)], 'added': [frames], 'deleted': [frames]} (module docstring).
 
     ``recorded`` is used only when it was taken while the keys matched these
-    boundaries.
+    boundaries. Key drawings moved past a neighbour are also listed under
+    ``'reordered'`` (:func:`reordered`; only then is the entry there).
 
     >>> detect([(1, 7, 'KEYFRAME'), (15, 8, 'KEYFRAME')], (1, 13, 25))
     {'moved': [(13, 15)], 'added': [], 'deleted': []}
@@ -89,15 +114,20 @@ def detect(keys, boundaries, recorded=None):
     bounds = list(boundaries[:-1])
     if frames == bounds:
         return {"moved": [], "added": [], "deleted": []}
+    crossed = []
     if recorded is not None and [f for f, _ in recorded] == bounds:
         moved, added, deleted = match_keys(recorded, keys)
+        crossed = reordered(recorded, keys)
     elif len(frames) == len(bounds):
         moved = [(a, b) for a, b in zip(bounds, frames) if a != b]
         added, deleted = [], []
     else:
         moved = []
         added, deleted = frame_sets(frames, boundaries)
-    return {"moved": moved, "added": added, "deleted": deleted}
+    out = {"moved": moved, "added": added, "deleted": deleted}
+    if crossed:
+        out["reordered"] = crossed
+    return out
 
 
 def pure_moves(keys, boundaries, recorded):
@@ -163,9 +193,17 @@ def apply_sync(model, report, drawings, cell_size, types=None):
       previous-interval-length long); a non-empty drawing becomes a new
       static embedding there.
 
+    A report listing keys moved past a neighbour (``'reordered'``) is refused.
+
     Returns ``{'removed_embeddings': [ids], 'created_embeddings': [ids]}``.
     """
     from .key_drawings import feed   # key_drawings builds on this module's neighbours
+    if report.get("reordered"):
+        old, new = report["reordered"][0]
+        raise AnimationError(
+            f"the key at frame {old} was moved to {new}, past its neighbour: intervals keep their "
+            "order, and syncing it as a deleted and a new key would remove its embeddings; move it "
+            "back (or delete it, then draw the new key)")
     types = types or {}
     out = {"removed_embeddings": [], "created_embeddings": []}
     retime(model, report["moved"])
@@ -185,7 +223,10 @@ def apply_sync(model, report, drawings, cell_size, types=None):
             else:
                 model.split_interval(f, make_end_keys=True)
                 if drawing is not None:
-                    feed(model, f, drawing, end_keys="ALL", cell_size=cell_size)
+                    rep = feed(model, f, drawing, end_keys="ALL", cell_size=cell_size)
+                    for eid in rep["emptied"]:       # made by this split, given no stroke
+                        if eid not in before:
+                            model.remove_embedding(eid)
         else:
             if f < b[0]:
                 model.add_interval(b[0] - f, before=True)

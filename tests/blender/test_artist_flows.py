@@ -175,3 +175,47 @@ def test_new_embedding_shrinks_the_lattice_pick_and_follow_see():
     m = model("Arm")
     hand = tuple(map(float, m.embedding(fore).keys[0].strokes.points[-1]))
     assert [x.id for x in gp_context.embeddings_under(m, 1, hand)] == [fore]
+
+
+# -- §4 clearing a key to redraw it keeps its animation -----------------------------
+
+def _draw(frame, strokes, layer=LAYER):
+    """What a Grease Pencil tool does: new arrays in the key drawing, then its update."""
+    from transient_embeddings.grease_pencil import drawing_io as dio
+    dio.write_drawing(gp().data.layers[layer].get_frame_at(frame).drawing, strokes)
+    gp().data.update_tag()
+    bpy.context.view_layer.update()
+
+
+def test_a_key_cleared_and_redrawn_keeps_its_embeddings():
+    import drawings
+    from transient_embeddings.core.strokes import Strokes
+    scenes.animated_balls()
+    bpy.context.scene.frame_set(14)
+    assert bpy.ops.transient.set_spacing(preset='EASE_OUT') == {'FINISHED'}
+    e1 = model().embeddings_at(14)[0][0].id
+    spacing = str(model().embedding(e1).segments[0].spacing.to_dict())
+    _draw(13, Strokes.empty(session.key_strokes(gp(), LAYER, 13)))
+    e = model().embedding(e1)                             # still there, empty
+    assert e.keys[0].strokes.n_strokes == 0 and str(e.segments[0].spacing.to_dict()) == spacing
+    redrawn = drawings.rough_ball((1.0, 0.3), 0.4, seed=5)
+    _draw(13, redrawn)
+    m = model()
+    assert [x.id for x, _ in m.embeddings_at(14)] == [e1]      # joined it, no new static embedding
+    assert m.embedding(e1).keys[0].strokes.n_strokes == redrawn.n_strokes
+    assert str(m.embedding(e1).segments[0].spacing.to_dict()) == spacing
+
+
+def test_a_key_moved_past_its_neighbour_is_refused_at_sync():
+    scenes.animated_balls()
+    bpy.context.scene.frame_set(1)
+    bpy.context.view_layer.update()
+    before = [(e.id, e.key_frames) for e in model().embeddings]
+    layer = gp().data.layers[LAYER]
+    layer.frames.move(1, 20)                               # key 1 dragged past key 13
+    gp().data.update_tag()
+    bpy.context.view_layer.update()
+    state = lambda: [(e.id, e.key_frames) for e in model().embeddings]  # noqa: E731
+    expect_error(bpy.ops.transient.sync_dopesheet, "the key at frame 1 was moved to 20, past its neighbour",
+                 state)
+    assert state() == before

@@ -22,7 +22,7 @@ def test_an_unchanged_drawing_changes_nothing():
     assert key_drawings.same_strokes(m, 1, a)
     before = m.copy()
     rep = key_drawings.feed(m, 1, a)
-    assert rep == {"assigned": {}, "new_embedding": None, "removed": [], "ends": {}}
+    assert rep == {"assigned": {}, "new_embedding": None, "emptied": [], "ends": {}}
     assert all(x is y for x, y in zip(m.embeddings, before.embeddings))
 
 
@@ -62,11 +62,37 @@ def test_registered_destination_copies_are_fed_forward_ones_not():
     assert m.embedding(e0).keys[-1].strokes.equals(forward)
 
 
-def test_erasing_every_stroke_of_a_start_key_removes_its_embedding():
+def test_a_key_cleared_and_redrawn_keeps_its_animation():
+    """Issue 22 §4: clearing a key drawing keeps its embeddings (lattice, keys,
+    spacing, constraints); strokes drawn again join them; the end keys copying
+    the drawing keep their copy meanwhile and take the new strokes."""
+    from transient_embeddings.core.spacing import SpacingChart
     m, a, b = two_keys()
+    e0 = [e.id for e in m.embeddings if e.start_frame == 1][0]
     e1 = [e.id for e in m.embeddings if e.start_frame == 13][0]
+    m.register(e0, 1, b)                                      # e0's end key: a copy of key 13
+    m.set_key_lattice(e1, 25, m.embedding(e1).lattice.corners + [0.4, 0.1])
+    m.set_spacing(e1, 0, SpacingChart.from_preset(13, 25, "EASE_OUT"))
+    m.add_constraint(e1, m.embedding(e1).lattice.corners.mean(axis=0))
+    kept, copy = m.embedding(e1), m.embedding(e0).keys[-1].strokes
     rep = key_drawings.feed(m, 13, Strokes.empty(b))
-    assert rep["removed"] == [e1] and all(e.id != e1 for e in m.embeddings)
+    assert rep["emptied"] == [e1] and rep["new_embedding"] is None
+    assert "kept empty" in key_drawings.describe(13, rep)
+    e = m.embedding(e1)
+    assert e.keys[0].strokes.n_strokes == 0 and e.lattice is kept.lattice
+    assert all(np.array_equal(k.V, k0.V) for k, k0 in zip(e.keys, kept.keys))
+    assert e.segments[0].spacing.to_dict() == kept.segments[0].spacing.to_dict()
+    assert [c.id for c in e.constraints] == [c.id for c in kept.constraints]
+    assert m.embedding(e0).keys[-1].strokes.equals(copy)      # the link into 13 is kept
+    assert m.evaluate(13).n_strokes == 0 and m.evaluate(20).n_strokes == 0
+    # drawn again: the strokes join the kept embedding (its lattice covers them), end key too
+    redrawn = drawings.rough_ball((1.0, 0.3), 0.45, squash=0.8, seed=7)
+    rep = key_drawings.feed(m, 13, redrawn)
+    assert rep["new_embedding"] is None and rep["assigned"] == {e1: redrawn.n_strokes}
+    assert m.embedding(e1).keys[0].strokes.equals(redrawn)
+    assert m.embedding(e0).keys[-1].strokes.equals(redrawn)
+    assert m.embedding(e1).segments[0].spacing.to_dict() == kept.segments[0].spacing.to_dict()
+    assert key_drawings.same_strokes(m, 13, redrawn)
 
 
 def test_strokes_an_end_key_copied_belong_to_the_start_key_drawn_there():

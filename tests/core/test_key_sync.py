@@ -66,3 +66,17 @@ def test_apply_sync_adds_splits_and_removes():
     assert m.boundaries == (1, 7, 13, 25) and len(out["created_embeddings"]) == 1
     out = key_sync.apply_sync(m, {"moved": [], "added": [], "deleted": [13]}, {}, 0.25)
     assert 13 not in m.boundaries and out["removed_embeddings"]
+
+
+def test_a_key_moved_past_its_neighbour_is_refused_and_nothing_changes():
+    """Issue 22 §4: syncing it as a delete plus an add removed its embeddings."""
+    m = _model()
+    rec = ((1, 10), (13, 11))
+    keys = sorted([(13, 10, 'KEYFRAME'), (5, 11, 'KEYFRAME')])    # key 1 dragged past key 13
+    rep = key_sync.detect(keys, m.boundaries, rec)
+    assert rep["reordered"] == [(1, 13), (13, 5)]
+    before = m.embeddings
+    with pytest.raises(AnimationError, match="the key at frame 1 was moved to 13, past its neighbour"):
+        key_sync.apply_sync(m, rep, {}, 0.25)
+    assert m.embeddings is before and m.boundaries == (1, 13, 25)
+    assert "reordered" not in key_sync.detect([(1, 10, 'KEYFRAME'), (15, 11, 'KEYFRAME')], m.boundaries, rec)
