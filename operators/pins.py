@@ -94,7 +94,9 @@ class TRANSIENT_OT_clear_pins(utils.AnimatedLayerOperator, bpy.types.Operator):
         try:
             obj, name, _, e, s = _segment(context)
             if not len(e.segments[s].pins):
-                raise utils.OperatorInputError(f"embedding {e.id} has no pin at frame {e.keys[s].frame}")
+                # nothing to do is not an error (as Blender's own clear operators): say so, change nothing
+                self.report({'INFO'}, f"Embedding {e.id} has no pin at frame {e.keys[s].frame}: nothing cleared")
+                return {'CANCELLED'}
             n = session.edit_model(obj, name, lambda m: m.clear_pins(e.id, e.keys[s].frame))
         except TransientError as err:
             return utils.cancel(self, err)

@@ -6,6 +6,7 @@ and dispatch to ``transient.*`` operators; they never write data.
 """
 
 import bpy
+import numpy as np
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
@@ -247,6 +248,7 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
         op.rigidity = settings.rigidity
         op.prealign = settings.prealign
         op.copy = settings.copy
+        _register_start_note(layout, context)
         # gliding warp: the registration re-runs after every warp step (§4.2 plastic start)
         row = layout.row()
         row.operator_context = 'INVOKE_REGION_WIN'  # the modal runs in the viewport, not the sidebar
@@ -266,6 +268,17 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
             row = box.row(align=True)
             row.label(text=f"{i}: ({sx:.3g}, {sy:.3g}) -> ({tx:.3g}, {ty:.3g})")
             row.operator("transient.remove_pin", text="", icon='REMOVE').index = i
+
+
+def _register_start_note(layout, context):
+    """Once the active segment's next key lattice was registered (or shifted), say
+    where the next Register starts: from it (§4.2 plastic start), not afresh."""
+    _, _, e, s = _active(context)
+    if e is None or np.array_equal(e.keys[s + 1].V, e.keys[s].V):
+        return
+    col = layout.column(align=True)
+    col.label(text=f"Next Register starts from this result (key {e.keys[s + 1].frame})", icon='INFO')
+    col.label(text="Start Over registers afresh from the pre-alignment")
 
 
 def _active(context):

@@ -219,3 +219,30 @@ def test_a_key_moved_past_its_neighbour_is_refused_at_sync():
     expect_error(bpy.ops.transient.sync_dopesheet, "the key at frame 1 was moved to 20, past its neighbour",
                  state)
     assert state() == before
+
+
+# -- §6 small things an artist meets -------------------------------------------------
+
+def test_clear_pins_with_no_pins_is_no_error_and_changes_nothing():
+    scenes.animated_balls()
+    bpy.context.scene.frame_set(5)
+    token = dict(gp().data[session.PROP]["layers"]["L0"])["token"]
+    assert bpy.ops.transient.clear_pins() == {'CANCELLED'}         # an info report, no error
+    assert dict(gp().data[session.PROP]["layers"]["L0"])["token"] == token
+
+
+def test_clear_bake_all_layers_as_bake():
+    obj = scenes.new_gp_object()
+    scenes.add_key_layer(obj, "Body", scenes.ball_keys())
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    scenes.add_key_layer(obj, "Arm", scenes.ball_keys())
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    baked = lambda: {n: session.layer_status(obj, n)["baked"] for n in ("Body", "Arm")}  # noqa: E731
+    assert bpy.ops.transient.bake(all_layers=True) == {'FINISHED'}
+    assert baked() == {"Body": True, "Arm": True}
+    assert bpy.ops.transient.clear_bake() == {'FINISHED'}          # the active layer only, by default
+    assert baked() == {"Body": True, "Arm": False}
+    assert bpy.ops.transient.bake(all_layers=True) == {'FINISHED'}
+    assert bpy.ops.transient.clear_bake(all_layers=True) == {'FINISHED'}
+    assert baked() == {"Body": False, "Arm": False}

@@ -122,8 +122,13 @@ def test_follow_at_a_later_frame_maps_the_point_back(arm_scene):
     # moved it off its free path by at most the trajectory fit's tolerance
     assert np.allclose(m.constraint_point(arm_scene.fore, fc.id, 7),
                        m.constraint_point(arm_scene.upper, lc.id, 7), atol=1e-9)
+    # on the point's free path within the fit's tolerance (the trajectory runs at uniform
+    # arc-length speed, so at frame 7 it may be a little ahead of or behind that path's
+    # point: the upper arm's lattice ends at the elbow since New Embedding shrinks it)
     tol = TRAJECTORY_TOLERANCE * up.lattice.cell_size
-    assert np.hypot(*(m.constraint_point(arm_scene.fore, fc.id, 7) - seen)) < 2 * tol
+    curve = lc.trajectories[0](np.linspace(0.0, 1.0, 2001))
+    assert np.hypot(*(curve - seen).T).min() < 2 * tol
+    assert np.hypot(*(m.constraint_point(arm_scene.fore, fc.id, 7) - seen)) < 0.05 * up.lattice.cell_size
 
 
 def test_follow_refusals_reuse_and_the_finest_leader(arm_scene):
