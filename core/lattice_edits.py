@@ -345,6 +345,9 @@ class LatticeEdits:
         """
         e = self.embedding(eid)
         old = e.lattice
+        if e.keys[0].strokes.n_points == 0:
+            raise AnimationError(f"embedding {eid} holds no stroke at its start key (frame "
+                                 f"{e.start_frame}): draw there first, then set its cell size")
         try:
             h = float(cell_size)
         except (TypeError, ValueError):
