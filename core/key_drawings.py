@@ -139,7 +139,7 @@ def _assign(entries, drawing, require_cover):
     return owner
 
 
-def feed(model, frame, drawing, end_keys="COPIES", cell_size=None):
+def feed(model, frame, drawing, end_keys="COPIES", cell_size=None, hold_cleared=True):
     """Make the keys at ``frame`` hold ``drawing`` (in place); returns what changed.
 
     Parameters
@@ -157,6 +157,11 @@ def feed(model, frame, drawing, end_keys="COPIES", cell_size=None):
     cell_size : float, optional
         Cell size of a new embedding for strokes no lattice covers (default:
         the median of the shown embeddings', else of all embeddings').
+    hold_cleared : bool
+        A drawing left empty is a key cleared to be redrawn: the copying end
+        keys keep their copies until strokes are drawn there (default). False
+        when the strokes were erased on purpose (Remove with Strokes): they
+        follow it.
 
     Returns
     -------
@@ -173,7 +178,7 @@ def feed(model, frame, drawing, end_keys="COPIES", cell_size=None):
     before_keys = set(stroke_keys(before)) if before is not None else set()
     if end_keys == "ALL":
         ends = arriving_keys(model, frame)
-    elif end_keys == "COPIES" and drawing.n_strokes == 0:
+    elif end_keys == "COPIES" and drawing.n_strokes == 0 and hold_cleared:
         ends = []       # a key cleared to be redrawn: the end keys keep their copies until then
     elif end_keys == "COPIES":
         # a copy of the drawing as the model held it; after the key was cleared

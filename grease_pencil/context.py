@@ -238,26 +238,21 @@ def covering_layers(obj, name, frame, location):
     layer's); this only lets a refusal say which layer holds what the artist
     sees under the point.
     """
+    import mathutils
     layers = obj.data.layers
-    src = layers.get(name)
     out = []
     try:
         others = [n for n in session.animated_layers(obj) if n != name]
-    except TransientError:
+        world = mathutils.Vector(plane_to_world(obj, layers[name], session.get_model(obj, name).plane,
+                                                location)[0])
+    except (TransientError, KeyError):
         return out
     for other in others:
-        layer = layers.get(other)
         try:
             model = session.get_model(obj, other)
-            if src is not None and layer is not None:
-                import mathutils
-                plane = session.get_model(obj, name).plane
-                world = mathutils.Vector(plane_to_world(obj, src, plane, location)[0])
-                p = world_to_plane(obj, layer, model.plane, world)
-            else:
-                p = location
+            p = world_to_plane(obj, layers[other], model.plane, world)
             out += [(other, e.id) for e in embeddings_under(model, frame, p)]
-        except TransientError:
+        except (TransientError, KeyError):
             continue
     return out
 

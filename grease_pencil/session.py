@@ -1060,7 +1060,8 @@ def remove_embedding(obj, layer_name, eid, delete_strokes=False):
         if not delete_strokes:
             return m.remove_motion(eid, keep_strokes=True)
         for f, (drawing, idx) in sorted(erase.items()):
-            key_drawings.feed(m, f, drawing.subset(np.setdiff1d(np.arange(drawing.n_strokes), idx)))
+            key_drawings.feed(m, f, drawing.subset(np.setdiff1d(np.arange(drawing.n_strokes), idx)),
+                              hold_cleared=False)
         if any(x.id == eid for x in m.embeddings):
             m.remove_embedding(eid)
         return []

@@ -427,10 +427,13 @@ def test_select_embedding_strokes_selects_exactly_its_strokes():
     want = [i for i in range(drawing.n_strokes)
             if drawing.subset([i]).points.astype(np.float32)[0].tobytes() in mine]
     assert sel.tolist() == want and len(want) == m.embedding(b).keys[0].strokes.n_strokes
-    # at frame 13 the active embedding (shown 1..12) has no key drawing there: refused
+    # at frame 13 the active embedding (shown 1..12) is not shown: the only embedding shown
+    # there acts (issue 22 §1), and its strokes of the key drawing at 13 are selected
     bpy.context.scene.frame_set(13)
-    with pytest.raises(RuntimeError):
-        bpy.ops.transient.select_embedding_strokes()
+    [(there, _)] = m.embeddings_at(13)
+    assert bpy.ops.transient.select_embedding_strokes() == {'FINISHED'}
+    assert len(session.selected_stroke_indices(obj_(), LAYER, 13)) == there.keys[0].strokes.n_strokes
+    assert gctx.active_id(obj_()) == b
 
 
 def output_points(frame):

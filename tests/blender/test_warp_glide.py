@@ -294,8 +294,7 @@ def test_pin_operators_and_their_refusals(gp):
     assert np.allclose(model().embeddings[0].segments[0].pins[0, 2:], (2.0, 1.0))
     assert bpy.ops.transient.clear_pins() == {'FINISHED'}
     assert len(model().embeddings[0].segments[0].pins) == 0
-    with pytest.raises(RuntimeError, match="no pin"):
-        bpy.ops.transient.clear_pins()
+    assert bpy.ops.transient.clear_pins() == {'CANCELLED'}      # nothing to clear: said, no error
     # pins are stored: a save and reload keeps them
     bpy.ops.transient.add_pin(source=source, target=(2.0, 1.0))
     store.invalidate(obj_().data)

@@ -321,3 +321,23 @@ def test_coincident_constraints_of_an_older_file_still_load_and_edit():
     old.set_spacing(0, 0, old.embedding(0).segments[0].spacing)     # other edits go on
     with pytest.raises(AnimationError, match=f"already has constraint"):
         old.add_constraint(0, ELBOW)
+
+
+def test_trace_and_split_carrying_coincident_constraints_are_refused():
+    """The constraints a trace or a split carries into a new embedding meet the same rule."""
+    model = upper_arm_model()
+    model.set_key_lattice(0, 12, rotated(model.embedding(0), np.pi / 3))
+    cid = model.add_constraint(0, ELBOW)
+    e = model.embedding(0)
+    c = e.constraint(cid)
+    # an older file's pair 1/2000 of a cell apart (the solve copes; a new one there is refused)
+    twin = c.replace(id=cid + 1, uv=c.uv + [5e-4, 0.0] if c.uv[0] < 0.5 else c.uv - [5e-4, 0.0])
+    old = LayerAnimation(model.boundaries, [e.replace(constraints=e.constraints + (twin,))])
+    old.evaluate(6)
+    before = old.embeddings, old.boundaries
+    with pytest.raises(AnimationError, match="already has constraint"):
+        old.trace(0, mode="NEW_EMBEDDING")
+    with pytest.raises(AnimationError, match="already has constraint"):
+        old.split_interval(6, make_end_keys=True)
+    assert (old.embeddings, old.boundaries) == before
+    old.split_interval(6)                                    # a breakdown carries nothing new
