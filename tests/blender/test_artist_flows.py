@@ -198,6 +198,12 @@ def test_a_key_cleared_and_redrawn_keeps_its_embeddings():
     _draw(13, Strokes.empty(session.key_strokes(gp(), LAYER, 13)))
     e = model().embedding(e1)                             # still there, empty
     assert e.keys[0].strokes.n_strokes == 0 and str(e.segments[0].spacing.to_dict()) == spacing
+    from transient_embeddings.grease_pencil import store
+    store.invalidate(gp().data)                           # read back from the file's property
+    assert model().embedding(e1).keys[0].strokes.n_strokes == 0
+    bpy.context.scene.frame_set(20)
+    assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}     # operators act on it
+    assert bpy.ops.transient.set_spacing(preset='EASE_OUT') == {'FINISHED'}
     redrawn = drawings.rough_ball((1.0, 0.3), 0.4, seed=5)
     _draw(13, redrawn)
     m = model()
