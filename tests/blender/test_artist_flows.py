@@ -252,3 +252,24 @@ def test_clear_bake_all_layers_as_bake():
     assert bpy.ops.transient.bake(all_layers=True) == {'FINISHED'}
     assert bpy.ops.transient.clear_bake(all_layers=True) == {'FINISHED'}
     assert baked() == {"Body": False, "Arm": False}
+
+
+def test_operators_act_on_the_successor_sharing_the_most_strokes():
+    scenes.animated_balls(frames=(1,))
+    bpy.context.scene.frame_set(1)
+    scenes.select_strokes(gp(), LAYER, 1, [0, 1, 2])
+    assert bpy.ops.transient.new_embedding() == {'FINISHED'}
+    sep = active()
+    assert bpy.ops.transient.trace(mode='NEW_EMBEDDING') == {'FINISHED'}
+    new = active()
+    bpy.context.scene.frame_set(13)
+    scenes.select_strokes(gp(), LAYER, 13, [0])          # one traced stroke into its own embedding
+    assert bpy.ops.transient.new_embedding() == {'FINISHED'}
+    other = active()
+    assert sorted(e.id for e, _ in model().embeddings_at(15)) == sorted([new, other])
+    gp_context.set_active_embedding(gp(), model(), 5, sep)
+    bpy.context.scene.frame_set(15)
+    before = spacings()
+    assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}
+    after = spacings()
+    assert [eid for eid in after if after[eid] != before[eid]] == [new] and other != new
