@@ -38,7 +38,6 @@ from . import grid
 from .edits import _as_animation_error, _with_endpoints
 from .arap import BilinearConstraints
 from .bilinear import bilinear_weights
-from .embedding import Constraint
 from .errors import AnimationError
 from .lattice import MAX_CELLS, Lattice
 from .strokes import Strokes
@@ -206,8 +205,10 @@ def shrunk_to_strokes(e, drawn):
 
 
 class LatticeEdits:
-    _shrunk_to_strokes = staticmethod(shrunk_to_strokes)
     """The lattice edits of :class:`~.animation.LayerAnimation` (§6 "Strokes & lattices")."""
+
+    #: What New Embedding does to the embedding it separates strokes from (``Edits.separate_strokes``).
+    _shrunk_to_strokes = staticmethod(shrunk_to_strokes)
 
     def rest_location(self, eid, location, frame=None):
         """(2,) start-key position of a point seen at ``frame`` (default: the start key).
