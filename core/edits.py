@@ -128,7 +128,9 @@ class Edits:
     def separate_strokes(self, eid, stroke_indices, cell_size=None):
         """Move some start-key strokes of an embedding into a new embedding.
 
-        The rest stay in their embedding (whose lattice is unchanged).  The new
+        The rest stay in their embedding, whose lattice is rebuilt over them
+        keeping its motion and the cells added with Edit Cells
+        (:func:`.lattice_edits.shrunk_to_strokes`).  The new
         embedding gets a fresh axis-aligned lattice and the same keys as the
         old one, its corners carried through each key's transformation, so the
         moved strokes keep their motion; breakdown and end strokes stay with
@@ -155,6 +157,7 @@ class Edits:
         new = Embedding(nid_e, PALETTE[nid_e % len(PALETTE)], new_lat, keys,
                         [Segment(sg.spacing, sg.fade, share=sg.share) for sg in e.segments])
         old = e.replace(keys=(e.keys[0].replace(strokes=start.subset(rest)),) + e.keys[1:])
+        old = self._shrunk_to_strokes(old, start)       # LatticeEdits (mixed in beside these)
         embs = self._replace_embedding(self.embeddings, old) + (new,)
         self._install(self.boundaries, embs, nid)
         return nid_e
@@ -560,6 +563,8 @@ class Edits:
     def set_key_strokes(self, eid, frame, strokes):
         """Replace the strokes of a key.
 
+        A start key may be emptied (its key drawing cleared to be redrawn):
+        the embedding keeps its lattice, keys, spacing and constraints.
         At a start key the lattice grows to cover new strokes (new corners are
         carried through each later key by the nearest cell's map, §4.1); at
         breakdown and end keys the strokes are embedded in the key's deformed
@@ -571,11 +576,9 @@ class Edits:
             raise AnimationError(f"embedding {eid} has no key at frame {frame}")
         with _as_animation_error():
             strokes.validate()
-        if i == 0 and strokes.n_points == 0:
-            raise AnimationError("a start key needs strokes; remove the embedding instead")
         lat = e.lattice
         keys = list(e.keys)
-        if i == 0:
+        if i == 0 and strokes.n_points:
             with _as_animation_error():
                 lat = lat.with_strokes(strokes)
             if lat.n_corners > e.lattice.n_corners:

@@ -21,7 +21,7 @@ from .animation import END, START
 from .errors import AnimationError
 
 __all__ = ["stroke_keys", "stroke_ranks", "ranked_owners", "match", "shown_keys", "drawing_owners",
-           "key_owners", "selection_plan"]
+           "key_owners", "selection_plan", "continuation", "stroke_distance"]
 
 
 def stroke_keys(strokes):
@@ -176,3 +176,68 @@ def selection_plan(model, frame, selected, ranks=None):
                              f"Mode): with all of embedding {eid}'s strokes selected there is "
                              "nothing to separate")
     return "SEPARATE", eid, own
+
+
+def _most_shared(strokes, candidates):
+    """The candidates [(embedding, Strokes)] sharing the most strokes with
+    ``strokes`` (ties kept; none when no candidate shares one)."""
+    mine = set(stroke_keys(strokes))
+    counts = [(len(mine.intersection(stroke_keys(other))), e) for e, other in candidates]
+    best = max((n for n, _ in counts), default=0)
+    return [e for n, e in counts if n == best] if best else []
+
+
+def continuation(model, eid, frame):
+    """The embedding shown at ``frame`` that continues embedding ``eid`` across keys.
+
+    Walking key to key toward ``frame``: the successor of an embedding is
+    the one starting at its end key that shares the most strokes with that
+    end key (after Register or Trace the end key holds copies of the next
+    key drawing); its predecessor is the one ending at its start key whose
+    end key shares the most strokes with that start key.
+
+    Returns
+    -------
+    (Embedding or None, list of int)
+        The embedding reached (None when the walk stops: no embedding
+        shares a stroke, or several share as many — their ids are the
+        second item), and the ids the walk could not choose between.
+    """
+    e = model.embedding(eid)
+    for _ in range(len(model.embeddings)):
+        if e.segment_at(frame) is not None:
+            return e, []
+        if frame >= e.end_frame:
+            found = _most_shared(e.keys[-1].strokes, [(x, x.keys[0].strokes) for x in model.embeddings
+                                                      if x.start_frame == e.end_frame])
+        else:
+            found = _most_shared(e.keys[0].strokes, [(x, x.keys[-1].strokes) for x in model.embeddings
+                                                     if x.end_frame == e.start_frame])
+        if len(found) != 1:
+            return None, sorted(x.id for x in found)
+        e = found[0]
+    return None, []
+
+
+def stroke_distance(strokes, point):
+    """Distance from ``point`` (2,) to the nearest segment of ``strokes`` (inf when empty).
+
+    Every polyline segment counts (a stroke drawn with few points is as near
+    as it looks); a one-point stroke counts as its point.
+
+    >>> from transient_embeddings.core.strokes import Strokes
+    >>> s = Strokes.from_polylines([[(0.0, 0.0), (2.0, 0.0)], [(5.0, 5.0)]])
+    >>> float(stroke_distance(s, (1.0, 1.0)))
+    1.0
+    """
+    P = np.asarray(strokes.points, dtype=np.float64)[:, :2]
+    if not len(P):
+        return np.inf
+    q = np.asarray(point, dtype=np.float64).reshape(2)
+    a, b = P[:-1], P[1:]
+    same = strokes.stroke_index[:-1] == strokes.stroke_index[1:]
+    a, b = a[same], b[same]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+    seg = np.hypot(*(a + t[:, None] * ab - q).T)
+    return float(min(seg.min(initial=np.inf), np.hypot(*(P - q).T).min()))
