@@ -136,8 +136,8 @@ def _parent_to_dict(p, owner, lists):
     keys = [{"key": held[id(k)]} if id(k) in held else _keys_to_list([k], lists)[0] for k in p.keys]
     d = {"keys": keys, "segment": _segment_to_dict(p.segments[0], lists=lists),
          "constraints": _constraints_to_list(p.constraints)}
-    if p.lattice is not owner.lattice:
-        d["lattice"] = _lattice_to_dict(p.lattice, lists)
+    if p.lattice is not owner.lattice and not p.lattice.equals(owner.lattice):
+        d["lattice"] = _lattice_to_dict(p.lattice, lists)   # (an equal lattice reads back as the owner's)
     return d
 
 
