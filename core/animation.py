@@ -30,7 +30,7 @@ import numpy as np
 from .edits import TRAJECTORY_SAMPLES, TRAJECTORY_TOLERANCE, Edits
 from .embedding import (BREAKDOWN, END, FADES, KINDS, PALETTE, START, Constraint, Embedding, Key,
                         Segment, check_embedding, frame_number)
-from .errors import AnimationError, TransientError
+from .errors import AnimationError, TransientError, brief
 from .evaluation import Evaluation
 from .lattice_edits import LatticeEdits
 from .matching import Matching
@@ -132,7 +132,7 @@ class LayerAnimation(Evaluation, Edits, Matching, LatticeEdits):
         if len(b) < 2:
             raise AnimationError("an animation needs at least one interval (two boundaries)")
         if any(b1 <= b0 for b0, b1 in zip(b, b[1:])):
-            raise AnimationError(f"interval boundaries must strictly increase, got {list(b)}")
+            raise AnimationError(f"interval boundaries must strictly increase, got {brief(b)}")
         bset = set(b)
         ids = [e.id for e in self.embeddings]
         if len(set(ids)) != len(ids):

@@ -25,7 +25,7 @@ import numpy as np
 
 from .arap import ARAPInterpolation, BilinearConstraints
 from .bilinear import bilinear_weights
-from .errors import AnimationError
+from .errors import AnimationError, brief
 from .spacing import SpacingChart
 from .strokes import RADIUS, Strokes
 
@@ -386,13 +386,13 @@ def check_embedding(e, bset, by_id):
         raise AnimationError(f"{where}: needs a start key and an end key")
     kinds = [k.kind for k in keys]
     if kinds[0] != START or kinds[-1] != END or any(k != BREAKDOWN for k in kinds[1:-1]):
-        raise AnimationError(f"{where}: keys must be START, BREAKDOWN*, END, got {kinds}")
+        raise AnimationError(f"{where}: keys must be START, BREAKDOWN*, END, got {brief(kinds)}")
     frames = [k.frame for k in keys]
     if any(f1 <= f0 for f0, f1 in zip(frames, frames[1:])):
-        raise AnimationError(f"{where}: key frames must strictly increase, got {frames}")
+        raise AnimationError(f"{where}: key frames must strictly increase, got {brief(frames)}")
     missing = [f for f in frames if f not in bset]
     if missing:
-        raise AnimationError(f"{where}: keys at {missing} are not on an interval boundary")
+        raise AnimationError(f"{where}: keys at {brief(missing)} are not on an interval boundary")
     K = e.lattice.n_corners
     for i, k in enumerate(keys):
         if k.V.shape != (K, 2) or not np.all(np.isfinite(k.V)):

@@ -44,3 +44,19 @@ class StorageError(TransientError, ValueError):
     def __init__(self, path, message):
         self.path = path
         super().__init__(f"{path}: {message}" if path else message)
+
+
+def brief(items, n=5):
+    """A list for a message, kept short: all of a few items, else the first ``n``
+    and the count (a message never grows with the data).
+
+    >>> brief([1, 5])
+    '[1, 5]'
+    >>> brief(range(50000))
+    '[0, 1, 2, 3, 4, … (50,000 in all)]'
+    """
+    items = list(items) if not hasattr(items, "__len__") or not hasattr(items, "__getitem__") else items
+    if len(items) <= n:
+        return "[" + ", ".join(repr(x) for x in items) + "]"
+    head = ", ".join(repr(items[i]) for i in range(n))
+    return f"[{head}, … ({len(items):,} in all)]"

@@ -47,6 +47,95 @@ SCHEMA = 1
 MIGRATIONS = {}
 
 
+#: What the stored models of one Grease Pencil data-block may hold in all (every
+#: animated layer together, so a file of many layers is bounded too): limits that
+#: keep reading a file within about a second and a frame change interactive
+#: (``bench/bench_stored_limits.py``, docs/performance.md). :func:`declared`
+#: counts them on a stored form before anything is built; an edit that would
+#: pass them is refused before it is stored (``grease_pencil/store.py``).
+LIMITS = {"layers": 64, "intervals": 1_000, "embeddings": 500, "keys": 1_000,
+          "constraints": 500, "trajectories": 10_000, "strokes": 100_000,
+          "points": 500_000, "cells": 500_000, "key corners": 2_000_000, "pins": 10_000}
+
+
+def _length(v):
+    """len() of a stored list or array, 0 for anything else (from_dict reports it)."""
+    return len(v) if _is_sequence(v) else 0
+
+
+def _item(d, key):
+    return d[key] if _is_mapping(d) and key in d else None
+
+
+def declared(d):
+    """{limit name: count} of what a stored form declares, counted from list and array
+    lengths alone (nothing is built; works on Blender ID properties as on dicts).
+
+    Raises
+    ------
+    StorageError
+        Naming the list that passes a limit of :data:`LIMITS` on its own, before
+        the next one is counted (a count and the limit, never the items).
+
+    >>> declared({"boundaries": [1, 13, 25], "embeddings": []})["intervals"]
+    2
+    """
+    counts = dict.fromkeys(LIMITS, 0)
+    counts["layers"] = 1
+
+    def add(name, n, path):
+        counts[name] += n
+        if counts[name] > LIMITS[name]:
+            raise StorageError(path, f"at least {counts[name]:,} {name}, above the limit of "
+                                     f"{LIMITS[name]:,} a Grease Pencil data-block may hold")
+
+    add("intervals", max(_length(_item(d, "boundaries")) - 1, 0), "boundaries")
+    embeddings = _item(d, "embeddings")
+    add("embeddings", _length(embeddings), "embeddings")
+    for i in range(_length(embeddings)):
+        e, path = embeddings[i], f"embeddings[{i}]"
+        lattice = _item(e, "lattice")
+        add("cells", _length(_item(lattice, "cells")) // 2, f"{path}.lattice.cells")
+        corners = _length(_item(lattice, "corner_grid")) // 2
+        keys = _item(e, "keys")
+        add("keys", _length(keys), f"{path}.keys")
+        add("key corners", corners * _length(keys), f"{path}.keys")
+        for k in range(_length(keys)):
+            strokes = _item(keys[k], "strokes")
+            add("points", _length(_item(strokes, "points")) // 2, f"{path}.keys[{k}].strokes.points")
+            add("strokes", max(_length(_item(strokes, "offsets")) - 1, 0), f"{path}.keys[{k}].strokes.offsets")
+        segments = _item(e, "segments")
+        for s in range(_length(segments)):
+            add("pins", _length(_item(segments[s], "pins")) // 4, f"{path}.segments[{s}].pins")
+        constraints = _item(e, "constraints")
+        add("constraints", _length(constraints), f"{path}.constraints")
+        for c in range(_length(constraints)):
+            add("trajectories", _length(_item(constraints[c], "trajectories")),
+                f"{path}.constraints[{c}].trajectories")
+    return counts
+
+
+def counts(model):
+    """{limit name: count} of a LayerAnimation (what :func:`declared` reads of its stored form)."""
+    out = dict.fromkeys(LIMITS, 0)
+    out.update(layers=1, intervals=len(model.boundaries) - 1, embeddings=len(model.embeddings))
+    for e in model.embeddings:
+        out["cells"] += e.lattice.n_cells
+        out["keys"] += len(e.keys)
+        out["key corners"] += e.lattice.n_corners * len(e.keys)
+        out["points"] += sum(k.strokes.n_points for k in e.keys)
+        out["strokes"] += sum(k.strokes.n_strokes for k in e.keys)
+        out["pins"] += sum(len(sg.pins) for sg in e.segments)
+        out["constraints"] += len(e.constraints)
+        out["trajectories"] += sum(len(c.trajectories) for c in e.constraints)
+    return out
+
+
+def over_limits(total):
+    """The names of :data:`LIMITS` that the counts ``total`` pass, in table order."""
+    return [name for name, limit in LIMITS.items() if total.get(name, 0) > limit]
+
+
 # -- writing -------------------------------------------------------------------
 def _flat(a, lists):
     """A numeric array flattened: a list of Python numbers, or (``lists`` False) a
@@ -372,6 +461,7 @@ def _from_dict(d):
                                      f"(this one reads up to {SCHEMA}); update the extension")
     if version < 1:
         raise StorageError("schema", f"unknown version {version}")
+    declared(d)       # sizes first: nothing is built for a form past the limits
     d = _to_plain(d)
     while version < SCHEMA:
         d = MIGRATIONS[version](d)

@@ -262,6 +262,7 @@ def edit_model(obj, layer_name, fn, source_edit=None):
     result = fn(candidate)
     candidate.validate()
     check_frames(candidate.boundaries, "the edit")
+    store.check_budget(grease_pencil, key, candidate)
     form = store.model_form(candidate)
     if source_edit is not None:
         source_edit(candidate, result)
@@ -422,6 +423,7 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
         model = LayerAnimation.from_key_drawings(drawings, end, h, plane=plane)
     except TransientError as err:
         raise SessionError(f"layer '{name}': {err}") from None
+    store.check_budget(grease_pencil, None, model)
     form = store.model_form(model)
 
     group = store.ensure_root(grease_pencil)

@@ -171,42 +171,90 @@ def _numeric(values):
     return None  # strings, None, integers beyond int64: encoded item by item
 
 
-def decode(value):
-    """Plain values (dicts, lists, ints, floats, str, None) from an ID property."""
-    if hasattr(value, "keys") and not isinstance(value, dict):  # IDPropertyGroup
-        keys = list(value.keys())
-        if keys == [_NONE] and _scalar(value[_NONE]) == 1:
-            return None
-        return {k: decode(value[k]) for k in keys}
-    if isinstance(value, dict):
-        if list(value) == [_NONE] and value[_NONE] == 1:
-            return None
-        return {k: decode(v) for k, v in value.items()}
-    if hasattr(value, "typecode"):  # IDPropertyArray: one bulk copy
-        return np.asarray(value).tolist()
-    if isinstance(value, (list, tuple)):
-        return [decode(x) for x in value]
-    return value
+#: How deep stored groups and lists may nest (a model needs 8 levels), and how many
+#: groups, lists and their items reading one stored value may visit: a hand-made
+#: or corrupted property is refused naming its path, instead of exhausting
+#: Python's recursion or taking minutes (the model limits, core.storage.LIMITS,
+#: need far fewer).
+MAX_DEPTH = 32
+MAX_NODES = 250_000
 
 
-def _model_values(value):
+def _path_text(where):
+    """'model.embeddings[0].name.g.…' of a path kept as (parent, part) links, short."""
+    parts = []
+    while where is not None:
+        where, part = where
+        parts.append(part)
+    parts.reverse()
+    if len(parts) > 8:
+        parts = parts[:6] + [f"…({len(parts) - 8} more)…"] + parts[-2:]
+    return "".join(p if p.startswith("[") or not i else "." + p for i, p in enumerate(parts))
+
+
+def _plain(value, arrays, path):
+    """Plain values of a stored value, read iteratively (no recursion), refused past
+    :data:`MAX_DEPTH` levels or :data:`MAX_NODES` groups and items.
+
+    IDPropertyGroups (and dicts) become dicts, lists stay lists; numeric arrays
+    become lists, or with ``arrays`` float64 / int64 numpy copies (never views
+    of Blender memory). ``{"__none__": 1}`` reads back as None.
+
+    Raises
+    ------
+    StoredDataError
+        Naming the path where the nesting or the size passes the bound.
+    """
+    top = [None]
+    stack = [(top, 0, value, 0, (None, path))]
+    nodes = 0
+    while stack:
+        out, slot, v, depth, where = stack.pop()
+        if hasattr(v, "typecode"):  # IDPropertyArray: one bulk copy
+            if arrays and v.typecode in "fd":
+                out[slot] = np.array(v, dtype=np.float64)
+            elif arrays and v.typecode == "i":
+                out[slot] = np.array(v, dtype=np.int64)
+            else:
+                out[slot] = np.asarray(v).tolist()
+            continue
+        group = hasattr(v, "keys")
+        if not group and not isinstance(v, (list, tuple)):
+            out[slot] = v
+            continue
+        if depth >= MAX_DEPTH:
+            raise StoredDataError(_path_text(where), f"groups nested more than {MAX_DEPTH} levels "
+                                                     "deep; the stored data is not readable")
+        keys = list(v.keys()) if group else None
+        nodes += 1 + (len(keys) if group else len(v))
+        if nodes > MAX_NODES:
+            raise StoredDataError(_path_text(where), f"more than {MAX_NODES:,} stored groups and "
+                                                     "items; the stored data is not readable")
+        if group:
+            if keys == [_NONE] and _scalar(v[_NONE]) == 1:
+                out[slot] = None
+                continue
+            d = out[slot] = dict.fromkeys(keys)     # the stored order
+            for k in keys:
+                stack.append((d, k, v[k], depth + 1, (where, str(k))))
+        else:
+            lst = out[slot] = [None] * len(v)
+            for i in range(len(v)):
+                stack.append((lst, i, v[i], depth + 1, (where, f"[{i}]")))
+    return top[0]
+
+
+def decode(value, path="value"):
+    """Plain values (dicts, lists, ints, floats, str, None) from an ID property
+    (StoredDataError naming ``path`` past the bounds of :func:`_plain`)."""
+    return _plain(value, False, path)
+
+
+def _model_values(value, path="model"):
     """Like :func:`decode`, but numeric arrays become numpy arrays (float64 / int64
-    copies, never views of Blender memory) instead of lists: what
-    :func:`..core.storage.from_dict` reads in bulk, 5x faster than lists."""
-    if hasattr(value, "typecode"):
-        if value.typecode in "fd":
-            return np.array(value, dtype=np.float64)
-        if value.typecode == "i":
-            return np.array(value, dtype=np.int64)
-        return decode(value)
-    if hasattr(value, "keys"):
-        keys = list(value.keys())
-        if keys == [_NONE] and _scalar(value[_NONE]) == 1:
-            return None
-        return {k: _model_values(value[k]) for k in keys}
-    if isinstance(value, (list, tuple)):
-        return [_model_values(x) for x in value]
-    return value
+    copies) instead of lists: what :func:`..core.storage.from_dict` reads in bulk,
+    5x faster than lists."""
+    return _plain(value, True, path)
 
 
 def _scalar(v):
@@ -308,6 +356,11 @@ def entries(grease_pencil):
     group = _check_root(root(grease_pencil), grease_pencil.name)
     if group is None:
         return []
+    n = len(group["layers"])
+    if n > storage.LIMITS["layers"]:
+        raise StoredDataError(f"{PROP}.layers", f"{n:,} animated layers, above the limit of "
+                                                f"{storage.LIMITS['layers']:,} a Grease Pencil "
+                                                "data-block may hold")
     out = []
     for key in group["layers"].keys():
         entry = group["layers"][key]
@@ -515,20 +568,34 @@ def model_digest(entry):
 
 
 def _digest(value, h):
-    if hasattr(value, "typecode"):
-        h = zlib.adler32(b"%s%d" % (value.typecode.encode(), len(value)), h)
-        # bpy: the buffer of an empty array makes adler32 restart from 1
-        return zlib.adler32(memoryview(value).cast("B"), h) if len(value) else h
-    if hasattr(value, "keys"):
-        for k in value.keys():
-            h = _digest(value[k], zlib.adler32(k.encode(), h))
-        return h
-    if isinstance(value, (list, tuple)):
-        h = zlib.adler32(b"[%d" % len(value), h)
-        for x in value:
-            h = _digest(x, h)
-        return h
-    return zlib.adler32(repr(value).encode(), h)
+    """adler32 of a stored value, walked iteratively; past :data:`MAX_NODES` groups and
+    items only their count is mixed in (such data is refused unread anyway)."""
+    stack, nodes = [value], 0
+    while stack:
+        v = stack.pop()
+        nodes += 1
+        if nodes > MAX_NODES:
+            return zlib.adler32(b"...%d" % (len(stack) + nodes), h)
+        if isinstance(v, _Name):
+            h = zlib.adler32(v.encode(), h)
+        elif hasattr(v, "typecode"):
+            h = zlib.adler32(b"%s%d" % (v.typecode.encode(), len(v)), h)
+            # bpy: the buffer of an empty array makes adler32 restart from 1
+            h = zlib.adler32(memoryview(v).cast("B"), h) if len(v) else h
+        elif hasattr(v, "keys"):
+            for k in reversed(list(v.keys())):
+                stack.append(v[k])
+                stack.append(_Name(k))
+        elif isinstance(v, (list, tuple)):
+            h = zlib.adler32(b"[%d" % len(v), h)
+            stack.extend(reversed(v))
+        else:
+            h = zlib.adler32(repr(v).encode(), h)
+    return h
+
+
+class _Name(str):
+    """A group key met while digesting (hashed before its value)."""
 
 
 def notes(grease_pencil, key):
@@ -556,12 +623,15 @@ def invalidate(grease_pencil=None):
     if grease_pencil is None:
         _CACHE.clear()
         _FORMS.clear()
+        _COUNTS.clear()
         return
     uid = state.uid(grease_pencil)
     for k in [k for k in _CACHE if k[0] == uid]:
         del _CACHE[k]
     for k in [k for k in _DIGESTS if k[0] == uid]:
         del _DIGESTS[k]
+    for k in [k for k in _COUNTS if k[0] == uid]:
+        del _COUNTS[k]
 
 
 def remember(grease_pencil, key, tok, model, entry=None):
@@ -576,6 +646,65 @@ def remember(grease_pencil, key, tok, model, entry=None):
     while len(slot) > CACHE_DEPTH:
         old, _ = slot.popitem(last=False)
         _DIGESTS.pop((uid, key, old), None)
+
+
+# (uid, key) -> (token, what the entry's stored model declares: core.storage.declared, or its error)
+_COUNTS = {}
+
+
+def _declared(grease_pencil, key, entry):
+    """The counts an entry's stored model declares (cached by token), or the
+    StorageError naming the list that passes a limit on its own."""
+    k, tok = (state.uid(grease_pencil), key), token(entry)
+    hit = _COUNTS.get(k)
+    if hit is None or hit[0] != tok:
+        model = entry.get("model") if hasattr(entry, "get") else None
+        try:
+            counts = storage.declared(model) if model is not None else {}
+        except StorageError as err:
+            counts = err
+        hit = _COUNTS[k] = (tok, counts)
+    return hit[1]
+
+
+def _over_budget(grease_pencil, key, counts):
+    """(limit name, total) of the first limit of :data:`..core.storage.LIMITS` that
+    ``counts`` and the other entries of the data-block pass together, or None."""
+    total = dict(counts)
+    for k, entry in entries(grease_pencil):
+        other = _declared(grease_pencil, k, entry) if k != key else None
+        if isinstance(other, dict):
+            for name, n in other.items():
+                total[name] = total.get(name, 0) + n
+    over = storage.over_limits(total)
+    return (over[0], total[over[0]]) if over else None
+
+
+def check_budget(grease_pencil, key, model):
+    """Raise StoreError when storing ``model`` under ``key`` would make the data-block's
+    animated layers hold more than :data:`..core.storage.LIMITS` allow (checked before
+    anything is written, so the file always loads again)."""
+    over = _over_budget(grease_pencil, key, storage.counts(model))
+    if over is not None:
+        name, n = over
+        raise StoreError(f"the animated layers of '{grease_pencil.name}' would hold {n:,} {name}, "
+                         f"above the limit of {storage.LIMITS[name]:,} a Grease Pencil data-block may "
+                         "hold; nothing was changed")
+
+
+def _check_declared(grease_pencil, key, entry):
+    """StoredDataError before an entry is parsed when what it declares, alone or with
+    the data-block's other entries, passes :data:`..core.storage.LIMITS`."""
+    name = entry_name(entry)
+    where = f"layer '{name}'" if name is not None else f"{PROP}.layers.{key}"
+    counts = _declared(grease_pencil, key, entry)
+    if isinstance(counts, StorageError):
+        raise StoredDataError(f"{where}: model.{counts.path}", str(counts)[len(counts.path) + 2:])
+    over = _over_budget(grease_pencil, key, counts)
+    if over is not None:
+        raise StoredDataError(where, f"the animated layers of '{grease_pencil.name}' hold {over[1]:,} "
+                                     f"{over[0]} together, above the limit of "
+                                     f"{storage.LIMITS[over[0]]:,} a Grease Pencil data-block may hold")
 
 
 def load(grease_pencil, key, entry, verify=False):
@@ -615,10 +744,11 @@ def load(grease_pencil, key, entry, verify=False):
         return hit
     try:
         check_entry(key, entry)
+        _check_declared(grease_pencil, key, entry)
         model, repaired = _parse(entry)
     except StoredDataError as err:
-        if tok is not None:
-            remember(grease_pencil, key, tok, err, entry if hasattr(entry, "get") else None)
+        if tok is not None:   # no checksum: a failure is parsed again on verify
+            remember(grease_pencil, key, tok, err)
         raise
     if repaired:
         _note(uid, key,
@@ -645,8 +775,10 @@ def _parse(entry):
     if "model" not in entry:
         raise StoredDataError(f"{where}: model", "missing")
     try:
-        plain = _model_values(entry["model"])
+        plain = _model_values(entry["model"], f"{where}: model")
         repaired = storage.repair_attributes(plain)
+    except StoredDataError:
+        raise
     except (TypeError, ValueError, KeyError, AttributeError) as err:
         raise StoredDataError(f"{where}: model", f"unreadable ({err})") from None
     try:
