@@ -6,6 +6,7 @@ and dispatch to ``transient.*`` operators; they never write data.
 """
 
 import bpy
+import numpy as np
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
@@ -280,6 +281,25 @@ def _active(context):
     return obj, model, e, s
 
 
+#: Set Tick rows the Spacing panel shows at most: a window around the current frame
+#: (a segment may be 100,000 frames long; Edit Spacing drags every tick).
+TICK_ROWS = 15
+
+
+def tick_window(f0, f1, frame, rows=TICK_ROWS):
+    """[a, b): the frames strictly between keys ``f0`` and ``f1`` whose ticks the panel
+    lists, at most ``rows`` of them, centred on ``frame`` where the segment allows.
+
+    >>> tick_window(1, 13, 7), tick_window(0, 100_000, 50_000), tick_window(0, 100_000, -5)
+    ((2, 13), (49993, 50008), (1, 16))
+    """
+    lo, hi = f0 + 1, f1            # the inner frames: lo .. hi - 1
+    if hi - lo <= rows:
+        return lo, max(hi, lo)
+    a = min(max(int(frame) - rows // 2, lo), hi - rows)
+    return a, a + rows
+
+
 class VIEW3D_PT_transient_spacing(_AnimatedPanel, bpy.types.Panel):
     bl_label = "Spacing"
 
@@ -308,17 +328,21 @@ class VIEW3D_PT_transient_spacing(_AnimatedPanel, bpy.types.Panel):
         row = layout.row(align=True)
         for mode, label in (('NONE', "No Fade"), ('IN', "Fade In"), ('OUT', "Fade Out")):
             row.operator("transient.set_fade", text=label, depress=seg.fade == mode).mode = mode
-        ticks = seg.spacing.ticks
         col = layout.column(align=True)
-        col.label(text="Ticks")
-        frames = seg.spacing.frames
-        for f, t in zip(frames[1:-1].tolist(), ticks[1:-1].tolist()):
-            op = col.operator("transient.set_tick", text=f"{f}:  {t:.3f}",
-                              depress=f == gp_context.current_frame(context))
+        chart = seg.spacing
+        inner = chart.f1 - chart.f0 - 1          # the frames between the keys
+        current = gp_context.current_frame(context)
+        a, b = tick_window(chart.f0, chart.f1, current)
+        col.label(text="Ticks" if b - a == inner else f"Ticks {a} – {b - 1} of {inner:,} frames")
+        frames = np.arange(a, b)
+        for f, t in zip(frames.tolist(), chart(frames).tolist()):
+            op = col.operator("transient.set_tick", text=f"{f}:  {t:.3f}", depress=f == current)
             op.frame = f
             op.value = t
-        if len(frames) <= 2:
+        if inner <= 0:
             col.label(text="(no frame between the keys)")
+        elif b - a < inner:
+            col.label(text="Edit Spacing drags every tick", icon='INFO')
 
 
 class VIEW3D_PT_transient_constraints(_AnimatedPanel, bpy.types.Panel):

@@ -419,3 +419,23 @@ def test_overlay_draws_into_an_offscreen_buffer(tmp_path):
     drawn, red, white = harness.run_offscreen(OFFSCREEN_BODY, tmp_path)
     # the lattice of embedding 0 is drawn in its colour (red), the point in white
     assert drawn > 300 and red > 0.8 * (drawn - white) and white > 0
+
+
+def test_spacing_panel_lists_a_window_of_ticks_on_a_long_segment(gp):
+    # issue 19: one Set Tick row per frame was 100,004 buttons on every redraw
+    animate(gp)
+    assert bpy.ops.transient.move_boundary(frame=25, new_frame=200_013) == {'FINISHED'}
+    assert bpy.ops.transient.move_boundary(frame=13, new_frame=100_013) == {'FINISHED'}
+    bpy.context.scene.frame_set(50_000)
+    spacing = draw_panel(panels.VIEW3D_PT_transient_spacing)
+    frames = [e[3] for e in spacing.log if e[:3] == ("set", "transient.set_tick", "frame")]
+    assert frames == list(range(50_000 - 7, 50_000 + 8)) and len(frames) == panels.TICK_ROWS
+    assert "Ticks 49993 – 50007 of 100,011 frames" in spacing.labels()
+    assert any("Edit Spacing" in t for t in spacing.labels())
+    model = session.get_model(gp, LAYER)
+    chart = model.embeddings[0].segments[0].spacing
+    values = [e[3] for e in spacing.log if e[:3] == ("set", "transient.set_tick", "value")]
+    assert values == chart.ticks[frames[0] - chart.f0:frames[-1] - chart.f0 + 1].tolist()
+    bpy.context.scene.frame_set(3)
+    near_start = draw_panel(panels.VIEW3D_PT_transient_spacing)
+    assert [e[3] for e in near_start.log if e[:3] == ("set", "transient.set_tick", "frame")] == list(range(2, 17))
