@@ -5,6 +5,8 @@
   every animated layer (SPEC F9). Runs for ``scene.frame_set`` and for every
   frame of a headless ``render.render(animation=True)``; writes to the
   original data there are seen by the render of that frame.
+- ``load_pre`` → the callbacks of :func:`subscribe_before_load` (modal tools give
+  back their draw handlers and overlay claims).
 - ``load_post`` → caches forgotten, layout-1 files migrated, full refresh.
 - ``undo_post``/``redo_post`` → synced records forgotten, hand edits of the
   stored property picked up, full refresh (the output matches the restored model).
@@ -40,6 +42,30 @@ def subscribe(callback):
 def unsubscribe(callback):
     while callback in _SUBSCRIBERS:
         _SUBSCRIBERS.remove(callback)
+
+
+_BEFORE_LOAD = []
+
+
+def subscribe_before_load(callback):
+    """Call ``callback()`` before a file loads (``load_pre``): what the interface and
+    the running tools hold of the old file goes (e.g. a modal tool's draw handler)."""
+    if callback not in _BEFORE_LOAD:
+        _BEFORE_LOAD.append(callback)
+
+
+def unsubscribe_before_load(callback):
+    while callback in _BEFORE_LOAD:
+        _BEFORE_LOAD.remove(callback)
+
+
+@persistent
+def on_load_pre(*_args):
+    for callback in list(_BEFORE_LOAD):
+        try:
+            callback()
+        except Exception as err:  # noqa: BLE001 - a handler must not raise
+            print(f"Transient Embeddings: release before load failed: {err}", file=sys.stderr)
 
 
 def _notify():
@@ -131,7 +157,7 @@ def on_depsgraph_update(scene, depsgraph):
 def _table():
     h = bpy.app.handlers
     return ((h.frame_change_pre, on_frame_change), (h.frame_change_post, on_frame_change_post),
-            (h.load_post, on_load), (h.undo_post, on_undo_redo), (h.redo_post, on_undo_redo),
+            (h.load_pre, on_load_pre), (h.load_post, on_load), (h.undo_post, on_undo_redo), (h.redo_post, on_undo_redo),
             (h.depsgraph_update_post, on_depsgraph_update))
 
 
@@ -160,5 +186,5 @@ def handlers_registered():
     return all(any(f is fn for f in lst) for lst, fn in _table())
 
 
-__all__ = ["subscribe", "unsubscribe", "register", "unregister", "handlers_registered",
+__all__ = ["subscribe", "unsubscribe", "subscribe_before_load", "unsubscribe_before_load", "on_load_pre", "register", "unregister", "handlers_registered",
            "on_frame_change", "on_load", "on_undo_redo", "on_depsgraph_update"]

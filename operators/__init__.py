@@ -10,6 +10,7 @@ error report and ``{'CANCELLED'}`` with nothing changed.
 
 import bpy
 
+from . import modal
 from .add_constraint import TRANSIENT_OT_add_constraint
 from .animate_layer import TRANSIENT_OT_animate_layer
 from .bake import TRANSIENT_OT_bake
@@ -94,4 +95,14 @@ classes = (
 )
 
 
-register, unregister = bpy.utils.register_classes_factory(classes)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    modal.register()
+
+
+def unregister():
+    modal.unregister()
+    _unregister_classes()

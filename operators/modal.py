@@ -10,12 +10,14 @@ Each tool keeps its own module-level ``preview`` state and
 holds the plumbing around them.
 """
 
+import sys
+
 import bpy
 import numpy as np
 
 from .. import viewport_draw
 from ..core.errors import TransientError
-from ..grease_pencil import session
+from ..grease_pencil import handlers, session
 from . import utils
 
 #: Events a modal tool passes through to the viewport (view navigation).
@@ -105,6 +107,12 @@ class ModalTool:
     #: Overlay layers (``ui.overlay.layer_name``) the tool draws itself while it runs:
     #: claimed for ``self._obj``/``self._layer`` by :meth:`_begin_modal`, released by :meth:`_end_modal`.
     overlay_claims = ()
+    #: The module holding the tool's ``preview`` state (the tool's own module).
+    _preview_module = __name__
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._preview_module = cls.__module__
 
     def _require_viewport(self, context):
         """True in a 3D viewport; otherwise reports why the tool does not start."""
@@ -115,11 +123,31 @@ class ModalTool:
 
     def _begin_modal(self, context, draw):
         """Claim :attr:`overlay_claims`, add the tool's POST_VIEW draw handler ``draw``
-        and the modal handler."""
+        and the modal handler; the run is listed for :func:`release_all`."""
         if self.overlay_claims:
             viewport_draw.claim(self.bl_idname, self._obj.name, self._layer.name, self.overlay_claims)
         self._handle = bpy.types.SpaceView3D.draw_handler_add(draw, (), 'WINDOW', 'POST_VIEW')
+        _RUNNING[id(self)] = self
         context.window_manager.modal_handler_add(self)
+
+    def cancel(self, context):
+        """Blender drops the running tool (its window closes, a file loads): the draw
+        handler, the overlay claims, the tool's preview state and the status bar are
+        given back. Nothing is stored (what a run stored before stays, one undo step)."""
+        self._release()
+        self._end_modal(context)
+
+    def _release(self):
+        """Remove the draw handler and the claims, forget the tool's module-level
+        ``preview`` (each tool keeps one: see the module docstring); no context needed."""
+        _RUNNING.pop(id(self), None)
+        viewport_draw.release(self.bl_idname)
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle is not None:
+            bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
+        module = sys.modules.get(self._preview_module)
+        if module is not None and getattr(module, "preview", None) is not None:
+            module.preview = None
 
     def _set_status(self, context, text):
         """Show ``text`` in the status bar (None: Blender's own) and redraw the area."""
@@ -135,10 +163,13 @@ class ModalTool:
     def _end_modal(self, context):
         """Remove the draw handler, give the overlay its layers, the status bar and
         the header back, redraw."""
+        _RUNNING.pop(id(self), None)
         viewport_draw.release(self.bl_idname)
         handle, self._handle = getattr(self, "_handle", None), None
         if handle is not None:
             bpy.types.SpaceView3D.draw_handler_remove(handle, 'WINDOW')
+        if context is None:
+            return
         if context.workspace is not None:
             context.workspace.status_text_set(None)
         if context.area is not None:
@@ -172,6 +203,35 @@ class ModalTool:
     def _point(self, context, event):
         """Drawing-plane point under the mouse (:func:`mouse_to_plane`), or None."""
         return mouse_to_plane(context, event, self._obj, self._layer, self._plane)
+
+
+#: The runs of modal tools between :meth:`ModalTool._begin_modal` and their end (by id).
+_RUNNING = {}
+
+
+def running():
+    """The modal tool runs that still hold a draw handler (oldest first)."""
+    return list(_RUNNING.values())
+
+
+def release_all(*_args):
+    """Give back what every running tool holds (draw handlers, overlay claims, previews):
+    the ``load_pre`` backstop (:func:`..grease_pencil.handlers.subscribe_before_load`)
+    for a tool Blender drops without calling its ``cancel``. Never raises."""
+    for tool in running():
+        try:
+            tool._release()
+        except Exception:  # noqa: BLE001 - a handler must not raise
+            _RUNNING.pop(id(tool), None)
+
+
+def register():
+    handlers.subscribe_before_load(release_all)
+
+
+def unregister():
+    release_all()
+    handlers.unsubscribe_before_load(release_all)
 
 
 # -- a click's location (a toolbar tool's click on an operator that takes a point) --
