@@ -9,7 +9,10 @@
   back their draw handlers and overlay claims).
 - ``load_post`` → caches forgotten, layout-1 files migrated, full refresh.
 - ``undo_post``/``redo_post`` → synced records forgotten, hand edits of the
-  stored property picked up, full refresh (the output matches the restored model).
+  stored property picked up, dope-sheet moves pushed before their retime
+  retimed (:func:`.session.retime_moved_keys`, by the record stored in the
+  entry), key drawings followed, full refresh (the output matches the
+  restored model).
 - ``depsgraph_update_post`` → keys moved in the dope sheet retime their
   boundaries (:func:`.session.retime_moved_keys`) and edited key drawings
   feed the model (:func:`.session.follow_key_drawings`), only when an
@@ -118,11 +121,14 @@ def on_load(*_args):
 
 
 def _after_undo():
-    """Undo and redo may bring back a key drawing the restored model does not hold
-    (an undo step pushed before the live update ran): the drawing is the truth."""
+    """Undo and redo may bring back keys moved in the dope sheet and a key drawing the
+    restored model does not follow yet (an undo step pushed before the live update
+    ran): the moves are retimed as they were then (the record stored in the entry,
+    :data:`.sync.FIELD`, into the same stored state) and the drawing is the truth."""
     scene = bpy.context.scene
     if scene is not None:
         for obj in runtime.animated_objects(scene):
+            session.retime_moved_keys(obj)     # a dope-sheet move pushed before its retime
             session.follow_key_drawings(obj)
     _refresh_all()
 

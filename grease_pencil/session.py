@@ -155,7 +155,7 @@ def _entry_fields(entry):
     keep = {}
     for k in ("name", "output", "source_id", "output_id", "plane", "baked", "baked_range",
               "baked_token", "source_saved", "source_opacity", "source_hide",
-              "source_render_saved", "source_viewlayer", display.FIELD, end_key.FIELD):
+              "source_render_saved", "source_viewlayer", display.FIELD, end_key.FIELD, sync.FIELD):
         if k in entry:
             v = entry[k]
             keep[k] = store.decode(v)
@@ -236,8 +236,16 @@ def get_model(obj, layer_name):
 
 # -- editing ---------------------------------------------------------------------------
 
-def edit_model(obj, layer_name, fn, source_edit=None):
+def edit_model(obj, layer_name, fn, source_edit=None, finish_moves=True, token=None):
     """Edit the animation of a layer: ``fn(model_copy)`` then store it.
+
+    Keys moved in the dope sheet and not yet retimed (:func:`.sync.moves_of`;
+    its undo step was pushed before the ``depsgraph_update_post`` retime
+    could run) are retimed first, in the same edit, so the stored state is
+    one the artist saw; ``finish_moves`` False leaves them to ``fn``
+    (:func:`apply_sync`). ``token``: the stored token (default: a new random
+    one; :func:`retime_moved_keys` derives it from the state retimed, so a
+    retime finished again after undo is the same stored state).
 
     The copy is validated and its stored form built; then
     ``source_edit(model_copy, result)`` runs, if given — the one place where
@@ -259,6 +267,10 @@ def edit_model(obj, layer_name, fn, source_edit=None):
     if was_baked and out is not None:
         ownership.check_output(out, source)   # the bake is cleared below: refuse before
     candidate = model.copy()
+    moves = sync.moves_of(grease_pencil, key, entry, source, model, baked=True) \
+        if finish_moves and source is not None else None
+    if moves:
+        key_sync.retime(candidate, moves)
     result = fn(candidate)
     candidate.validate()
     check_frames(candidate.boundaries, "the edit")
@@ -268,9 +280,11 @@ def edit_model(obj, layer_name, fn, source_edit=None):
         source_edit(candidate, result)
     fields = _entry_fields(entry)
     fields.update(model=form, baked=0, baked_range=[0, 0], baked_token="")
+    if source is not None:
+        fields.update(sync.synced_fields(source, candidate))
     if was_baked and out is not None:
         _bake.clear_frames(out)
-    tok = store.write_entry(grease_pencil, key, fields)
+    tok = store.write_entry(grease_pencil, key, fields, token)
     entry = store.entry_by_key(grease_pencil, key)
     store.remember(grease_pencil, key, tok, candidate, entry)
     store.clear_notes(grease_pencil, key)
@@ -290,8 +304,10 @@ def retime_moved_keys(obj):
     """
     done = 0
     for key, name, moved in sync.pending_moves(obj):
+        entry = store.entry_by_key(obj.data, key)
+        tok = store.derived_token(store.token(entry), repr(moved))
         try:
-            edit_model(obj, name, lambda m, moved=moved: key_sync.retime(m, moved))
+            edit_model(obj, name, lambda m: None, token=tok)   # edit_model retimes them first
         except TransientError as err:
             print(f"Transient Embeddings: could not retime layer '{name}': {err}", file=sys.stderr)
             continue
@@ -434,7 +450,8 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
               "source_id": ownership.own_source(grease_pencil, source), "output_id": 0,
               "baked": 0, "baked_range": [0, 0], "baked_token": "",
               "source_saved": 0, "source_opacity": float(source.opacity),
-              "source_hide": int(source.hide), "source_render_saved": 0, "source_viewlayer": ""}
+              "source_hide": int(source.hide), "source_render_saved": 0, "source_viewlayer": "",
+              **sync.synced_fields(source, model)}
     tok = store.write_entry(grease_pencil, key, fields)
     entry = group["layers"][key]
     try:
@@ -724,7 +741,7 @@ def apply_sync(obj, layer_name):
 
     if not (rep["moved"] or rep["added"] or rep["deleted"]):
         return result
-    return edit_model(obj, layer_name, fn)
+    return edit_model(obj, layer_name, fn, finish_moves=False)
 
 
 # -- source key drawings --------------------------------------------------------------------

@@ -65,6 +65,7 @@ immutable), so an edit encodes only the parts it replaced.
 """
 
 import array
+import hashlib
 import secrets
 import sys
 import zlib
@@ -511,14 +512,20 @@ def model_form(model):
     return form
 
 
-def write_entry(grease_pencil, key, fields):
+def derived_token(tok, what):
+    """The token of the state ``what`` makes of the stored state ``tok`` (the same
+    every time: a retime finished again after undo is the same stored state)."""
+    return hashlib.blake2b(f"{tok}\0{what}".encode(), digest_size=8).hexdigest()
+
+
+def write_entry(grease_pencil, key, fields, tok=None):
     """Create or replace the entry ``key`` with ``fields`` (a dict; 'model' already encoded).
 
-    A new token is set; returns it.
+    The token ``tok`` is set (default: a new random one); returns it.
     """
     layers = ensure_root(grease_pencil)["layers"]
     fields = dict(fields)
-    fields["token"] = new_token()
+    fields["token"] = tok or new_token()
     try:
         layers[key] = fields
     except (TypeError, ValueError, OverflowError) as err:

@@ -17,6 +17,8 @@ sheet's grab); the ``depsgraph_update_post`` handler
 the model in line.
 """
 
+import zlib
+
 import bpy
 import numpy as np
 
@@ -56,11 +58,74 @@ def report(grease_pencil, key, entry, layer, model):
     return key_sync.detect(source_keys(layer), model.boundaries, state.synced(grease_pencil, key))
 
 
+#: Entry field: the source keys the stored model was last stored in sync with,
+#: ``[frame, drawing shape hash, ...]`` (:func:`synced_fields`). Undo and file load
+#: renew every drawing pointer; this record still tells a dope-sheet move from a
+#: delete plus an add there, the way the in-memory record does live.
+FIELD = "synced_keys"
+
+
+def key_hash(drawing):
+    """A drawing's identity across undo: adler32 of its positions and offsets (int32)."""
+    positions, _, offsets = drawing_io.shape_arrays(drawing)
+    h = zlib.adler32(np.ascontiguousarray(offsets).tobytes(), zlib.adler32(np.ascontiguousarray(positions).tobytes()))
+    return h - (1 << 32) if h >= 1 << 31 else h
+
+
+def _hashed_keys(layer):
+    """[(frame, drawing shape hash, keyframe type)] of the source keys, sorted."""
+    return [(f, key_hash(layers.frame_at(layer, f).drawing), t) for f, _, t in source_keys(layer)]
+
+
+def synced_fields(layer, model):
+    """{FIELD: [frame, hash, ...]} when the source keys are in sync with the model's
+    boundaries (what :func:`moves_of` reads after undo), else {} (the record kept)."""
+    keys = source_keys(layer)
+    if [k[0] for k in keys] != list(model.boundaries[:-1]):
+        return {}
+    return {FIELD: [x for f, h, _ in _hashed_keys(layer) for x in (f, h)]}
+
+
+def stored_record(entry):
+    """((frame, hash), ...) of an entry's :data:`FIELD`, or None."""
+    value = entry.get(FIELD) if hasattr(entry, "get") else None
+    if not hasattr(value, "typecode") or value.typecode != "i" or len(value) % 2:
+        return None
+    flat = np.asarray(value).tolist()
+    return tuple(zip(flat[0::2], flat[1::2]))
+
+
+def moves_of(grease_pencil, key, entry, layer, model, baked=False):
+    """The dope-sheet moves pending on one layer, or None (:func:`..core.key_sync.pure_moves`).
+
+    Keys changed by moves alone since they were last seen in sync: by drawing
+    pointer while Blender runs (:mod:`.state`), after undo, redo or file load by
+    the record stored in the entry (:data:`FIELD`), so both decide alike. A
+    layer found in sync is recorded; a baked one has none pending unless
+    ``baked`` (an edit, which clears the bake, finishes them).
+    """
+    keys = source_keys(layer)
+    bounds = list(model.boundaries[:-1])
+    if [k[0] for k in keys] == bounds:
+        state.record_synced(grease_pencil, key, store.token(entry), keys)
+        return None
+    if store.int_field(entry, "baked") and not baked:
+        return None
+    recorded = state.synced(grease_pencil, key)
+    if recorded is not None and [f for f, _ in recorded] == bounds:
+        return key_sync.pure_moves(keys, model.boundaries, recorded)
+    stored = stored_record(entry)
+    if stored is None or [f for f, _ in stored] != bounds or len(stored) != len(keys):
+        return None
+    return key_sync.pure_moves(_hashed_keys(layer), model.boundaries, stored)
+
+
 def pending_moves(obj):
     """[(entry key, source layer name, moves)] of the layers of ``obj`` to retime.
 
-    Layers whose keys changed by moves alone since they were last in sync,
-    and that are neither baked nor paused; a layer found in sync is recorded.
+    Layers whose keys changed by moves alone since they were last in sync
+    (:func:`moves_of`), and that are neither baked nor paused; a layer found
+    in sync is recorded.
     """
     grease_pencil = obj.data
     try:
@@ -78,13 +143,7 @@ def pending_moves(obj):
             model = store.load(grease_pencil, key, entry)
         except TransientError:
             continue
-        keys = source_keys(layer)
-        if [k[0] for k in keys] == list(model.boundaries[:-1]):
-            state.record_synced(grease_pencil, key, store.token(entry), keys)
-            continue
-        if store.int_field(entry, "baked"):
-            continue
-        moved = key_sync.pure_moves(keys, model.boundaries, state.synced(grease_pencil, key))
+        moved = moves_of(grease_pencil, key, entry, layer, model)
         if moved:
             out.append((key, layer.name, moved))
     return out

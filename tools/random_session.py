@@ -406,6 +406,159 @@ class RandomSession:
         return kinds
 
 
+# -- undo/redo storms (issue 19 §2) ------------------------------------------------------
+
+#: Steps of a storm's forward run: each is exactly one undo step.
+STORM_KINDS = ("register", "shift", "split_interval", "remove_interval", "move_boundary", "set_spacing",
+               "set_tick", "set_fade", "add_constraint", "bake", "clear_bake", "sync_dopesheet", "warp",
+               "scrub", "hand_stroke", "hand_key", "hand_delete_key", "hand_move_key", "display", "trace",
+               "edit_cells", "preview", "dope_sheet_move", "dope_sheet_move", "dope_sheet_move")
+
+
+class UndoStorm(RandomSession):
+    """A forward run of one-undo-step edits, then undo and redo at random, each single
+    undo and redo checked against the state the forward run reached directly at that
+    point (what the artist saw there).
+
+    A hand edit pushes its undo step before the depsgraph update runs the extension's
+    handlers, as Blender's dope sheet and drawing tools do: the retime of a moved key
+    and the key drawing the model follows come after the pushed step.
+    """
+
+    def push(self, what):
+        self.bpy.ops.ed.undo_push(message=what)
+
+    def storm_step(self, i):
+        rng, bpy = self.rng, self.bpy
+        kind = rng.choice(STORM_KINDS)
+        result = None
+        if kind == "register":
+            result = self.op("register", rigidity=rng.choice([3, 10]), prealign=rng.choice(["NONE", "RIGID"]))
+        elif kind == "shift":
+            result = self.op("shift", offset=(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)),
+                             angle=rng.uniform(-0.5, 0.5))
+        elif kind == "split_interval":
+            result = self.op("split_interval", frame=rng.randint(2, 30), make_end_keys=rng.random() < 0.5)
+        elif kind == "remove_interval":
+            result = self.op("remove_interval", frame=rng.randint(1, 30))
+        elif kind == "move_boundary":
+            result = self.op("move_boundary", frame=rng.randint(1, 30), new_frame=rng.randint(1, 40))
+        elif kind == "set_spacing":
+            result = self.op("set_spacing", preset=rng.choice(["LINEAR", "EASE_IN", "EASE_OUT", "EASE_IN_OUT"]))
+        elif kind == "set_tick":
+            result = self.op("set_tick", frame=rng.randint(2, 30), value=rng.random())
+        elif kind == "set_fade":
+            result = self.op("set_fade", mode=rng.choice(["NONE", "IN", "OUT"]))
+        elif kind == "add_constraint":
+            result = self.op("add_constraint", location=(rng.uniform(-0.5, 1.5), rng.uniform(-0.5, 0.5)))
+        elif kind == "bake":
+            result = self.op("bake")
+        elif kind in ("clear_bake", "sync_dopesheet"):
+            result = self.op(kind)
+        elif kind == "warp":
+            c = (rng.uniform(0.0, 1.0), rng.uniform(-0.3, 0.3))
+            result = self.op("warp_lattice", steps=[{"name": "s", "kind": "DRAG", "source": c,
+                                                     "target": (c[0] + rng.uniform(-0.2, 0.2), c[1])}])
+        elif kind == "display":
+            result = self.op("set_embedding_display", mode=rng.choice(["HIDE", "SHOW", "SOLO", "SHOW_ALL"]),
+                             embedding=rng.choice([0, 1, 2]))
+        elif kind == "trace":
+            result = self.op("trace", mode=rng.choice(["BREAKDOWN", "NEW_EMBEDDING"]), length=rng.choice([5, 12]))
+        elif kind == "edit_cells":
+            result = self.op("edit_cells", mode=rng.choice(["ADD", "REMOVE"]),
+                             location=(rng.uniform(-0.5, 1.5), rng.uniform(-0.5, 0.5)), radius=0.1)
+        elif kind == "preview":
+            result = self.op("set_preview", enabled=rng.random() < 0.7)
+        elif kind == "scrub":
+            bpy.context.scene.frame_set(rng.randint(-2, 40))
+        else:                                  # a hand edit: its step is pushed before the update
+            self.dope_sheet_move() if kind == "dope_sheet_move" else self.hand_edit(kind)
+            self.push(f"{i} {kind}")
+            self.obj.data.update_tag()
+            bpy.context.view_layer.update()
+            return kind
+        if result != {'FINISHED'}:
+            self.push(f"{i} {kind}")
+        return kind
+
+    def dope_sheet_move(self):
+        """Grab one key of the animated layer in the dope sheet and move it between its
+        neighbours (the order kept: a move the extension retimes)."""
+        layer = self.obj.data.layers.get(LAYER)
+        frames = sorted(f.frame_number for f in layer.frames) if layer is not None else []
+        if not frames:
+            return
+        i = self.rng.randrange(len(frames))
+        lo = frames[i - 1] + 1 if i else frames[i] - 6
+        hi = frames[i + 1] - 1 if i + 1 < len(frames) else frames[i] + 6
+        choices = [g for g in range(lo, hi + 1) if g != frames[i]]
+        if choices:
+            layer.frames.move(frames[i], self.rng.choice(choices))
+
+    def snapshot(self):
+        """What the artist sees of the file: the frame, every hand-drawn layer, and for
+        each animated layer its model, status and output drawings."""
+        from transient_embeddings.core import storage
+        from transient_embeddings.grease_pencil import session
+        bpy, obj = self.bpy, self.obj
+        out = {"frame": bpy.context.scene.frame_current, "hand": self.hand_layers()}
+        try:
+            names = session.animated_layers(obj)
+        except Exception as err:  # noqa: BLE001 - unreadable stored data is a state too
+            return dict(out, error=str(err))
+        for name in names:
+            try:
+                model = session.get_model(obj, name)
+                status = session.layer_status(obj, name)
+                entry = self.ownership.find_entry(obj.data, name)[1]
+                layer = self.ownership.output_layer(obj.data, entry)
+                shown = None if layer is None else tuple(
+                    (f.frame_number, self.dio.drawing_fingerprint(f.drawing)) for f in layer.frames
+                    if f.drawing is not None)
+                out[name] = (repr(storage.to_dict(model)), repr(status), shown,
+                             session.embedding_display(obj, name))
+            except Exception as err:  # noqa: BLE001
+                out[name] = f"error: {err}"
+        return out
+
+    def storm(self, steps, moves):
+        """Run ``steps`` forward, then ``moves`` undos and redos; returns the number checked."""
+        bpy = self.bpy
+        self.setup()
+        bpy.context.preferences.edit.undo_steps = min(max(steps + 2, 32), 256)
+        self.push("setup")
+        seen = [self.snapshot()]
+        kinds = []
+        for i in range(steps):
+            kinds.append(self.storm_step(i))
+            self.check(i, kinds[-1], self.hand_layers())
+            seen.append(self.snapshot())
+        at, run = steps, []
+        for j in range(moves):
+            if not run:                 # runs of 1 to 8 undos or redos, across the history
+                run = [self.rng.random() < 0.5] * self.rng.randint(1, 8)
+            undo = at == steps or (at > 0 and run.pop())
+            getattr(bpy.ops.ed, "undo" if undo else "redo")()
+            at += -1 if undo else 1
+            bad = self.state.unexpected_failures()
+            if bad:
+                raise SessionFailure(f"storm move {j}: a handler failed with a bug: {bad[-1]}")
+            now = seen[at]
+            got = self.snapshot()
+            if got != now:
+                parts = sorted(k for k in set(got) | set(now) if got.get(k) != now.get(k))
+                raise SessionFailure(f"seed {self.seed}: after {'undo' if undo else 'redo'} {j} (back at step "
+                                     f"{at}, {kinds[at - 1] if at else 'setup'}, then "
+                                     f"{kinds[at] if at < steps else 'end'}): {parts} differ from the "
+                                     f"direct run")
+        return moves
+
+
+def storm(seed, steps=50, moves=50, log=None):
+    """One undo/redo storm (:class:`UndoStorm`); raises SessionFailure naming the move."""
+    return UndoStorm(seed, log).storm(steps, moves)
+
+
 def _signature(s):
     pts = np.round(np.asarray(s.points, dtype=np.float64), 5) + 0.0
     return sorted(pts[a:b].tobytes() for a, b in zip(s.offsets[:-1], s.offsets[1:]))
@@ -416,12 +569,35 @@ def run(seed, steps, log=None):
     return RandomSession(seed, log).run(steps)
 
 
+def _storms(first, count, steps):
+    """``count`` storms of seeds ``first``.. (``--storms``); prints one line each."""
+    package = devpkg.load()
+    failed = []
+    for seed in range(first, first + count):
+        try:
+            moves = storm(seed, steps, steps)
+            print(f"storm seed {seed}: {steps} steps, {moves} undos and redos exact", flush=True)
+        except SessionFailure as err:
+            failed.append(seed)
+            print(f"storm seed {seed}: FAILED {err}", flush=True)
+        finally:
+            package.unregister()
+    print(f"storms: {count - len(failed)} of {count} exact" + (f"; failed seeds {failed}" if failed else ""))
+    if failed:
+        sys.exit(1)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--storms", type=int, default=0,
+                   help="run this many undo/redo storms (seeds from --seed on) of --steps steps "
+                        "and as many undos and redos, instead of one session")
     args = p.parse_args(argv)
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2 ** 31)
+    if args.storms:
+        return _storms(seed, args.storms, args.steps)
     print(f"random session: seed {seed}, {args.steps} steps", flush=True)
     kinds = run(seed, args.steps)
     print("passed; steps by kind: " + ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())))
@@ -432,3 +608,4 @@ if __name__ == "__main__":
         main(sys.argv[sys.argv.index("--") + 1:])
     else:
         main()
+

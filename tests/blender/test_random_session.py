@@ -21,3 +21,14 @@ def test_random_session_of_200_steps():
         bpy.ops.wm.read_factory_settings(use_empty=True)
     assert sum(kinds.values()) == 200
     assert len(kinds) >= 25          # nearly every kind of step ran
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_undo_redo_storms_land_only_in_states_the_run_reached(seed):
+    # issue 19 §2: after every single undo and redo the file is what the direct run
+    # showed at that step (seeds 1-3 held a dope-sheet move undone to its old boundaries)
+    try:
+        assert random_session.storm(seed, steps=50, moves=50) == 50
+    finally:
+        package.unregister()
+        bpy.ops.wm.read_factory_settings(use_empty=True)

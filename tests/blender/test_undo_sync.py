@@ -1,0 +1,122 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Undo lands only in states the artist saw (issue 19 §2).
+
+A key moved in the dope sheet pushes its undo step before the extension's
+``depsgraph_update_post`` retime runs, so that step holds the moved key and the
+old boundaries. Undo and redo finish such a move the way the live handler did
+(by the synced keys stored in the entry), into the same stored state; every
+edit finishes pending moves first, in its own undo step."""
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import scenes  # noqa: E402
+
+from transient_embeddings.core import storage  # noqa: E402
+from transient_embeddings.grease_pencil import session, state, store, sync  # noqa: E402
+
+LAYER = "Lines"
+
+extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
+
+
+def gp():
+    return bpy.data.objects["GP"]
+
+
+def model():
+    return session.get_model(gp(), LAYER)
+
+
+def entry():
+    return store.find_entry(gp().data, LAYER)[1]
+
+
+def keys():
+    return [f.frame_number for f in gp().data.layers[LAYER].frames]
+
+
+def seen():
+    """What the artist sees of the layer: its model, keys and sync status."""
+    status = session.layer_status(gp(), LAYER)
+    return storage.to_dict(model()), keys(), status["unsynced"], status["baked"]
+
+
+def op(name, **kwargs):
+    assert getattr(bpy.ops.transient, name)('EXEC_DEFAULT', True, **kwargs) == {'FINISHED'}
+
+
+def dope_sheet_move(frame, new_frame):
+    """What the dope sheet's grab does: the key moves, the undo step is pushed, then
+    the depsgraph update runs the handlers (the retime)."""
+    gp().data.layers[LAYER].frames.move(frame, new_frame)
+    bpy.ops.ed.undo_push(message="Move Keys")
+    gp().data.update_tag()
+    bpy.context.view_layer.update()
+
+
+@pytest.fixture
+def balls():
+    scenes.animated_balls()
+    bpy.ops.ed.undo_push(message="animated")
+    return gp()
+
+
+def test_undo_to_a_dope_sheet_move_shows_it_retimed(balls):
+    dope_sheet_move(13, 15)
+    moved = seen()
+    assert model().boundaries == (1, 15, 27) and moved[2] == {"added": [], "deleted": []}
+    retimed_token = store.token(entry())
+    op("set_fade", mode='IN')
+    after = seen()
+    assert bpy.ops.ed.undo() == {'FINISHED'}
+    assert seen() == moved                                  # not (1, 13, 25) with key 15 unsynced
+    assert store.token(entry()) == retimed_token            # the same stored state as live
+    assert bpy.ops.ed.redo() == {'FINISHED'}
+    assert seen() == after
+    assert bpy.ops.ed.undo() == {'FINISHED'} and seen() == moved
+    assert not state.unexpected_failures()
+
+
+def test_an_edit_finishes_a_pending_move_in_its_own_step(balls):
+    before = seen()
+    gp().data.layers[LAYER].frames.move(13, 16)       # no depsgraph update in between (a script)
+    op("set_fade", mode='OUT')
+    m = model()
+    assert m.boundaries == (1, 16, 28) and m.embeddings[0].segments[0].fade == "OUT"
+    assert session.layer_status(gp(), LAYER)["unsynced"] == {"added": [], "deleted": []}
+    after = seen()
+    assert bpy.ops.ed.undo() == {'FINISHED'}
+    assert seen() == before
+    assert bpy.ops.ed.redo() == {'FINISHED'}
+    assert seen() == after                  # the step holds the retime with the fade
+
+
+def test_a_baked_layer_is_retimed_by_the_next_edit_and_undo_shows_it_baked(balls):
+    op("bake")
+    dope_sheet_move(13, 15)
+    baked = seen()
+    assert baked[3] and model().boundaries == (1, 13, 25)     # a bake is not retimed live
+    op("set_fade", mode='IN')
+    assert model().boundaries == (1, 15, 27) and not session.layer_status(gp(), LAYER)["baked"]
+    after = seen()
+    assert bpy.ops.ed.undo() == {'FINISHED'}
+    assert seen() == baked                                    # what the artist saw: baked, unsynced
+    assert bpy.ops.ed.redo() == {'FINISHED'}
+    assert seen() == after
+
+
+def test_the_stored_record_tells_a_move_from_a_delete_and_an_add(balls):
+    assert sync.stored_record(entry()) is not None
+    layer = gp().data.layers[LAYER]
+    state.forget_synced()                                     # as after undo: pointers are gone
+    layer.frames.move(13, 15)
+    m = model()
+    assert sync.moves_of(gp().data, "L0", entry(), layer, m) == [(13, 15)]
+    layer.frames.move(15, 13)
+    layer.frames.remove(13)                                   # a delete and an add, same count
+    import drawings
+    from transient_embeddings.grease_pencil import drawing_io
+    drawing_io.write_drawing(layer.frames.new(15).drawing, drawings.rough_ball((0.3, 0.0), 0.4, seed=7))
+    assert sync.moves_of(gp().data, "L0", entry(), layer, m) is None
