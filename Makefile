@@ -38,9 +38,12 @@ $(GALLERY):
 	@$$(tools/venv.sh) tools/gallery/$@.py $${SMALL:+--small}
 
 # 2,000 random steps of operators, hand edits, renames, undo and reloads
-# (tools/random_session.py); prints its seed (SEED=n replays one).
+# (tools/random_session.py), then 5 undo/redo storms of 50 steps each checked
+# after every undo and redo; prints its seeds (SEED=n replays one).
 soak:
-	@$$(tools/venv.sh) tools/random_session.py --steps 2000 $${SEED:+--seed $$SEED}
+	@py=$$(tools/venv.sh) && seed=$${SEED:-$$("$$py" -c 'import random; print(random.SystemRandom().randrange(2 ** 31))')} && \
+	  "$$py" tools/random_session.py --steps 2000 --seed $$seed && \
+	  "$$py" tools/random_session.py --storms 5 --steps 50 --seed $$seed
 
 # Downloads the scipy wheels the manifest lists into wheels/ and writes one
 # validated zip per platform: build/transient_embeddings-<version>-<platform>.zip

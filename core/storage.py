@@ -53,9 +53,9 @@ MIGRATIONS = {}
 #: (``bench/bench_stored_limits.py``, docs/performance.md). :func:`declared`
 #: counts them on a stored form before anything is built; an edit that would
 #: pass them is refused before it is stored (``grease_pencil/store.py``).
-LIMITS = {"layers": 64, "intervals": 1_000, "embeddings": 500, "keys": 1_000,
-          "constraints": 500, "trajectories": 10_000, "strokes": 100_000,
-          "points": 500_000, "cells": 500_000, "key corners": 2_000_000, "pins": 10_000}
+LIMITS = {"layers": 32, "intervals": 500, "embeddings": 200, "keys": 500,
+          "constraints": 200, "trajectories": 5_000, "strokes": 50_000,
+          "points": 500_000, "cells": 500_000, "key corners": 1_000_000, "pins": 5_000}
 
 
 def _length(v):

@@ -70,7 +70,7 @@ def test_a_list_past_a_limit_is_refused_before_anything_is_built(monkeypatch):
 
     monkeypatch.setattr(store, "_model_values", built)
     message = _refused(obj, r"layer 'Lines': model\.embeddings\[0\]\.keys: at least 3,000 keys, "
-                            r"above the limit of 1,000")
+                            rf"above the limit of {storage.LIMITS['keys']:,}")
     assert "BREAKDOWN" not in message
 
 
@@ -79,7 +79,8 @@ def test_too_many_layers_are_refused_by_count():
     plain = store.decode(_entry(obj))
     for i in range(1, storage.LIMITS["layers"] + 1):
         obj.data[store.PROP]["layers"][f"L{i}"] = plain
-    with pytest.raises(StoredDataError, match="65 animated layers, above the limit of 64"):
+    n = storage.LIMITS["layers"]
+    with pytest.raises(StoredDataError, match=f"{n + 1} animated layers, above the limit of {n}"):
         session.animated_layers(obj)
     bpy.context.scene.frame_set(4)
     assert not state.unexpected_failures()
