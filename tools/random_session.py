@@ -90,6 +90,7 @@ class RandomSession:
         data.layers.active = layer
         bpy.context.scene.frame_set(1)
         self.op("animate_layer")
+        bpy.ops.ed.undo_push(message="setup")   # background Blender starts with undo off
 
     @property
     def obj(self):
