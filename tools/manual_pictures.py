@@ -21,7 +21,7 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import demo_blender as demo  # noqa: E402
-from operator_standin import FakeOperator  # noqa: E402
+from operator_standin import FakeCollection, FakeOperator  # noqa: E402
 import drawings  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(HERE), "docs", "images", "manual")
@@ -35,21 +35,8 @@ BACKGROUND = 0.85
 StandIn = FakeOperator   # the operator stand-in the Blender tests use
 
 
-class Steps(list):
-    """A stand-in for an operator's CollectionProperty of steps."""
-
-    def __init__(self, defaults):
-        super().__init__()
-        self._defaults = defaults
-
-    def add(self):
-        from types import SimpleNamespace
-        item = SimpleNamespace(**self._defaults)
-        self.append(item)
-        return item
-
-    def clear(self):
-        del self[:]
+#: A stand-in for an operator's CollectionProperty of steps.
+Steps = FakeCollection
 
 
 def event(kind, value='PRESS', at=(0.0, 0.0)):

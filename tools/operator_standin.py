@@ -28,3 +28,23 @@ class FakeOperator:
     def __getattr__(self, name):
         attr = getattr(self._cls, name)
         return types.MethodType(attr, self) if isinstance(attr, types.FunctionType) else attr
+
+
+class FakeCollection(list):
+    """Stands in for an operator's CollectionProperty: ``add()`` appends an item
+    holding ``defaults`` as attributes; ``clear()`` and ``remove(i)`` as Blender's."""
+
+    def __init__(self, defaults=()):
+        super().__init__()
+        self._defaults = dict(defaults)
+
+    def add(self):
+        item = types.SimpleNamespace(**self._defaults)
+        self.append(item)
+        return item
+
+    def clear(self):
+        del self[:]
+
+    def remove(self, i):
+        del self[i]

@@ -3,14 +3,13 @@
 draw handler, overlay claims and preview state, and the ``load_pre`` handler does
 the same for every tool still running (the backstop). Both called directly."""
 
-from types import SimpleNamespace
-
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
 import harness  # noqa: E402
 import scenes  # noqa: E402
+from operator_standin import FakeCollection  # noqa: E402  (tools/)
 from transient_embeddings import viewport_draw  # noqa: E402
 from transient_embeddings.grease_pencil import handlers  # noqa: E402
 from transient_embeddings.operators import edit_cells, edit_spacing, edit_trajectory, modal  # noqa: E402
@@ -19,37 +18,18 @@ from transient_embeddings.operators import warp_lattice  # noqa: E402
 extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
 
 
-class _Items(list):
-    """A stand-in collection property (``add``/``clear``/``remove``)."""
-
-    def __init__(self, defaults=()):
-        super().__init__()
-        self.defaults = dict(defaults)
-
-    def add(self):
-        item = SimpleNamespace(**self.defaults)
-        self.append(item)
-        return item
-
-    def clear(self):
-        del self[:]
-
-    def remove(self, i):
-        del self[i]
-
-
 def _tools():
     steps = {k: v for k, v in warp_lattice.STEP_DEFAULTS.items() if k != "name"}
     return {
         "warp": (warp_lattice, lambda: harness.FakeOperator(
-            warp_lattice.TRANSIENT_OT_warp_lattice, steps=_Items(steps), glide=False,
+            warp_lattice.TRANSIENT_OT_warp_lattice, steps=FakeCollection(steps), glide=False,
             use_selection=True, rigidity=10)),
         "cells": (edit_cells, lambda: harness.FakeOperator(
             edit_cells.TRANSIENT_OT_edit_cells, mode='ADD', radius=0.0, location=(0.0, 0.0),
-            path=_Items({"location": (0.0, 0.0)}))),
+            path=FakeCollection({"location": (0.0, 0.0)}))),
         "spacing": (edit_spacing, lambda: harness.FakeOperator(
             edit_spacing.TRANSIENT_OT_edit_spacing, preset='NONE', strength=1.0,
-            ticks=_Items({"frame": 0, "value": 0.0}), all_embeddings=False)),
+            ticks=FakeCollection({"frame": 0, "value": 0.0}), all_embeddings=False)),
         "trajectory": (edit_trajectory, lambda: harness.FakeOperator(
             edit_trajectory.TRANSIENT_OT_edit_trajectory, aligned=True, start_handle=(0.0, 0.0),
             end_handle=(0.0, 0.0))),
