@@ -35,7 +35,7 @@ import bpy
 
 from ..core import key_drawings, key_sync, stroke_owners
 from ..core.animation import LayerAnimation
-from ..core.errors import TransientError
+from ..core.errors import TransientError, brief
 from ..core.strokes import Strokes
 from . import bake as _bake
 from . import display, drawing_io, end_key, layers, ownership, preview, runtime, state, store, sync
@@ -514,7 +514,7 @@ def remove_animation(obj, layer_name):
         else:
             ownership.release_output(grease_pencil, out)
             said += (f"; its output layer '{out.name}' holds drawn keys "
-                     f"({', '.join(str(f) for f, _ in ownership.foreign_frames(out))}) and was kept")
+                     f"(frames {brief([f for f, _ in ownership.foreign_frames(out)])}) and was kept")
     try:
         end_key.finish(grease_pencil, entry)   # an end key being edited: its layer goes too
     except TransientError:
@@ -1102,7 +1102,7 @@ def select_embedding_strokes(obj, layer_name, eid, frame):
     if i is None or i == len(e.keys) - 1:
         shown = [k.frame for k in e.keys[:-1]]
         raise SessionError(f"embedding {eid} has no key drawing at frame {frame} (its key drawings: "
-                           f"frames {', '.join(map(str, shown))}); go to one of them")
+                           f"frames {brief(shown)}); go to one of them")
     source = _source(grease_pencil, entry)
     fr = layers.frame_at(source, int(frame))
     if fr is None or fr.drawing is None:
