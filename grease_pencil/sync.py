@@ -11,7 +11,11 @@ any type but ``GENERATED`` (hold-end markers excluded).
 Automatic retiming: :func:`pending_moves` lists the layers of an object
 whose keys changed by moves alone since they were last in sync (the dope
 sheet's grab); the ``depsgraph_update_post`` handler
-(:mod:`.handlers`) retimes them through the facade. Everything else
+(:mod:`.handlers`) retimes them through the facade. The dope sheet pushes
+its undo step before that handler runs, so the keys last in sync are also
+stored in the entry (:data:`FIELD`, by drawing shape hash: pointers do not
+survive undo), and undo, redo and every edit finish such a move alike
+(:func:`moves_of`). Everything else
 (added or deleted keys, moves of a baked layer) is only flagged:
 ``layer_status()['unsynced']`` lists it and ``session.apply_sync`` brings
 the model in line.
