@@ -50,7 +50,7 @@ import bpy
 
 from ..core import key_drawings, key_sync, stroke_owners
 from ..core.animation import LayerAnimation
-from ..core.errors import TransientError
+from ..core.errors import TransientError, brief
 from ..core.strokes import Strokes
 from . import bake as _bake
 from . import display, drawing_io, end_key, layers, ownership, preview, runtime, state, store, sync
@@ -172,7 +172,7 @@ def _entry_fields(entry):
     keep = {}
     for k in ("name", "output", "source_id", "output_id", "plane", "baked", "baked_range",
               "baked_token", "source_saved", "source_opacity", "source_hide",
-              "source_render_saved", "source_viewlayer", display.FIELD, end_key.FIELD):
+              "source_render_saved", "source_viewlayer", display.FIELD, end_key.FIELD, sync.FIELD):
         if k in entry:
             v = entry[k]
             keep[k] = store.decode(v)
@@ -292,8 +292,16 @@ def get_model(obj, layer_name):
 
 # -- editing ---------------------------------------------------------------------------
 
-def edit_model(obj, layer_name, fn, source_edit=None):
+def edit_model(obj, layer_name, fn, source_edit=None, finish_moves=True, token=None):
     """Edit the animation of a layer: ``fn(model_copy)`` then store it.
+
+    Keys moved in the dope sheet and not yet retimed (:func:`.sync.moves_of`;
+    its undo step was pushed before the ``depsgraph_update_post`` retime
+    could run) are retimed first, in the same edit, so the stored state is
+    one the artist saw; ``finish_moves`` False leaves them to ``fn``
+    (:func:`apply_sync`). ``token``: the stored token (default: a new random
+    one; :func:`retime_moved_keys` derives it from the state retimed, so a
+    retime finished again after undo is the same stored state).
 
     The copy is validated and its stored form built; then
     ``source_edit(model_copy, result)`` runs, if given — the one place where
@@ -316,16 +324,23 @@ def edit_model(obj, layer_name, fn, source_edit=None):
     if was_baked and out is not None:
         ownership.check_output(out, source)   # the bake is cleared below: refuse before
     candidate = model.copy()
+    moves = sync.moves_of(grease_pencil, key, entry, source, model, baked=True) \
+        if finish_moves and source is not None else None
+    if moves:
+        key_sync.retime(candidate, moves)
     result = fn(candidate)
     candidate.validate()
     check_frames(candidate.boundaries, "the edit")
+    store.check_budget(grease_pencil, key, candidate)
     form = store.model_form(candidate)
     if source_edit is not None:
         source_edit(candidate, result)
     fields = _entry_fields(entry)
     fields.update(model=form, baked=0, baked_range=[0, 0], baked_token="")
+    if source is not None:
+        fields.update(sync.synced_fields(source, candidate))
     kept = _clear_bake(obj, entry, source, out) if was_baked and out is not None else None
-    tok = store.write_entry(grease_pencil, key, fields)
+    tok = store.write_entry(grease_pencil, key, fields, token)
     entry = store.entry_by_key(grease_pencil, key)
     store.remember(grease_pencil, key, tok, candidate, entry)
     store.clear_notes(grease_pencil, key)
@@ -346,8 +361,10 @@ def retime_moved_keys(obj):
     """
     done = 0
     for key, name, moved in sync.pending_moves(obj):
+        entry = store.entry_by_key(obj.data, key)
+        tok = store.derived_token(store.token(entry), repr(moved))
         try:
-            edit_model(obj, name, lambda m, moved=moved: key_sync.retime(m, moved))
+            edit_model(obj, name, lambda m: None, token=tok)   # edit_model retimes them first
         except TransientError as err:
             print(f"Transient Embeddings: could not retime layer '{name}': {err}", file=sys.stderr)
             continue
@@ -479,6 +496,7 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
         model = LayerAnimation.from_key_drawings(drawings, end, h, plane=plane)
     except TransientError as err:
         raise SessionError(f"layer '{name}': {err}") from None
+    store.check_budget(grease_pencil, None, model)
     form = store.model_form(model)
 
     group = store.ensure_root(grease_pencil)
@@ -489,7 +507,8 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
               "source_id": ownership.own_source(grease_pencil, source), "output_id": 0,
               "baked": 0, "baked_range": [0, 0], "baked_token": "",
               "source_saved": 0, "source_opacity": float(source.opacity),
-              "source_hide": int(source.hide), "source_render_saved": 0, "source_viewlayer": ""}
+              "source_hide": int(source.hide), "source_render_saved": 0, "source_viewlayer": "",
+              **sync.synced_fields(source, model)}
     tok = store.write_entry(grease_pencil, key, fields)
     entry = group["layers"][key]
     try:
@@ -556,7 +575,7 @@ def remove_animation(obj, layer_name):
         else:
             ownership.release_output(grease_pencil, out)
             said += (f"; its output layer '{out.name}' holds drawn keys "
-                     f"({', '.join(str(f) for f, _ in ownership.foreign_frames(out))}) and was kept")
+                     f"(frames {brief([f for f, _ in ownership.foreign_frames(out)])}) and was kept")
     try:
         kept = _end_key_kept(*end_key.finish(grease_pencil, entry))   # an end key being edited: its layer goes too
         if kept:
@@ -804,7 +823,7 @@ def apply_sync(obj, layer_name):
 
     if not (rep["moved"] or rep["added"] or rep["deleted"]):
         return result
-    return edit_model(obj, layer_name, fn)
+    return edit_model(obj, layer_name, fn, finish_moves=False)
 
 
 # -- source key drawings --------------------------------------------------------------------
@@ -1187,7 +1206,7 @@ def select_embedding_strokes(obj, layer_name, eid, frame):
     if i is None or i == len(e.keys) - 1:
         shown = [k.frame for k in e.keys[:-1]]
         raise SessionError(f"embedding {eid} has no key drawing at frame {frame} (its key drawings: "
-                           f"frames {', '.join(map(str, shown))}); go to one of them")
+                           f"frames {brief(shown)}); go to one of them")
     source = _source(grease_pencil, entry)
     fr = layers.frame_at(source, int(frame))
     if fr is None or fr.drawing is None:
