@@ -11,7 +11,10 @@
 - ``depsgraph_update_post`` → keys moved in the dope sheet retime their
   boundaries (:func:`.session.retime_moved_keys`) and edited key drawings
   feed the model (:func:`.session.follow_key_drawings`), only when an
-  animated GP data-block was updated and not for the frame handler's own writes.
+  animated GP data-block was updated and not for the frame handler's own writes;
+  a data-block that gained layers (an object joined into it) gives back the
+  layers whose animation stayed with the other object
+  (:func:`.runtime.release_joined`).
 - subscribers (:func:`subscribe`): the interface's callbacks, called after
   each of the events above (and ``frame_change_post``); they replace
   handlers of their own.
@@ -110,7 +113,22 @@ def on_undo_redo(*_args):
     _notify()
 
 
+def _joined(depsgraph):
+    """GP data-blocks the update gave more layers (an object joined into them)."""
+    out = {}
+    for update in depsgraph.updates:
+        id_ = update.id
+        if isinstance(id_, bpy.types.GreasePencil) or (
+                isinstance(id_, bpy.types.Object) and id_.type == 'GREASEPENCIL'):
+            data = id_.original if isinstance(id_, bpy.types.GreasePencil) else id_.original.data
+            if data is not None and state.layers_added(data):
+                out[state.uid(data)] = data
+    return out.values()
+
+
 def _follow_updates(scene, depsgraph):
+    for data in _joined(depsgraph):
+        runtime.release_joined(data)
     for data in sync.updated_grease_pencils(depsgraph).values():
         if state.take_own_write(data):
             continue   # the frame handler's own write of the output layer

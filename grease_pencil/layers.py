@@ -65,13 +65,25 @@ DISPLAY_SETTINGS = ("blend_mode", "opacity", "tint_color", "tint_factor", "radiu
 #: Blender's frame range (``MINAFRAME``/``MAXFRAME``): frames outside it are clamped by RNA.
 FRAME_MIN, FRAME_MAX = -1048574, 1048574
 
-#: INT attribute on the ``LAYER`` domain of the GP data-block holding each
-#: layer's identity (0: none). Facts (bpy 5.0.1 and 5.3.0): its values are in
-#: the order of ``grease_pencil.layers``, follow a layer through renames,
-#: moves (into groups too), other layers' removal, undo and save/reload, and
-#: ``layer_duplicate`` copies the value into the copy. The leading dot hides
-#: it from the attribute lists of the interface.
-LAYER_ID = ".transient_layer_id"
+#: The layer identity is a reserved tag in ``layer.parent_bone``:
+#: ``ID_TAG + str(value)`` (positive int32; no tag: identity 0). Facts (bpy
+#: 5.0.1 and 5.3.0, ``tools/identity_carriers.py``, table in
+#: docs/ownership.md): Blender keeps the string through renames, moves (into
+#: groups too), other layers' removal, undo, save/reload and object join
+#: (Ctrl+J, either way), and ``layer_duplicate`` copies it into the copy.
+#: It has no effect on a layer without an armature parent (the bone is
+#: looked up only on an armature) and is shown only next to an armature
+#: parent. Writing it recomputes ``matrix_parent_inverse`` of a parented
+#: layer from the parent's current matrix, so it is written only where that
+#: changes nothing (:func:`can_carry_id`); a layer parented to a bone keeps its bone and
+#: no identity (it is followed by its name, :mod:`.ownership`).
+ID_TAG = "Transient Embeddings layer #"
+
+#: The ``LAYER``-domain INT attribute that held the identity up to 0.2
+#: (store layout 2). Blender's object join writes out of bounds for every
+#: ``LAYER``-domain attribute (docs/blender_join_bug.md), so it is no longer
+#: written; :func:`migrate_layer_attribute` moves it into the tags.
+LEGACY_LAYER_ID = ".transient_layer_id"
 
 Keyframe = namedtuple("Keyframe", "frame_number keyframe_type is_end")
 Keyframe.__doc__ = """One entry of ``layer.frames``; ``is_end`` marks a hold-end
@@ -200,24 +212,31 @@ def set_keyframe_type(layer, frame_number, keyframe_type):
 
 # -- layer identity ----------------------------------------------------------------
 
+def tag_value(text):
+    """The identity in a ``parent_bone`` string (0: not a tag)."""
+    if text.startswith(ID_TAG):
+        digits = text[len(ID_TAG):]
+        if digits.isdigit() and 0 < int(digits) < 2 ** 31:
+            return int(digits)
+    return 0
+
+
+def bone_name(layer):
+    """The layer's parent bone, '' when the field holds an identity tag instead."""
+    text = layer.parent_bone
+    return "" if tag_value(text) else text
+
+
 def layer_ids(grease_pencil):
     """[int] identities of the layers in ``grease_pencil.layers`` order (0: none).
 
-    One bulk read (~3 us); a list, since the few layers of an object are
-    searched faster in Python than through numpy's per-call overhead (this
-    runs on every frame change).
+    One string read per layer (~0.2 us each; this runs on every frame change).
     """
-    n = len(grease_pencil.layers)
-    attr = grease_pencil.attributes.get(LAYER_ID)
-    if attr is None or not n:
-        return [0] * n
-    ids = np.zeros(n, np.int32)
-    attr.data.foreach_get("value", ids)
-    return ids.tolist()
+    return [tag_value(layer.parent_bone) for layer in grease_pencil.layers]
 
 
 def layer_index(grease_pencil, layer):
-    """Position of ``layer`` in ``grease_pencil.layers`` (the attribute's index)."""
+    """Position of ``layer`` in ``grease_pencil.layers``."""
     for i, other in enumerate(grease_pencil.layers):
         if other == layer:
             return i
@@ -226,22 +245,49 @@ def layer_index(grease_pencil, layer):
 
 def layer_id(grease_pencil, layer, ids=None):
     """The identity of ``layer`` (0: none)."""
-    ids = layer_ids(grease_pencil) if ids is None else ids
+    if ids is None:
+        return tag_value(layer.parent_bone)
     return int(ids[layer_index(grease_pencil, layer)])
 
 
+def can_carry_id(layer):
+    """True when writing ``layer.parent_bone`` changes nothing the layer shows.
+
+    Unparented: always. Parented: Blender recomputes the parent inverse from
+    the parent's current matrix on every write of the field, so only when
+    that gives the inverse the layer has (its parent has not moved since it
+    was parented), and never while the field names a bone of an armature parent.
+    """
+    parent = layer.parent
+    if parent is None:
+        return True
+    if bone_name(layer) and parent.type == 'ARMATURE':
+        return False
+    try:
+        wanted = parent.matrix_world.inverted()
+    except ValueError:       # a degenerate parent matrix
+        return False
+    have = layer.matrix_parent_inverse
+    scale = max(1.0, max(abs(x) for row in wanted for x in row))
+    return all(abs(a - b) <= 1e-6 * scale for ra, rb in zip(have, wanted) for a, b in zip(ra, rb))
+
+
 def set_layer_id(grease_pencil, layer, value):
-    """Give ``layer`` the identity ``value`` (0 clears it); creates the attribute."""
-    i = layer_index(grease_pencil, layer)
-    attr = grease_pencil.attributes.get(LAYER_ID)
-    if attr is None:
-        if not value:
-            return
-        check_editable(grease_pencil, "Grease Pencil data")
-        attr = grease_pencil.attributes.new(LAYER_ID, 'INT', 'LAYER')
-    if attr.data[i].value != value:
-        check_editable(grease_pencil, "Grease Pencil data")
-        attr.data[i].value = int(value)
+    """Give ``layer`` the identity ``value`` (0 clears it); True when it carries it.
+
+    False, changing nothing, where the tag cannot be written without moving
+    the layer (:func:`can_carry_id`).
+    """
+    text = f"{ID_TAG}{int(value)}" if value else ""
+    if layer.parent_bone == text:
+        return True
+    if not value and not tag_value(layer.parent_bone):
+        return True          # a real bone (or nothing): no identity to clear
+    if not can_carry_id(layer):
+        return False
+    check_editable(layer, "layer")
+    layer.parent_bone = text
+    return True
 
 
 def new_layer_id(grease_pencil, taken=()):
@@ -251,6 +297,43 @@ def new_layer_id(grease_pencil, taken=()):
         value = 1 + secrets.randbelow(2 ** 31 - 2)
         if value not in used:
             return value
+
+
+def migrate_layer_attribute(grease_pencil):
+    """Move identities held by :data:`LEGACY_LAYER_ID` into the tags and remove the attribute.
+
+    Returns {old value: new value} of the layers whose identity changed
+    (none, unless a layer could not carry its tag: then 0) or None when the
+    attribute is absent. Linked data is left as it is (None).
+    """
+    attr = grease_pencil.attributes.get(LEGACY_LAYER_ID)
+    if attr is None:
+        return None
+    try:
+        check_editable(grease_pencil, "Grease Pencil data")
+    except Exception:        # noqa: BLE001 - DrawingError: linked data is read as it is
+        return None
+    n = len(grease_pencil.layers)
+    values = np.zeros(n, np.int32)
+    if n and len(attr.data) == n:
+        attr.data.foreach_get("value", values)
+    grease_pencil.attributes.remove(attr)
+    changed = {}
+    for layer, value in zip(grease_pencil.layers, values.tolist()):
+        if value > 0 and not set_layer_id(grease_pencil, layer, value):
+            changed[value] = 0
+    return changed
+
+
+def legacy_layer_ids(grease_pencil):
+    """[int] identities held by :data:`LEGACY_LAYER_ID` (linked 0.2 data), or None."""
+    attr = grease_pencil.attributes.get(LEGACY_LAYER_ID)
+    n = len(grease_pencil.layers)
+    if attr is None or len(attr.data) != n:
+        return None
+    values = np.zeros(n, np.int32)
+    attr.data.foreach_get("value", values)
+    return values.tolist()
 
 
 def find_layer(grease_pencil, value, name=None, ids=None):
@@ -359,14 +442,15 @@ def display_signature(layer):
     """
     parent = layer.parent
     return (tuple(_value(getattr(layer, name)) for name in DISPLAY_SETTINGS),
-            None if parent is None else parent.name_full, layer.parent_bone,
+            None if parent is None else parent.name_full, bone_name(layer),
             tuple((m.name, m.invert, m.hide) for m in layer.mask_layers))
 
 
 def copy_layer_settings(source, target, obj=None, skip=()):
     """Make ``target`` display like ``source``; return the settings it could not copy.
 
-    Copies :data:`DISPLAY_SETTINGS` (except the names in ``skip``), the parent object and bone, and the
+    Copies :data:`DISPLAY_SETTINGS` (except the names in ``skip``), the parent object and bone
+    (never an identity tag: the target keeps its own, :data:`ID_TAG`), and the
     layer masks (names, invert, hide). Assigns only what differs, so it is
     safe to call from a depsgraph handler. Not copied: hide, lock, select,
     onion skinning, channel colour (the output layer's own state).
@@ -390,9 +474,10 @@ def copy_layer_settings(source, target, obj=None, skip=()):
     if target.parent != source.parent:
         check_editable(target, "layer")
         target.parent = source.parent
-    if target.parent_bone != source.parent_bone:
+    bone = bone_name(source)
+    if bone_name(target) != bone and (bone or not tag_value(target.parent_bone)):
         check_editable(target, "layer")
-        target.parent_bone = source.parent_bone
+        target.parent_bone = bone      # a bone replaces the target's identity tag
     if _matrix(target.matrix_parent_inverse) != _matrix(source.matrix_parent_inverse):
         missing.add("matrix_parent_inverse")
 

@@ -6,14 +6,27 @@ created, holding only ``GENERATED`` frames — and follows a layer by
 identity through renames and moves, never by name or position.
 
 Identity: each animated source layer and each output layer carries a
-random positive integer in the ``LAYER``-domain attribute
-:data:`~.layers.LAYER_ID`; the stored entry keeps both as ``source_id`` and
-``output_id`` (store layout 2; :func:`migrate` upgrades layout 1 files,
-which named the layers only). A duplicated layer carries its original's
-identity: the one still named as stored is the original, and the copy's
-identity is cleared by :func:`resolve` — a copy of a source is a plain,
-unanimated layer; a copy of an output is a plain layer the extension never
-writes (delete it, or keep its frames).
+random positive integer in a reserved tag of its ``parent_bone`` field
+(:data:`~.layers.ID_TAG`: Blender keeps it through renames, moves, undo,
+save/reload and object join, and ignores it on a layer with no armature
+parent); the stored entry keeps both as ``source_id`` and ``output_id``
+(store layout 2; :func:`migrate` upgrades layout 1 files, which named the
+layers only, and :func:`adopt` moves 0.2's ``LAYER``-domain attribute, which
+Blender's join corrupts, into the tags). A layer that cannot carry a tag (parented to a bone, or
+to an object that moved since: writing the field would move the layer)
+has identity 0 and is found by its stored name. A duplicated layer carries
+its original's identity: the one still named as stored is the original,
+and the copy's identity is cleared by :func:`resolve` — a copy of a source
+is a plain, unanimated layer (its opacity and render setting given back);
+a copy of an output is a plain layer the extension never writes (delete
+it, or keep its frames).
+
+A layer carrying a tag no entry of its data-block claims — the layers of an
+object joined into another (Ctrl+J drops the joined object's stored
+property), or of a file whose property is gone or unreadable — is given
+back by :func:`release_orphans`, as Remove Animation would: a source gets
+its opacity, visibility and render setting back (kept in its render
+marker, below), an output layer holding only generated frames is removed.
 
 Before every write of an output layer (live refresh, full or partial;
 bake; clearing a bake; removal) :func:`check_output` refuses a layer that
@@ -28,12 +41,18 @@ entry's ``end_key_edit`` group; it never renders (``viewlayer_render`` is
 :data:`HIDDEN_FROM_RENDER`) and Remove Animation removes it.
 
 Renders (SPEC F9): while the preview is on, the source layer's
-``viewlayer_render`` names :data:`HIDDEN_FROM_RENDER`, a view layer no scene
-has, so every render (on a machine without the extension too) shows the
-inbetweens and no ghost of the source keys; the output layer renders in
-the view layer the source had. Removing the animation or turning the
-preview off restores the source's own value.
+``viewlayer_render`` starts with :data:`HIDDEN_FROM_RENDER`, a view layer no
+scene has, so every render (on a machine without the extension too) shows
+the inbetweens and no ghost of the source keys; the output layer renders in
+the view layer the source had. The rest of that marker keeps, as JSON, what
+the preview changed (the source's own opacity, visibility and view layer),
+so the layer itself says how to give it back (:func:`render_marker`,
+:func:`restore_from_marker`) even when the stored property is lost.
+Removing the animation or turning the preview off restores the source's
+own value.
 """
+
+import json
 
 from . import drawing_io, layers, store
 from .errors import OwnershipError
@@ -51,7 +70,9 @@ HIDDEN_FROM_RENDER = "(source keys: not rendered, see Transient Embeddings)"
 # -- finding the layers ---------------------------------------------------------------
 
 def _lookup(grease_pencil, entry, field, name_field, ids):
-    """(layer or None, found by name): by identity; by name only for layout 1."""
+    """(layer or None, found by name): by identity; by name when the entry stores
+    none (layout 1, or a layer that cannot carry a tag), never a layer
+    carrying another identity."""
     value = store.int_field(entry, field)
     name = entry.get(name_field) if hasattr(entry, "get") else None
     name = name if isinstance(name, str) else None
@@ -60,10 +81,12 @@ def _lookup(grease_pencil, entry, field, name_field, ids):
             return layers.find_layer(grease_pencil, value, name, ids), False
         except layers.LayerError as err:
             raise OwnershipError(str(err)) from None
-    # layout 1 (not migrated yet, e.g. linked read-only data): by name only
-    if name is None or store.layout_version(grease_pencil) >= 2:
+    if name is None:
         return None, False
-    return grease_pencil.layers.get(name), True
+    layer = grease_pencil.layers.get(name)
+    if layer is not None and layers.layer_id(grease_pencil, layer):
+        return None, False
+    return layer, True
 
 
 def source_layer(grease_pencil, entry, ids=None):
@@ -166,17 +189,18 @@ def new_output(obj, entry, source):
     name = layers.unique_layer_name(grease_pencil, layers.output_layer_name(source.name))
     out, _ = layers.ensure_output_layer(obj, source, name)
     value = layers.new_layer_id(grease_pencil, taken=(store.int_field(entry, "source_id"),))
-    layers.set_layer_id(grease_pencil, out, value)
+    if not layers.set_layer_id(grease_pencil, out, value):
+        value = 0            # found by its name (a parented source whose parent moved)
     out.lock = True
     store.set_fields(entry, output=out.name, output_id=value)
     return out
 
 
 def own_source(grease_pencil, source, taken=()):
-    """Give ``source`` a fresh identity (animate_layer); returns it."""
+    """Give ``source`` a fresh identity (animate_layer); returns it (0: the layer
+    cannot carry one and is found by its name, :func:`.layers.can_carry_id`)."""
     value = layers.new_layer_id(grease_pencil, taken)
-    layers.set_layer_id(grease_pencil, source, value)
-    return value
+    return value if layers.set_layer_id(grease_pencil, source, value) else 0
 
 
 def resolve(grease_pencil, entry, source, out):
@@ -191,6 +215,7 @@ def resolve(grease_pencil, entry, source, out):
     for layer, field in ((source, "source_id"), (out, "output_id")):
         if layer is not None:
             for copy in layers.copies_of(grease_pencil, store.int_field(entry, field), layer, ids):
+                restore_from_marker(copy)
                 layers.set_layer_id(grease_pencil, copy, 0)
     if source is None:
         return
@@ -205,12 +230,73 @@ def resolve(grease_pencil, entry, source, out):
         store.set_fields(entry, output=out.name)
 
 
+def is_marker(value):
+    """True when a ``viewlayer_render`` value is the extension's render marker."""
+    return value.startswith(HIDDEN_FROM_RENDER)
+
+
+def render_marker(entry, source):
+    """The ``viewlayer_render`` of a previewed source: :data:`HIDDEN_FROM_RENDER`
+    and, as JSON, its own opacity, visibility and view layer (what to give back)."""
+    saved = store.int_field(entry, "source_saved")
+    keep = {"opacity": store.float_field(entry, "source_opacity", source.opacity) if saved else source.opacity,
+            "hide": bool(store.int_field(entry, "source_hide")) if saved else source.hide,
+            "viewlayer": source_viewlayer(source, entry)}
+    return f"{HIDDEN_FROM_RENDER} {json.dumps(keep, sort_keys=True)}"
+
+
+def marker_settings(value):
+    """{'opacity', 'hide', 'viewlayer'} kept in a render marker (None: none kept).
+
+    A marker written before 0.3 (the bare :data:`HIDDEN_FROM_RENDER`) keeps
+    nothing; a marker whose JSON does not read is treated the same.
+    """
+    if not is_marker(value):
+        return None
+    try:
+        keep = json.loads(value[len(HIDDEN_FROM_RENDER):].strip() or "null")
+    except ValueError:
+        return None
+    if not isinstance(keep, dict):
+        return None
+    out = {}
+    opacity = keep.get("opacity")
+    if isinstance(opacity, (int, float)) and not isinstance(opacity, bool) and 0.0 <= opacity <= 1.0:
+        out["opacity"] = float(opacity)
+    if isinstance(keep.get("hide"), bool):
+        out["hide"] = keep["hide"]
+    if isinstance(keep.get("viewlayer"), str) and not is_marker(keep["viewlayer"]):
+        out["viewlayer"] = keep["viewlayer"]
+    return out
+
+
+def restore_from_marker(layer):
+    """Give ``layer`` back what its render marker keeps (no marker: nothing changes).
+
+    Returns True when the layer carried a marker. A marker that keeps
+    nothing readable gives the layer every view layer (``''``).
+    """
+    value = layer.viewlayer_render
+    if not is_marker(value):
+        return False
+    drawing_io.check_editable(layer, "layer")
+    keep = marker_settings(value) or {}
+    if "opacity" in keep and layer.opacity != keep["opacity"]:
+        layer.opacity = keep["opacity"]
+    if "hide" in keep and layer.hide != keep["hide"]:
+        layer.hide = keep["hide"]
+    layer.viewlayer_render = keep.get("viewlayer", "")
+    return True
+
+
 def hide_source_from_render(source, entry):
-    """Keep ``source`` out of renders, remembering its own ``viewlayer_render``."""
-    if source.viewlayer_render != HIDDEN_FROM_RENDER:
-        if not entry.get("source_render_saved", 0):
-            store.set_fields(entry, source_render_saved=1, source_viewlayer=source.viewlayer_render)
-        source.viewlayer_render = HIDDEN_FROM_RENDER
+    """Keep ``source`` out of renders, remembering its own ``viewlayer_render``
+    (in the entry and in the marker itself)."""
+    if not is_marker(source.viewlayer_render) and not entry.get("source_render_saved", 0):
+        store.set_fields(entry, source_render_saved=1, source_viewlayer=source.viewlayer_render)
+    marker = render_marker(entry, source)
+    if source.viewlayer_render != marker:
+        source.viewlayer_render = marker
 
 
 def restore_source_render(source, entry):
@@ -220,8 +306,8 @@ def restore_source_render(source, entry):
         if source.viewlayer_render != value:
             source.viewlayer_render = value
         store.set_fields(entry, source_render_saved=0)
-    elif source.viewlayer_render == HIDDEN_FROM_RENDER:
-        source.viewlayer_render = ""
+    elif is_marker(source.viewlayer_render):
+        source.viewlayer_render = (marker_settings(source.viewlayer_render) or {}).get("viewlayer", "")
 
 
 def source_viewlayer(source, entry):
@@ -229,13 +315,114 @@ def source_viewlayer(source, entry):
     if entry.get("source_render_saved", 0):
         return store.str_field(entry, "source_viewlayer")
     value = source.viewlayer_render
-    return "" if value == HIDDEN_FROM_RENDER else value
+    if is_marker(value):
+        return (marker_settings(value) or {}).get("viewlayer", "")
+    return value
 
 
 def release_output(grease_pencil, out):
     """Stop owning ``out``: its identity is cleared and it is unlocked."""
     layers.set_layer_id(grease_pencil, out, 0)
     out.lock = False
+
+
+def claimed_ids(grease_pencil):
+    """The identities the stored entries name (source, output, end-key layer), or
+    None when the stored data cannot be read or was written by a newer version
+    (then no tag is an orphan: nothing is released)."""
+    if store.root(grease_pencil) is None:
+        return set()
+    try:
+        items = store.entries(grease_pencil)
+    except store.StoredDataError:
+        return None
+    out = set()
+    for _, entry in items:
+        if not hasattr(entry, "get"):
+            continue
+        out.update(store.int_field(entry, f) for f in ("source_id", "output_id"))
+        edit = entry.get("end_key_edit")
+        if edit is not None and hasattr(edit, "get"):
+            out.add(store.int_field(edit, "layer_id"))
+    out.discard(0)
+    return out
+
+
+def release_orphans(grease_pencil, claimed=None):
+    """Give back every layer whose tag no stored entry claims; returns their names.
+
+    Such layers come from an object joined into this one (Ctrl+J keeps the
+    joined object's layers, tags included, but drops its stored property) or
+    from a file whose property is gone. Like Remove Animation: a source gets
+    what its render marker keeps (opacity, visibility, view layer) and loses
+    its tag; a locked output holding only generated frames is removed; any
+    other layer (an end-key layer, an unlocked output, a source shown as
+    it is) only loses its tag and its render marker. Linked and override
+    data, and data the stored property cannot say anything about
+    (unreadable or newer: :func:`claimed_ids` None), are left as they are.
+    """
+    ids = layers.layer_ids(grease_pencil)
+    if not any(ids):
+        return []
+    claimed = claimed_ids(grease_pencil) if claimed is None else claimed
+    if claimed is None:
+        return []
+    orphans = [layer for layer, value in zip(list(grease_pencil.layers), ids) if value and value not in claimed]
+    if not orphans:
+        return []
+    try:
+        drawing_io.check_editable(grease_pencil, "Grease Pencil data")
+    except drawing_io.DrawingError:
+        return []
+    names = []
+    for layer in orphans:
+        names.append(layer.name)
+        if layer.lock and len(layer.frames) and only_generated(layer) and not is_marker(layer.viewlayer_render):
+            grease_pencil.layers.remove(layer)
+            continue
+        restore_from_marker(layer)
+        if layer.lock and any(f.keyframe_type == GENERATED for f in layer.frames):
+            layer.lock = False    # an output holding a drawn key: kept, no longer owned
+        layers.set_layer_id(grease_pencil, layer, 0)
+    return names
+
+
+def adopt(grease_pencil):
+    """Bring a loaded data-block in line with this version: 0.2's ``LAYER``-domain
+    identities moved into the tags (the attribute removed: Blender's join
+    corrupts it), layout 1 migrated, orphan tags released. Returns the names
+    of the layers released (:func:`release_orphans`)."""
+    changed = layers.migrate_layer_attribute(grease_pencil)
+    if changed and store.root(grease_pencil) is not None:
+        try:
+            items = store.entries(grease_pencil)
+        except store.StoredDataError:
+            items = []
+        for _, entry in items:     # a layer that could not take its tag: found by name from now on
+            if hasattr(entry, "get"):
+                for field in ("source_id", "output_id"):
+                    if store.int_field(entry, field) in changed:
+                        store.set_fields(entry, **{field: 0})
+    if store.root(grease_pencil) is not None:
+        migrate(grease_pencil)
+        _upgrade_markers(grease_pencil)
+    return release_orphans(grease_pencil)
+
+
+def _upgrade_markers(grease_pencil):
+    """Rewrite bare render markers (before 0.3) so they keep what to give back."""
+    try:
+        items = store.entries(grease_pencil)
+    except store.StoredDataError:
+        return
+    for _, entry in items:
+        try:
+            source = source_layer(grease_pencil, entry)
+        except OwnershipError:
+            continue
+        if source is not None and is_marker(source.viewlayer_render) and not marker_settings(
+                source.viewlayer_render):
+            hide_source_from_render(source, entry)
 
 
 # -- layout 1 -> 2 ---------------------------------------------------------------------------------
@@ -264,14 +451,17 @@ def migrate(grease_pencil):
         name, out_name = store.entry_name(entry), entry.get("output")
         source = grease_pencil.layers.get(name) if name is not None else None
         out = grease_pencil.layers.get(out_name) if isinstance(out_name, str) else None
-        fields = {"source_id": 0, "output_id": 0}
-        if source is not None:
-            fields["source_id"] = own_source(grease_pencil, source, taken)
-            taken.add(fields["source_id"])
-        if out is not None and out != source and only_generated(out):
-            fields["output_id"] = own_source(grease_pencil, out, taken)
-            taken.add(fields["output_id"])
+        if out is not None and (out == source or not only_generated(out)):
+            out = None
+        fields = {}
+        for field, layer in (("source_id", source), ("output_id", out)):
+            fields[field] = layers.new_layer_id(grease_pencil, taken) if layer is not None else 0
+            taken.add(fields[field])
+        store.set_fields(entry, **fields)     # first: where writing is refused nothing is tagged
+        for field, layer in (("source_id", source), ("output_id", out)):
+            if layer is not None and not layers.set_layer_id(grease_pencil, layer, fields[field]):
+                store.set_fields(entry, **{field: 0})   # found by its name
+        if out is not None:
             out.lock = True
-        store.set_fields(entry, **fields)
     store.set_layout_version(grease_pencil, store.VERSION)
     return True

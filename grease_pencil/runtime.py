@@ -276,13 +276,35 @@ def update_object(obj, frame, full=False, only_key=None):
 
 
 def migrate_all():
-    """Upgrade layout-1 stored data of every GP data-block (never raises)."""
+    """Bring every GP data-block of a loaded file in line (:func:`.ownership.adopt`:
+    layout 1 and 0.2's layer attribute migrated, orphan tags given back; never raises)."""
     for grease_pencil in bpy.data.grease_pencils:
         try:
-            if store.PROP in grease_pencil:
-                ownership.migrate(grease_pencil)
+            released = ownership.adopt(grease_pencil)
         except Exception as err:  # noqa: BLE001 - called from handlers
             print(f"Transient Embeddings: '{grease_pencil.name}' not upgraded: {err}", file=sys.stderr)
+            continue
+        if released:
+            print(f"Transient Embeddings: '{grease_pencil.name}': layers "
+                  f"{', '.join(repr(n) for n in released)} carried an animation this file no longer "
+                  "stores; they were given back (opacity, render setting) and can be animated again",
+                  file=sys.stderr)
+
+
+def release_joined(grease_pencil):
+    """After layers were added to ``grease_pencil`` (an object joined into it): give back
+    the layers whose animation stayed with the other object (:func:`.ownership.release_orphans`).
+
+    Records a note for the panel naming them; never raises.
+    """
+    try:
+        released = ownership.release_orphans(grease_pencil)
+    except Exception as err:  # noqa: BLE001 - called from handlers
+        print(f"Transient Embeddings: '{grease_pencil.name}': {err}", file=sys.stderr)
+        return []
+    if released:
+        state.note_released(grease_pencil, released)
+    return released
 
 
 def verify_all():

@@ -470,7 +470,9 @@ def remove_animation(obj, layer_name):
     except StoredDataError as err:
         _forget_all(grease_pencil)
         del grease_pencil[PROP]
-        return f"Removed the unreadable stored animation data of '{obj.name}' ({err})"
+        given = ownership.release_orphans(grease_pencil)   # the layers keep what to give back
+        said = f"Removed the unreadable stored animation data of '{obj.name}' ({err})"
+        return said + (f"; layers {', '.join(repr(n) for n in given)} given back" if given else "")
     key, entry = ownership.find_entry(grease_pencil, layer_name)
     if entry is None:
         broken = [k for k, e in items if not _readable(k, e)]
@@ -480,6 +482,7 @@ def remove_animation(obj, layer_name):
         for k in broken:
             store.remove_entry(grease_pencil, k)
         _forget_all(grease_pencil)
+        ownership.release_orphans(grease_pencil)
         return f"Removed {len(broken)} unreadable stored animation(s) of '{obj.name}'"
     try:
         source, out = ownership.pair(grease_pencil, entry)
@@ -501,8 +504,7 @@ def remove_animation(obj, layer_name):
     except TransientError:
         pass
     store.remove_entry(grease_pencil, key)
-    if store.root(grease_pencil) is None and grease_pencil.attributes.get(layers.LAYER_ID) is not None:
-        grease_pencil.attributes.remove(grease_pencil.attributes[layers.LAYER_ID])
+    ownership.release_orphans(grease_pencil)   # a layer the lookup could not tell apart
     store.invalidate(grease_pencil)
     state.clear_failure(grease_pencil, key)
     state.forget_live(grease_pencil, key)

@@ -219,8 +219,38 @@ def take_own_write(grease_pencil):
     return False
 
 
+#: {data-block uid: layer count last seen by the depsgraph handler}
+_LAYER_COUNTS = {}
+
+#: {data-block uid: [layer names given back after a join]}, for the panel
+_RELEASED = {}
+
+
+def layers_added(grease_pencil):
+    """True when ``grease_pencil`` has more layers than when last asked (an object
+    joined into it) or is asked about for the first time."""
+    u = uid(grease_pencil)
+    n = len(grease_pencil.layers)
+    before = _LAYER_COUNTS.get(u)
+    _LAYER_COUNTS[u] = n
+    return before is None or n > before
+
+
+def note_released(grease_pencil, names):
+    """Remember the layers given back after a join (see :func:`released`)."""
+    _RELEASED.setdefault(uid(grease_pencil), []).extend(n for n in names if n not in
+                                                         _RELEASED.get(uid(grease_pencil), ()))
+
+
+def released(grease_pencil):
+    """Names of the layers of ``grease_pencil`` given back after a join in this session."""
+    return list(_RELEASED.get(uid(grease_pencil), ()))
+
+
 def clear_all():
     """Forget everything (file load)."""
+    _LAYER_COUNTS.clear()
+    _RELEASED.clear()
     _STATUS.clear()
     _LIVE.clear()
     _SYNCED.clear()

@@ -230,12 +230,12 @@ def _render_alpha(obj):
 def test_the_source_is_kept_out_of_renders_and_restored():
     obj = new_scene()
     source = obj.data.layers["Lines"]
-    assert source.viewlayer_render == ownership.HIDDEN_FROM_RENDER
+    assert ownership.is_marker(source.viewlayer_render)
     session.set_preview(obj, False)
     assert source.viewlayer_render == ""
     source.viewlayer_render = "ViewLayer"
     session.set_preview(obj, True)
-    assert source.viewlayer_render == ownership.HIDDEN_FROM_RENDER
+    assert ownership.is_marker(source.viewlayer_render)
     assert obj.data.layers[OUT].viewlayer_render == "ViewLayer"
     bpy.context.scene.frame_set(7)
     assert _render_alpha(obj) > 0                    # the inbetweens render
