@@ -171,19 +171,38 @@ def _table(attributes):
             for name, dm, dt in zip(names, domains.tolist(), types.tolist())]
 
 
+#: How to make linked or override data editable, as Blender's menus say it (5.0 and 5.3).
+MAKE_LOCAL = "make it local (Object \u25b8 Relations \u25b8 Make Local \u25b8 Selected Objects and Data)"
+
+
+def not_editable(owner, what="data"):
+    """Why the extension must not write ``owner`` (an ID), or None.
+
+    Linked data cannot be edited; a library override can, but Blender keeps
+    none of this extension's edits of it on save (its custom property, new
+    frames, layer settings are gone after reload), so it is refused the same way.
+    """
+    if owner.is_evaluated:
+        return f"the {what} belongs to an evaluated copy of '{owner.name}'; write to the original"
+    if not owner.is_editable or owner.library is not None:
+        return f"the {what} belongs to '{owner.name}', which is linked from a library: {MAKE_LOCAL}"
+    if owner.override_library is not None:
+        return (f"the {what} belongs to '{owner.name}', a library override, whose edits by this "
+                f"extension Blender does not save: {MAKE_LOCAL}")
+    return None
+
+
 def check_editable(data, what="drawing"):
     """Raise :class:`DrawingError` unless ``data`` (an ID or a struct inside one) may be edited.
 
     RNA itself does not refuse: ``add_strokes`` and ``foreach_set`` happily
     modify a Grease Pencil linked from a library (changes that are lost on
-    reload) or an evaluated copy (overwritten at the next evaluation).
+    reload), a library override (the same on save) or an evaluated copy
+    (overwritten at the next evaluation). See :func:`not_editable`.
     """
-    owner = data.id_data
-    if owner.is_evaluated:
-        raise DrawingError(f"the {what} belongs to an evaluated copy of '{owner.name}'; write to the original")
-    if not owner.is_editable:
-        raise DrawingError(f"the {what} belongs to '{owner.name}', which is linked from a library "
-                           "and cannot be edited; make it local or use a library override")
+    reason = not_editable(data.id_data, what)
+    if reason is not None:
+        raise DrawingError(reason)
 
 
 def _carried(name, domain, data_type):

@@ -349,7 +349,8 @@ def claimed_ids(grease_pencil):
 
 
 def release_orphans(grease_pencil, claimed=None):
-    """Give back every layer whose tag no stored entry claims; returns their names.
+    """Give back every layer whose tag no stored entry claims; returns the names of
+    those kept (not the output layers removed).
 
     Such layers come from an object joined into this one (Ctrl+J keeps the
     joined object's layers, tags included, but drops its stored property) or
@@ -376,10 +377,10 @@ def release_orphans(grease_pencil, claimed=None):
         return []
     names = []
     for layer in orphans:
-        names.append(layer.name)
         if layer.lock and len(layer.frames) and only_generated(layer) and not is_marker(layer.viewlayer_render):
             grease_pencil.layers.remove(layer)
             continue
+        names.append(layer.name)
         restore_from_marker(layer)
         if layer.lock and any(f.keyframe_type == GENERATED for f in layer.frames):
             layer.lock = False    # an output holding a drawn key: kept, no longer owned

@@ -16,7 +16,8 @@ class TRANSIENT_OT_remove_animation(utils.AnimatedLayerOperator, bpy.types.Opera
     def poll(cls, context):
         # also when the stored data cannot be read: this is the way to clear it
         obj = utils.gp_object(context)
-        if obj is not None and session.has_stored_data(obj) and utils.animated_layer_name(obj) is None:
+        if obj is not None and utils.not_editable(obj.data) is None and session.has_stored_data(obj) \
+                and utils.animated_layer_name(obj) is None:
             if obj.data.layers.active is not None:
                 return True
         return utils.poll_animated(cls, context)

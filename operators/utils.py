@@ -21,6 +21,7 @@ from ..grease_pencil.context import (active_embedding, active_id, active_index, 
                                      layer_matrix, layer_name, plane_to_world, reset_active_embedding,
                                      set_active_embedding, shown_embeddings, world_to_plane,
                                      active_constraint, set_active_constraint)
+from ..grease_pencil.drawing_io import not_editable
 from ..grease_pencil.errors import OperatorInputError
 from ..grease_pencil.layers import FRAME_MAX, FRAME_MIN
 
@@ -74,10 +75,15 @@ def scale_vector(values, what):
 # -- context ---------------------------------------------------------------------
 
 def poll_object(cls, context):
-    """Poll: an active Grease Pencil object with an active layer."""
+    """Poll: an active Grease Pencil object with an active layer, whose data may be
+    written (not linked, not a library override: :func:`..grease_pencil.drawing_io.not_editable`)."""
     obj = gp_object(context)
     if obj is None:
         cls.poll_message_set("Select a Grease Pencil object")
+        return False
+    reason = not_editable(obj.data, "Grease Pencil data")
+    if reason is not None:
+        cls.poll_message_set(reason[0].upper() + reason[1:])
         return False
     if obj.data.layers.active is None:
         cls.poll_message_set("The Grease Pencil object has no active layer")
