@@ -317,11 +317,11 @@ def migrate_layer_attribute(grease_pencil):
     values = np.zeros(n, np.int32)
     if n and len(attr.data) == n:
         attr.data.foreach_get("value", values)
-    grease_pencil.attributes.remove(attr)
     changed = {}
     for layer, value in zip(grease_pencil.layers, values.tolist()):
         if value > 0 and not set_layer_id(grease_pencil, layer, value):
             changed[value] = 0
+    grease_pencil.attributes.remove(grease_pencil.attributes[LEGACY_LAYER_ID])   # last: tags first
     return changed
 
 

@@ -78,7 +78,11 @@ def _lookup(grease_pencil, entry, field, name_field, ids):
     name = name if isinstance(name, str) else None
     if value:
         try:
-            return layers.find_layer(grease_pencil, value, name, ids), False
+            layer = layers.find_layer(grease_pencil, value, name, ids)
+            legacy = layers.legacy_layer_ids(grease_pencil) if layer is None else None
+            if legacy is not None:     # 0.2 data not migrated yet (linked, or read in a panel's draw)
+                layer = layers.find_layer(grease_pencil, value, name, legacy)
+            return layer, False
         except layers.LayerError as err:
             raise OwnershipError(str(err)) from None
     if name is None:
@@ -389,24 +393,10 @@ def release_orphans(grease_pencil, claimed=None):
 
 
 def adopt(grease_pencil):
-    """Bring a loaded data-block in line with this version: 0.2's ``LAYER``-domain
-    identities moved into the tags (the attribute removed: Blender's join
-    corrupts it), layout 1 migrated, orphan tags released. Returns the names
-    of the layers released (:func:`release_orphans`)."""
-    changed = layers.migrate_layer_attribute(grease_pencil)
-    if changed and store.root(grease_pencil) is not None:
-        try:
-            items = store.entries(grease_pencil)
-        except store.StoredDataError:
-            items = []
-        for _, entry in items:     # a layer that could not take its tag: found by name from now on
-            if hasattr(entry, "get"):
-                for field in ("source_id", "output_id"):
-                    if store.int_field(entry, field) in changed:
-                        store.set_fields(entry, **{field: 0})
-    if store.root(grease_pencil) is not None:
-        migrate(grease_pencil)
-        _upgrade_markers(grease_pencil)
+    """Bring a loaded data-block in line with this version (:func:`migrate`), then
+    give back orphan tags (:func:`release_orphans`); returns the names of the
+    layers given back."""
+    migrate(grease_pencil)
     return release_orphans(grease_pencil)
 
 
@@ -429,6 +419,34 @@ def _upgrade_markers(grease_pencil):
 # -- layout 1 -> 2 ---------------------------------------------------------------------------------
 
 def migrate(grease_pencil):
+    """Upgrade what older versions stored, in place; True when something changed.
+
+    0.2's ``LAYER``-domain identities move into the tags (the attribute is
+    removed: Blender's join corrupts it); a layout-1 property gets identities
+    (:func:`_migrate_layout1`); bare render markers get what to give back.
+    Linked data is left as it is (and read as it is). Raises what
+    :func:`store.entries` raises on a broken layout.
+    """
+    changed = layers.migrate_layer_attribute(grease_pencil)
+    if changed and store.root(grease_pencil) is not None:
+        try:
+            items = store.entries(grease_pencil)
+        except store.StoredDataError:
+            items = []
+        for _, entry in items:     # a layer that could not take its tag: found by name from now on
+            if hasattr(entry, "get"):
+                for field in ("source_id", "output_id"):
+                    if store.int_field(entry, field) in changed:
+                        store.set_fields(entry, **{field: 0})
+    if store.root(grease_pencil) is None:
+        return changed is not None
+    upgraded = _migrate_layout1(grease_pencil)
+    if changed is not None:
+        _upgrade_markers(grease_pencil)
+    return upgraded or changed is not None
+
+
+def _migrate_layout1(grease_pencil):
     """Upgrade a layout-1 property in place: give each entry's layers identities.
 
     A layout-1 entry named its layers only. The source is the layer with the

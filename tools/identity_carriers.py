@@ -56,7 +56,8 @@ def tags(d):
         elif carrier in ("viewlayer_render", "parent_bone", "name"):
             s = getattr(l, "parent_bone" if carrier == "parent_bone" else
                         "viewlayer_render" if carrier == "viewlayer_render" else "name")
-            v = int(s.split(TAG)[-1]) if TAG in s else 0
+            digits = s.split(TAG)[-1].split(".")[0] if TAG in s else ""
+            v = int(digits) if digits.isdigit() else 0
         else:
             names = [n for f in l.frames for n in f.drawing.attributes.keys() if n.startswith(TAG)]
             v = int(names[0][len(TAG):]) if names else 0

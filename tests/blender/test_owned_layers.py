@@ -425,6 +425,90 @@ def test_a_file_saved_by_0_1_loads_migrates_and_scrubs_identically():
     assert fingerprint(obj.data.layers["Sketch"]) == sketch
 
 
+def test_a_file_saved_by_0_2_loads_migrates_and_scrubs_identically():
+    """c6cd410 kept the identities in the LAYER-domain attribute Blender's join
+    corrupts: on load they move into the layers' tags and the attribute goes."""
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "c6cd410.blend"))
+    obj = gp()
+    data = obj.data
+    assert data.attributes.get(gl.LEGACY_LAYER_ID) is None
+    e = entry(obj, "Ink")
+    out = data.layers["Ink (inbetweens)"]
+    assert e["source_id"] == gl.layer_id(data, data.layers["Ink"]) > 0
+    assert e["output_id"] == gl.layer_id(data, out) > 0 and out.lock
+    assert gl.layer_id(data, data.layers["Sketch"]) == 0
+    keep = ownership.marker_settings(data.layers["Ink"].viewlayer_render)
+    assert keep == {"opacity": pytest.approx(0.8), "hide": False, "viewlayer": ""}
+    expected = np.load(os.path.join(FIXTURES, "c6cd410.npz"))
+    sketch = fingerprint(data.layers["Sketch"])
+    for f in range(1, 15):
+        bpy.context.scene.frame_set(f)
+        s = dio.read_drawing(out.frames[0].drawing)
+        assert np.array_equal(s.points, expected[f"points_{f}"]), f
+        assert np.array_equal(s.offsets, expected[f"offsets_{f}"]), f
+    assert fingerprint(data.layers["Sketch"]) == sketch
+    session.remove_animation(obj, "Ink")
+    ink = data.layers["Ink"]
+    assert ink.opacity == pytest.approx(0.8) and ink.viewlayer_render == "" and gl.layer_id(data, ink) == 0
+    assert "Ink (inbetweens)" not in [l.name for l in data.layers]
+
+
+def test_a_0_2_file_reads_before_it_is_migrated(monkeypatch):
+    """Enabled after the file loaded (no load handler ran): the attribute is read
+    until a write is allowed, then migrated."""
+    from transient_embeddings.grease_pencil import handlers
+    handlers.unregister()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "c6cd410.blend"))
+    finally:
+        handlers.register()
+    obj = gp()
+    assert obj.data.attributes.get(gl.LEGACY_LAYER_ID) is not None
+    key, e = ownership.find_entry(obj.data, "Ink")
+    assert e is not None and ownership.output_layer(obj.data, e).name == "Ink (inbetweens)"
+    session.refresh(obj, "Ink")
+    assert obj.data.attributes.get(gl.LEGACY_LAYER_ID) is None
+    assert e["source_id"] == gl.layer_id(obj.data, obj.data.layers["Ink"]) > 0
+
+
+@pytest.mark.parametrize("damage", ["version_string", "layers_not_a_group"])
+def test_remove_animation_of_an_unreadable_root_gives_the_source_back(damage):
+    """Issue 17 §4: the layers keep what to give back, so an unreadable property
+    still restores the source's opacity and render setting and removes the output."""
+    obj = new_scene()
+    data = obj.data
+    bpy.ops.transient.set_preview(enabled=False)
+    data.layers["Lines"].opacity = 0.6
+    bpy.ops.transient.set_preview(enabled=True)
+    assert data.layers["Lines"].opacity == pytest.approx(0.6 * 0.25)
+    if damage == "version_string":
+        data[store.PROP]["version"] = "2"
+    else:
+        data[store.PROP]["layers"] = 3
+    store.invalidate()
+    assert bpy.ops.transient.remove_animation() == {'FINISHED'}
+    assert store.PROP not in data
+    src = data.layers["Lines"]
+    assert src.opacity == pytest.approx(0.6) and src.viewlayer_render == "" and not src.hide
+    assert [l.name for l in data.layers] == ["Lines"] and gl.layer_id(data, src) == 0
+
+
+def test_a_file_whose_property_is_gone_gives_the_source_back(tmp_path):
+    obj = new_scene()
+    data = obj.data
+    bpy.ops.transient.set_preview(enabled=False)
+    data.layers["Lines"].opacity = 0.7
+    bpy.ops.transient.set_preview(enabled=True)
+    del data[store.PROP]                     # e.g. a script or another add-on cleared it
+    path = str(tmp_path / "gone.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    data = gp().data
+    src = data.layers["Lines"]
+    assert src.opacity == pytest.approx(0.7) and src.viewlayer_render == ""
+    assert [l.name for l in data.layers] == ["Lines"] and gl.layer_id(data, src) == 0
+
+
 def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
     """Enabled after the file loaded (no load handler ran) and asked from a panel's
     draw, where Blender refuses writes: the layout-1 entry is read by name."""
