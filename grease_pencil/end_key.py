@@ -8,7 +8,7 @@ it, so it shows there only). The artist redraws them with any Grease
 Pencil tool; Apply End Key reads them back into the model's end key.
 
 The layer is an owned layer of its own (:mod:`.ownership`): it carries a
-fresh identity in the ``LAYER``-domain attribute ``.transient_layer_id``,
+fresh identity (the tag in its ``parent_bone``, :data:`.layers.ID_TAG`),
 and the entry remembers it with the embedding and frame being edited, in the
 entry's ``end_key_edit`` group ({'layer_id', 'embedding', 'frame', 'name'}; a
 duplicate of the layer carries the identity too: the one with the stored name

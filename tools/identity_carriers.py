@@ -22,7 +22,7 @@ import sys
 import tempfile
 
 CARRIERS = ("layer_attribute", "viewlayer_render", "parent_bone", "drawing_attribute", "name")
-EVENTS = ("rename", "move", "into_group", "remove_other", "duplicate", "undo", "save_reload",
+EVENTS = ("rename", "move", "into_group", "remove_other", "duplicate", "parent", "undo", "save_reload",
           "join_into_plain", "join_plain_into", "join_both")
 RUNS = 3
 
@@ -105,6 +105,11 @@ elif event == "duplicate":
     d.layers.active = named["L1"]
     with bpy.context.temp_override(object=a, active_object=a):
         bpy.ops.grease_pencil.layer_duplicate(empty_keyframes=False)
+elif event == "parent":
+    empty = bpy.data.objects.new("Empty", None)
+    bpy.context.scene.collection.objects.link(empty)
+    empty.location = (1.0, 2.0, 0.0)
+    named["L1"].parent = empty
 elif event == "undo":
     bpy.context.view_layer.objects.active = a
     bpy.ops.ed.undo_push(message="tagged")
