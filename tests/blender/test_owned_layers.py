@@ -530,3 +530,35 @@ def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
     monkeypatch.undo()
     session.refresh(obj, "Lines")                       # where writing is allowed: upgraded
     assert store.layout_version(obj.data) == 2
+
+
+@pytest.mark.parametrize("moved", [False, True])
+def test_a_parented_source_never_moves_for_its_tag(moved):
+    """Writing ``parent_bone`` recomputes a parented layer's parent inverse: the tag
+    is written only where that changes nothing, else the layers go by name."""
+    obj = scenes.new_gp_object()
+    scenes.add_key_layer(obj, "Lines", scenes.ball_keys())
+    empty = bpy.data.objects.new("Empty", None)
+    bpy.context.scene.collection.objects.link(empty)
+    empty.location = (1.0, 2.0, 0.5)
+    bpy.context.view_layer.update()
+    source = obj.data.layers["Lines"]
+    source.parent = empty
+    if moved:
+        empty.location = (4.0, -1.0, 0.0)
+        bpy.context.view_layer.update()
+    inverse = [tuple(r) for r in source.matrix_parent_inverse]
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    data = obj.data
+    source, out = data.layers["Lines"], data.layers[OUT]
+    assert [tuple(r) for r in source.matrix_parent_inverse] == inverse
+    assert [tuple(r) for r in out.matrix_parent_inverse] == inverse
+    e = entry(obj)
+    assert bool(e["source_id"]) == (not moved) and bool(e["output_id"]) == (not moved)
+    bpy.context.scene.frame_set(7)
+    assert dio.read_drawing(data.layers[OUT].frames[0].drawing).n_points > 0
+    assert session.layer_status(obj, "Lines")["error"] is None
+    session.remove_animation(obj, "Lines")
+    assert [tuple(r) for r in data.layers["Lines"].matrix_parent_inverse] == inverse
+    assert [l.name for l in data.layers] == ["Lines"]
