@@ -10,7 +10,7 @@ embedding) are read here by attribute, without importing ``ui``.
 import numpy as np
 
 from ..core.errors import TransientError
-from . import session
+from . import session, state
 from .drawing_io import PLANES
 from .errors import OperatorInputError
 
@@ -246,3 +246,9 @@ def world_to_plane(obj, layer, plane, world):
     M = layer_matrix(obj, layer).inverted_safe()
     local = M @ world
     return float(local[u]), float(local[v])
+
+
+def released_layers(obj):
+    """Names of the layers of ``obj`` given back after an object was joined into it
+    (their animation stayed with the other object: :func:`.runtime.release_joined`)."""
+    return state.released(obj.data) if obj is not None and obj.data is not None else []

@@ -113,23 +113,12 @@ def on_undo_redo(*_args):
     _notify()
 
 
-def _joined(depsgraph):
-    """GP data-blocks the update gave more layers (an object joined into them)."""
-    out = {}
-    for update in depsgraph.updates:
-        id_ = update.id
-        if isinstance(id_, bpy.types.GreasePencil) or (
-                isinstance(id_, bpy.types.Object) and id_.type == 'GREASEPENCIL'):
-            data = id_.original if isinstance(id_, bpy.types.GreasePencil) else id_.original.data
-            if data is not None and state.layers_added(data):
-                out[state.uid(data)] = data
-    return out.values()
-
-
 def _follow_updates(scene, depsgraph):
-    for data in _joined(depsgraph):
-        runtime.release_joined(data)
-    for data in sync.updated_grease_pencils(depsgraph).values():
+    updated = sync.updated_data(depsgraph)
+    for data in updated.values():
+        if state.layers_added(data):      # an object joined into it, or first seen
+            runtime.release_joined(data)
+    for data in sync.updated_grease_pencils(depsgraph, updated).values():
         if state.take_own_write(data):
             continue   # the frame handler's own write of the output layer
         obj = sync.owner(scene, data)

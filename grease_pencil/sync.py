@@ -90,17 +90,24 @@ def pending_moves(obj):
     return out
 
 
-def updated_grease_pencils(depsgraph):
-    """{uid: data-block} of the animated GP data-blocks a depsgraph update touched."""
+def updated_data(depsgraph):
+    """{uid: data-block} of the (original) GP data-blocks a depsgraph update touched."""
     out = {}
     for update in depsgraph.updates:
         id_ = update.id
         if isinstance(id_, bpy.types.GreasePencil) or (
                 isinstance(id_, bpy.types.Object) and id_.type == 'GREASEPENCIL'):
             data = id_.original if isinstance(id_, bpy.types.GreasePencil) else id_.original.data
-            if data is not None and store.PROP in data:
+            if data is not None:
                 out[state.uid(data)] = data
     return out
+
+
+def updated_grease_pencils(depsgraph, updated=None):
+    """{uid: data-block} of the animated GP data-blocks a depsgraph update touched
+    (``updated``: :func:`updated_data` of it, when already read)."""
+    updated = updated_data(depsgraph) if updated is None else updated
+    return {u: data for u, data in updated.items() if store.PROP in data}
 
 
 def owner(scene, grease_pencil):

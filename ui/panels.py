@@ -74,6 +74,10 @@ class VIEW3D_PT_transient(_TransientPanel, bpy.types.Panel):
             return
         if active not in names:
             layout.label(text=f"Layer '{active}' is not animated", icon='INFO')
+            if active in gp_context.released_layers(obj):
+                for line in _wrap("It came from an object joined into this one, whose animation "
+                                  "Blender's join does not keep; animate it again"):
+                    layout.label(text=line)
             row = layout.row()
             row.operator("transient.animate_layer", icon='GP_MULTIFRAME_EDITING').cell_size = \
                 preferences.get(context).default_cell_size

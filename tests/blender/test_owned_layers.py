@@ -425,6 +425,16 @@ def test_a_file_saved_by_0_1_loads_migrates_and_scrubs_identically():
     assert fingerprint(obj.data.layers["Sketch"]) == sketch
 
 
+def open_without_handlers(fixture):
+    """Open a fixture as if the extension were enabled after the file loaded."""
+    from transient_embeddings.grease_pencil import handlers
+    handlers.unregister()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, fixture))
+    finally:
+        handlers.register()
+
+
 def test_a_file_saved_by_0_2_loads_migrates_and_scrubs_identically():
     """c6cd410 kept the identities in the LAYER-domain attribute Blender's join
     corrupts: on load they move into the layers' tags and the attribute goes."""
@@ -456,12 +466,7 @@ def test_a_file_saved_by_0_2_loads_migrates_and_scrubs_identically():
 def test_a_0_2_file_reads_before_it_is_migrated(monkeypatch):
     """Enabled after the file loaded (no load handler ran): the attribute is read
     until a write is allowed, then migrated."""
-    from transient_embeddings.grease_pencil import handlers
-    handlers.unregister()
-    try:
-        bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "c6cd410.blend"))
-    finally:
-        handlers.register()
+    open_without_handlers("c6cd410.blend")
     obj = gp()
     assert obj.data.attributes.get(gl.LEGACY_LAYER_ID) is not None
     key, e = ownership.find_entry(obj.data, "Ink")
@@ -512,12 +517,7 @@ def test_a_file_whose_property_is_gone_gives_the_source_back(tmp_path):
 def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
     """Enabled after the file loaded (no load handler ran) and asked from a panel's
     draw, where Blender refuses writes: the layout-1 entry is read by name."""
-    from transient_embeddings.grease_pencil import handlers
-    handlers.unregister()
-    try:
-        bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "legacy_ed21b7b.blend"))
-    finally:
-        handlers.register()
+    open_without_handlers("legacy_ed21b7b.blend")
     obj = gp()
     assert store.layout_version(obj.data) == 1
 
