@@ -202,18 +202,22 @@ def refresh_entry(obj, key, entry, frame, full=True):
 
 
 def _layers(grease_pencil, entry, live):
-    """(source, output) by identity; on a frame change, where the identities read as
-    at the last write, straight from the positions found then (no search)."""
-    ids = layers.layer_ids(grease_pencil)
+    """(source, output) by identity; on a frame change, where the layer count and
+    the two layers' tags read as at the last lookup, straight from the positions
+    found then (three reads, no search: a duplicate, removal or move changes the
+    count or what those positions hold)."""
     wanted = (store.int_field(entry, "source_id"), store.int_field(entry, "output_id"))
     found = live.layers
-    if found is not None and found[0] == ids and found[1] == wanted:
-        return grease_pencil.layers[found[2]], grease_pencil.layers[found[3]]
+    stack = grease_pencil.layers
+    if found is not None and found[1] == wanted and len(stack) == found[0]:
+        source, out = stack[found[2]], stack[found[3]]
+        if source.parent_bone == found[4] and out.parent_bone == found[5]:
+            return source, out
     source, out = ownership.pair(grease_pencil, entry)
     live.layers = None
     if source is not None and out is not None and all(wanted):
-        live.layers = (ids, wanted, layers.layer_index(grease_pencil, source),
-                       layers.layer_index(grease_pencil, out))
+        live.layers = (len(stack), wanted, layers.layer_index(grease_pencil, source),
+                       layers.layer_index(grease_pencil, out), source.parent_bone, out.parent_bone)
     return source, out
 
 
