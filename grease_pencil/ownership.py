@@ -71,8 +71,8 @@ HIDDEN_FROM_RENDER = "(source keys: not rendered, see Transient Embeddings)"
 
 def _lookup(grease_pencil, entry, field, name_field, ids):
     """(layer or None, found by name): by identity; by name when the entry stores
-    none (layout 1, or a layer that cannot carry a tag), never a layer
-    carrying another identity."""
+    none (layout 1, or a layer that cannot carry a tag) or when the tag gave
+    way to a parent bone the artist set; never a layer carrying another identity."""
     value = store.int_field(entry, field)
     name = entry.get(name_field) if hasattr(entry, "get") else None
     name = name if isinstance(name, str) else None
@@ -82,9 +82,14 @@ def _lookup(grease_pencil, entry, field, name_field, ids):
             legacy = layers.legacy_layer_ids(grease_pencil) if layer is None else None
             if legacy is not None:     # 0.2 data not migrated yet (linked, or read in a panel's draw)
                 layer = layers.find_layer(grease_pencil, value, name, legacy)
-            return layer, False
         except layers.LayerError as err:
             raise OwnershipError(str(err)) from None
+        if layer is not None or name is None:
+            return layer, False
+        named = grease_pencil.layers.get(name)
+        if named is not None and layers.bone_name(named) and not layers.layer_id(grease_pencil, named):
+            return named, True         # its tag gave way to a parent bone: followed by name from now on
+        return None, False
     if name is None:
         return None, False
     layer = grease_pencil.layers.get(name)

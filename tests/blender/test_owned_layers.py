@@ -562,3 +562,29 @@ def test_a_parented_source_never_moves_for_its_tag(moved):
     session.remove_animation(obj, "Lines")
     assert [tuple(r) for r in data.layers["Lines"].matrix_parent_inverse] == inverse
     assert [l.name for l in data.layers] == ["Lines"]
+
+
+def test_a_bone_set_after_animating_keeps_the_animation():
+    """Parenting an animated source to an armature bone replaces its tag with the
+    bone's name: the layers are followed by name from then on, no new output."""
+    obj = new_scene()
+    arm = bpy.data.armatures.new("Arm")
+    rig = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(rig)
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode='EDIT')
+    bone = arm.edit_bones.new("Bone")
+    bone.head, bone.tail = (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    bpy.context.view_layer.objects.active = obj
+    source = obj.data.layers["Lines"]
+    source.parent = rig
+    source.parent_bone = "Bone"
+    for f in (3, 8, 12):
+        bpy.context.scene.frame_set(f)
+    session.refresh(obj, "Lines")
+    data = obj.data
+    assert [l.name for l in data.layers] == ["Lines", OUT]
+    assert data.layers[OUT].parent_bone == "Bone" and data.layers[OUT].parent == rig
+    assert session.layer_status(obj, "Lines")["error"] is None
+    assert dio.read_drawing(data.layers[OUT].frames[0].drawing).n_points > 0
