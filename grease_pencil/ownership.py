@@ -10,7 +10,7 @@ random positive integer in a reserved tag of its ``parent_bone`` field
 (:data:`~.layers.ID_TAG`: Blender keeps it through renames, moves, undo,
 save/reload and object join, and ignores it on a layer with no armature
 parent); the stored entry keeps both as ``source_id`` and ``output_id``
-(store layout 2; :func:`migrate` upgrades layout 1 files, which named the
+(store layout 3; :func:`migrate` upgrades layout 1 files, which named the
 layers only, and :func:`adopt` moves 0.2's ``LAYER``-domain attribute, which
 Blender's join corrupts, into the tags). A layer that cannot carry a tag (parented to a bone, or
 to an object that moved since: writing the field would move the layer)
@@ -446,9 +446,18 @@ def migrate(grease_pencil):
     if store.root(grease_pencil) is None:
         return changed is not None
     upgraded = _migrate_layout1(grease_pencil)
-    if changed is not None:
+    version = store.layout_version(grease_pencil)
+    if changed is not None or 0 < version < store.VERSION:
+        try:
+            drawing_io.check_editable(grease_pencil, "Grease Pencil data")
+        except drawing_io.DrawingError:
+            return upgraded          # linked: read as it is
+        store.root(grease_pencil)    # raises on a broken layout before anything is written
         _upgrade_markers(grease_pencil)
-    return upgraded or changed is not None
+        if 0 < version < store.VERSION:
+            store.set_layout_version(grease_pencil, store.VERSION)
+        return True
+    return upgraded
 
 
 def _migrate_layout1(grease_pencil):
@@ -462,7 +471,7 @@ def _migrate_layout1(grease_pencil):
     by name. Raises what :func:`store.entries` raises on a broken layout.
     """
     if store.root(grease_pencil) is None or store.layout_version(grease_pencil) >= 2:
-        return False
+        return False      # layout 2 and 3 store identities
     items = store.entries(grease_pencil)
     try:
         drawing_io.check_editable(grease_pencil, "Grease Pencil data")

@@ -9,7 +9,7 @@ Layout
 ------
 ``grease_pencil_data["transient_embeddings"]`` (:data:`PROP`)::
 
-    {"version": 2,
+    {"version": 3,
      "preview": {"enabled": 0/1, "dim": float},
      "layers": {"L0": ENTRY, "L1": ENTRY, ...}}
     ENTRY = {"name": str,              # source layer name (follows renames)
@@ -23,8 +23,11 @@ Layout
              "source_saved": 0/1, "source_opacity": float, "source_hide": 0/1,
              "source_render_saved": 0/1, "source_viewlayer": str}  # preview bookkeeping
 
-Layout 1 (files of 0.1) had no identities; :func:`.ownership.migrate`
-upgrades it in place when such a file loads. Every field is checked for
+Layout 1 (files of 0.1) had no identities; layout 2 (0.2) kept them in a
+``LAYER``-domain attribute, which Blender's object join corrupts; layout 3
+keeps them in the layers' tags (:mod:`.layers`). :func:`.ownership.migrate`
+upgrades both in place when such a file loads (an older extension refuses
+layout 3 as newer rather than misreading it). Every field is checked for
 its type (:func:`check_entry`) before any is used, so a hand-edited or
 corrupted entry gives a :class:`StoredDataError` naming its path.
 
@@ -81,7 +84,7 @@ from .errors import NewerDataError, StoreError, StoredDataError
 #: Custom property on the GP data-block holding every animation of it.
 PROP = "transient_embeddings"
 #: Version of the layout above (the model inside has its own schema number).
-VERSION = 2
+VERSION = 3
 #: Models kept per layer (undo/redo steps served from memory).
 CACHE_DEPTH = 8
 

@@ -116,7 +116,7 @@ def test_identity_survives_rename_move_undo_and_reload(tmp_path):
     e = entry(obj)
     sid, oid = e["source_id"], e["output_id"]
     assert sid and oid and sid != oid
-    assert store.layout_version(obj.data) == store.VERSION == 2
+    assert store.layout_version(obj.data) == store.VERSION == 3
     assert obj.data.layers[OUT].lock
     group = obj.data.layer_groups.new("Group")
     obj.data.layers.move_to_layer_group(obj.data.layers["Lines"], group)
@@ -410,7 +410,7 @@ def test_hand_edits_of_the_property_are_picked_up_before_an_edit():
 def test_a_file_saved_by_0_1_loads_migrates_and_scrubs_identically():
     bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "legacy_ed21b7b.blend"))
     obj = gp()
-    assert store.layout_version(obj.data) == 2
+    assert store.layout_version(obj.data) == store.VERSION
     e = entry(obj)
     assert e["source_id"] and e["output_id"]
     assert obj.data.layers[OUT].lock
@@ -441,7 +441,7 @@ def test_a_file_saved_by_0_2_loads_migrates_and_scrubs_identically():
     bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "c6cd410.blend"))
     obj = gp()
     data = obj.data
-    assert data.attributes.get(gl.LEGACY_LAYER_ID) is None
+    assert data.attributes.get(gl.LEGACY_LAYER_ID) is None and store.layout_version(data) == 3
     e = entry(obj, "Ink")
     out = data.layers["Ink (inbetweens)"]
     assert e["source_id"] == gl.layer_id(data, data.layers["Ink"]) > 0
@@ -529,7 +529,7 @@ def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
     assert store.layout_version(obj.data) == 1          # nothing was written
     monkeypatch.undo()
     session.refresh(obj, "Lines")                       # where writing is allowed: upgraded
-    assert store.layout_version(obj.data) == 2
+    assert store.layout_version(obj.data) == store.VERSION
 
 
 @pytest.mark.parametrize("moved", [False, True])
