@@ -337,18 +337,19 @@ def release_output(grease_pencil, out):
 
 def claimed_ids(grease_pencil):
     """The identities the stored entries name (source, output, end-key layer), or
-    None when the stored data cannot be read or was written by a newer version
-    (then no tag is an orphan: nothing is released)."""
+    None when the stored data or one of its entries cannot be read, or was
+    written by a newer version (then no tag is an orphan: nothing is released
+    until Remove Animation clears what cannot be read)."""
     if store.root(grease_pencil) is None:
         return set()
     try:
         items = store.entries(grease_pencil)
+        for key, entry in items:
+            store.check_entry(key, entry)
     except store.StoredDataError:
         return None
     out = set()
     for _, entry in items:
-        if not hasattr(entry, "get"):
-            continue
         out.update(store.int_field(entry, f) for f in ("source_id", "output_id"))
         edit = entry.get("end_key_edit")
         if edit is not None and hasattr(edit, "get"):
