@@ -588,3 +588,18 @@ def test_a_bone_set_after_animating_keeps_the_animation():
     assert data.layers[OUT].parent_bone == "Bone" and data.layers[OUT].parent == rig
     assert session.layer_status(obj, "Lines")["error"] is None
     assert dio.read_drawing(data.layers[OUT].frames[0].drawing).n_points > 0
+
+
+def test_an_unreadable_entry_keeps_its_layers_on_load(tmp_path):
+    """Data it cannot read is left as it is: a load does not give its layers back
+    (Remove Animation does)."""
+    obj = new_scene()
+    obj.data[store.PROP]["layers"]["L0"]["source_opacity"] = "high"
+    path = str(tmp_path / "broken.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    data = gp().data
+    assert [l.name for l in data.layers] == ["Lines", OUT]
+    assert gl.layer_id(data, data.layers["Lines"]) and ownership.is_marker(data.layers["Lines"].viewlayer_render)
+    assert bpy.ops.transient.remove_animation() == {'FINISHED'}
+    assert [l.name for l in data.layers] == ["Lines"] and data.layers["Lines"].viewlayer_render == ""
