@@ -442,7 +442,7 @@ def display_signature(layer):
     """
     parent = layer.parent
     return (tuple(_value(getattr(layer, name)) for name in DISPLAY_SETTINGS),
-            None if parent is None else parent.name_full, bone_name(layer),
+            None if parent is None else parent.name_full, layer.parent_bone,
             tuple((m.name, m.invert, m.hide) for m in layer.mask_layers))
 
 
