@@ -16,7 +16,10 @@
 - ``depsgraph_update_post`` → keys moved in the dope sheet retime their
   boundaries (:func:`.session.retime_moved_keys`) and edited key drawings
   feed the model (:func:`.session.follow_key_drawings`), only when an
-  animated GP data-block was updated and not for the frame handler's own writes.
+  animated GP data-block was updated and not for the frame handler's own writes;
+  a data-block that gained layers (an object joined into it) gives back the
+  layers whose animation stayed with the other object
+  (:func:`.runtime.release_joined`).
 - subscribers (:func:`subscribe`): the interface's callbacks, called after
   each of the events above (and ``frame_change_post``); they replace
   handlers of their own.
@@ -143,7 +146,11 @@ def on_undo_redo(*_args):
 
 
 def _follow_updates(scene, depsgraph):
-    for data in sync.updated_grease_pencils(depsgraph).values():
+    updated = sync.updated_data(depsgraph)
+    for data in updated.values():
+        if state.layers_added(data):      # an object joined into it, or first seen
+            runtime.release_joined(data)
+    for data in sync.updated_grease_pencils(depsgraph, updated).values():
         if state.take_own_write(data):
             continue   # the frame handler's own write of the output layer
         obj = sync.owner(scene, data)

@@ -204,18 +204,22 @@ def refresh_entry(obj, key, entry, frame, full=True):
 
 
 def _layers(grease_pencil, entry, live):
-    """(source, output) by identity; on a frame change, where the identities read as
-    at the last write, straight from the positions found then (no search)."""
-    ids = layers.layer_ids(grease_pencil)
+    """(source, output) by identity; on a frame change, where the layer count and
+    the two layers' tags read as at the last lookup, straight from the positions
+    found then (three reads, no search: a duplicate, removal or move changes the
+    count or what those positions hold)."""
     wanted = (store.int_field(entry, "source_id"), store.int_field(entry, "output_id"))
     found = live.layers
-    if found is not None and found[0] == ids and found[1] == wanted:
-        return grease_pencil.layers[found[2]], grease_pencil.layers[found[3]]
+    stack = grease_pencil.layers
+    if found is not None and found[1] == wanted and len(stack) == found[0]:
+        source, out = stack[found[2]], stack[found[3]]
+        if source.parent_bone == found[4] and out.parent_bone == found[5]:
+            return source, out
     source, out = ownership.pair(grease_pencil, entry)
     live.layers = None
     if source is not None and out is not None and all(wanted):
-        live.layers = (ids, wanted, layers.layer_index(grease_pencil, source),
-                       layers.layer_index(grease_pencil, out))
+        live.layers = (len(stack), wanted, layers.layer_index(grease_pencil, source),
+                       layers.layer_index(grease_pencil, out), source.parent_bone, out.parent_bone)
     return source, out
 
 
@@ -278,13 +282,35 @@ def update_object(obj, frame, full=False, only_key=None):
 
 
 def migrate_all():
-    """Upgrade layout-1 stored data of every GP data-block (never raises)."""
+    """Bring every GP data-block of a loaded file in line (:func:`.ownership.adopt`:
+    layout 1 and 0.2's layer attribute migrated, orphan tags given back; never raises)."""
     for grease_pencil in bpy.data.grease_pencils:
         try:
-            if store.PROP in grease_pencil:
-                ownership.migrate(grease_pencil)
+            released = ownership.adopt(grease_pencil)
         except Exception as err:  # noqa: BLE001 - called from handlers
             print(f"Transient Embeddings: '{grease_pencil.name}' not upgraded: {err}", file=sys.stderr)
+            continue
+        if released:
+            print(f"Transient Embeddings: '{grease_pencil.name}': layers "
+                  f"{', '.join(repr(n) for n in released)} carried an animation this file no longer "
+                  "stores; they were given back (opacity, render setting) and can be animated again",
+                  file=sys.stderr)
+
+
+def release_joined(grease_pencil):
+    """After layers were added to ``grease_pencil`` (an object joined into it): give back
+    the layers whose animation stayed with the other object (:func:`.ownership.release_orphans`).
+
+    Records a note for the panel naming them; never raises.
+    """
+    try:
+        released = ownership.release_orphans(grease_pencil)
+    except Exception as err:  # noqa: BLE001 - called from handlers
+        print(f"Transient Embeddings: '{grease_pencil.name}': {err}", file=sys.stderr)
+        return []
+    if released:
+        state.note_released(grease_pencil, released)
+    return released
 
 
 def verify_all():

@@ -116,7 +116,7 @@ def test_identity_survives_rename_move_undo_and_reload(tmp_path):
     e = entry(obj)
     sid, oid = e["source_id"], e["output_id"]
     assert sid and oid and sid != oid
-    assert store.layout_version(obj.data) == store.VERSION == 2
+    assert store.layout_version(obj.data) == store.VERSION == 3
     assert obj.data.layers[OUT].lock
     group = obj.data.layer_groups.new("Group")
     obj.data.layers.move_to_layer_group(obj.data.layers["Lines"], group)
@@ -230,12 +230,12 @@ def _render_alpha(obj):
 def test_the_source_is_kept_out_of_renders_and_restored():
     obj = new_scene()
     source = obj.data.layers["Lines"]
-    assert source.viewlayer_render == ownership.HIDDEN_FROM_RENDER
+    assert ownership.is_marker(source.viewlayer_render)
     session.set_preview(obj, False)
     assert source.viewlayer_render == ""
     source.viewlayer_render = "ViewLayer"
     session.set_preview(obj, True)
-    assert source.viewlayer_render == ownership.HIDDEN_FROM_RENDER
+    assert ownership.is_marker(source.viewlayer_render)
     assert obj.data.layers[OUT].viewlayer_render == "ViewLayer"
     bpy.context.scene.frame_set(7)
     assert _render_alpha(obj) > 0                    # the inbetweens render
@@ -410,7 +410,7 @@ def test_hand_edits_of_the_property_are_picked_up_before_an_edit():
 def test_a_file_saved_by_0_1_loads_migrates_and_scrubs_identically():
     bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "legacy_ed21b7b.blend"))
     obj = gp()
-    assert store.layout_version(obj.data) == 2
+    assert store.layout_version(obj.data) == store.VERSION
     e = entry(obj)
     assert e["source_id"] and e["output_id"]
     assert obj.data.layers[OUT].lock
@@ -425,15 +425,99 @@ def test_a_file_saved_by_0_1_loads_migrates_and_scrubs_identically():
     assert fingerprint(obj.data.layers["Sketch"]) == sketch
 
 
-def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
-    """Enabled after the file loaded (no load handler ran) and asked from a panel's
-    draw, where Blender refuses writes: the layout-1 entry is read by name."""
+def open_without_handlers(fixture):
+    """Open a fixture as if the extension were enabled after the file loaded."""
     from transient_embeddings.grease_pencil import handlers
     handlers.unregister()
     try:
-        bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "legacy_ed21b7b.blend"))
+        bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, fixture))
     finally:
         handlers.register()
+
+
+def test_a_file_saved_by_0_2_loads_migrates_and_scrubs_identically():
+    """c6cd410 kept the identities in the LAYER-domain attribute Blender's join
+    corrupts: on load they move into the layers' tags and the attribute goes."""
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "c6cd410.blend"))
+    obj = gp()
+    data = obj.data
+    assert data.attributes.get(gl.LEGACY_LAYER_ID) is None and store.layout_version(data) == 3
+    e = entry(obj, "Ink")
+    out = data.layers["Ink (inbetweens)"]
+    assert e["source_id"] == gl.layer_id(data, data.layers["Ink"]) > 0
+    assert e["output_id"] == gl.layer_id(data, out) > 0 and out.lock
+    assert gl.layer_id(data, data.layers["Sketch"]) == 0
+    keep = ownership.marker_settings(data.layers["Ink"].viewlayer_render)
+    assert keep == {"opacity": pytest.approx(0.8), "hide": False, "viewlayer": ""}
+    expected = np.load(os.path.join(FIXTURES, "c6cd410.npz"))
+    sketch = fingerprint(data.layers["Sketch"])
+    for f in range(1, 15):
+        bpy.context.scene.frame_set(f)
+        s = dio.read_drawing(out.frames[0].drawing)
+        assert np.array_equal(s.points, expected[f"points_{f}"]), f
+        assert np.array_equal(s.offsets, expected[f"offsets_{f}"]), f
+    assert fingerprint(data.layers["Sketch"]) == sketch
+    session.remove_animation(obj, "Ink")
+    ink = data.layers["Ink"]
+    assert ink.opacity == pytest.approx(0.8) and ink.viewlayer_render == "" and gl.layer_id(data, ink) == 0
+    assert "Ink (inbetweens)" not in [l.name for l in data.layers]
+
+
+def test_a_0_2_file_reads_before_it_is_migrated(monkeypatch):
+    """Enabled after the file loaded (no load handler ran): the attribute is read
+    until a write is allowed, then migrated."""
+    open_without_handlers("c6cd410.blend")
+    obj = gp()
+    assert obj.data.attributes.get(gl.LEGACY_LAYER_ID) is not None
+    key, e = ownership.find_entry(obj.data, "Ink")
+    assert e is not None and ownership.output_layer(obj.data, e).name == "Ink (inbetweens)"
+    session.refresh(obj, "Ink")
+    assert obj.data.attributes.get(gl.LEGACY_LAYER_ID) is None
+    assert e["source_id"] == gl.layer_id(obj.data, obj.data.layers["Ink"]) > 0
+
+
+@pytest.mark.parametrize("damage", ["version_string", "layers_not_a_group"])
+def test_remove_animation_of_an_unreadable_root_gives_the_source_back(damage):
+    """Issue 17 §4: the layers keep what to give back, so an unreadable property
+    still restores the source's opacity and render setting and removes the output."""
+    obj = new_scene()
+    data = obj.data
+    bpy.ops.transient.set_preview(enabled=False)
+    data.layers["Lines"].opacity = 0.6
+    bpy.ops.transient.set_preview(enabled=True)
+    assert data.layers["Lines"].opacity == pytest.approx(0.6 * 0.25)
+    if damage == "version_string":
+        data[store.PROP]["version"] = "2"
+    else:
+        data[store.PROP]["layers"] = 3
+    store.invalidate()
+    assert bpy.ops.transient.remove_animation() == {'FINISHED'}
+    assert store.PROP not in data
+    src = data.layers["Lines"]
+    assert src.opacity == pytest.approx(0.6) and src.viewlayer_render == "" and not src.hide
+    assert [l.name for l in data.layers] == ["Lines"] and gl.layer_id(data, src) == 0
+
+
+def test_a_file_whose_property_is_gone_gives_the_source_back(tmp_path):
+    obj = new_scene()
+    data = obj.data
+    bpy.ops.transient.set_preview(enabled=False)
+    data.layers["Lines"].opacity = 0.7
+    bpy.ops.transient.set_preview(enabled=True)
+    del data[store.PROP]                     # e.g. a script or another add-on cleared it
+    path = str(tmp_path / "gone.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    data = gp().data
+    src = data.layers["Lines"]
+    assert src.opacity == pytest.approx(0.7) and src.viewlayer_render == ""
+    assert [l.name for l in data.layers] == ["Lines"] and gl.layer_id(data, src) == 0
+
+
+def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
+    """Enabled after the file loaded (no load handler ran) and asked from a panel's
+    draw, where Blender refuses writes: the layout-1 entry is read by name."""
+    open_without_handlers("legacy_ed21b7b.blend")
     obj = gp()
     assert store.layout_version(obj.data) == 1
 
@@ -445,4 +529,77 @@ def test_a_0_1_file_reads_where_nothing_may_be_written(monkeypatch):
     assert store.layout_version(obj.data) == 1          # nothing was written
     monkeypatch.undo()
     session.refresh(obj, "Lines")                       # where writing is allowed: upgraded
-    assert store.layout_version(obj.data) == 2
+    assert store.layout_version(obj.data) == store.VERSION
+
+
+@pytest.mark.parametrize("moved", [False, True])
+def test_a_parented_source_never_moves_for_its_tag(moved):
+    """Writing ``parent_bone`` recomputes a parented layer's parent inverse: the tag
+    is written only where that changes nothing, else the layers go by name."""
+    obj = scenes.new_gp_object()
+    scenes.add_key_layer(obj, "Lines", scenes.ball_keys())
+    empty = bpy.data.objects.new("Empty", None)
+    bpy.context.scene.collection.objects.link(empty)
+    empty.location = (1.0, 2.0, 0.5)
+    bpy.context.view_layer.update()
+    source = obj.data.layers["Lines"]
+    source.parent = empty
+    if moved:
+        empty.location = (4.0, -1.0, 0.0)
+        bpy.context.view_layer.update()
+    inverse = [tuple(r) for r in source.matrix_parent_inverse]
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    data = obj.data
+    source, out = data.layers["Lines"], data.layers[OUT]
+    assert [tuple(r) for r in source.matrix_parent_inverse] == inverse
+    assert [tuple(r) for r in out.matrix_parent_inverse] == inverse
+    e = entry(obj)
+    assert bool(e["source_id"]) == (not moved) and bool(e["output_id"]) == (not moved)
+    bpy.context.scene.frame_set(7)
+    assert dio.read_drawing(data.layers[OUT].frames[0].drawing).n_points > 0
+    assert session.layer_status(obj, "Lines")["error"] is None
+    session.remove_animation(obj, "Lines")
+    assert [tuple(r) for r in data.layers["Lines"].matrix_parent_inverse] == inverse
+    assert [l.name for l in data.layers] == ["Lines"]
+
+
+def test_a_bone_set_after_animating_keeps_the_animation():
+    """Parenting an animated source to an armature bone replaces its tag with the
+    bone's name: the layers are followed by name from then on, no new output."""
+    obj = new_scene()
+    arm = bpy.data.armatures.new("Arm")
+    rig = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(rig)
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode='EDIT')
+    bone = arm.edit_bones.new("Bone")
+    bone.head, bone.tail = (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    bpy.context.view_layer.objects.active = obj
+    source = obj.data.layers["Lines"]
+    source.parent = rig
+    source.parent_bone = "Bone"
+    for f in (3, 8, 12):
+        bpy.context.scene.frame_set(f)
+    session.refresh(obj, "Lines")
+    data = obj.data
+    assert [l.name for l in data.layers] == ["Lines", OUT]
+    assert data.layers[OUT].parent_bone == "Bone" and data.layers[OUT].parent == rig
+    assert session.layer_status(obj, "Lines")["error"] is None
+    assert dio.read_drawing(data.layers[OUT].frames[0].drawing).n_points > 0
+
+
+def test_an_unreadable_entry_keeps_its_layers_on_load(tmp_path):
+    """Data it cannot read is left as it is: a load does not give its layers back
+    (Remove Animation does)."""
+    obj = new_scene()
+    obj.data[store.PROP]["layers"]["L0"]["source_opacity"] = "high"
+    path = str(tmp_path / "broken.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    data = gp().data
+    assert [l.name for l in data.layers] == ["Lines", OUT]
+    assert gl.layer_id(data, data.layers["Lines"]) and ownership.is_marker(data.layers["Lines"].viewlayer_render)
+    assert bpy.ops.transient.remove_animation() == {'FINISHED'}
+    assert [l.name for l in data.layers] == ["Lines"] and data.layers["Lines"].viewlayer_render == ""
