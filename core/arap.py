@@ -465,7 +465,16 @@ class _AngleTree:
             par = np.where(root, 0, parent)
             step = -_rem(theta[par] - theta, _TWO_PI)
         step = np.where(root, theta, step)
-        return _path_sums(parent, step, root)
+        out = _path_sums(parent, step, root)
+        # A root turned more than a quarter may sit just past 180° while most
+        # of its piece does not (a lattice turned 172°, bent ±10°): the piece
+        # then turns the short way round, its median angle nearest 0 (odd in
+        # theta, so swapping the keys still negates; ties aside).
+        for r in np.flatnonzero(root & (np.abs(out) > 0.5 * np.pi)):
+            m = self.piece == self.piece[r]
+            turns = np.median(out[m]) - _TWO_PI * np.array([-1.0, 0.0, 1.0])
+            out[m] -= _TWO_PI * (np.argmin(np.abs(turns)) - 1.0)
+        return out
 
 
 def _cross(u, v):

@@ -222,7 +222,26 @@ def test_unwrapping_matches_its_sequential_definition():
                 expected[v] = (theta[v] + period[v] * np.rint((ref - theta[v]) / period[v])
                                if defined[v] else ref)
                 todo.append(v)
+        # a root turned more than a quarter: its piece turns the short way (median nearest 0)
+        for r in np.flatnonzero(parent < 0):
+            if abs(expected[r]) > np.pi / 2:
+                m = tree.piece == tree.piece[r]
+                k = min((-1, 0, 1), key=lambda k: abs(np.median(expected[m]) - 2 * np.pi * k))
+                expected[m] -= 2 * np.pi * k
         np.testing.assert_allclose(got, expected, atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("amount", [0.3, -0.3])
+def test_a_near_half_turn_goes_the_short_way_whatever_the_root(amount):
+    # A lattice turned 172° and bent ±8.6°: some triangles turn past 180°.
+    # When the root is one of them the others follow it: the lattice must not
+    # go the long way round (-188°) however the root falls.
+    V0, cc, tri = grid(8, 3, h=0.3)
+    V1 = rotate_about(bend(V0, amount, shift=(0, 0)), np.radians(172), V0.mean(axis=0))
+    interp = ARAPInterpolation(tri, V0, V1, V_rest=V0).precompute()
+    assert np.isclose(np.degrees(np.median(interp.theta)), 172.0, atol=0.5)
+    back = ARAPInterpolation(tri, V1, V0, V_rest=V0).precompute()
+    assert np.array_equal(back.theta, -interp.theta)
 
 
 # -- point constraints ---------------------------------------------------------
