@@ -20,7 +20,7 @@ import numpy as np
 from .edits import static_trajectory
 from .embedding import BREAKDOWN, END, START, Key, Segment, frame_number
 from .errors import AnimationError, TransientError
-from .registration import Glide, destination_tree_for, register as register_lattice
+from .registration import Glide, destination_tree_for, register as register_lattice, roughness
 from .validate import finite_points
 from .spacing import SpacingChart
 from .strokes import Strokes
@@ -50,27 +50,35 @@ class Matching:
     """Registration and tracing of :class:`~.animation.LayerAnimation`."""
 
     def register(self, eid, frame, destination, n_regularize=10, prealign="AUTO",
-                 copy="DESTINATION", spacing=None):
+                 copy="DESTINATION", spacing=None, reset=False):
         """Pose-to-pose (§4.2): register the strokes of the key of ``eid`` at
         ``frame`` onto ``destination`` (Strokes of the next key drawing).
 
-        The next key's lattice becomes the registered lattice (starting from
-        its current one: plastic deformation) and its strokes become
-        ``destination`` (``copy='DESTINATION'``) or the forward strokes
-        carried by the result (``'FORWARD'``).  Returns the Registration.
+        The next key's lattice becomes the registered lattice and its strokes
+        become ``destination`` (``copy='DESTINATION'``) or the forward strokes
+        carried by the result (``'FORWARD'``).  The registration starts from
+        the next key's current lattice (plastic deformation: an earlier
+        Register or Shift is its start), or with ``reset`` from this key's
+        own lattice — start over: the result a first Register gives, whatever
+        was done since.  The segment's pins are honoured either way.  Returns
+        the Registration.
         """
-        return self.register_many([eid], frame, destination, n_regularize, prealign, copy, spacing)[eid]
+        return self.register_many([eid], frame, destination, n_regularize, prealign, copy, spacing,
+                                  reset)[eid]
 
     def register_many(self, eids, frame, destination, n_regularize=10, prealign="AUTO",
-                      copy="DESTINATION", spacing=None):
+                      copy="DESTINATION", spacing=None, reset=False):
         """Register several embeddings keyed at ``frame`` onto one destination.
 
         Each destination stroke goes to the end key of the one embedding whose
         registered lattice covers it best (largest share of its points inside
         the lattice; ties to the nearest registered source) — never to two
         (SPEC F4).  The destination is resampled and its tree built once per
-        resampling spacing, for every embedding alike.  Returns {embedding id:
-        Registration}.
+        resampling spacing, for every embedding alike.  ``reset`` as in
+        :meth:`register`.  The pre-alignment never spins a drawing: its
+        candidates are compared up to the drawings' own roughness
+        (:func:`~.prealign.roughness` of the key's strokes and of the
+        destination).  Returns {embedding id: Registration}.
         """
         frame = self._check_boundary(frame)
         if copy not in ("DESTINATION", "FORWARD"):
@@ -82,6 +90,14 @@ class Matching:
             raise AnimationError("no embedding to register")
         results, sources, idx = {}, {}, {}
         trees = {}   # resampling spacing -> (destination points, their tree): one per spacing
+        rough = []   # the destination's roughness, measured when a registration needs it
+
+        def noise_of(k):
+            def noise():
+                if not rough:
+                    rough.append(roughness(destination.points, destination.stroke_index))
+                return max(rough[0], roughness(k.points, k.stroke_index))
+            return noise
         for e in embs:
             i = e.key_index(frame)
             if i is None or e.keys[i].kind == END:
@@ -96,9 +112,10 @@ class Matching:
                     # register_lattice refuses non-finite points itself (no tree then)
                     trees[step] = (dest, destination_tree_for(dest) if np.isfinite(dest).all() else None)
                 dest, tree = trees[step]
-                results[e.id] = register_lattice(e.lattice, src, dest, V_init=nk.V,
+                results[e.id] = register_lattice(e.lattice, src, dest, V_init=e.keys[i].V if reset else nk.V,
                                                  n_regularize=n_regularize, prealign=prealign,
-                                                 pins=pins, destination_tree=tree)
+                                                 pins=pins, destination_tree=tree,
+                                                 noise=noise_of(e.keys[i].strokes))
             except TransientError as err:
                 raise AnimationError(f"registration of embedding {e.id} failed: {err}") from None
             sources[e.id] = e

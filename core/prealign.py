@@ -7,6 +7,16 @@ rotations, ICP on samples through a destination distance map, then exact
 pairs), with a uniform scale (``'SIMILARITY'``), or ``'AUTO'`` — rigid,
 keeping a scale only when it lowers the mean distance by
 :data:`AUTO_SCALE_GAIN` or more (:func:`auto_prealignment`).
+
+Defaults never spin a drawing (SPEC F4): a symmetric drawing (an egg, a
+ball, a capsule, the letters O, H, S) fits its moved copy about as well
+turned by its symmetry, so the candidate with the lowest cost is a coin
+toss between the turn the artist drew and a spin.  Costs are therefore
+compared only up to the drawings' own noise (:func:`roughness`: two
+candidates whose mean distances differ by less than half of it,
+:data:`TIE_FRACTION`, are equally good), and among the candidates as good
+as the best the smallest turn wins, then the scale nearest 1
+(:func:`least_turn`).
 """
 
 import numpy as np
@@ -40,10 +50,144 @@ PREALIGN_TRIALS = 12
 #: samples at most a few hundred of them.
 PREALIGN_POINTS = 2048
 
+#: Fits whose turns differ by less than this (radians) turn alike for
+#: :func:`least_turn` (one fit reached from two trials); the scale nearest
+#: 1, then the score, decides among them.
+TURN_TIE = np.radians(5.0)
+
+#: Candidates whose mean distances differ by less than this fraction of the
+#: drawings' roughness (:func:`roughness`) are equally good.  Measured on
+#: rough ellipses, capsules, rounded rectangles, circles, O, H and S moved
+#: and turned (``tests/core/test_no_spin.py``), fully converged fits a
+#: symmetry apart differ by at most 0.21 of the roughness, while the
+#: half-turned egg costs at least 2.5 times it more and the F 7 times; half
+#: leaves a margin both ways, and keeps out trials still sliding towards a
+#: fit (ICP converges slowly along a round shape: such a trial turns less
+#: than the fit and may score within the whole roughness of it).
+TIE_FRACTION = 0.5
+
+#: Candidates of one turn whose scales differ by less than this (relative)
+#: have the same scale for :func:`least_turn`; the lower score decides.
+SCALE_TIE = 0.01
+
+#: :func:`roughness` measures at most this many evenly spread points ...
+ROUGHNESS_SAMPLES = 256
+#: ... against at most this many (evenly spread) points of the drawing ...
+ROUGHNESS_POINTS = 1024
+#: ... looking for another stroke among this many nearest points.
+ROUGHNESS_NEIGHBOURS = 8
+#: A point whose nearest point of another stroke is farther than this
+#: fraction of the drawing's diagonal lies on a line drawn once: no
+#: roughness there.
+ROUGHNESS_REACH = 0.05
+
 
 # ---------------------------------------------------------------------------
 # Global pre-alignment (beyond the paper, §8.2)
 # ---------------------------------------------------------------------------
+def roughness(points, stroke_index):
+    """A drawing's roughness, from its own strokes (the noise of its costs; SPEC F4).
+
+    A rough drawing goes over each line with several jittery strokes, so the
+    distance from a point to the nearest point of *another* stroke is the
+    spread of the strokes about the line — what two drawings of the same
+    shape differ by however well they are aligned.  Returns the median of
+    that distance over :data:`ROUGHNESS_SAMPLES` evenly spread points,
+    counting 0 where no other stroke comes within :data:`ROUGHNESS_REACH` of
+    the drawing's diagonal (a line drawn once), and at least half the
+    median spacing of consecutive points of a stroke (the resolution of
+    any distance measured on the drawing, clean or rough).
+
+    Cheap on large drawings (~0.3 ms for the Table 1 drawing): the other
+    stroke is found among the :data:`ROUGHNESS_NEIGHBOURS` nearest of
+    :data:`ROUGHNESS_POINTS` evenly spread points, then its nearest point
+    by walking along it (the points between two spread ones).
+
+    Parameters
+    ----------
+    points : (N, 2) float64
+    stroke_index : (N,) int64
+        Stroke of each point (``Strokes.stroke_index``), non-decreasing.
+
+    Returns
+    -------
+    float
+        A distance in the drawing's units (0 for fewer than two points).
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    sid = np.asarray(stroke_index, dtype=np.int64).reshape(-1)
+    n = len(pts)
+    if n < 2:
+        return 0.0
+    sub = strided(n, ROUGHNESS_POINTS)
+    q = sub[strided(len(sub), ROUGHNESS_SAMPLES)]
+    # the spacing at the sampled points (column operations: (n, 2) reductions are slow)
+    nxt = np.minimum(q + 1, n - 1)
+    along = (sid[nxt] == sid[q]) & (nxt != q)
+    steps = np.hypot(pts[nxt, 0] - pts[q, 0], pts[nxt, 1] - pts[q, 1])[along]
+    floor = 0.5 * float(np.median(steps)) if len(steps) else 0.0
+    k = min(ROUGHNESS_NEIGHBOURS, len(sub))
+    d, nn = cKDTree(pts[sub], balanced_tree=False, compact_nodes=False).query(pts[q], k=k)
+    nn = sub[nn.reshape(len(q), k)]
+    other = sid[nn] != sid[q][:, None]
+    found = other.any(axis=1)
+    hit = nn[np.arange(len(q)), np.argmax(other, axis=1)]          # a point of another stroke
+    # its stroke's points about it (the spread points are ~n / len(sub) apart)
+    walk = int(np.ceil(n / len(sub)))
+    cand = np.clip(hit[:, None] + np.arange(-walk, walk + 1), 0, n - 1)
+    gap = np.hypot(pts[cand, 0] - pts[q, 0, None], pts[cand, 1] - pts[q, 1, None])
+    gap = np.where(sid[cand] == sid[hit][:, None], gap, np.inf).min(axis=1)
+    x, y = pts[:, 0], pts[:, 1]
+    reach = ROUGHNESS_REACH * float(np.hypot(x.max() - x.min(), y.max() - y.min()))
+    gap = np.where(found & (gap <= reach), gap, 0.0)
+    return max(float(np.median(gap)), floor)
+
+
+def least_turn(A, score, tie):
+    """Index of the candidate affine a pre-alignment keeps (SPEC F4: never spin).
+
+    Among the candidates ``A`` (T, 2, 3) whose score (T,) is within
+    ``tie`` of the best — equally good, up to the drawings' own noise —
+    the smallest turn wins; fits turning within :data:`TURN_TIE` of it turn
+    alike, and among them the scale nearest 1 wins (scales within
+    :data:`SCALE_TIE` alike), then the lowest score.  ``tie = 0`` keeps
+    the lowest score.  ``tie`` may be a callable giving it, called only
+    when a candidate turns less than the best (or scales nearer 1): the
+    drawings' noise then costs nothing when the best fit is also the least
+    turned one.  The candidates must have converged (ICP slides
+    slowly along a round shape: a trial still on its way to the best fit
+    turns less than it and may score within the noise).
+    """
+    score = np.asarray(score, dtype=np.float64)
+    best = int(np.argmin(score))
+    if not np.isfinite(score[best]):
+        return best
+    turn = np.abs(np.arctan2(A[:, 1, 0], A[:, 0, 0]))
+    off = 0.5 * np.abs(np.log(np.maximum(np.abs(A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]), 1e-300)))
+    alike = turn <= turn[best] + TURN_TIE
+    if not np.any((turn < turn[best] - TURN_TIE) | (alike & (off < off[best] - SCALE_TIE))):
+        return best                         # no candidate turns less or scales nearer 1
+    tie = tie() if callable(tie) else tie
+    if not tie > 0:
+        return best
+    near = score <= score[best] + tie
+    near &= turn <= np.min(turn[near]) + TURN_TIE
+    near &= off <= np.min(off[near]) + SCALE_TIE
+    return int(np.flatnonzero(near)[np.argmin(score[near])])
+
+
+class _Once:
+    """A noise (float, or a callable giving it) evaluated at most once; never negative."""
+
+    def __init__(self, noise):
+        self._noise, self._value = noise, None
+
+    def __call__(self):
+        if self._value is None:
+            self._value = max(float(self._noise() if callable(self._noise) else self._noise), 0.0)
+        return self._value
+
+
 def _rows_affine(cos, sin, scale, p_star, q_star):
     """(T, 2, 3) affines ``x -> s R (x - p*) + q*``."""
     n = np.shape(cos)[0]
@@ -257,7 +401,9 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
     scores the current affines (mean pair distance; for similarity the mean
     of both directions) and fits new ones to the pairs (closed form).  Stops after
     ``iterations`` fits or when no trial's score decreased by more than
-    ``tolerance`` (relative).  Returns each trial's best affine and score.
+    ``tolerance`` (relative).  With ``pins`` the score also counts the
+    mean distance of the moved pins to their targets.  Returns each trial's
+    best affine and score.
     """
     n_t = len(A)
     best_A = A.copy()
@@ -289,6 +435,10 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
             if not fast:
                 sums.append(_pair_sums(back, y, wb, n_t))
             n_pairs += len(y)
+        if pins is not None:
+            # a trial far from its pins is no match, however well the strokes fit
+            Xp = np.matmul(_homogeneous(pins[0]), A.transpose(0, 2, 1))
+            score = score + _distances(Xp, np.broadcast_to(pins[1], Xp.shape)).mean(axis=1)
         better = score < best
         gain = np.where(np.isfinite(best), best - score, np.inf)
         best_A[better] = A[better]
@@ -311,9 +461,9 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
 
 
 def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS, n_samples=128,
-                 n_coarse_iterations=10, n_refine_samples=256, max_iterations=10, n_finalists=2,
+                 n_coarse_iterations=10, n_refine_samples=256, max_iterations=30, n_finalists=2,
                  n_exact_samples=128, n_exact_iterations=4, grid_size=80, walk=2, tolerance=1e-3,
-                 max_distance=None, pins=None, workers=1):
+                 max_distance=None, pins=None, workers=1, noise=0.0):
     """Global ICP pre-alignment of the source onto the destination (beyond the paper, §8.2).
 
     Iterates nearest-neighbour pairing and the closed-form rigid (or, for
@@ -337,6 +487,12 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
        (tree queries) for at most ``n_exact_iterations``, same early exit.
        Starting within a fraction of the point spacing, an exact (rotated,
        moved) copy of the source is recovered to rounding.
+
+    Which trials go on, and which one is finished, follows :func:`least_turn`:
+    costs within :data:`TIE_FRACTION` of ``noise`` of the best are equal,
+    and among equal ones the smallest turn wins, then the scale nearest 1 —
+    a symmetric drawing is never spun (SPEC F4).  Stage 2 refines that
+    trial of stage 1 and the best-scoring one.
 
     An ICP iteration costs about the same whatever the sample count here
     (numpy call overhead), so the stages are sized in iterations; this is
@@ -378,6 +534,11 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
         all the sample pairs together, so pins steer the global fit.
     workers : int
         Threads of the tree queries.
+    noise : float or callable
+        The drawings' own noise (:func:`roughness`): mean distances closer
+        than :data:`TIE_FRACTION` of it are equal; 0 keeps the lowest one.
+        A callable is called (once) only when a candidate turns less than
+        the best one.
 
     Returns
     -------
@@ -445,9 +606,13 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
     A0 = _rows_affine(cos, sin, scale, p_star, q_star)       # trial 0: the source as it is
     common = dict(similarity=similarity, max_distance=max_distance, pins=pin_pairs)
     A, score = _icp(A0, xs, ys, forward_map(0), back_map(0), n_coarse_iterations, tolerance, **common)
-    keep = np.argsort(score, kind="stable")[:max(int(n_finalists), 1)]
+    rough = _Once(noise)
+    tie = _Once(lambda: TIE_FRACTION * rough())
+    pick = least_turn(A, score, tie)
+    order = np.argsort(score, kind="stable")
+    keep = np.concatenate([[pick], order[order != pick]])[:max(int(n_finalists), 1)]
     A, score = _icp(A[keep], xr, yr, forward_map(walk), back_map(walk), max_iterations, tolerance, **common)
-    best = int(np.argmin(score))
+    best = least_turn(A, score, tie)
     return _exact_stage(A[best], pts, o, dst_c, tree, similarity, n_exact_samples, n_exact_iterations,
                         tolerance, max_distance, pin_pairs, workers)
 
@@ -549,6 +714,8 @@ def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, scale_tolera
     unknown = set(options) - _PREALIGN_OPTIONS
     if unknown:
         raise RegistrationError(f"unknown pre-alignment option(s): {', '.join(sorted(unknown))}")
+    if "noise" in options:   # evaluated once for both searches
+        options["noise"] = _Once(options["noise"])
     tree = as_tree(destination)
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     common = dict(max_distance=max_distance, pins=pins, workers=workers, **options)
@@ -579,7 +746,7 @@ def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, scale_tolera
 #: Keyword options of :func:`prealignment` that :func:`auto_prealignment` passes on.
 _PREALIGN_OPTIONS = frozenset(("n_trials", "n_samples", "n_coarse_iterations", "n_refine_samples",
                                "max_iterations", "n_finalists", "n_exact_samples", "n_exact_iterations",
-                               "grid_size", "walk", "tolerance"))
+                               "grid_size", "walk", "tolerance", "noise"))
 
 
 def _mean(d, w):

@@ -87,7 +87,8 @@ from scipy.spatial import cKDTree
 from .bilinear import bilinear_matrix as bilinear_operator, bilinear_weights
 from .errors import RegistrationError
 from .nearest import as_tree, destination_tree_for, fit_from_sums, mean_nearest_distance  # noqa: F401
-from .prealign import PREALIGN_MODES, PREALIGN_POINTS, auto_prealignment, prealignment, strided  # noqa: F401
+from .prealign import (PREALIGN_MODES, PREALIGN_POINTS, auto_prealignment, prealignment,  # noqa: F401
+                       roughness, strided)
 from .validate import finite_points
 
 
@@ -521,7 +522,7 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
                     n_regularize=N_REGULARIZE, prealign="NONE", pins=None, destination_tree=None, *,
                     n_push=N_PUSH, max_distance=None, pin_weight=PIN_WEIGHT,
                     max_points_per_cell=MAX_POINTS_PER_CELL,
-                    workers=1, prealign_options=None, symmetric=False):
+                    workers=1, prealign_options=None, symmetric=False, noise=0.0):
     """:func:`register` on plain arrays (the algorithm; no ``Lattice`` needed).
 
     Parameters
@@ -625,13 +626,13 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         sub = strided(len(cell), PREALIGN_POINTS)
         pre_points = bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V
         pin_pairs = None if pins is None else (pins.positions(V, cell_corners), pins.targets)
+        options = {"noise": noise, **(prealign_options or {})}
         if prealign == "AUTO":
             matrix, mode, distances = auto_prealignment(pre_points, tree, max_distance=max_distance,
-                                                        pins=pin_pairs, workers=workers,
-                                                        **(prealign_options or {}))
+                                                        pins=pin_pairs, workers=workers, **options)
         else:
             matrix = prealignment(pre_points, tree, prealign, max_distance=max_distance, pins=pin_pairs,
-                                  workers=workers, **(prealign_options or {}))
+                                  workers=workers, **options)
         V = V @ matrix[:, :2].T + matrix[:, 2]
         timings["prealign"] = time.perf_counter() - t0
 
@@ -669,7 +670,7 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
 def register(lattice, source_points, destination_points, V_init=None, n_regularize=N_REGULARIZE,
              prealign="NONE", pins=None, destination_tree=None, *, n_push=N_PUSH, max_distance=None,
              pin_weight=PIN_WEIGHT, source_embedding=None, max_points_per_cell=MAX_POINTS_PER_CELL,
-             workers=1, prealign_options=None, symmetric=False):
+             workers=1, prealign_options=None, symmetric=False, noise=0.0):
     """Register an embedding's strokes onto a destination drawing (§4.2, §6, Fig. 14).
 
     Parameters
@@ -731,6 +732,12 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
     symmetric : bool
         Also pair every destination point with its nearest source point in
         each push (see :func:`push`); off by default.
+    noise : float
+        The drawings' own noise (:func:`~.prealign.roughness`): pre-alignment
+        candidates whose mean distances differ by less are equally good, and
+        the smallest turn among them wins, then the scale nearest 1 (SPEC
+        F4: never spin a symmetric drawing).  0 (the default here) keeps the
+        lowest mean distance; pose-to-pose passes the drawings' roughness.
 
     Returns
     -------
@@ -784,7 +791,7 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
                              source_embedding.cell, source_embedding.uv, destination_points, V_init, n_regularize, prealign, pin_set, destination_tree,
                              n_push=n_push, max_distance=max_distance, pin_weight=pin_weight,
                              max_points_per_cell=max_points_per_cell, workers=workers,
-                             prealign_options=prealign_options, symmetric=symmetric)
+                             prealign_options=prealign_options, symmetric=symmetric, noise=noise)
     result.timings["embed"] = t_embed
     result.timings["total"] = time.perf_counter() - t_start
     return result
