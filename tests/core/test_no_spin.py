@@ -175,3 +175,67 @@ def test_the_egg_of_the_issue_is_not_spun():
         e = model.embedding(eid)
         assert angle_gap(lattice_turn(e.keys[0].V, e.keys[1].V), 0.0) < 3.0
         assert midpoint_error(model, eid, src, 0.0, t) < S.JITTER
+
+
+# -- start over, and pins whatever the start -----------------------------------------------
+
+def _pin_error(model, eid, source, target):
+    """Distance of the pinned source point, carried by the end key's lattice, to its target."""
+    e = model.embedding(eid)
+    return float(np.linalg.norm(e.lattice.apply(e.lattice.embed(np.asarray(source)[None]), e.keys[1].V)[0]
+                                - target))
+
+
+def _bad_start(model, eid, t, turn):
+    """The end key's lattice as a far Shift the wrong way left it: half turned, beyond the destination."""
+    V0 = model.embedding(eid).keys[0].V
+    c = V0.mean(axis=0)
+    model.set_key_lattice(eid, 11, (V0 - c) @ rot(turn + 180.0).T + c + 1.5 * t, carry_strokes=False)
+
+
+@pytest.mark.parametrize("name", ["ellipse", "egg", "capsule", "H"])
+def test_start_over_gives_what_a_first_register_gave(name):
+    for seed in range(3):
+        src, dst, t = pair(name, seed, 20.0)
+        model, eid = animation(src, dst)
+        first = model.copy()
+        first.register(eid, 1, dst)
+        want = first.embedding(eid).keys[1].V
+        # after a Register, after a bad Shift, after Register from that bad start
+        again = first.copy()
+        again.register(eid, 1, dst, reset=True)
+        shifted = model.copy()
+        _bad_start(shifted, eid, t, 20.0)
+        plastic = shifted.copy()
+        plastic.register(eid, 1, dst)
+        # the default starts from the end key's current lattice (plastic)
+        assert not np.allclose(plastic.embedding(eid).keys[1].V, want, atol=1e-3)
+        for m in (again, shifted, plastic):
+            m.register(eid, 1, dst, reset=True)
+            np.testing.assert_allclose(m.embedding(eid).keys[1].V, want, atol=1e-9 * src.size())
+
+
+@pytest.mark.parametrize("name", ["ellipse", "egg", "capsule", "H"])
+def test_a_pin_added_after_a_register_is_honoured_whatever_the_start(name):
+    for seed in range(3):
+        src, dst, t = pair(name, seed, 20.0)
+        size = src.size()
+        p = src.points[np.argmax(src.points[:, 0])]            # the shape's right end ...
+        for wanted_turn in (20.0, 200.0):                      # ... where it truly goes, or a spin asked for
+            target = p @ rot(wanted_turn).T + t
+            model, eid = animation(src, dst)
+            model.register(eid, 1, dst)
+            starts = {"registered": model.copy()}
+            _bad_start(model, eid, t, 20.0)
+            starts["shifted"] = model
+            for start, m in starts.items():
+                m.add_pin(eid, 1, p, target)
+                for reset in (False, True):
+                    r = m.copy()
+                    r.register(eid, 1, dst, reset=reset)
+                    err = _pin_error(r, eid, p, target)
+                    assert err < 0.005 * size, (seed, wanted_turn, start, reset, err / size)
+                    e = r.embedding(eid)
+                    assert angle_gap(lattice_turn(e.keys[0].V, e.keys[1].V), wanted_turn) < 6.0
+                    if wanted_turn == 20.0:
+                        assert midpoint_error(r, eid, src, 20.0, t) < 2.0 * S.JITTER
