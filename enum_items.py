@@ -10,7 +10,9 @@ from .core.prealign import PREALIGN_MODES
 from .core.spacing import PRESETS
 
 _PREALIGN = {
-    "NONE": ("None", "Local registration only (as in the paper)"),
+    "NONE": ("None", "Local registration only (as in the paper), from the end key's lattice as it is: "
+                     "it does not move the drawing as a whole, so a destination more than a few cells away "
+                     "is missed (Shift it near first)"),
     "RIGID": ("Rigid", "Global rigid alignment before the local registration"),
     "SIMILARITY": ("Similarity", "Global rigid alignment with uniform scale before the local registration"),
     "AUTO": ("Auto", "Rigid, or with uniform scale when the scale lowers the mean distance by 10% or more "
@@ -19,7 +21,8 @@ _PREALIGN = {
 #: What the Pre-alignment options say when the mouse rests on them.
 PREALIGN_DESCRIPTION = ("Global alignment before the local registration. Auto (the default) tries "
                         "rigid and with uniform scale and keeps the scale only when it lowers the "
-                        "mean distance by 10% or more")
+                        "mean distance by 10% or more. It never spins a symmetric drawing: among fits "
+                        "as good up to the drawings' roughness, the smallest turn wins")
 _SPACING = {
     "LINEAR": ("Linear", "Even spacing"),
     "EASE_IN": ("Ease In", "Slow out of the start key, accelerating"),

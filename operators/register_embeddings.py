@@ -11,7 +11,8 @@ from . import utils
 
 class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
     """Pose-to-pose: register the embeddings keyed at the current interval's start
-    onto the next key drawing (its selected strokes, or all of them)"""
+    onto the next key drawing (its selected strokes, or all of them), from the
+    end key's current lattice (or, with Start Over, from the start key)"""
     bl_idname = "transient.register"
     bl_label = "Register"
 
@@ -29,6 +30,10 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
     all_embeddings: BoolProperty(
         name="All Embeddings", default=True,
         description="Register every embedding keyed at the interval start (else the active one)")
+    reset: BoolProperty(
+        name="Start Over", default=False,
+        description="Start from the interval's start key, as the first Register did, instead of "
+                    "the end key's current lattice (the last Register or Shift); pins are kept")
 
     def invoke(self, context, event):
         if not self.properties.is_property_set("rigidity"):
@@ -72,7 +77,7 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
                 for dest_frame, eids in sorted(groups.items()):
                     out.update(m.register_many(eids, start, destinations[dest_frame],
                                                n_regularize=self.rigidity, prealign=self.prealign,
-                                               copy=self.copy))
+                                               copy=self.copy, reset=self.reset))
                 return out
             results = session.edit_model(obj, name, fn)
         except TransientError as err:
@@ -81,12 +86,13 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
         # estimated on a sample of the source: the exact mean is another ~10 ms query
         dist = max((r.estimate_mean_distance() for r in results.values()), default=0.0)
         scaled = sum(r.prealign_mode == 'SIMILARITY' for r in results.values())
-        self.report({'INFO'}, f"Registered {len(results)} embedding(s) onto frame {frames} "
+        verb = "Started over and registered" if self.reset else "Registered"
+        self.report({'INFO'}, f"{verb} {len(results)} embedding(s) onto frame {frames} "
                               f"(mean distance {dist:.3g}" + (f", {scaled} with scale)" if scaled else ")"))
         return {'FINISHED'}
 
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
-        for prop in ("use_selection", "rigidity", "prealign", "copy", "all_embeddings"):
+        for prop in ("use_selection", "rigidity", "prealign", "copy", "all_embeddings", "reset"):
             layout.prop(self, prop)

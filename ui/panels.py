@@ -6,6 +6,7 @@ and dispatch to ``transient.*`` operators; they never write data.
 """
 
 import bpy
+import numpy as np
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
@@ -241,12 +242,17 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
         col.prop(settings, "rigidity")
         col.prop(settings, "prealign")
         col.prop(settings, "copy")
-        op = layout.operator("transient.register", icon='TRACKING')
-        op.use_selection = settings.use_selection
-        op.all_embeddings = settings.all_embeddings
-        op.rigidity = settings.rigidity
-        op.prealign = settings.prealign
-        op.copy = settings.copy
+        row = layout.row(align=True)
+        for text, icon, reset in (("Register", 'TRACKING', False), ("Start Over", 'LOOP_BACK', True)):
+            op = row.operator("transient.register", text=text, icon=icon)
+            op.use_selection = settings.use_selection
+            op.all_embeddings = settings.all_embeddings
+            op.rigidity = settings.rigidity
+            op.prealign = settings.prealign
+            op.copy = settings.copy
+            op.reset = reset
+        _, _, e, s = _active(context)
+        _draw_register_start(layout, e, s)
         # gliding warp: the registration re-runs after every warp step (§4.2 plastic start)
         row = layout.row()
         row.operator_context = 'INVOKE_REGION_WIN'  # the modal runs in the viewport, not the sidebar
@@ -255,7 +261,6 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
         op.use_selection = settings.use_selection
         op.rigidity = settings.rigidity
         # pins of the active embedding's segment (honoured by Register and gliding)
-        _, _, e, s = _active(context)
         pins = e.segments[s].pins if e is not None else ()
         box = layout.box()
         row = box.row()
@@ -266,6 +271,18 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
             row = box.row(align=True)
             row.label(text=f"{i}: ({sx:.3g}, {sy:.3g}) -> ({tx:.3g}, {ty:.3g})")
             row.operator("transient.remove_pin", text="", icon='REMOVE').index = i
+
+
+def _draw_register_start(layout, e, s):
+    """Which start the next Register uses for the active segment (SPEC F4)."""
+    if e is None or s + 1 >= len(e.keys):
+        return
+    col = layout.column(align=True)
+    if np.array_equal(e.keys[s + 1].V, e.keys[s].V):
+        col.label(text="Register starts from the start key", icon='INFO')
+    else:   # registered or shifted: plastic start
+        col.label(text="Next Register starts from this result", icon='INFO')
+        col.label(text="Start Over starts from the start key", icon='BLANK1')
 
 
 def _active(context):

@@ -25,6 +25,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import drawings  # noqa: E402  (tools/, on sys.path through tests/conftest.py)
+import shapes  # noqa: E402  (tools/)
 import transient_embeddings as package  # noqa: E402
 from transient_embeddings.core.strokes import Strokes  # noqa: E402
 from transient_embeddings.core.warp import LatticeWarp, similarity  # noqa: E402
@@ -283,6 +284,58 @@ def test_register_onto_an_empty_key_drawing(gp):
     dio.write_drawing(gp.data.layers[LAYER].get_frame_at(13).drawing, Strokes.empty())
     bpy.context.view_layer.update()   # the live key drawing removes the emptied embedding first
     expect_error(bpy.ops.transient.register, "key drawing at frame 13 is empty")
+
+
+def egg_scene():
+    """The issue's egg: a rough ellipse (6 strokes) at frame 1, drawn again 1.2 of its width
+    to the right at frame 13, animated; frame 7."""
+    obj = scenes.new_gp_object()
+    layer = obj.data.layers.new(LAYER)
+    obj.data.layers.active = layer
+    again = shapes.rough_shape("ellipse", 1000)
+    dio.write_drawing(layer.frames.new(1).drawing, shapes.rough_shape("ellipse", 0))
+    dio.write_drawing(layer.frames.new(13).drawing, again.with_points(again.points + [1.2, 0.0]))
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
+    bpy.context.scene.frame_set(7)
+    return obj
+
+
+def _end_turn():
+    """Degrees the end key's lattice is turned from the start key's."""
+    e = model().embeddings[0]
+    a, b = e.keys[0].V - e.keys[0].V.mean(axis=0), e.keys[-1].V - e.keys[-1].V.mean(axis=0)
+    return float(np.degrees(np.arctan2(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]), np.sum(a * b))))
+
+
+def test_register_does_not_spin_the_egg_and_starts_over():
+    egg_scene()
+    assert bpy.ops.transient.register() == {'FINISHED'}
+    assert abs(_end_turn()) < 3.0                          # not 180°: upright halfway
+    first = model().embeddings[0].keys[-1].V.copy()
+    # a far Shift the wrong way, then Register from there (plastic) ...
+    assert bpy.ops.transient.shift(offset=(2.0, 0.5), angle=3.0) == {'FINISHED'}
+    assert bpy.ops.transient.register() == {'FINISHED'}
+    # ... and Start Over: what the first Register gave
+    assert bpy.ops.transient.register(reset=True) == {'FINISHED'}
+    np.testing.assert_allclose(model().embeddings[0].keys[-1].V, first, atol=1e-9)
+
+
+def test_a_pin_added_after_register_is_honoured_from_a_far_shift():
+    egg_scene()
+    assert bpy.ops.transient.register() == {'FINISHED'}
+    assert bpy.ops.transient.shift(offset=(2.0, 0.5), angle=3.0) == {'FINISHED'}
+    src = model().embeddings[0].keys[0].strokes
+    p = src.points[np.argmax(src.points[:, 0])]
+    target = p + [1.2, 0.0]
+    assert bpy.ops.transient.add_pin(source=tuple(p), target=tuple(target)) == {'FINISHED'}
+    for reset in (False, True):
+        assert bpy.ops.transient.register(reset=reset) == {'FINISHED'}
+        e = model().embeddings[0]
+        got = e.lattice.apply(e.lattice.embed(p[None]), e.keys[-1].V)[0]
+        # operator properties are single precision
+        assert np.linalg.norm(got - target) < 0.005 * src.size() + 1e-6, reset
+        assert abs(_end_turn()) < 3.0
 
 
 def test_shift(gp):
@@ -685,6 +738,11 @@ def _setup_bake():
     bpy.ops.transient.bake()
 
 
+def _setup_registered_and_shifted():
+    bpy.ops.transient.register()
+    bpy.ops.transient.shift(offset=(1.0, 0.0), angle=2.0)
+
+
 def _setup_new_key():
     layer = obj_().data.layers[LAYER]
     dio.write_drawing(layer.frames.new(19).drawing, drawings.rough_ball((1.5, 0.0), 0.4, seed=3))
@@ -710,6 +768,7 @@ def _setup_edited():
 UNDO_CASES = [
     ("new_embedding", _setup_selection, {}),
     ("register", _setup_none, {}),
+    ("register", _setup_registered_and_shifted, {"reset": True}),
     ("shift", _setup_none, {"offset": (0.1, 0.2), "angle": 0.4}),
     ("warp_lattice", _setup_none, {"steps": [step(source=(0.0, 0.0), target=(0.3, 0.1)),
                                              step(source=(0.3, 0.4), target=(0.2, 0.8))]}),

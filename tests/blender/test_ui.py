@@ -299,6 +299,21 @@ def test_dope_sheet_entries_only_in_grease_pencil_mode_on_animated_layers(gp):
     assert entries('DOPESHEET') == []
 
 
+def test_registration_panel_says_where_register_starts(gp):
+    animate(gp)
+    reg = draw_panel(panels.VIEW3D_PT_transient_registration)
+    assert "Register starts from the start key" in reg.labels()
+    # Register and Start Over, with the sidebar's settings
+    assert [e[2] for e in reg.log if e[0] == "operator"][:2] == ["Register", "Start Over"]
+    assert [e[3] for e in reg.log if e[:3] == ("set", "transient.register", "reset")] == [False, True]
+    bpy.ops.transient.register()
+    labels = draw_panel(panels.VIEW3D_PT_transient_registration).labels()
+    assert "Next Register starts from this result" in labels
+    assert "Start Over starts from the start key" in labels
+    bpy.ops.transient.register(reset=True)      # starts over, and ends where the first did
+    assert "Next Register starts from this result" in draw_panel(panels.VIEW3D_PT_transient_registration).labels()
+
+
 def test_preferences_and_redo_panel_draw():
     layout = FakeLayout()
     prefs = preferences.TRANSIENT_AP_preferences
@@ -310,7 +325,7 @@ def test_preferences_and_redo_panel_draw():
     rna = bpy.ops.transient.register.get_rna_type()
     TRANSIENT_OT_register.draw(SimpleNamespace(layout=layout, bl_rna=rna), bpy.context)
     assert [e[2] for e in layout.log if e[0] == "prop"] == [
-        "use_selection", "rigidity", "prealign", "copy", "all_embeddings"]
+        "use_selection", "rigidity", "prealign", "copy", "all_embeddings", "reset"]
 
 
 # -- overlay -----------------------------------------------------------------------------------
