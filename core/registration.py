@@ -804,8 +804,10 @@ def register(lattice, source_points, destination_points, V_init=None, n_regulari
 GLIDE_SETTLE = 2
 
 #: The glide's pre-alignment: a rigid ICP from where the warp left the lattice
-#: only (no trial rotations: the artist's placement is the start, not a guess).
-GLIDE_PREALIGN_OPTIONS = {"n_trials": 0, "n_finalists": 1}
+#: only (no trial rotations: the artist's placement is the start, not a guess;
+#: so no turn to choose, and the refinement keeps the 10 iterations a mouse
+#: move affords).
+GLIDE_PREALIGN_OPTIONS = {"n_trials": 0, "n_finalists": 1, "max_iterations": 10}
 
 
 class Glide:
