@@ -80,6 +80,11 @@ def measure(scale, repeat):
     src_h, dst_h = src.resampled_points(h / 2), dst.resampled_points(h / 2)
     for mode in ("RIGID", "AUTO"):
         out[f"pose_{mode}"] = median_ms(lambda: register(lat, src_h, dst_h, prealign=mode), repeat)
+    # the Register operator's engine call (LayerAnimation.register: the drawings'
+    # roughness is measured only when a pre-alignment candidate turns less than the best)
+    keys = LayerAnimation.from_key_drawings({0: src, 10: dst}, end_frame=20, cell_size=h)
+    first = keys.embeddings_starting(0)[0][0].id
+    out["pose_model"] = median_ms(lambda: keys.copy().register(first, 0, dst), repeat)
     V1 = regs[0].V
     # factorization: the ARAP system of this topology, default constraint
     interp = ARAPInterpolation(lat.triangles, lat.corners, V1, V_rest=lat.corners)
@@ -121,6 +126,7 @@ def main():
         ("  + AUTO pre-alignment", "prealign_auto", None, None),
         ("pose-to-pose call, RIGID (h/2 points)", "pose_RIGID", None, None),
         ("pose-to-pose call, AUTO (the default)", "pose_AUTO", None, None),
+        ("LayerAnimation.register (operator)", "pose_model", None, None),
         ("factorization", "factorization", 5.55, 5.5),
         ("solve, 10 frames", "solve10", 0.90, 0.9),
         ("  (direct sparse solve, 10 frames)", "direct10", 0.90, None),

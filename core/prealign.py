@@ -98,7 +98,7 @@ def roughness(points, stroke_index):
     median spacing of consecutive points of a stroke (the resolution of
     any distance measured on the drawing, clean or rough).
 
-    Cheap on large drawings (~0.3 ms for the Table 1 drawing): the other
+    Cheap on large drawings (~1 ms for the Table 1 drawing): the other
     stroke is found among the :data:`ROUGHNESS_NEIGHBOURS` nearest of
     :data:`ROUGHNESS_POINTS` evenly spread points, then its nearest point
     by walking along it (the points between two spread ones).
@@ -478,12 +478,13 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
        ``n_coarse_iterations``, paired through a pixel map of the
        destination (:class:`_NearestMap`, ``grid_size`` pixels a side:
        a gather instead of a tree query);
-    2. the ``n_finalists`` best trials on ``n_refine_samples`` points through
+    2. the trial :func:`least_turn` keeps and the best-scoring others
+       (``n_finalists`` in all) on ``n_refine_samples`` points through
        the same map, each lookup refined by ``walk`` points along the
        destination's point order (its strokes), until the mean distance
        stops decreasing by more than ``tolerance`` (relative) or after
        ``max_iterations``;
-    3. the best finalist on ``n_exact_samples`` points with exact pairs
+    3. the finalist :func:`least_turn` keeps on ``n_exact_samples`` points with exact pairs
        (tree queries) for at most ``n_exact_iterations``, same early exit.
        Starting within a fraction of the point spacing, an exact (rotated,
        moved) copy of the source is recovered to rounding.

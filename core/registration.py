@@ -42,9 +42,11 @@ Also beyond the paper (§8.2):
 
 * ``prealign='RIGID' | 'SIMILARITY'`` — a global ICP alignment of the whole
   starting lattice before the local phases, robust to large rotations (13
-  starts are tried on a pixel map of the destination, the best two refined,
-  the best one finished on exact pairs: see :func:`prealignment`); it
-  samples every source point, not the push's decimation;
+  starts are tried on a pixel map of the destination, the best and the
+  least turned of those as good refined, the least turned of those as good
+  finished on exact pairs — a symmetric drawing is never spun: see
+  :func:`prealignment`, :func:`~.prealign.least_turn`); it samples every
+  source point, not the push's decimation;
 * ``prealign='AUTO'`` (what pose-to-pose uses) — rigid, with the uniform
   scale kept only when it lowers the mean distance by 10%
   (:func:`auto_prealignment`); the similarity search runs only when the

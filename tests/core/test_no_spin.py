@@ -161,7 +161,8 @@ def test_register_turns_a_shape_the_least_its_symmetry_allows(name):
     gap, turn, seed, found = max(worst)
     assert gap < 6.0, f"{name} turned {turn}° (seed {seed}): registered {found:.1f}°"
     # halfway, the inbetween is where the (least) true motion puts it, to the strokes' jitter
-    assert max(errors) < 2.0 * S.JITTER and np.median(errors) < 0.6 * S.JITTER, (max(errors), np.median(errors))
+    assert max(errors) < 2.0 * S.JITTER, max(errors)
+    assert np.median(errors) < 0.6 * S.JITTER, np.median(errors)
 
 
 def test_the_egg_of_the_issue_is_not_spun():
