@@ -81,7 +81,10 @@ def articulated_arm(layer_name="Arm", pose=ARM_POSE, register=True):
     at the shoulder and bent at the elbow (``pose``: radians) at frame 13
     (``tools/arm.py``); it is animated, the forearm's strokes are separated
     into their own embedding at frame 1 (the active one), and with
-    ``register`` both embeddings are registered pose to pose onto frame 13.
+    ``register`` both embeddings are registered pose to pose onto frame 13,
+    the forearm with its elbow pinned (a capsule turned 110° fits as well
+    turned -70°, end for end, and Register takes the smaller turn: the pin
+    says which end is the elbow, as an animator would).
 
     Returns
     -------
@@ -101,6 +104,8 @@ def articulated_arm(layer_name="Arm", pose=ARM_POSE, register=True):
     model = session.get_model(obj, layer_name)
     upper, fore = _arm_ids(model)
     if register:
+        elbow = arm.joints(0.0, 0.0)[1]
+        assert bpy.ops.transient.add_pin(source=tuple(elbow), target=tuple(arm.joints(*pose)[1])) == {'FINISHED'}
         assert bpy.ops.transient.register(all_embeddings=True, use_selection=False) == {'FINISHED'}
     return obj, upper, fore, n_upper
 

@@ -237,7 +237,9 @@ def test_chains_dashed_for_neighbours_solid_for_the_active_embedding(ball):
     dist = np.min(np.linalg.norm(d.reshape(-1, 1, 2) - dense[None], axis=2), axis=1)
     assert dist.max() < 1e-3 * tr1.length
     dash = overlay.DASH_CELLS * e0.lattice.cell_size
-    assert np.all(np.linalg.norm(d[:, 1] - d[:, 0], axis=1) <= dash * (1 + 1e-6))
+    # (a dash's chord is at most its length along the curve, to the float32 of the overlay's points)
+    f32 = 4 * np.finfo(np.float32).eps * np.abs(d).max()
+    assert np.all(np.linalg.norm(d[:, 1] - d[:, 0], axis=1) <= dash + f32)
     assert np.all(np.linalg.norm(d[1:, 0] - d[:-1, 1], axis=1) > 0.5 * dash)
     assert len(d) >= 0.8 * tr1.length / (2 * dash)
     # from embedding 1 (frame 15) the chain goes back to embedding 0
