@@ -246,13 +246,17 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
         col.prop(settings, "rigidity")
         col.prop(settings, "prealign")
         col.prop(settings, "copy")
-        op = layout.operator("transient.register", icon='TRACKING')
-        op.use_selection = settings.use_selection
-        op.all_embeddings = settings.all_embeddings
-        op.rigidity = settings.rigidity
-        op.prealign = settings.prealign
-        op.copy = settings.copy
-        _register_start_note(layout, context)
+        row = layout.row(align=True)
+        for text, icon, reset in (("Register", 'TRACKING', False), ("Start Over", 'LOOP_BACK', True)):
+            op = row.operator("transient.register", text=text, icon=icon)
+            op.use_selection = settings.use_selection
+            op.all_embeddings = settings.all_embeddings
+            op.rigidity = settings.rigidity
+            op.prealign = settings.prealign
+            op.copy = settings.copy
+            op.reset = reset
+        _, _, e, s = _active(context)
+        _draw_register_start(layout, e, s)
         # gliding warp: the registration re-runs after every warp step (§4.2 plastic start)
         row = layout.row()
         row.operator_context = 'INVOKE_REGION_WIN'  # the modal runs in the viewport, not the sidebar
@@ -261,7 +265,6 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
         op.use_selection = settings.use_selection
         op.rigidity = settings.rigidity
         # pins of the active embedding's segment (honoured by Register and gliding)
-        _, _, e, s = _active(context)
         pins = e.segments[s].pins if e is not None else ()
         box = layout.box()
         row = box.row()
@@ -274,15 +277,16 @@ class VIEW3D_PT_transient_registration(_AnimatedPanel, bpy.types.Panel):
             row.operator("transient.remove_pin", text="", icon='REMOVE').index = i
 
 
-def _register_start_note(layout, context):
-    """Once the active segment's next key lattice was registered (or shifted), say
-    where the next Register starts: from it (§4.2 plastic start), not afresh."""
-    _, _, e, s = _active(context)
-    if e is None or np.array_equal(e.keys[s + 1].V, e.keys[s].V):
+def _draw_register_start(layout, e, s):
+    """Which start the next Register uses for the active segment (SPEC F4)."""
+    if e is None or s + 1 >= len(e.keys):
         return
     col = layout.column(align=True)
-    col.label(text=f"Next Register starts from this result (key {e.keys[s + 1].frame})", icon='INFO')
-    col.label(text="Start Over registers afresh from the pre-alignment")
+    if np.array_equal(e.keys[s + 1].V, e.keys[s].V):
+        col.label(text="Register starts from the start key", icon='INFO')
+    else:   # registered or shifted: plastic start
+        col.label(text="Next Register starts from this result", icon='INFO')
+        col.label(text="Start Over starts from the start key", icon='BLANK1')
 
 
 def _active(context):
