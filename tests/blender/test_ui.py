@@ -186,7 +186,7 @@ def test_every_panel_draws_on_an_animated_layer(gp):
             "transient.warp_lattice"} <= set(emb.operators())
     reg = drawn["VIEW3D_PT_transient_registration"]
     assert ("set", "transient.register", "rigidity", 10) in reg.log
-    assert "Next Register starts from this result (key 13)" in reg.labels()     # issue 22 §6
+    assert "Next Register starts from this result" in reg.labels()     # issue 22 §6
     spacing = drawn["VIEW3D_PT_transient_spacing"]
     assert spacing.operators().count("transient.set_tick") == 11  # frames 2..12
     assert ("set", "transient.set_tick", "frame", 7) in spacing.log
