@@ -169,14 +169,7 @@ def _editable(grease_pencil):
 
 def _entry_fields(entry):
     """The plain fields of an entry to carry into its next version (not model/token)."""
-    keep = {}
-    for k in ("name", "output", "source_id", "output_id", "plane", "baked", "baked_range",
-              "baked_token", "source_saved", "source_opacity", "source_hide",
-              "source_render_saved", "source_viewlayer", display.FIELD, end_key.FIELD, sync.FIELD):
-        if k in entry:
-            v = entry[k]
-            keep[k] = store.decode(v)
-    return keep
+    return store.carried_fields(entry)
 
 
 def _current_frame(obj, frame):

@@ -20,8 +20,15 @@ Layout
              "token": str,             # new random hex string at every save
              "model": MODEL,           # core.storage.to_dict form, encoded (below)
              "baked": 0/1, "baked_range": [a, b], "baked_token": str,
+             "baked_sums": [int32, ...],  # one checksum per baked frame (bake.py: touch-ups)
              "source_saved": 0/1, "source_opacity": float, "source_hide": 0/1,
-             "source_render_saved": 0/1, "source_viewlayer": str}  # preview bookkeeping
+             "source_render_saved": 0/1, "source_viewlayer": str,  # preview bookkeeping
+             "display": {"hidden": [id, ...], "solo": id},   # hide / solo (display.py)
+             "end_key_edit": {"layer_id", "embedding", "frame", "name"},  # end_key.py
+             "synced_keys": [frame, hash, ...]}  # keys last in sync (sync.py)
+
+Every field is one row of :data:`FIELDS` (its type, whether an edit carries
+it, the room that writes it, the layout that added it).
 
 Layout 1 (files of 0.1) had no identities; layout 2 (0.2) kept them in a
 ``LAYER``-domain attribute, which Blender's object join corrupts; layout 3
@@ -73,6 +80,7 @@ import secrets
 import sys
 import zlib
 from collections import OrderedDict
+from typing import NamedTuple
 
 import numpy as np
 
@@ -303,13 +311,43 @@ def set_layout_version(grease_pencil, version):
     root(grease_pencil)["version"] = int(version)
 
 
-#: Type of every plain entry field (the model is checked by core.storage).
-FIELDS = {"name": str, "output": str, "plane": str, "token": str,
-          "source_id": int, "output_id": int,
-          "baked": int, "baked_range": "range", "baked_token": str,
-          "source_saved": int, "source_opacity": float, "source_hide": int,
-          "source_render_saved": int, "source_viewlayer": str}
-_TYPE_NAMES = {str: "a string", int: "an integer", float: "a number", "range": "two integers"}
+class Field(NamedTuple):
+    """One field of a stored entry: its type, whether an edit carries it into the
+    entry's next version, the room that writes it, and the layout that added it
+    (an entry of an older layout lacks it and reads its absence as "not set")."""
+    kind: object     # str, int, float, "range" (two ints), "ints" (int array), "group"
+    carried: bool
+    writer: str
+    since: int
+
+
+#: Every field of an entry, one table: :func:`check_entry` checks each one's
+#: type before any is used, :func:`carried_fields` is what an edit keeps, and
+#: the module docstring's layout is tested against it. The model itself is
+#: checked by :mod:`..core.storage`.
+FIELDS = {
+    "name": Field(str, True, "session", 1),
+    "output": Field(str, True, "session", 1),
+    "source_id": Field(int, True, "ownership", 2),
+    "output_id": Field(int, True, "ownership", 2),
+    "plane": Field(str, True, "session", 1),
+    "token": Field(str, False, "store", 1),
+    "model": Field("group", False, "store", 1),
+    "baked": Field(int, True, "bake", 1),
+    "baked_range": Field("range", True, "bake", 1),
+    "baked_token": Field(str, True, "bake", 1),
+    "baked_sums": Field("ints", False, "bake", 3),
+    "source_saved": Field(int, True, "preview", 1),
+    "source_opacity": Field(float, True, "preview", 1),
+    "source_hide": Field(int, True, "preview", 1),
+    "source_render_saved": Field(int, True, "preview", 1),
+    "source_viewlayer": Field(str, True, "preview", 1),
+    "display": Field("group", True, "display", 2),
+    "end_key_edit": Field("group", True, "end_key", 2),
+    "synced_keys": Field("ints", True, "sync", 3),
+}
+_TYPE_NAMES = {str: "a string", int: "an integer", float: "a number", "range": "two integers",
+               "ints": "an integer array", "group": "a group"}
 
 
 def _field_ok(value, kind):
@@ -320,7 +358,16 @@ def _field_ok(value, kind):
     if kind is float:
         return isinstance(value, (int, float)) and not isinstance(value, bool) and value == value \
             and abs(value) != float("inf")
-    return hasattr(value, "typecode") and len(value) == 2 and value.typecode == "i"
+    if kind == "group":
+        return hasattr(value, "keys") and hasattr(value, "get")
+    ints = hasattr(value, "typecode") and value.typecode == "i"
+    return ints and (kind == "ints" or len(value) == 2)
+
+
+def carried_fields(entry):
+    """{field: plain value} of an entry's fields an edit carries into its next
+    version (:data:`FIELDS` with ``carried``; not the model, token or bake checksums)."""
+    return {k: decode(entry[k]) for k, f in FIELDS.items() if f.carried and k in entry}
 
 
 def check_entry(key, entry):
@@ -328,10 +375,10 @@ def check_entry(key, entry):
     where = f"{PROP}.layers.{key}"
     if not hasattr(entry, "get") or not hasattr(entry, "keys"):
         raise StoredDataError(where, f"expected a group, got {type(entry).__name__}")
-    for field, kind in FIELDS.items():
-        if field in entry and not _field_ok(entry[field], kind):
-            raise StoredDataError(f"{where}.{field}", f"expected {_TYPE_NAMES[kind]}, "
-                                                      f"got {type(entry[field]).__name__}")
+    for name, field in FIELDS.items():
+        if name in entry and not _field_ok(entry[name], field.kind):
+            raise StoredDataError(f"{where}.{name}", f"expected {_TYPE_NAMES[field.kind]}, "
+                                                     f"got {type(entry[name]).__name__}")
     return entry
 
 

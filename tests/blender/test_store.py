@@ -217,3 +217,30 @@ def test_unreadable_entries(data):
     data[store.PROP] = {"version": store.VERSION + 1, "layers": {}}
     with pytest.raises(StoredDataError, match="newer"):
         store.entries(data)
+
+
+def test_every_entry_field_is_one_row_of_the_table(data):
+    """store.FIELDS is the one table of an entry's fields: the rooms' field names are
+    rows of it, the layout in store's docstring lists each, check_entry checks each
+    one's type, and an edit carries exactly the carried ones."""
+    from transient_embeddings.grease_pencil import bake, display, end_key, sync
+    for name in (bake.SUMS, display.FIELD, end_key.FIELD, sync.FIELD):
+        assert name in store.FIELDS, name
+    for name in store.FIELDS:
+        assert f'"{name}"' in store.__doc__, name
+    key = store.new_key(data)
+    fields = {"name": "L", "output": "L (inbetweens)", "plane": "FRONT", "baked": 1,
+              "baked_range": [3, 9], "baked_sums": np.arange(7, dtype=np.int32),
+              "display": {"hidden": [2], "solo": -1}, "synced_keys": [1, 77, 13, 78]}
+    store.write_entry(data, key, dict(fields, model={"schema": 1}))
+    entry = store.entry_by_key(data, key)
+    assert store.check_entry(key, entry) is entry
+    carried = store.carried_fields(entry)
+    assert set(carried) == {k for k in fields if store.FIELDS[k].carried}
+    assert "baked_sums" not in carried and carried["synced_keys"] == [1, 77, 13, 78]
+    for name, bad in (("display", 3), ("synced_keys", "x"), ("baked_range", [1, 2, 3])):
+        store.set_fields(entry, **{name: bad})
+        with pytest.raises(StoredDataError, match=rf"layers\.{key}\.{name}: expected"):
+            store.check_entry(key, entry)
+        store.set_fields(entry, **{name: fields[name]})
+    store.check_entry(key, entry)
