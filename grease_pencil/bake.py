@@ -242,7 +242,11 @@ def mark_baked(entry, a, b, sums=None):
         store.set_fields(entry, **{SUMS: np.asarray(sums, np.int32)})
 
 
+#: The bake fields of an entry that shows the live preview (no bake).
+LIVE_FIELDS = {"baked": 0, "baked_range": [0, 0], "baked_token": ""}
+
+
 def mark_live(entry):
-    store.set_fields(entry, baked=0, baked_range=[0, 0], baked_token="")
+    store.set_fields(entry, **LIVE_FIELDS)
     if hasattr(entry, "get") and SUMS in entry:
         del entry[SUMS]

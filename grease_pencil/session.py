@@ -329,7 +329,7 @@ def edit_model(obj, layer_name, fn, source_edit=None, finish_moves=True, token=N
     if source_edit is not None:
         source_edit(candidate, result)
     fields = _entry_fields(entry)
-    fields.update(model=form, baked=0, baked_range=[0, 0], baked_token="")
+    fields.update(model=form, **_bake.LIVE_FIELDS)
     if source is not None:
         fields.update(sync.synced_fields(source, candidate))
     kept = _clear_bake(obj, entry, source, out) if was_baked and out is not None else None

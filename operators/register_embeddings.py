@@ -60,17 +60,8 @@ class TRANSIENT_OT_register(utils.AnimatedLayerOperator, bpy.types.Operator):
             groups = {}
             for e in chosen:
                 groups.setdefault(e.keys[e.key_index(start) + 1].frame, []).append(e.id)
-            destinations = {}
-            for dest_frame in groups:
-                strokes = session.key_strokes(obj, name, dest_frame)
-                if self.use_selection:   # the selected strokes; all of them when none is
-                    selected = session.selected_stroke_indices(obj, name, dest_frame)
-                    if len(selected):
-                        strokes = strokes.subset(selected)
-                if strokes.n_points == 0:
-                    raise utils.OperatorInputError(
-                        f"the key drawing at frame {dest_frame} is empty: draw the next pose there first")
-                destinations[dest_frame] = strokes
+            destinations = {f: utils.registration_destination(obj, name, f, self.use_selection)
+                            for f in groups}
 
             def fn(m):
                 out = {}

@@ -186,6 +186,20 @@ def cancel(op, err):
 
 # -- the model at a frame --------------------------------------------------------
 
+def registration_destination(obj, name, frame, use_selection):
+    """The strokes of the key drawing at ``frame`` a registration matches onto
+    (§4.2): its selected strokes with ``use_selection`` (all of them when none is
+    selected). An empty destination is refused, naming the frame."""
+    strokes = session.key_strokes(obj, name, frame)
+    if use_selection:
+        selected = session.selected_stroke_indices(obj, name, frame)
+        if len(selected):
+            strokes = strokes.subset(selected)
+    if strokes.n_points == 0:
+        raise OperatorInputError(f"the key drawing at frame {frame} is empty: draw the next pose there first")
+    return strokes
+
+
 def interval(model, frame):
     """(index, start, end) of the interval holding ``frame``, or OperatorInputError."""
     k = model.interval_at(frame)

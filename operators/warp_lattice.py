@@ -219,15 +219,7 @@ class TRANSIENT_OT_warp_lattice(modal.ModalTool, utils.AnimatedLayerOperator, bp
 
     # -- the edit (also what a script or the redo panel runs) -------------------------
     def _destination(self, obj, name, frame):
-        strokes = session.key_strokes(obj, name, frame)
-        if self.use_selection:   # the selected strokes; all of them when none is
-            selected = session.selected_stroke_indices(obj, name, frame)
-            if len(selected):
-                strokes = strokes.subset(selected)
-        if strokes.n_points == 0:
-            raise utils.OperatorInputError(
-                f"the key drawing at frame {frame} is empty: draw the next pose there first")
-        return strokes
+        return utils.registration_destination(obj, name, frame, self.use_selection)
 
     def _make_glider(self, model, e, s, destination):
         """``pins -> Glide`` of the active segment onto ``destination``."""
