@@ -172,6 +172,18 @@ def _entry_fields(entry):
     return store.carried_fields(entry)
 
 
+def _read_keys(source, frames, plane, layer_name):
+    """{frame: Strokes} of the source's key drawings at ``frames``; a drawing that
+    cannot be read raises :class:`SessionError` naming the layer and the frame."""
+    drawings = {}
+    for f in frames:
+        try:
+            drawings[f] = drawing_io.read_drawing(layers.frame_at(source, f).drawing, plane)
+        except TransientError as err:
+            raise SessionError(f"layer '{layer_name}', key drawing at frame {f}: {err}") from None
+    return drawings
+
+
 def _current_frame(obj, frame):
     if frame is not None:
         return int(frame)
@@ -471,12 +483,7 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
     keys = [k for k in sync.source_keys(source)]
     if not keys:
         raise SessionError(f"layer '{name}' has no keyframe; draw key drawings first")
-    drawings = {}
-    for f, _, _ in keys:
-        try:
-            drawings[f] = drawing_io.read_drawing(layers.frame_at(source, f).drawing, plane)
-        except TransientError as err:
-            raise SessionError(f"layer '{name}', key drawing at frame {f}: {err}") from None
+    drawings = _read_keys(source, [f for f, _, _ in keys], plane, name)
     if not any(s.n_points for s in drawings.values()):
         raise SessionError(f"every key drawing of layer '{name}' is empty; draw something first")
     frames = sorted(drawings)
@@ -802,12 +809,7 @@ def apply_sync(obj, layer_name):
     plane = _plane(entry, model)
     rep = sync.report(grease_pencil, key, entry, source, model)
     types = {f: t for f, _, t in sync.source_keys(source)}
-    drawings = {}
-    for f in rep["added"]:
-        try:
-            drawings[f] = drawing_io.read_drawing(layers.frame_at(source, f).drawing, plane)
-        except TransientError as err:
-            raise SessionError(f"layer '{layer_name}', key drawing at frame {f}: {err}") from None
+    drawings = _read_keys(source, rep["added"], plane, layer_name)
     cell = (model.embeddings[0].lattice.cell_size if model.embeddings
             else default_cell_size([d for d in drawings.values() if d.n_points]) or 0.05)
     result = dict(rep, removed_embeddings=[], created_embeddings=[])
