@@ -9,8 +9,9 @@ the picture in ``docs/architecture.md``):
 
 - :mod:`.handlers` — every ``bpy.app.handlers`` entry (frame change, load,
   undo/redo, depsgraph) and the interface's subscriptions.
-- :mod:`.guides`, :mod:`.context` — guide layers for sketched trajectories;
-  the interface's state of an object (active layer, embedding, constraint).
+- :mod:`.guides`, :mod:`.active` — guide layers for sketched trajectories;
+  what is active on an object (layer, embedding, constraint:
+  ``Object.transient_state``, registered here, below the interface).
 - :mod:`.session` — the facade: animate a layer, edit its model by value
   (``edit_model``), key drawings in and out, preview, bake, sync, status.
 - :mod:`.end_key` — the end-key layer (an end key's strokes for redrawing).

@@ -12,7 +12,7 @@ selected stroke shown at a frame, in the animated layer's drawing plane;
 import numpy as np
 
 from ..core.errors import TransientError
-from . import context, drawing_io, layers, ownership, session
+from . import active, drawing_io, layers, ownership, session
 from .errors import OperatorInputError, SessionError
 
 __all__ = ["guide_layers", "selected_guide_stroke", "delete_guide_stroke"]
@@ -94,8 +94,8 @@ def selected_guide_stroke(obj, animated_layer, frame, layer_name=""):
     depth = strokes.point_attrs.get("depth")
     d = None if depth is None else np.asarray(depth[strokes.offsets[i]:strokes.offsets[i + 1]], float)
     # guide layer plane -> world -> the animated layer's plane (their transforms may differ)
-    world = context.plane_to_world(obj, grease_pencil.layers[name], model.plane, local, d)
-    M = np.array(context.layer_matrix(obj, grease_pencil.layers[animated_layer]).inverted_safe())
+    world = active.plane_to_world(obj, grease_pencil.layers[name], model.plane, local, d)
+    M = np.array(active.layer_matrix(obj, grease_pencil.layers[animated_layer]).inverted_safe())
     u, v, _ = drawing_io.PLANES[model.plane]
     loc = np.c_[world, np.ones(len(world))] @ M.T
     return name, i, np.stack([loc[:, u], loc[:, v]], 1)

@@ -4,7 +4,7 @@ at the current frame, points seen at the current frame, leader candidates."""
 
 from bpy.props import FloatVectorProperty
 
-from ..grease_pencil import context as gp_context
+from ..grease_pencil import active as gp_active
 from . import utils
 
 
@@ -12,7 +12,7 @@ def active_constraint(context):
     """(object, layer name, model, active embedding, its segment here, its active
     constraint, frame), or OperatorInputError."""
     obj, name, model, frame, e, s = utils.active_here(context)
-    return obj, name, model, e, s, gp_context.active_constraint(obj, e), frame
+    return obj, name, model, e, s, gp_active.active_constraint(obj, e), frame
 
 
 def location_property():

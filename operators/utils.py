@@ -2,7 +2,7 @@
 """Small helpers shared by the operators: polls, input bounds, reports.
 
 The context helpers (active object, animated layer, active embedding, drawing
-plane <-> world) live in :mod:`..grease_pencil.context`, which the interface
+plane <-> world) live in :mod:`..grease_pencil.active`, which the interface
 uses too; they are imported here for the operators.
 
 Operators stay thin: they gather input here, call :mod:`..grease_pencil.session`
@@ -18,7 +18,7 @@ import numpy as np
 from ..core.errors import TransientError
 
 from ..grease_pencil import session
-from ..grease_pencil.context import (active_embedding, active_id, active_index,  # noqa: F401
+from ..grease_pencil.active import (active_embedding, active_id, active_index,  # noqa: F401
                                      animated_layer_name, covering_layers, current_frame,
                                      embeddings_under, gp_object,
                                      layer_matrix, layer_name, plane_to_world, reset_active_embedding,

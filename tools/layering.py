@@ -43,7 +43,7 @@ ROOM_TIER = {
     "grease_pencil.sync": 5,
     "grease_pencil.end_key": 6,
     "grease_pencil.session": 7,         # the facade
-    "grease_pencil.context": 8,         # the interface's state of an object
+    "grease_pencil.active": 8,          # what is active: object, layer, embedding, constraint
     "grease_pencil.guides": 9,
     "grease_pencil.handlers": 10,       # every bpy.app.handlers entry
 }
@@ -53,7 +53,7 @@ ROOM_TIER = {
 ROOM_NOTES = {
     "handlers": "every bpy.app.handlers entry",
     "guides": "guide layers (sketched trajectories)",
-    "context": "the interface's state of an object: active layer, embedding, constraint",
+    "active": "what is active: object, animated layer, embedding, constraint (Object.transient_state)",
     "session": "the facade",
     "end_key": "the end-key layer",
     "runtime": "the live output",

@@ -167,7 +167,7 @@ class RandomSession:
 
     def allowed_loss(self, kind):
         """How many hand-drawn strokes a step of ``kind`` may remove if it runs (None: any)."""
-        from transient_embeddings.grease_pencil import context as gctx, end_key, session
+        from transient_embeddings.grease_pencil import active as gctx, end_key, session
         obj = self.obj
         if kind in ANY_LOSS:
             return None

@@ -13,7 +13,7 @@ import bpy
 
 from ..core.errors import TransientError
 from ..grease_pencil import handlers, session
-from ..grease_pencil import context as gp_context
+from ..grease_pencil import active as gp_active
 
 KIND_LETTERS = {"START": "S", "BREAKDOWN": "B", "END": "E"}
 
@@ -22,7 +22,7 @@ def rows(obj, frame):
     """[(eid, colour, strokes, segment, fade, kinds)] of the embeddings shown at ``frame``."""
     if obj is None:
         return []
-    name = gp_context.animated_layer_name(obj)
+    name = gp_active.animated_layer_name(obj)
     if name is None:
         return []
     try:
@@ -30,7 +30,7 @@ def rows(obj, frame):
     except TransientError:
         return []
     out = []
-    for e, s in gp_context.shown_embeddings(model, frame):
+    for e, s in gp_active.shown_embeddings(model, frame):
         kinds = " ".join(f"{KIND_LETTERS.get(k.kind, '?')}{k.frame}" for k in e.keys)
         out.append((e.id, tuple(e.color), e.keys[s].strokes.n_strokes, s, e.segments[s].fade, kinds))
     return out
@@ -38,11 +38,11 @@ def rows(obj, frame):
 
 def _follow_active(obj, frame):
     """The list position follows the active embedding (an identity) across frames."""
-    name = gp_context.animated_layer_name(obj) if obj is not None else None
+    name = gp_active.animated_layer_name(obj) if obj is not None else None
     if name is None:
         return
     try:
-        gp_context.follow_active_row(obj, session.get_model(obj, name), frame)
+        gp_active.follow_active_row(obj, session.get_model(obj, name), frame)
     except (TransientError, AttributeError, RuntimeError):
         pass
 
@@ -60,7 +60,7 @@ def refresh(context=None):
     scene = getattr(context, "scene", None)
     if ui is None or scene is None:
         return False
-    obj = gp_context.gp_object(context)
+    obj = gp_active.gp_object(context)
     _follow_active(obj, scene.frame_current)
     want = rows(obj, scene.frame_current)
     rounded = [(r[0], tuple(round(c, 6) for c in r[1])) + r[2:] for r in want]
@@ -103,8 +103,8 @@ class TRANSIENT_UL_embeddings(bpy.types.UIList):
 
 def _hidden(context):
     """Ids of the embeddings the inbetweens leave out (hide / solo) on the active layer."""
-    obj = gp_context.gp_object(context)
-    name = gp_context.animated_layer_name(obj) if obj is not None else None
+    obj = gp_active.gp_object(context)
+    name = gp_active.animated_layer_name(obj) if obj is not None else None
     if name is None:
         return set()
     try:

@@ -3,7 +3,7 @@
 
 import bpy
 
-from ..grease_pencil import context as gp_context
+from ..grease_pencil import active as gp_active
 
 
 class DOPESHEET_MT_transient(bpy.types.Menu):
@@ -29,8 +29,8 @@ def draw_entries(self, context):
     """Appended to DOPESHEET_MT_key and DOPESHEET_MT_context_menu."""
     if not _grease_pencil_mode(context):
         return
-    obj = gp_context.gp_object(context)
-    if obj is None or gp_context.animated_layer_name(obj) is None:
+    obj = gp_active.gp_object(context)
+    if obj is None or gp_active.animated_layer_name(obj) is None:
         return
     layout = self.layout
     layout.separator()

@@ -55,7 +55,7 @@ import numpy as np
 
 from .. import overlay_claims, spacing_chart
 from ..core.errors import TransientError
-from ..grease_pencil import context as gp_context
+from ..grease_pencil import active as gp_active
 from ..grease_pencil import session
 from ..viewport_draw import draw_geometry
 
@@ -120,14 +120,14 @@ class ShownFrame:
     def active_constraint_id(self, e):
         """Id of embedding ``e``'s active constraint (the one tools edit), or None."""
         try:
-            return gp_context.active_constraint(self.obj, e).id
+            return gp_active.active_constraint(self.obj, e).id
         except TransientError:
             return None
 
     def world(self, pts2):
         """(N, 3) float32 world positions of drawing-plane points (N, 2)."""
         pts2 = np.asarray(pts2, dtype=np.float64).reshape(-1, 2)
-        return gp_context.plane_to_world(self.obj, self.layer, self.model.plane, pts2).astype(np.float32)
+        return gp_active.plane_to_world(self.obj, self.layer, self.model.plane, pts2).astype(np.float32)
 
     def shown(self):
         """[(embedding, segment, V (K, 2))] shown at the frame, by id (V cached per model and frame)."""
@@ -136,7 +136,7 @@ class ShownFrame:
             _lattice_cache.update(key=key, model=self.model, lattices={})
         cache = _lattice_cache["lattices"]
         out = []
-        for e, s in gp_context.shown_embeddings(self.model, self.frame):
+        for e, s in gp_active.shown_embeddings(self.model, self.frame):
             if e.id not in cache:
                 cache[e.id] = self.model.lattice_at(e, s, self.frame)[0]
             out.append((e, s, cache[e.id]))
@@ -229,7 +229,7 @@ def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35, hidden=frozens
                 cache[f] = _segments_2d(model.evaluate_visible(f, hidden))
             pts2, depth = cache[f]
             if len(pts2):
-                pts = gp_context.plane_to_world(obj, layer, model.plane, pts2, depth).astype(np.float32)
+                pts = gp_active.plane_to_world(obj, layer, model.plane, pts2, depth).astype(np.float32)
                 out.append((rgb + (alpha,), pts))
     return out
 
@@ -480,8 +480,8 @@ LAYERS = tuple((name, "show_" + name, _LAYER_FUNCTIONS[name])
 
 
 def _target(context):
-    obj = gp_context.gp_object(context)
-    name = gp_context.animated_layer_name(obj) if obj is not None else None
+    obj = gp_active.gp_object(context)
+    name = gp_active.animated_layer_name(obj) if obj is not None else None
     if name is None:
         return None
     layer = obj.data.layers.get(name)
@@ -508,7 +508,7 @@ def geometry(context):
         return [], []
     obj, layer, model = target
     layers = [fn for name, fn in layers if not overlay_claims.claimed(obj.name, layer.name, name)]
-    scene = ShownFrame(obj, layer, model, int(context.scene.frame_current), gp_context.active_id(obj))
+    scene = ShownFrame(obj, layer, model, int(context.scene.frame_current), gp_active.active_id(obj))
     lines, points = [], []
     for fn in layers:
         ln, pt = fn(scene, settings)

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..core.errors import TransientError
 from ..grease_pencil import session
-from ..grease_pencil import context as gp_context
+from ..grease_pencil import active as gp_active
 from .. import preferences
 
 CATEGORY = "Transient"
@@ -18,8 +18,8 @@ CATEGORY = "Transient"
 
 def _model(context):
     """(object, layer name, model, error) of the active animated layer; model None on error."""
-    obj = gp_context.gp_object(context)
-    name = gp_context.animated_layer_name(obj) if obj is not None else None
+    obj = gp_active.gp_object(context)
+    name = gp_active.animated_layer_name(obj) if obj is not None else None
     if name is None:
         return obj, None, None, None
     try:
@@ -35,7 +35,7 @@ class _TransientPanel:
 
     @classmethod
     def poll(cls, context):
-        return gp_context.gp_object(context) is not None
+        return gp_active.gp_object(context) is not None
 
 
 class _AnimatedPanel(_TransientPanel):
@@ -54,7 +54,7 @@ class VIEW3D_PT_transient(_TransientPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        obj = gp_context.gp_object(context)
+        obj = gp_active.gp_object(context)
         try:
             names = session.animated_layers(obj)
         except TransientError as err:
@@ -63,7 +63,7 @@ class VIEW3D_PT_transient(_TransientPanel, bpy.types.Panel):
             box.label(text="Stored data cannot be read", icon='ERROR')
             box.label(text=str(err))
             return
-        active = gp_context.layer_name(obj)
+        active = gp_active.layer_name(obj)
         col = layout.column(align=True)
         if names:
             col.label(text="Animated Layers")
@@ -75,7 +75,7 @@ class VIEW3D_PT_transient(_TransientPanel, bpy.types.Panel):
             return
         if active not in names:
             layout.label(text=f"Layer '{active}' is not animated", icon='INFO')
-            if active in gp_context.released_layers(obj):
+            if active in gp_active.released_layers(obj):
                 for line in _wrap("It came from an object joined into this one, whose animation "
                                   "Blender's join does not keep; animate it again"):
                     layout.label(text=line)
@@ -151,7 +151,7 @@ class VIEW3D_PT_transient_intervals(_AnimatedPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         _, _, model, _ = _model(context)
-        frame = gp_context.current_frame(context)
+        frame = gp_active.current_frame(context)
         current = model.interval_at(frame)
         col = layout.column(align=True)
         b = model.boundaries
@@ -175,7 +175,7 @@ class VIEW3D_PT_transient_embeddings(_AnimatedPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        obj = gp_context.gp_object(context)
+        obj = gp_active.gp_object(context)
         ui = context.window_manager.transient_ui
         layout.template_list("TRANSIENT_UL_embeddings", "", ui, "embeddings",
                              obj.transient_state, "active_embedding", rows=3)
@@ -200,7 +200,7 @@ class VIEW3D_PT_transient_embeddings(_AnimatedPanel, bpy.types.Panel):
 
 def _draw_embedding_tools(layout, obj):
     """Lattice cells, the end key, removal, selection and display of the active embedding."""
-    name = gp_context.animated_layer_name(obj)
+    name = gp_active.animated_layer_name(obj)
     box = layout.box()
     row = box.row(align=True)
     row.label(text="Cells", icon='MESH_GRID')
@@ -295,7 +295,7 @@ def _active(context):
     if model is None:
         return obj, None, None, None
     try:
-        e, s = gp_context.active_embedding(obj, model, gp_context.current_frame(context))
+        e, s = gp_active.active_embedding(obj, model, gp_active.current_frame(context))
     except TransientError:
         return obj, model, None, None
     return obj, model, e, s
@@ -351,7 +351,7 @@ class VIEW3D_PT_transient_spacing(_AnimatedPanel, bpy.types.Panel):
         col = layout.column(align=True)
         chart = seg.spacing
         inner = chart.f1 - chart.f0 - 1          # the frames between the keys
-        current = gp_context.current_frame(context)
+        current = gp_active.current_frame(context)
         a, b = tick_window(chart.f0, chart.f1, current)
         col.label(text="Ticks" if b - a == inner else f"Ticks {a} – {b - 1} of {inner:,} frames")
         frames = np.arange(a, b)
@@ -378,8 +378,8 @@ class VIEW3D_PT_transient_constraints(_AnimatedPanel, bpy.types.Panel):
         if e is None:
             layout.label(text="No active embedding at this frame", icon='INFO')
             return
-        frame = gp_context.current_frame(context)
-        active = gp_context.active_constraint(obj, e) if e.constraints else None
+        frame = gp_active.current_frame(context)
+        active = gp_active.active_constraint(obj, e) if e.constraints else None
         col = layout.column(align=True)
         for i, c in enumerate(e.constraints):
             p = e.constraint_position(c, e.lattice.corners)
@@ -412,7 +412,7 @@ class VIEW3D_PT_transient_constraints(_AnimatedPanel, bpy.types.Panel):
         # leader choice: the other embeddings covering the point here, finest first
         try:
             point = model.constraint_point(e.id, c.id, frame)
-            found = sorted((x for x in gp_context.embeddings_under(model, frame, point) if x.id != e.id),
+            found = sorted((x for x in gp_active.embeddings_under(model, frame, point) if x.id != e.id),
                            key=lambda x: (x.lattice.cell_size, x.id))
         except TransientError:
             found = []

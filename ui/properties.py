@@ -1,16 +1,11 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Properties the interface keeps: tool settings, the active embedding, list rows.
+"""Properties the interface keeps: tool settings and list rows.
 
 - ``Scene.transient_settings`` (:class:`TRANSIENT_PG_settings`): the settings
   the sidebar's buttons pass to operators (registration, spacing, trace) and
   the overlay switches. Saved with the file, like ``tool_settings``.
-- ``Object.transient_state`` (:class:`TRANSIENT_PG_object`): the *active
-  embedding* of a Grease Pencil object, an index among the embeddings shown
-  at the current frame (sorted by id), like ``active_material_index``.
-  ``transient.shift``, ``set_spacing``, ``set_fade``, ``add_constraint``,
-  ``remove_constraint``, ``warp_lattice`` and ``trace`` act on it; and the
-  *active constraint* of each embedding (``active_constraints``), which the
-  trajectory operators act on.
+- (``Object.transient_state``, the active embedding and constraints that
+  operators act on, is the data side's: :mod:`..grease_pencil.active`.)
 - ``WindowManager.transient_ui`` (:class:`TRANSIENT_PG_ui`): rows of the
   embedding list, a copy of what the model holds (a UIList can only show an
   RNA collection). Runtime only: never saved, refreshed by
@@ -22,7 +17,6 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
 from .. import preferences
-from ..grease_pencil import context as gp_context
 from ..enum_items import COPY_ITEMS, PREALIGN_DESCRIPTION, PREALIGN_ITEMS, SPACING_ITEMS, TRACE_ITEMS
 
 
@@ -101,35 +95,6 @@ class TRANSIENT_PG_settings(bpy.types.PropertyGroup):
                                            "(a tick per frame; Edit Spacing drags them)")
 
 
-def _row_changed(state, context):
-    scene = getattr(context, "scene", None)
-    if scene is not None:
-        gp_context.adopt_row(state.id_data, scene.frame_current)
-
-
-class TRANSIENT_PG_active_constraint(bpy.types.PropertyGroup):
-    """The active constraint of one embedding (Object.transient_state.active_constraints)."""
-
-    eid: IntProperty(name="Embedding")
-    cid: IntProperty(name="Constraint")
-
-
-class TRANSIENT_PG_object(bpy.types.PropertyGroup):
-    """Per-object interface state."""
-
-    active_embedding: IntProperty(
-        name="Active Embedding",
-        description="Row of the active embedding among those shown at the current frame",
-        default=0, min=0, update=lambda self, context: _row_changed(self, context))
-    active_embedding_id: IntProperty(
-        name="Active Embedding Id",
-        description="The active embedding (its id: it stays active across frames); -1: none chosen",
-        default=-1, min=-1)
-    active_constraints: CollectionProperty(
-        type=TRANSIENT_PG_active_constraint,
-        description="The active constraint of each embedding (the one trajectory tools act on)")
-
-
 def _row_color(item):
     return tuple(item.get("rgb", (0.0, 0.0, 0.0)))
 
@@ -155,8 +120,6 @@ class TRANSIENT_PG_ui(bpy.types.PropertyGroup):
 
 classes = (
     TRANSIENT_PG_settings,
-    TRANSIENT_PG_active_constraint,
-    TRANSIENT_PG_object,
     TRANSIENT_PG_embedding_item,
     TRANSIENT_PG_ui,
 )
@@ -168,12 +131,10 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(clas
 def register():
     _register_classes()
     bpy.types.Scene.transient_settings = PointerProperty(type=TRANSIENT_PG_settings)
-    bpy.types.Object.transient_state = PointerProperty(type=TRANSIENT_PG_object)
     bpy.types.WindowManager.transient_ui = PointerProperty(type=TRANSIENT_PG_ui)
 
 
 def unregister():
     del bpy.types.WindowManager.transient_ui
-    del bpy.types.Object.transient_state
     del bpy.types.Scene.transient_settings
     _unregister_classes()

@@ -13,7 +13,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import scenes  # noqa: E402
-from transient_embeddings.grease_pencil import context as gp_context  # noqa: E402
+from transient_embeddings.grease_pencil import active as gp_active  # noqa: E402
 from transient_embeddings.grease_pencil import session  # noqa: E402
 
 LAYER = "Lines"
@@ -58,8 +58,8 @@ def test_the_list_row_follows_the_active_embedding(separated):
     obj = gp()
     for f in (7, 15, 7):
         bpy.context.scene.frame_set(f)
-        gp_context.follow_active_row(obj, model(), f)
-    ids = [e.id for e, _ in gp_context.shown_embeddings(model(), 7)]
+        gp_active.follow_active_row(obj, model(), f)
+    ids = [e.id for e, _ in gp_active.shown_embeddings(model(), 7)]
     assert ids[obj.transient_state.active_embedding] == separated
     assert obj.transient_state.active_embedding_id == separated
     # a click in the list makes that row's embedding the active one
@@ -74,7 +74,7 @@ def test_pick_embedding_cycles_through_overlapping_ones(separated):
     V, _ = m.lattice_at(e2, 0, 7)
     # the centre of one of its cells, in single precision as the operator receives it
     point = tuple(float(np.float32(x)) for x in V[e2.lattice.cell_corners[len(e2.lattice.cell_corners) // 2]].mean(axis=0))
-    under = [e.id for e in gp_context.embeddings_under(m, 7, point)]
+    under = [e.id for e in gp_active.embeddings_under(m, 7, point)]
     assert separated in under
     picked = []
     for _ in range(len(under) + 1):
@@ -93,7 +93,7 @@ def test_pick_embedding_is_undoable(separated):
     e0 = m.embedding(0)
     V, _ = m.lattice_at(e0, 0, 7)
     point = tuple(float(np.float32(x)) for x in V[e0.lattice.cell_corners[0]].mean(axis=0))
-    ids = [e.id for e in gp_context.embeddings_under(m, 7, point)]
+    ids = [e.id for e in gp_active.embeddings_under(m, 7, point)]
     assert ids
     assert bpy.ops.transient.pick_embedding('EXEC_DEFAULT', True, location=point) == {'FINISHED'}
     picked = gp().transient_state.active_embedding_id

@@ -19,7 +19,7 @@ bpy = pytest.importorskip("bpy")
 
 import scenes  # noqa: E402
 from harness import expect_error  # noqa: E402
-from transient_embeddings.grease_pencil import context as gp_context  # noqa: E402
+from transient_embeddings.grease_pencil import active as gp_active  # noqa: E402
 from transient_embeddings.grease_pencil import session  # noqa: E402
 
 LAYER = "Lines"
@@ -81,8 +81,8 @@ def test_the_list_row_follows_to_the_continuing_embedding(traced):
     sep, new = traced
     obj = gp()
     bpy.context.scene.frame_set(5)
-    gp_context.follow_active_row(obj, model(), 5)
-    ids = [e.id for e, _ in gp_context.shown_embeddings(model(), 5)]
+    gp_active.follow_active_row(obj, model(), 5)
+    ids = [e.id for e, _ in gp_active.shown_embeddings(model(), 5)]
     assert ids[obj.transient_state.active_embedding] == sep
     assert active() == new
 
@@ -93,13 +93,13 @@ def test_ambiguous_continuations_are_refused_naming_the_choices():
     scenes.select_strokes(gp(), LAYER, 1, [0, 2])
     assert bpy.ops.transient.new_embedding() == {'FINISHED'}
     sep = active()
-    gp_context.set_active_embedding(gp(), model(), 14, 1)
+    gp_active.set_active_embedding(gp(), model(), 14, 1)
     bpy.context.scene.frame_set(5)          # end keys empty: nothing continues 1 backwards
     expect_error(bpy.ops.transient.set_spacing,
                  f"active embedding 1 is not shown at frame 5 .*shown: 0, {sep}", spacings,
                  preset='EASE_IN')
     # where only one embedding is shown, it acts
-    gp_context.set_active_embedding(gp(), model(), 5, sep)
+    gp_active.set_active_embedding(gp(), model(), 5, sep)
     bpy.context.scene.frame_set(15)
     before = spacings()
     assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}
@@ -138,7 +138,7 @@ def test_pick_takes_the_embedding_whose_strokes_are_nearest():
     obj, upper, fore, _ = scenes.articulated_arm(register=False)
     bpy.context.scene.frame_set(1)
     on_fore, on_upper = _stroke_point("Arm", 1, fore), _stroke_point("Arm", 1, upper)
-    gp_context.set_active_embedding(obj, model("Arm"), 1, fore)
+    gp_active.set_active_embedding(obj, model("Arm"), 1, fore)
     assert bpy.ops.transient.pick_embedding(location=on_upper) == {'FINISHED'}
     assert active() == upper
     assert bpy.ops.transient.pick_embedding(location=on_fore) == {'FINISHED'}
@@ -151,7 +151,7 @@ def test_pick_cycles_only_on_a_second_click_at_the_same_place():
     m = model("Arm")
     # a point both lattices cover, on the forearm's strokes: the elbow
     e = m.embedding(fore)
-    under = lambda p: sorted(x.id for x in gp_context.embeddings_under(m, 1, p))  # noqa: E731
+    under = lambda p: sorted(x.id for x in gp_active.embeddings_under(m, 1, p))  # noqa: E731
     pts = e.keys[0].strokes.points
     elbow = next(tuple(map(float, np.float32(p))) for p in pts if under(tuple(p)) == sorted([upper, fore]))
     assert bpy.ops.transient.pick_embedding(location=elbow) == {'FINISHED'}
@@ -174,7 +174,7 @@ def test_new_embedding_shrinks_the_lattice_pick_and_follow_see():
     obj, upper, fore, _ = scenes.articulated_arm(register=False)
     m = model("Arm")
     hand = tuple(map(float, m.embedding(fore).keys[0].strokes.points[-1]))
-    assert [x.id for x in gp_context.embeddings_under(m, 1, hand)] == [fore]
+    assert [x.id for x in gp_active.embeddings_under(m, 1, hand)] == [fore]
 
 
 # -- §4 clearing a key to redraw it keeps its animation -----------------------------
@@ -267,7 +267,7 @@ def test_operators_act_on_the_successor_sharing_the_most_strokes():
     assert bpy.ops.transient.new_embedding() == {'FINISHED'}
     other = active()
     assert sorted(e.id for e, _ in model().embeddings_at(15)) == sorted([new, other])
-    gp_context.set_active_embedding(gp(), model(), 5, sep)
+    gp_active.set_active_embedding(gp(), model(), 5, sep)
     bpy.context.scene.frame_set(15)
     before = spacings()
     assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}

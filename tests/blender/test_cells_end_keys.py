@@ -375,7 +375,7 @@ def test_remove_embedding_leaves_the_others_identical_except_its_followers():
     a_strokes = m.embedding(a).keys[0].strokes
     drawing_before = dio.drawing_fingerprint(obj_().data.layers[LAYER].get_frame_at(1).drawing)
     bpy.context.scene.frame_set(1)
-    from transient_embeddings.grease_pencil import context as gctx
+    from transient_embeddings.grease_pencil import active as gctx
     gctx.set_active_embedding(obj_(), m, 1, a)
     assert bpy.ops.transient.remove_embedding() == {'FINISHED'}
     m = model(fresh=True)
@@ -396,7 +396,7 @@ def test_remove_embedding_with_its_strokes_erases_them_undoably():
     a, b, c = three_embeddings()
     m = model(fresh=True)
     keep = m.embedding(b).keys[0].strokes.n_strokes + m.embedding(c).keys[0].strokes.n_strokes
-    from transient_embeddings.grease_pencil import context as gctx
+    from transient_embeddings.grease_pencil import active as gctx
     bpy.context.scene.frame_set(4)
     gctx.set_active_embedding(obj_(), m, 4, a)
     bpy.ops.ed.undo_push(message="before")
@@ -416,7 +416,7 @@ def test_remove_embedding_with_its_strokes_erases_them_undoably():
 def test_select_embedding_strokes_selects_exactly_its_strokes():
     a, b, c = three_embeddings()
     m = model()
-    from transient_embeddings.grease_pencil import context as gctx
+    from transient_embeddings.grease_pencil import active as gctx
     bpy.context.scene.frame_set(5)
     gctx.set_active_embedding(obj_(), m, 5, b)
     scenes.select_strokes(obj_(), LAYER, 1, [0, 1])
@@ -555,7 +555,7 @@ def test_removing_a_registered_destination_with_its_strokes_updates_the_copying_
     assert bpy.ops.transient.register() == {'FINISHED'}
     m = model(fresh=True)
     assert m.embeddings[0].keys[-1].strokes.n_strokes > 0
-    from transient_embeddings.grease_pencil import context as gctx
+    from transient_embeddings.grease_pencil import active as gctx
     bpy.context.scene.frame_set(15)
     gctx.set_active_embedding(obj_(), m, 15, 1)
     assert bpy.ops.transient.remove_embedding(delete_strokes=True) == {'FINISHED'}

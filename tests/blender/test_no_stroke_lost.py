@@ -16,7 +16,7 @@ import drawings  # noqa: E402  (tools/)
 import scenes  # noqa: E402  (tests/blender/scenes.py)
 from transient_embeddings.core import key_drawings  # noqa: E402
 from transient_embeddings.core.strokes import Strokes  # noqa: E402
-from transient_embeddings.grease_pencil import context as gctx  # noqa: E402
+from transient_embeddings.grease_pencil import active as gctx  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import session, store  # noqa: E402
 

@@ -98,7 +98,7 @@ def test_hidden_overlays_read_no_model(ball, monkeypatch):
     only()
     calls = []
     monkeypatch.setattr(overlay.session, "get_model", lambda *a: calls.append(a))
-    monkeypatch.setattr(overlay.gp_context, "animated_layer_name", lambda *a: calls.append(a))
+    monkeypatch.setattr(overlay.gp_active, "animated_layer_name", lambda *a: calls.append(a))
     assert overlay.geometry(bpy.context) == ([], [])
     assert calls == []
     only("show_constraints")

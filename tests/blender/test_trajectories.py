@@ -20,7 +20,7 @@ import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
 from harness import FakeOperator, event as _event  # noqa: E402
 from transient_embeddings.core.edits import TRAJECTORY_TOLERANCE  # noqa: E402
-from transient_embeddings.grease_pencil import context as gp_context  # noqa: E402
+from transient_embeddings.grease_pencil import active as gp_active  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import session, store  # noqa: E402
 from transient_embeddings.operators import edit_trajectory as edit_module  # noqa: E402
@@ -134,22 +134,22 @@ def test_follow_at_a_later_frame_maps_the_point_back(arm_scene):
 def test_follow_refusals_reuse_and_the_finest_leader(arm_scene):
     # at frame 14 only the embedding of the frame-13 drawing is shown: nothing to follow
     bpy.context.scene.frame_set(14)
-    gp_context.set_active_embedding(gp(), model(), 14, model().embeddings_at(14)[0][0].id)
+    gp_active.set_active_embedding(gp(), model(), 14, model().embeddings_at(14)[0][0].id)
     refused(bpy.ops.transient.add_constraint, "no other embedding shown at frame 14 covers",
             location=tuple(arm.joints(*scenes.ARM_POSE)[1]), follow=True)
     bpy.context.scene.frame_set(1)
-    gp_context.set_active_embedding(gp(), model(), 1, arm_scene.fore)
+    gp_active.set_active_embedding(gp(), model(), 1, arm_scene.fore)
     refused(bpy.ops.transient.add_constraint, "outside the lattice of embedding",
             location=(0.0, 0.0), follow=True)       # the shoulder: not in the forearm
     # a coarser embedding over the upper arm's bone also covers the elbow
     scenes.select_strokes(gp(), LAYER, 1, [arm_scene.n_upper - 1])
-    gp_context.set_active_embedding(gp(), model(), 1, arm_scene.upper)
+    gp_active.set_active_embedding(gp(), model(), 1, arm_scene.upper)
     assert bpy.ops.transient.new_embedding(cell_size=0.4) == {'FINISHED'}
     coarse = model().embeddings[-1].id
     # the upper arm already has a constraint at the elbow: the follower reuses it
-    gp_context.set_active_embedding(gp(), model(), 1, arm_scene.upper)
+    gp_active.set_active_embedding(gp(), model(), 1, arm_scene.upper)
     assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
-    gp_context.set_active_embedding(gp(), model(), 1, arm_scene.fore)
+    gp_active.set_active_embedding(gp(), model(), 1, arm_scene.fore)
     c = follow_at_the_elbow(arm_scene)
     m = model()
     assert c.leader == (arm_scene.upper, 0) and len(m.embedding(arm_scene.upper).constraints) == 1
@@ -180,18 +180,18 @@ def test_the_active_constraint_is_chosen_per_embedding(arm_scene):
     for p in (ELBOW, (1.4, 0.0)):
         assert bpy.ops.transient.add_constraint(location=p) == {'FINISHED'}
     obj = gp()
-    assert gp_context.active_constraint_id(obj, arm_scene.fore) == 1       # the last one added
+    assert gp_active.active_constraint_id(obj, arm_scene.fore) == 1       # the last one added
     assert bpy.ops.transient.select_constraint(constraint_id=0) == {'FINISHED'}
-    assert gp_context.active_constraint_id(obj, arm_scene.fore) == 0
+    assert gp_active.active_constraint_id(obj, arm_scene.fore) == 0
     assert bpy.ops.transient.select_constraint(location=(1.38, 0.01)) == {'FINISHED'}
-    assert gp_context.active_constraint_id(obj, arm_scene.fore) == 1
+    assert gp_active.active_constraint_id(obj, arm_scene.fore) == 1
     refused(bpy.ops.transient.select_constraint, "no constraint of embedding", location=(5.0, 5.0))
     # another embedding keeps its own choice
-    gp_context.set_active_embedding(obj, model(), 1, arm_scene.upper)
+    gp_active.set_active_embedding(obj, model(), 1, arm_scene.upper)
     assert bpy.ops.transient.add_constraint(location=(0.5, 0.0)) == {'FINISHED'}
-    assert gp_context.active_constraint_id(obj, arm_scene.fore) == 1
+    assert gp_active.active_constraint_id(obj, arm_scene.fore) == 1
     # removing without an index removes the active one
-    gp_context.set_active_embedding(obj, model(), 1, arm_scene.fore)
+    gp_active.set_active_embedding(obj, model(), 1, arm_scene.fore)
     assert bpy.ops.transient.remove_constraint() == {'FINISHED'}
     assert [c.id for c in model().embedding(arm_scene.fore).constraints] == [0]
 
@@ -369,10 +369,10 @@ def test_chain_constraint_into_the_next_embedding_with_g1(arm_scene):
     m = model()
     nxt = [e for e, _ in m.embeddings_starting(13)][0].id
     bpy.context.scene.frame_set(14)
-    gp_context.set_active_embedding(obj, m, 14, nxt)
+    gp_active.set_active_embedding(obj, m, 14, nxt)
     assert bpy.ops.transient.shift(offset=(0.3, 0.2), angle=0.4) == {'FINISHED'}
     bpy.context.scene.frame_set(1)
-    gp_context.set_active_embedding(obj, model(), 1, arm_scene.upper)
+    gp_active.set_active_embedding(obj, model(), 1, arm_scene.upper)
     assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
     bpy.context.scene.frame_set(7)
     bpy.ops.ed.undo_push(message="before")
@@ -394,7 +394,7 @@ def test_trace_into_a_new_embedding_chains_the_constraints(arm_scene):
     m = model()
     last = m.embeddings_at(14)[0][0].id          # the frame-13 drawing's embedding, 13 -> 25
     bpy.context.scene.frame_set(14)
-    gp_context.set_active_embedding(gp(), m, 14, last)
+    gp_active.set_active_embedding(gp(), m, 14, last)
     bent_elbow = tuple(arm.joints(*scenes.ARM_POSE)[1])
     assert bpy.ops.transient.add_constraint(location=bent_elbow) == {'FINISHED'}
     assert bpy.ops.transient.trace(mode='NEW_EMBEDDING') == {'FINISHED'}
@@ -440,7 +440,7 @@ def test_constraints_panel(arm_scene):
                  "sketch_trajectory", "chain_constraint"):
         assert "transient." + name in ops, name
     assert ("set", "transient.set_leader", "leader_id", arm_scene.upper) in layout.log
-    gp_context.set_active_embedding(gp(), model(), 1, arm_scene.upper)
+    gp_active.set_active_embedding(gp(), model(), 1, arm_scene.upper)
     assert any(t.startswith("Leads embedding") for t in draw_constraints_panel().labels())
 
 

@@ -162,7 +162,7 @@ class Gallery(demo.Demo):
     def active_constraint(self, obj, eid):
         """Id of embedding ``eid``'s active constraint (the one the trajectory tools act on)."""
         import importlib
-        ctx = importlib.import_module(self.pkg.__name__ + ".grease_pencil.context")
+        ctx = importlib.import_module(self.pkg.__name__ + ".grease_pencil.active")
         obj_model = None
         for name in self.session.animated_layers(obj):
             m = self.model(obj, name)

@@ -1,13 +1,20 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Context helpers of the operators and the interface: the active Grease Pencil
-object, its animated layer, the active embedding, drawing plane <-> world.
+"""What the artist has active, for the operators and the interface: the active
+Grease Pencil object, its animated layer, the active embedding and each
+embedding's active constraint; drawing plane <-> world.
 
 Both ``operators/`` and ``ui/`` use these (neither imports the other). The
-interface's property groups (``Object.transient_state``: the active
-embedding) are read here by attribute, without importing ``ui``.
+state lives on the object, ``Object.transient_state``
+(:class:`TRANSIENT_PG_object`, registered by :func:`register`): the *active
+embedding* by id (it stays active across frames; ``active_embedding`` is its
+row among those shown at the current frame, like ``active_material_index``)
+and the *active constraint* of each embedding (``active_constraints``), which
+the trajectory operators act on.
 """
 
+import bpy
 import numpy as np
+from bpy.props import CollectionProperty, IntProperty, PointerProperty
 
 from ..core import stroke_owners
 from ..core.errors import TransientError
@@ -299,3 +306,49 @@ def released_layers(obj):
     """Names of the layers of ``obj`` given back after an object was joined into it
     (their animation stayed with the other object: :func:`.runtime.release_joined`)."""
     return state.released(obj.data) if obj is not None and obj.data is not None else []
+
+
+# -- the state on the object -----------------------------------------------------------
+
+def _row_changed(state, context):
+    scene = getattr(context, "scene", None)
+    if scene is not None:
+        adopt_row(state.id_data, scene.frame_current)
+
+
+class TRANSIENT_PG_active_constraint(bpy.types.PropertyGroup):
+    """The active constraint of one embedding (Object.transient_state.active_constraints)."""
+
+    eid: IntProperty(name="Embedding")
+    cid: IntProperty(name="Constraint")
+
+
+class TRANSIENT_PG_object(bpy.types.PropertyGroup):
+    """What is active on one Grease Pencil object (the operators act on it)."""
+
+    active_embedding: IntProperty(
+        name="Active Embedding",
+        description="Row of the active embedding among those shown at the current frame",
+        default=0, min=0, update=lambda self, context: _row_changed(self, context))
+    active_embedding_id: IntProperty(
+        name="Active Embedding Id",
+        description="The active embedding (its id: it stays active across frames); -1: none chosen",
+        default=-1, min=-1)
+    active_constraints: CollectionProperty(
+        type=TRANSIENT_PG_active_constraint,
+        description="The active constraint of each embedding (the one trajectory tools act on)")
+
+
+_CLASSES = (TRANSIENT_PG_active_constraint, TRANSIENT_PG_object)
+
+
+def register():
+    for cls in _CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.transient_state = PointerProperty(type=TRANSIENT_PG_object)
+
+
+def unregister():
+    del bpy.types.Object.transient_state
+    for cls in reversed(_CLASSES):
+        bpy.utils.unregister_class(cls)
