@@ -19,7 +19,7 @@ the picture in ``docs/architecture.md``):
   output written on a frame change; source keys versus interval boundaries
   and changed key drawings; inbetweens as ``GENERATED`` keyframes; the
   source's dimming and render exclusion.
-- :mod:`.ownership`, :mod:`.display` — which layers are ours (identity, the
+- :mod:`.ownership`, :mod:`.visibility` — which layers are ours (identity, the
   check before every write); which embeddings the output shows.
 - :mod:`.store` — the model persisted as a custom property on the GP
   data-block (encoding, validation on load) and the cache of loaded models.

@@ -118,7 +118,7 @@ def bake_frames(out, model, plane, a, b, progress=None, hidden=frozenset()):
     """Replace every frame of ``out`` with one GENERATED keyframe per frame of [a, b].
 
     Embeddings whose ids are in ``hidden`` (the preview's hide / solo,
-    :mod:`.display`) are left out, as in the live output.
+    :mod:`.visibility`) are left out, as in the live output.
 
     Refuses (:class:`~.ownership.OwnershipError`, nothing written) an ``out``
     holding a frame that is not GENERATED.

@@ -5,7 +5,7 @@ What the handlers of :mod:`.handlers` call. On a frame change
 (:func:`update_scene`) it writes, for every Grease Pencil object of the scene
 with a stored animation and every animated layer that is neither paused nor
 baked, the strokes of the frame (``model.evaluate(frame)``, less the embeddings
-hidden in the preview, :mod:`.display`) into the output
+hidden in the preview, :mod:`.visibility`) into the output
 layer's one *live* keyframe drawing, which sits at the animation's first
 boundary ``b0``: before ``b0`` nothing shows, at and after the end
 ``model.evaluate`` is empty so the drawing is cleared. The source layer is
@@ -40,7 +40,7 @@ import sys
 import bpy
 
 from ..core.errors import TransientError
-from . import display, drawing_io, layers, ownership, state, store
+from . import drawing_io, layers, ownership, state, store, visibility
 from .errors import MissingSourceError, OwnershipError, SessionError
 from .ownership import GENERATED
 
@@ -199,7 +199,7 @@ def refresh_entry(obj, key, entry, frame, full=True):
         live.record.clear()
         return model
     write_frame(out, model, frame, store.str_field(entry, "plane") or model.plane, live,
-                store.token(entry), display.hidden_ids(entry, model))
+                store.token(entry), visibility.hidden_ids(entry, model))
     return model
 
 

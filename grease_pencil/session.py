@@ -53,7 +53,7 @@ from ..core.animation import LayerAnimation
 from ..core.errors import TransientError, brief
 from ..core.strokes import Strokes
 from . import bake as _bake
-from . import display, drawing_io, end_key, layers, ownership, preview, runtime, state, store, sync
+from . import drawing_io, end_key, layers, ownership, preview, runtime, state, store, sync, visibility
 from .errors import SessionError, StoredDataError
 from .layers import FRAME_MAX, FRAME_MIN
 
@@ -727,7 +727,7 @@ def bake(obj, layer_name, frame_start=0, frame_end=0, progress=None):
     kept = _clear_bake(obj, entry, source, out) if store.int_field(entry, "baked") else None
     try:
         n = _bake.bake_frames(out, model, _plane(entry, model), a, b, progress,
-                              hidden=display.hidden_ids(entry, model))
+                              hidden=visibility.hidden_ids(entry, model))
     except BaseException:
         _bake.clear_frames(out)
         _bake.mark_live(entry)
@@ -1215,17 +1215,17 @@ def select_embedding_strokes(obj, layer_name, eid, frame):
 
 
 def embedding_display(obj, layer_name):
-    """(hidden ids, solo id or -1) of a layer's preview (see :mod:`.display`)."""
+    """(hidden ids, solo id or -1) of a layer's preview (see :mod:`.visibility`)."""
     _, _, entry = _entry(obj, layer_name, check=False)
-    return display.state(entry)
+    return visibility.state(entry)
 
 
 def hidden_embeddings(obj, layer_name, model):
     """frozenset of the ids of ``model``'s embeddings the layer's live output
-    leaves out (hidden, or not the solo one; see :mod:`.display`): what the
+    leaves out (hidden, or not the solo one; see :mod:`.visibility`): what the
     output evaluates without (``model.evaluate_visible(frame, hidden)``)."""
     _, _, entry = _entry(obj, layer_name, check=False)
-    return display.hidden_ids(entry, model)
+    return visibility.hidden_ids(entry, model)
 
 
 def set_embedding_display(obj, layer_name, mode, eid=-1):
@@ -1241,7 +1241,7 @@ def set_embedding_display(obj, layer_name, mode, eid=-1):
     model = store.load(grease_pencil, key, entry)
     if mode not in ("HIDE", "SHOW", "SOLO", "SHOW_ALL"):
         raise SessionError(f"unknown display mode {mode!r}; use HIDE, SHOW, SOLO or SHOW_ALL")
-    hidden, solo = display.state(entry)
+    hidden, solo = visibility.state(entry)
     if mode != "SHOW_ALL":
         model.embedding(eid)
     if mode == "HIDE":
@@ -1263,6 +1263,6 @@ def set_embedding_display(obj, layer_name, mode, eid=-1):
             ownership.check_output(out, _source(grease_pencil, entry))
             _say_kept(grease_pencil, key, _clear_bake(obj, entry, _source(grease_pencil, entry), out))
         _bake.mark_live(entry)
-    display.set_state(entry, hidden, solo)
+    visibility.set_state(entry, hidden, solo)
     _refresh_one(obj, key, entry, _current_frame(obj, None), raise_errors=False)
-    return sorted(display.hidden_ids(entry, model))
+    return sorted(visibility.hidden_ids(entry, model))

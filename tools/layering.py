@@ -36,7 +36,7 @@ ROOM_TIER = {
     "grease_pencil.layers": 2,          # layers and keyframes
     "grease_pencil.store": 3,           # the model as a custom property
     "grease_pencil.ownership": 4,       # which layers are ours, checked before writes
-    "grease_pencil.display": 4,         # hide / solo
+    "grease_pencil.visibility": 4,      # which embeddings the output shows (hide / solo)
     "grease_pencil.preview": 5,
     "grease_pencil.bake": 5,
     "grease_pencil.runtime": 5,
@@ -59,7 +59,7 @@ ROOM_NOTES = {
     "runtime": "the live output",
     "sync": "keys against boundaries",
     "ownership": "which layers are ours",
-    "display": "hide / solo",
+    "visibility": "which embeddings the output shows (hide / solo)",
     "store": "the model as a custom property",
     "state": "per-layer runtime state",
     "layers": "layers and keyframes",

@@ -223,8 +223,8 @@ def test_every_entry_field_is_one_row_of_the_table(data):
     """store.FIELDS is the one table of an entry's fields: the rooms' field names are
     rows of it, the layout in store's docstring lists each, check_entry checks each
     one's type, and an edit carries exactly the carried ones."""
-    from transient_embeddings.grease_pencil import bake, display, end_key, sync
-    for name in (bake.SUMS, display.FIELD, end_key.FIELD, sync.FIELD):
+    from transient_embeddings.grease_pencil import bake, end_key, sync, visibility
+    for name in (bake.SUMS, visibility.FIELD, end_key.FIELD, sync.FIELD):
         assert name in store.FIELDS, name
     for name in store.FIELDS:
         assert f'"{name}"' in store.__doc__, name
