@@ -172,6 +172,29 @@ class Edits:
         embs = [self._drop_refs(e, {eid}) for e in self.embeddings if e.id != eid]
         self._install(self.boundaries, embs)
 
+    def remove_motion(self, eid, keep_strokes=True):
+        """Remove an embedding's motion (F2: removing an embedding affects no other).
+
+        The embedding goes (:meth:`~.edits.Edits.remove_embedding`: followers
+        of it fall back to their own trajectories). With ``keep_strokes``
+        each of its start and breakdown keys' strokes — what its key drawings
+        show — becomes a static embedding over that key's segment (a fresh
+        axis-aligned lattice of the same cell size), as Animate Layer makes
+        them; the end key's strokes go with the motion. Returns the new ids.
+        """
+        e = self.embedding(eid)
+        new = []
+        with self._transaction():
+            self.remove_embedding(eid)
+            if keep_strokes:
+                for s in range(e.n_segments):
+                    k = e.keys[s]
+                    if k.strokes.n_points:
+                        new.append(self.add_embedding(k.frame, k.strokes, e.lattice.cell_size,
+                                                      end_frame=e.keys[s + 1].frame,
+                                                      color=e.color if s == 0 else None))
+        return new
+
     def move_boundary(self, frame, new_frame):
         """Retime: move boundary ``frame`` to ``new_frame`` (Fig. 3b, §5.1).
 

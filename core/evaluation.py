@@ -148,14 +148,18 @@ class Evaluation:
             return Strokes.empty(fwd)
         return Strokes.concatenate(parts)
 
-    def evaluate(self, frame):
+    def evaluate(self, frame, hidden=()):
         """Strokes to display at ``frame`` (every embedding covering it), as one Strokes.
+
+        ``hidden``: ids of embeddings left out (the preview's hide / solo;
+        display only: a hidden leader still leads its followers).
 
         Per frame this is spacing evaluations, one ARAP solve per embedding
         and sparse gathers; no factorization (caches live on the embeddings).
         """
         frame = float(frame)
-        parts = [self.evaluate_embedding(e, s, frame) for e, s in self.embeddings_at(frame)]
+        parts = [self.evaluate_embedding(e, s, frame) for e, s in self.embeddings_at(frame)
+                 if e.id not in hidden]
         parts = [p for p in parts if p.n_strokes]
         if not parts:
             return Strokes.empty()

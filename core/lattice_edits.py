@@ -22,11 +22,6 @@ adjusted to capture fine details."  Here, as methods of
   the old lattice's map takes it at every key.
 - :meth:`LatticeEdits.rest_location` — a point seen at a frame, taken back
   to the start key (where the brush works).
-- :meth:`LatticeEdits.remove_motion` — an embedding's motion removed, its
-  strokes static again (or gone with it).
-- :meth:`LatticeEdits.evaluate_visible` — :meth:`~.evaluation.Evaluation.evaluate`
-  leaving some embeddings out (the preview's hide / solo; display only:
-  a hidden leader still leads its followers).
 
 Every edit builds a new embedding and installs it; a refused edit raises
 :class:`~.errors.AnimationError` and changes nothing.
@@ -373,38 +368,3 @@ class LatticeEdits:
                                   fill_holes=True)
         self._install(self.boundaries, self._replace_embedding(self.embeddings, _carried_to(e, new)))
         return new.n_cells
-
-    def remove_motion(self, eid, keep_strokes=True):
-        """Remove an embedding's motion (F2: removing an embedding affects no other).
-
-        The embedding goes (:meth:`~.edits.Edits.remove_embedding`: followers
-        of it fall back to their own trajectories). With ``keep_strokes``
-        each of its start and breakdown keys' strokes — what its key drawings
-        show — becomes a static embedding over that key's segment (a fresh
-        axis-aligned lattice of the same cell size), as Animate Layer makes
-        them; the end key's strokes go with the motion. Returns the new ids.
-        """
-        e = self.embedding(eid)
-        new = []
-        with self._transaction():
-            self.remove_embedding(eid)
-            if keep_strokes:
-                for s in range(e.n_segments):
-                    k = e.keys[s]
-                    if k.strokes.n_points:
-                        new.append(self.add_embedding(k.frame, k.strokes, e.lattice.cell_size,
-                                                      end_frame=e.keys[s + 1].frame,
-                                                      color=e.color if s == 0 else None))
-        return new
-
-    def evaluate_visible(self, frame, hidden=()):
-        """:meth:`~.evaluation.Evaluation.evaluate` without the embeddings whose ids are in
-        ``hidden`` (display only: their constraints still lead their followers)."""
-        hidden = set(hidden)
-        if not hidden:
-            return self.evaluate(frame)
-        frame = float(frame)
-        parts = [self.evaluate_embedding(e, s, frame) for e, s in self.embeddings_at(frame)
-                 if e.id not in hidden]
-        parts = [p for p in parts if p.n_strokes]
-        return Strokes.concatenate(parts) if parts else Strokes.empty()

@@ -132,7 +132,7 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset()):
     n = b - a + 1
     prev_strokes, prev_frame = None, None
     for i, f in enumerate(range(a, b + 1)):
-        strokes = model.evaluate_visible(f, hidden)
+        strokes = model.evaluate(f, hidden=hidden)
         if prev_frame is not None and strokes.equals(prev_strokes):
             out.frames.copy(prev_frame, f, instance_drawing=True)
         else:

@@ -153,7 +153,7 @@ def write_frame(out, model, frame, plane, live=None, token=None, hidden=frozense
     drawing, fixed = _live_drawing(out, model)
     if live is None:
         if frame >= model.boundaries[0]:  # before b0 the live key is not shown yet
-            drawing_io.write_drawing(drawing, model.evaluate_visible(frame, hidden), plane)
+            drawing_io.write_drawing(drawing, model.evaluate(frame, hidden=hidden), plane)
         return
     if fixed:
         live.record.clear()
@@ -162,7 +162,7 @@ def write_frame(out, model, frame, plane, live=None, token=None, hidden=frozense
         return
     live.written = None
     if frame >= model.boundaries[0]:
-        drawing_io.write_drawing(drawing, model.evaluate_visible(frame, hidden), plane,
+        drawing_io.write_drawing(drawing, model.evaluate(frame, hidden=hidden), plane,
                                  record=live.record)
         state.note_own_write(out.id_data)
     live.written = done

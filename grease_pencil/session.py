@@ -1164,7 +1164,7 @@ def remove_embedding(obj, layer_name, eid, delete_strokes=False):
 
     Without ``delete_strokes`` its start and breakdown strokes become static
     embeddings again (what its key drawings show stays; see
-    :meth:`..core.lattice_edits.LatticeEdits.remove_motion`). With it they
+    :meth:`..core.edits.Edits.remove_motion`). With it they
     are also erased from those key drawings, in the same edit, and the model
     follows the erased drawings exactly as after an erase by hand
     (:func:`..core.key_drawings.feed`, ``docs/live_keys.md``): the embedding
@@ -1223,7 +1223,7 @@ def embedding_display(obj, layer_name):
 def hidden_embeddings(obj, layer_name, model):
     """frozenset of the ids of ``model``'s embeddings the layer's live output
     leaves out (hidden, or not the solo one; see :mod:`.visibility`): what the
-    output evaluates without (``model.evaluate_visible(frame, hidden)``)."""
+    output evaluates without (``model.evaluate(frame, hidden=hidden)``)."""
     _, _, entry = _entry(obj, layer_name, check=False)
     return visibility.hidden_ids(entry, model)
 

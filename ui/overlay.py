@@ -209,7 +209,7 @@ def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35, hidden=frozens
 
     The nearest frames are the most opaque; frames outside the animation are
     skipped. The embeddings whose ids are in ``hidden`` are left out, as the
-    live output leaves them (``model.evaluate_visible``). Stroke evaluations
+    live output leaves them (``model.evaluate(frame, hidden)``). Stroke evaluations
     are cached per model, hidden set and frame.
     """
     hidden = frozenset(hidden)
@@ -226,7 +226,7 @@ def onion_lines(obj, layer, model, frame, n_frames, opacity=0.35, hidden=frozens
             if f not in cache:
                 if len(cache) > 64:
                     cache.clear()
-                cache[f] = _segments_2d(model.evaluate_visible(f, hidden))
+                cache[f] = _segments_2d(model.evaluate(f, hidden=hidden))
             pts2, depth = cache[f]
             if len(pts2):
                 pts = gp_active.plane_to_world(obj, layer, model.plane, pts2, depth).astype(np.float32)

@@ -657,7 +657,7 @@ def test_the_onion_skin_leaves_out_the_embeddings_the_output_hides(ball):
         return sum(len(pts) for _, pts, _ in lines)
 
     def expected(frame, hidden):
-        return sum(len(overlay._segments_2d(m.evaluate_visible(f, hidden))[0]) for f in (frame - 2, frame - 1,
+        return sum(len(overlay._segments_2d(m.evaluate(f, hidden=hidden))[0]) for f in (frame - 2, frame - 1,
                                                                                         frame + 1, frame + 2))
     full = onion_points(12)
     assert full == expected(12, ()) > 0

@@ -229,16 +229,16 @@ def test_rest_location_inverts_the_lattice_at_a_frame():
         m.rest_location(e.id, p, 40)
 
 
-def test_evaluate_visible_leaves_hidden_embeddings_out():
+def test_evaluate_leaves_hidden_embeddings_out():
     a = drawings.rough_ball((0.0, 0.0), 0.5, seed=0)
     b = drawings.rough_ball((2.0, 0.0), 0.5, seed=1)
     m = LayerAnimation.from_key_drawings({1: a}, end_frame=9, cell_size=H)
     eb = m.add_embedding(1, b, H)
     full = m.evaluate(4)
-    only_a = m.evaluate_visible(4, {eb})
+    only_a = m.evaluate(4, hidden={eb})
     assert only_a.n_points == a.n_points
     assert np.array_equal(only_a.points, full.points[:a.n_points])
-    assert m.evaluate_visible(4, ()).equals(full)
+    assert m.evaluate(4, hidden=()).equals(full)
 
 
 def test_new_embedding_shrinks_the_lattice_it_separates_strokes_from():
