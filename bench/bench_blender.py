@@ -137,7 +137,7 @@ def main():
     # the handler with the engine's part taken out: Blender's share of a frame
     # (lookups, write, un-sharing the drawing from its evaluated copy, depsgraph)
     cached = session.get_model(obj, "Lines")
-    cached.evaluate = lambda f: others[int(f) % len(others)]
+    cached.evaluate = lambda f, hidden=(): others[int(f) % len(others)]
     rows.append(("frame_set + handler writing precomputed frames", median_ms(frame_update, runs=301), ""))
     del cached.evaluate
 

@@ -140,7 +140,7 @@ def test_the_handler_skips_work_already_done(scene):
     m = session.get_model(obj, "Lines")
     calls = []
     real = m.evaluate
-    m.evaluate = lambda f: calls.append(f) or real(f)
+    m.evaluate = lambda f, hidden=(): calls.append(f) or real(f, hidden=hidden)
     try:
         bpy.context.scene.frame_set(5)
         bpy.context.scene.frame_set(5)            # the drawing holds frame 5 already
@@ -840,7 +840,7 @@ def test_linked_duplicate_shares_one_animation(scene):
     calls = []
     m = session.get_model(obj, "Lines")
     real = m.evaluate
-    m.evaluate = lambda f: calls.append(f) or real(f)
+    m.evaluate = lambda f, hidden=(): calls.append(f) or real(f, hidden=hidden)
     try:
         bpy.context.scene.frame_set(9)
     finally:
