@@ -239,9 +239,11 @@ class Edits:
             shown = self.evaluate_embedding(e, s, frame)
             if shown.n_points == 0:
                 shown = Strokes.empty(e.keys[s].strokes)
+            parent, corners = _parent_of(e, s)     # its stored chart: the timing is derived
+            # the chart that times it (a matched speed included): the halves keep what shows
+            seg = seg.replace(spacing=self.timing(e, s))
             t = float(seg.spacing(frame))          # the segment's own S(f)
             left_sp, right_sp = seg.spacing.split(frame)
-            parent, corners = _parent_of(e, s)
             share = seg.share_or_length()
             left_seg = Segment(left_sp, seg.fade, share=share * t, link=SplitLink(parent, corners))
             right_seg = Segment(right_sp, seg.fade, share=share * (1.0 - t), link=SplitLink(parent, corners))
@@ -267,7 +269,8 @@ class Edits:
             carrier = e.lattice.embed_deformed(new_lat.corners, V_split)
             nkeys = [Key(frame, START, new_lat.corners, shown)]
             for old in e.keys[s + 1:]:
-                nkeys.append(Key(old.frame, old.kind, e.lattice.apply(carrier, old.V), old.strokes))
+                nkeys.append(Key(old.frame, old.kind, e.lattice.apply(carrier, old.V), old.strokes,
+                                 old.match_speed))
             # the new lattice rides on the lattice each interval is evaluated in
             carriers = {id(e.lattice): carrier}
             if parent.lattice is not e.lattice:
@@ -864,14 +867,56 @@ class Edits:
                 best, cid = d, c.id
         return cid
 
-    def chain_constraint(self, from_eid, from_cid, to_eid, g1=False, tolerance=None):
+    def set_match_speed(self, eid, cid, frame, on=True):
+        """Match constraint ``cid``'s speed across the key of ``eid`` at ``frame``
+        (C1 timing, beyond the paper §8.2), or stop matching it (``on`` False).
+
+        At a breakdown the key records the constraint
+        (:attr:`~.embedding.Key.match_speed`); at the embedding's start key the
+        constraint must be chained from an earlier one, at its end key one
+        chained from it must exist: the later constraint of the chain records
+        it (:attr:`~.embedding.Constraint.match_speed`).  The stored charts do
+        not change: :meth:`~.evaluation.Evaluation.timing` derives the
+        matched ones.
+        """
+        e = self.embedding(eid)
+        c = e.constraint(cid)
+        i = e.key_index(self._check_boundary(frame))
+        if i is None:
+            raise AnimationError(f"embedding {eid} has no key at frame {frame}")
+        if e.keys[i].kind == BREAKDOWN:
+            now = e.keys[i].match_speed
+            value = cid if on else (None if now == cid else now)
+            keys = e.keys[:i] + (e.keys[i].replace(match_speed=value),) + e.keys[i + 1:]
+            self._install(self.boundaries, self._replace_embedding(self.embeddings, e.replace(keys=keys)))
+            return self
+        if i == 0:
+            if c.chain_prev is None:
+                raise AnimationError(f"constraint {cid} of embedding {eid} is not chained from an earlier "
+                                     f"embedding at frame {frame}: chain it first")
+            later = [(e, c)]
+        else:
+            later = [(b, x) for b in self.embeddings for x in b.constraints if x.chain_prev == (eid, cid)]
+            if not later:
+                raise AnimationError(f"constraint {cid} of embedding {eid} is not chained into a later "
+                                     f"embedding at frame {frame}: chain it first")
+        embs = self.embeddings
+        for b, x in later:
+            b = next(y for y in embs if y.id == b.id)
+            embs = self._replace_embedding(embs, b.replace(constraints=[
+                y.replace(match_speed=bool(on)) if y.id == x.id else y for y in b.constraints]))
+        self._install(self.boundaries, embs)
+        return self
+
+    def chain_constraint(self, from_eid, from_cid, to_eid, g1=False, tolerance=None, match_speed=False):
         """Continue a constraint into a later embedding (§5.2 chaining).
 
         The constraint of ``to_eid`` is the one at the point where the first
         one's trajectory ends (D1(0) = D0(1)): an existing one there (within
         ``tolerance``, default 1e-3 cell sizes, and not chained yet) is
         linked, else a new one is added.  With ``g1`` both tangents are
-        aligned at the key.  Returns the constraint id.
+        aligned at the key; with ``match_speed`` the point's speed is matched
+        there (:meth:`set_match_speed`).  Returns the constraint id.
         """
         a = self.embedding(from_eid)
         ca = a.constraint(from_cid)
@@ -892,6 +937,8 @@ class Edits:
                 cid = self.add_constraint(to_eid, p, chain_prev=(from_eid, from_cid))
             if g1:
                 self.align_chain_g1(to_eid, cid)
+            if match_speed:
+                self.set_match_speed(to_eid, cid, b.start_frame)
         return cid
 
     def set_chain(self, eid, cid, chain_prev):

@@ -88,12 +88,18 @@ class Key(_Value):
         Kept read-only (a writeable array is copied first).
     strokes : Strokes
         The key's own strokes, in drawing-plane coordinates.
+    match_speed : int or None
+        At a breakdown, the id of the constraint whose speed is matched across
+        the key (C1 timing, beyond the paper §8.2: both segments' charts are
+        adjusted there when evaluated, see :meth:`.evaluation.Evaluation.timing`);
+        None (the default) leaves the two charts as they are.
     """
 
-    __slots__ = ("frame", "kind", "V", "strokes")
+    __slots__ = ("frame", "kind", "V", "strokes", "match_speed")
 
-    def __init__(self, frame, kind, V, strokes):
+    def __init__(self, frame, kind, V, strokes, match_speed=None):
         self.frame = int(frame)
+        self.match_speed = None if match_speed is None else int(match_speed)
         self.kind = kind
         V = np.asarray(V, dtype=np.float64)
         if V.flags.writeable:           # a key owns its corners: a caller's array may change
@@ -252,11 +258,19 @@ class Constraint(_Value):
         fit of the point's default ARAP path and is refit whenever the
         embedding's constraints or keys change (``Edits._refit``); an
         edited one keeps its handles.  Default: none edited.
+    match_speed : bool
+        With ``chain_prev``: the point's speed is matched across the key
+        where the chain meets (C1 timing, beyond the paper §8.2; the charts
+        of both sides are adjusted when evaluated, see
+        :meth:`.evaluation.Evaluation.timing`).  Default False.
     """
 
-    __slots__ = ("id", "cell", "uv", "active", "trajectories", "chain_prev", "leader", "edited")
+    __slots__ = ("id", "cell", "uv", "active", "trajectories", "chain_prev", "leader", "edited",
+                 "match_speed")
 
-    def __init__(self, id, cell, uv, active, trajectories, chain_prev=None, leader=None, edited=None):
+    def __init__(self, id, cell, uv, active, trajectories, chain_prev=None, leader=None, edited=None,
+                 match_speed=False):
+        self.match_speed = bool(match_speed)
         self.id = int(id)
         self.cell = int(cell)
         self.uv = np.asarray(uv, dtype=np.float64).reshape(2)

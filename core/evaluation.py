@@ -18,9 +18,17 @@ import numpy as np
 
 from .crossfade import crossfade_weights
 from .errors import AnimationError
+from .spacing import CLAMP_EPS, with_key_steps
 from .strokes import RADIUS, Strokes
 
 __all__ = ["Evaluation"]
+
+
+def _shown(e, s, cid):
+    """``(embedding, segment, constraint id)`` of what shows on segment ``s`` of
+    ``e``: its split's parent interval while it is an unedited half."""
+    link = e.segments[s].link
+    return (link.parent, 0, cid) if link is not None else (e, s, cid)
 
 
 class Evaluation:
@@ -80,7 +88,136 @@ class Evaluation:
                 return None
         if not lc.active[ls]:
             return None
-        return lc.trajectories[ls](le.segments[ls].spacing(frame))
+        return lc.trajectories[ls](self.timing(le, ls)(frame))
+
+    # -- C1 timing across keys (beyond the paper, §8.2) ---------------------------
+    def speed_joins(self, e, s):
+        """Where segment ``s`` of ``e`` has its speed matched, per key.
+
+        ``e`` may be a split's parent interval (:class:`~.embedding.SplitLink`):
+        its keys are looked up in the model's embedding of the same id.  A
+        side that is an unedited half of a split is its parent interval
+        (what shows there), so a split changes no matched speed.
+
+        Returns
+        -------
+        (start, end) : each None or ``(left, right, frame)``, both sides
+            ``(embedding, segment, constraint id)``: the two sides of the key
+            at the segment's start (end) whose constrained point's speed is
+            matched there — a breakdown whose :attr:`~.embedding.Key.match_speed`
+            names a constraint, or a chain across embeddings whose later
+            constraint has :attr:`~.embedding.Constraint.match_speed`.
+        """
+        memo = self._joins_memo()
+        hit = memo.get(("joins", id(e), s))
+        if hit is not None:
+            return hit
+        start = end = None
+        owner = self._embedding_or_none(e.id)
+        ids = {c.id for c in e.constraints}
+        i = None if owner is None else owner.key_index(e.keys[s].frame)
+        j = None if owner is None else owner.key_index(e.keys[s + 1].frame)
+        if i is not None and i > 0 and owner.keys[i].match_speed in ids:
+            cid = owner.keys[i].match_speed
+            start = (_shown(owner, i - 1, cid), (e, s, cid), e.keys[s].frame)
+        elif i == 0:
+            for c in owner.constraints:
+                if c.match_speed and c.chain_prev is not None and c.id in ids:
+                    a = self._embedding_or_none(c.chain_prev[0])
+                    if a is not None and c.chain_prev[1] in {x.id for x in a.constraints}:
+                        start = (_shown(a, a.n_segments - 1, c.chain_prev[1]), (e, s, c.id), e.keys[s].frame)
+                        break
+        if j is not None and j < owner.n_segments and owner.keys[j].match_speed in ids:
+            cid = owner.keys[j].match_speed
+            end = ((e, s, cid), _shown(owner, j, cid), e.keys[s + 1].frame)
+        elif j is not None and j == owner.n_segments:
+            end = next((((e, s, x.chain_prev[1]), _shown(b, 0, x.id), e.keys[s + 1].frame) for b in self.embeddings
+                        for x in b.constraints if x.match_speed and x.chain_prev is not None
+                        and x.chain_prev[0] == e.id and x.chain_prev[1] in ids), None)
+        memo[("joins", id(e), s)] = (start, end)
+        return start, end
+
+    def _embedding_or_none(self, eid):
+        return next((x for x in self.embeddings if x.id == eid), None)
+
+    def _joins_memo(self):
+        """Per-state memo of :meth:`speed_joins` and :meth:`timing` (the
+        embeddings are immutable: a new state is a new tuple)."""
+        memo = getattr(self, "_timing_memo", None)
+        if memo is None or memo[0] is not self.embeddings:
+            memo = (self.embeddings, {})
+            self._timing_memo = memo
+        return memo[1]
+
+    def matched_step(self, left, right, k):
+        """Arc length per frame both sides of a matched key take, or None.
+
+        ``left``, ``right`` are ``(embedding, segment, constraint id)`` on
+        either side of the key at frame ``k``; each
+        side's natural step is its trajectory's length times its chart's S step
+        over the frame next to the key (trajectories are uniform in arc
+        length, §5.2).  Both sides adapt to the geometric mean of the two.
+        A side that cannot adapt — one frame long, or an unedited half of a
+        split showing a parent interval that goes on across the key (already
+        C1 there) — keeps the step it shows and the other side takes it.  The
+        geometric mean is what makes an eased key coherent: an ease to a near
+        stop on one side brings the other side down to the same slow speed
+        (both sides ease into the key), rather than being averaged away.
+        None when a trajectory is static or no side can adapt.
+        """
+        (ea, sa, ca), (eb, sb, cb) = left, right
+        ta, tb = ea.constraint(ca).trajectories[sa], eb.constraint(cb).trajectories[sb]
+        if ta is None or tb is None or ta.length == 0.0 or tb.length == 0.0:
+            return None
+        Sa, Sb = ea.segments[sa].spacing, eb.segments[sb].spacing
+        free_a = Sa.f1 == k and Sa.f1 - Sa.f0 >= 2
+        free_b = Sb.f0 == k and Sb.f1 - Sb.f0 >= 2
+        if not (free_a or free_b):
+            return None
+        Ta = Sa if Sa.f1 == k else self.timing(ea, sa)
+        Tb = Sb if Sb.f0 == k else self.timing(eb, sb)
+        da = ta.length * (float(Ta(k)) - float(Ta(k - 1)))
+        db = tb.length * (float(Tb(k + 1)) - float(Tb(k)))
+        step = float(np.sqrt(da * db)) if free_a and free_b else db if free_a else da
+        # a side reaches the step by moving only its tick next to the key: no
+        # further than (almost) its next tick, so the step is at most that
+        # for both sides (and a side that cannot adapt sets it)
+        room = 1.0 - 2.0 * CLAMP_EPS
+        if free_a:
+            step = min(step, room * ta.length * (1.0 - float(Sa(k - 2))))
+        if free_b:
+            step = min(step, room * tb.length * float(Sb(k + 2)))
+        return step
+
+    def timing(self, e, s):
+        """The chart that times segment ``s`` of ``e`` (SpacingChart).
+
+        Its stored chart, unless a key of it has its speed matched
+        (:meth:`speed_joins`): then the chart with its S step over the frame
+        next to that key set to :meth:`matched_step` divided by the
+        trajectory's length (:func:`.spacing.with_key_steps`), so the
+        constrained point covers the same arc length per frame on both sides
+        of the key (C1 timing, beyond the paper §8.2).  Derived on every
+        state from the stored charts: turning it off gives the stored chart
+        back exactly, and a retime re-derives it.  ``e`` may be a split's
+        parent interval (see :meth:`speed_joins`).
+        """
+        seg = e.segments[s]
+        memo = self._joins_memo()
+        hit = memo.get(("timing", id(e), s))
+        if hit is not None:
+            return hit
+        start, end = self.speed_joins(e, s)
+        steps = []
+        for join, mine in ((start, 1), (end, 0)):
+            step = None if join is None else self.matched_step(*join)
+            if step is not None:
+                me = join[mine]
+                step /= me[0].constraint(me[2]).trajectories[me[1]].length
+            steps.append(step)
+        chart = seg.spacing if steps == [None, None] else with_key_steps(seg.spacing, *steps)
+        memo[("timing", id(e), s)] = chart
+        return chart
 
     def lattice_at(self, e, s, frame=None, t=None):
         """(V(t) (K, 2), t) of segment ``s`` of embedding ``e`` at a frame (or a given t).
@@ -99,7 +236,7 @@ class Evaluation:
                 V = link.parent.lattice.apply(link.corners, V)
             return V, t
         if t is None:
-            t = float(seg.spacing(frame))
+            t = float(self.timing(e, s)(frame))
         active = tuple(c.id for c in e.constraints if c.active[s])
         if t == 0.0 and not active:
             # the interpolation's endpoint (§5: V(0) = V_s), exactly and without

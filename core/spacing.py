@@ -721,3 +721,50 @@ def merge(left, right, at=None):
         v = np.delete(v, j)
         m = np.concatenate([m[:j - 1], [[m[j - 1, 0], m[j, 1]]], m[j + 1:]])
     return SpacingChart(left.f0, right.f1, k, v, m)
+
+
+def with_key_steps(chart, start_step=None, end_step=None):
+    """The chart with its step over the frame next to a key set (C1 timing, §8.2).
+
+    Matching a constrained point's speed across a key (:mod:`.evaluation`,
+    ``match_speed``) asks each side's chart for a given ``S`` step over the
+    frame next to the key: ``S(f0 + 1) = start_step`` and / or
+    ``1 - S(f1 - 1) = end_step``.  Only the tick next to that key moves
+    (clamped :data:`CLAMP_EPS` of the gap inside its neighbours, so S stays
+    strictly increasing), S is rebuilt through the ticks (Fritsch–Carlson is
+    local: only the two intervals beside the moved tick change) and the slope
+    at the key is set to that frame's secant, so the speed at the key equals
+    the step.  Every other tick, the frames and ``S = 0, 1`` at the keys stay.
+    A one-frame chart has no tick to move and comes back as it is; a
+    two-frame chart asked for both steps keeps the end step (its one inner
+    tick serves both keys).
+
+    Parameters
+    ----------
+    chart : SpacingChart
+    start_step, end_step : float or None
+        ``S`` steps in ``(0, 1)``; None leaves that key alone.
+
+    Returns
+    -------
+    SpacingChart
+    """
+    n = chart.f1 - chart.f0
+    if n < 2 or (start_step is None and end_step is None):
+        return chart
+    ticks = chart.ticks.copy()
+
+    def clamp(v, lo, hi):
+        gap = hi - lo
+        return min(max(float(v), lo + CLAMP_EPS * gap), hi - CLAMP_EPS * gap)
+    if start_step is not None:
+        ticks[1] = clamp(start_step, 0.0, ticks[2])
+    if end_step is not None:
+        ticks[-2] = clamp(1.0 - end_step, ticks[-3], 1.0)
+    out = SpacingChart.from_ticks(chart.f0, chart.f1, ticks)
+    slopes = np.array(out.slopes)
+    if start_step is not None:
+        slopes[0, 0] = (ticks[1] - ticks[0]) * n
+    if end_step is not None:
+        slopes[-1, 1] = (ticks[-1] - ticks[-2]) * n
+    return SpacingChart(chart.f0, chart.f1, out.knots, out.values, slopes)

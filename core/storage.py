@@ -56,7 +56,7 @@ from .spacing import SpacingChart
 from .strokes import Strokes
 from .trajectory import BezierTrajectory
 
-SCHEMA = 2
+SCHEMA = 3
 
 
 def _schema_1_to_2(d):
@@ -68,9 +68,16 @@ def _schema_1_to_2(d):
     return dict(d, schema=2)
 
 
+def _schema_2_to_3(d):
+    """Schema 3 adds optional fields only (a breakdown key's and a chained
+    constraint's ``match_speed``, C1 timing across keys): a schema-2 form
+    reads as it is, matching no speed (its charts time it as they did)."""
+    return dict(d, schema=3)
+
+
 #: Upgrades of older stored forms: ``MIGRATIONS[v](d)`` returns the form of
 #: version ``v + 1``.
-MIGRATIONS = {1: _schema_1_to_2}
+MIGRATIONS = {1: _schema_1_to_2, 2: _schema_2_to_3}
 
 
 #: What the stored models of one Grease Pencil data-block may hold in all (every
@@ -190,8 +197,12 @@ def _lattice_to_dict(lat, lists):
 
 
 def _keys_to_list(keys, lists):
-    return [{"frame": k.frame, "kind": k.kind, "V": _flat(k.V, lists),
-             "strokes": strokes_to_dict(k.strokes, lists)} for k in keys]
+    out = [{"frame": k.frame, "kind": k.kind, "V": _flat(k.V, lists),
+            "strokes": strokes_to_dict(k.strokes, lists)} for k in keys]
+    for d, k in zip(out, keys):
+        if k.match_speed is not None:       # optional (schema 3)
+            d["match_speed"] = k.match_speed
+    return out
 
 
 def _segment_to_dict(sg, parents=None, lists=True):
@@ -214,7 +225,7 @@ def _constraints_to_list(constraints):
              "active": [int(a) for a in c.active],
              "trajectories": [t.to_dict() for t in c.trajectories],
              "chain_prev": list(c.chain_prev or ()), "leader": list(c.leader or ()),
-             "edited": [int(x) for x in c.edited]}
+             "edited": [int(x) for x in c.edited], **({"match_speed": 1} if c.match_speed else {})}
             for c in constraints]
 
 
@@ -396,8 +407,11 @@ def _key_from(kd, K, kp):
     if kind not in KINDS:
         raise StorageError(f"{kp}.kind", f"must be one of {KINDS}")
     V = _numbers(_get(kd, "V", kp), f"{kp}.V", length=2 * K).reshape(K, 2)
+    match = kd["match_speed"] if "match_speed" in kd else None   # optional (schema 3)
+    if match is not None:
+        match = int(_get(kd, "match_speed", kp, "int"))
     return Key(int(_get(kd, "frame", kp, "int")), kind, V,
-               strokes_from_dict(_get(kd, "strokes", kp, "dict"), f"{kp}.strokes"))
+               strokes_from_dict(_get(kd, "strokes", kp, "dict"), f"{kp}.strokes"), match)
 
 
 def _keys_from(items, K, path):
@@ -463,7 +477,8 @@ def _constraints_from(items, lat, path):
             edited = edited.astype(bool)
         cons.append(Constraint(int(_get(cd, "id", cp, "int")), cell, uv, active.astype(bool), trajs,
                                _ref(_get(cd, "chain_prev", cp), f"{cp}.chain_prev"),
-                               _ref(_get(cd, "leader", cp), f"{cp}.leader"), edited))
+                               _ref(_get(cd, "leader", cp), f"{cp}.leader"), edited,
+                               bool(_get(cd, "match_speed", cp, "int")) if "match_speed" in cd else False))
     return cons
 
 

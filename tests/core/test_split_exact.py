@@ -14,7 +14,7 @@ import pytest
 import drawings
 from transient_embeddings.core.animation import LayerAnimation
 from transient_embeddings.core.spacing import PRESETS, SpacingChart
-from transient_embeddings.core.storage import from_dict, to_dict
+from transient_embeddings.core.storage import SCHEMA, from_dict, to_dict
 from transient_embeddings.core.strokes import Strokes
 from test_animation import H, shift_V
 
@@ -279,7 +279,7 @@ def test_stored_links_shares_and_older_forms():
     assert from_dict(old).embedding(eid).segments[0].link is None
     model.split_interval(6)
     d = to_dict(model)
-    assert d["schema"] == 2 and len(d["embeddings"][0]["parents"]) == 1
+    assert d["schema"] == SCHEMA and len(d["embeddings"][0]["parents"]) == 1
     assert [s["link"]["parent"] for s in d["embeddings"][0]["segments"]] == [0, 0]
     assert all("share" in s for s in d["embeddings"][0]["segments"])
     d["embeddings"][0]["segments"][1]["link"]["parent"] = 3
