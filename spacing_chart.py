@@ -22,11 +22,12 @@ Functions (the signatures other modules call)
 ``chart_layout(bbox) -> ChartLayout``
     ``bbox = (lo (2,), hi (2,))`` -> ``ChartLayout(x, y_top, length, half)``:
     the bar's x, its top (t = 0), its length and an inner tick's half width.
-``chart_geometry(chart_values (F,), frames (F,), bbox, current_frame=None, active_frame=None) -> dict``
+``chart_geometry(chart_values (F,), frames (F,), bbox, current_frame=None, active_frame=None, matched=()) -> dict``
     Segment endpoints ``(2M, 2)`` float64 (consecutive rows are one segment)
     under ``'bar'`` (key to key), ``'ticks'`` (inner frames), ``'keys'`` (the
     two key ticks), ``'current'`` (the current frame's tick, or empty),
-    ``'active'`` (the tick being dragged, or empty); points ``(P, 2)`` under
+    ``'active'`` (the tick being dragged, or empty), ``'matched'`` (the ticks
+    next to a key whose speed is matched, C1 timing, or empty); points ``(P, 2)`` under
     ``'key_points'`` (the two key ends), ``'tick_points'`` (inner ticks on the
     bar, in frame order), ``'current_point'`` (0 or 1 row); and ``'frames'``
     ``(F,)`` int64.
@@ -41,7 +42,11 @@ Functions (the signatures other modules call)
     Plane height of value(s) ``t``.
 ``embedding_chart(model, e, s, frame) -> (chart_values (F,), frames (F,), bbox)``
     The inputs above for segment ``s`` of embedding ``e`` of a
-    :class:`~.core.animation.LayerAnimation`, bbox of ``V`` at ``frame``.
+    :class:`~.core.animation.LayerAnimation`, bbox of ``V`` at ``frame``: the
+    chart that times the segment (``model.timing``, a matched speed included).
+``matched_frames(model, e, s) -> tuple of int``
+    The frames next to a key of the segment whose speed is matched (the
+    ticks C1 timing sets, drawn marked).
 ``draw_lists(geometry, to_world, rgb, width=2.0) -> (lines, points)``
     ``geometry`` mapped by ``to_world((N, 2)) -> (N, 3)`` into the lists
     :func:`.viewport_draw.draw_geometry` takes.
@@ -70,6 +75,7 @@ PICK = 0.05
 
 #: Colours: the current frame (Blender's playhead blue), the dragged tick, the key ends.
 CURRENT_RGB = (0.3, 0.55, 1.0)
+MATCHED_RGB = (0.35, 0.9, 0.45)
 ACTIVE_RGB = (1.0, 0.6, 0.1)
 KEY_RGB = (1.0, 1.0, 1.0)
 
@@ -114,7 +120,7 @@ def _segments(x, y, half):
     return out
 
 
-def chart_geometry(chart_values, frames, bbox, current_frame=None, active_frame=None):
+def chart_geometry(chart_values, frames, bbox, current_frame=None, active_frame=None, matched=()):
     """The chart's segments and points by role (see the module docstring).
 
     Parameters
@@ -127,6 +133,8 @@ def chart_geometry(chart_values, frames, bbox, current_frame=None, active_frame=
         Lower and upper corner of the box the chart stands beside.
     current_frame, active_frame : int, optional
         Frame whose tick is highlighted as current / as being dragged.
+    matched : iterable of int
+        Frames whose tick a matched speed sets (:func:`matched_frames`).
 
     Returns
     -------
@@ -154,6 +162,8 @@ def chart_geometry(chart_values, frames, bbox, current_frame=None, active_frame=
         "keys": _segments(x, y[[0, -1]], 2.0 * lay.half),
         "current": one(current_frame, 1.6 * lay.half),
         "active": one(active_frame, 1.6 * lay.half),
+        "matched": _segments(x, y[np.isin(frames, list(matched)) & (np.arange(len(t)) % (len(t) - 1) != 0)],
+                             1.3 * lay.half),
         "key_points": np.array([[x, y[0]], [x, y[-1]]]),
         "tick_points": np.stack([np.full(len(t) - 2, x), y[1:-1]], axis=1),
         "current_point": np.array([[x, y[hit[0]]]]) if len(hit) else empty,
@@ -184,11 +194,26 @@ def pick_tick(chart_values, frames, bbox, point, radius=None):
 
 def embedding_chart(model, e, s, frame):
     """(chart values (F,), frames (F,), bbox) of segment ``s`` of embedding ``e``
-    at ``frame``: its spacing chart's ticks, beside its lattice ``V`` at ``frame``."""
-    sp = e.segments[s].spacing
+    at ``frame``: the ticks of the chart that times it (its spacing chart, or
+    the one a matched speed derives from it, ``model.timing``), beside its
+    lattice ``V`` at ``frame``."""
+    sp = model.timing(e, s)
     V, _ = model.lattice_at(e, s, min(max(frame, sp.f0), sp.f1))
     V = np.asarray(V, dtype=np.float64).reshape(-1, 2)
     return sp.ticks, sp.frames, (V.min(axis=0), V.max(axis=0))
+
+
+def matched_frames(model, e, s):
+    """Frames of segment ``s`` of ``e`` whose tick a matched speed sets: the
+    frame after its start key and / or before its end key (C1 timing,
+    ``model.speed_joins``), when the segment has more than one frame."""
+    if e.segments[s].link is not None:
+        return ()           # an unedited half of a split shows its parent interval
+    start, end = model.speed_joins(e, s)
+    f0, f1 = e.keys[s].frame, e.keys[s + 1].frame
+    if f1 - f0 < 2:
+        return ()
+    return tuple(f for f, j in ((f0 + 1, start), (f1 - 1, end)) if j is not None)
 
 
 def draw_lists(geometry, to_world, rgb, width=2.0):
@@ -206,8 +231,8 @@ def draw_lists(geometry, to_world, rgb, width=2.0):
 
     lines = [(rgb + (1.0,), w("bar"), width), (rgb + (1.0,), w("ticks"), width),
              (KEY_RGB + (1.0,), w("keys"), width + 1.0)]
-    for key, col in (("current", CURRENT_RGB), ("active", ACTIVE_RGB)):
-        if len(geometry[key]):
+    for key, col in (("matched", MATCHED_RGB), ("current", CURRENT_RGB), ("active", ACTIVE_RGB)):
+        if len(geometry.get(key, ())):
             lines.append((col + (1.0,), w(key), width + 1.0))
     points = [(KEY_RGB + (1.0,), w("key_points"), 7.0)]
     if len(geometry["current_point"]):

@@ -449,10 +449,11 @@ class _ModelView:
 
 
 class _KeyView:
-    __slots__ = ("frame", "kind", "V", "strokes", "key")
+    __slots__ = ("frame", "kind", "V", "strokes", "key", "match_speed")
 
     def __init__(self, key, strokes):
         self.frame, self.kind, self.V, self.strokes = key.frame, key.kind, key.V, strokes
+        self.match_speed = key.match_speed
         self.key = key      # the real key (a split's parent interval refers to it)
 
 

@@ -38,6 +38,7 @@ from .set_constraint_active import TRANSIENT_OT_set_constraint_active
 from .edit_trajectory import TRANSIENT_OT_edit_trajectory
 from .sketch_trajectory import TRANSIENT_OT_sketch_trajectory
 from .chain_constraint import TRANSIENT_OT_chain_constraint
+from .match_speed import TRANSIENT_OT_match_speed
 from .reset_trajectory import TRANSIENT_OT_reset_trajectory
 from .move_constraint import TRANSIENT_OT_move_constraint
 from .pins import TRANSIENT_OT_add_pin, TRANSIENT_OT_clear_pins, TRANSIENT_OT_remove_pin
@@ -78,6 +79,7 @@ classes = (
     TRANSIENT_OT_edit_trajectory,
     TRANSIENT_OT_sketch_trajectory,
     TRANSIENT_OT_chain_constraint,
+    TRANSIENT_OT_match_speed,
     TRANSIENT_OT_reset_trajectory,
     TRANSIENT_OT_move_constraint,
     TRANSIENT_OT_add_pin,

@@ -182,14 +182,15 @@ def dashes(poly, dash):
     return np.stack([at(starts), at(ends)], axis=1).reshape(-1, 2)
 
 
-def inbetween_ticks(e, s, trajectory, half):
+def inbetween_ticks(e, s, trajectory, half, chart=None):
     """(2F, 2) tick endpoints across ``trajectory`` at each inbetween frame of
-    segment ``s``: at ``D(S(f))`` (§5.1–5.2), ``half`` long on either side."""
+    segment ``s``: at ``D(S(f))`` (§5.1–5.2), ``half`` long on either side;
+    ``chart`` is the chart that times the segment (default its stored one)."""
     f0, f1 = e.keys[s].frame, e.keys[s + 1].frame
     frames = np.arange(f0 + 1, f1, dtype=np.float64)
     if not len(frames) or trajectory.length <= 0:
         return np.zeros((0, 2))
-    chart = e.segments[s].spacing
+    chart = e.segments[s].spacing if chart is None else chart
     t = np.clip(np.asarray(chart(frames), dtype=np.float64), 0.0, 1.0)
     eps = 1e-3
     p = trajectory(t)
@@ -316,7 +317,7 @@ def trajectory_layer(scene, settings):
         lines.append((rgba, scene.world(_pairs(curve_points(tr))), width))
         if tr.length <= 0:
             continue
-        ticks = inbetween_ticks(e, s, tr, half)
+        ticks = inbetween_ticks(e, s, tr, half, scene.model.timing(e, s))
         if len(ticks):
             lines.append((TICK_COLOR, scene.world(ticks), HANDLE_WIDTH + 0.5))
         if c.id != cid:
@@ -458,13 +459,14 @@ def end_key_layer(scene, settings):
 def spacing_layer(scene, settings):
     """The active embedding's spacing chart on the shown segment, beside its
     lattice (§5.1, Fig. 11): a bar key to key, a tick per frame at ``S(f)``,
-    the current frame's tick marked (:mod:`..spacing_chart`)."""
+    the current frame's tick and a matched speed's ticks marked (:mod:`..spacing_chart`)."""
     act = scene.active()
     if act is None:
         return [], []
     e, s, _ = act
     values, frames, bbox = spacing_chart.embedding_chart(scene.model, e, s, scene.frame)
-    geom = spacing_chart.chart_geometry(values, frames, bbox, current_frame=scene.frame)
+    geom = spacing_chart.chart_geometry(values, frames, bbox, current_frame=scene.frame,
+                                        matched=spacing_chart.matched_frames(scene.model, e, s))
     return spacing_chart.draw_lists(geom, scene.world, e.color)
 
 

@@ -427,6 +427,12 @@ class VIEW3D_PT_transient_constraints(_AnimatedPanel, bpy.types.Panel):
         row = box.row(align=True)
         row.operator("transient.sketch_trajectory", text="Sketch", icon='GREASEPENCIL')
         row.operator("transient.chain_constraint", text="Chain", icon='CONSTRAINT')
+        key = e.keys[s] if s is not None and e.keys[s].frame == frame else None
+        if key is not None and (s > 0 or c.chain_prev is not None):
+            # C1 timing across the key here: a breakdown, or the start of a chain
+            on = key.match_speed == c.id if s > 0 else c.match_speed
+            box.operator("transient.match_speed", text="Match Speed", icon='IPO_LINEAR',
+                         depress=on).enable = not on
 
 
 class VIEW3D_PT_transient_display(_AnimatedPanel, bpy.types.Panel):

@@ -502,3 +502,68 @@ def test_a_file_saved_before_edited_flags_loads(arm_scene, tmp_path):
     bpy.context.scene.frame_set(7)
     assert bpy.ops.transient.edit_trajectory(start_handle=(1.2, 0.3)) == {'FINISHED'}
     assert model().embedding(arm_scene.fore).constraints[0].edited == (True,)
+
+
+# -- C1 timing across keys (issue 29) ----------------------------------------------------------
+
+def chain_speeds(m, a, b, k):
+    """Arc length per frame of the chained point one frame before and after the key ``k``."""
+    p = [m.constraint_point(*a, k - 1), m.constraint_point(*b, k), m.constraint_point(*b, k + 1)]
+    return float(np.hypot(*(p[1] - p[0]))), float(np.hypot(*(p[2] - p[1])))
+
+
+def test_chain_with_match_speed_toggle_retime_undo_reload(arm_scene, tmp_path):
+    obj = gp()
+    m = model()
+    nxt = [e for e, _ in m.embeddings_starting(13)][0].id
+    bpy.context.scene.frame_set(14)
+    gp_context.set_active_embedding(obj, m, 14, nxt)
+    assert bpy.ops.transient.shift(offset=(1.2, 0.6), angle=0.4) == {'FINISHED'}
+    bpy.context.scene.frame_set(1)
+    gp_context.set_active_embedding(obj, model(), 1, arm_scene.upper)
+    assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
+    bpy.context.scene.frame_set(7)
+    assert bpy.ops.transient.chain_constraint('EXEC_DEFAULT', True, use_g1=True, match_speed=True) \
+        == {'FINISHED'}
+    m = model()
+    ca = m.embedding(arm_scene.upper).constraints[0]
+    [cb] = [c for c in m.embedding(nxt).constraints if c.chain_prev == (arm_scene.upper, ca.id)]
+    a, b = (arm_scene.upper, ca.id), (nxt, cb.id)
+    assert cb.match_speed
+    v0, v1 = chain_speeds(m, a, b, 13)
+    assert abs(v0 - v1) <= 0.05 * max(v0, v1), (v0, v1)
+    stored = [(e.id, e.segments[-1].spacing if e.id == a[0] else e.segments[0].spacing)
+              for e in (m.embedding(a[0]), m.embedding(b[0]))]
+    # off at the chain's key: the stored charts time it again, exactly
+    bpy.context.scene.frame_set(13)
+    gp_context.set_active_embedding(obj, m, 13, nxt)
+    bpy.ops.ed.undo_push(message="matched")
+    matched = state()
+    assert bpy.ops.transient.match_speed('EXEC_DEFAULT', True, enable=False) == {'FINISHED'}
+    m = model()
+    assert not m.embedding(nxt).constraint(cb.id).match_speed
+    for eid, chart in stored:
+        e = m.embedding(eid)
+        s = e.n_segments - 1 if eid == a[0] else 0
+        assert m.timing(e, s) == chart == e.segments[s].spacing
+    assert bpy.ops.ed.undo() == {'FINISHED'}
+    assert state() == matched and model().embedding(nxt).constraint(cb.id).match_speed
+    # a retime (the key moved) keeps the speeds matched
+    assert bpy.ops.transient.move_boundary(frame=13, new_frame=15) == {'FINISHED'}
+    v0, v1 = chain_speeds(model(), a, b, 15)
+    assert abs(v0 - v1) <= 0.05 * max(v0, v1), (v0, v1)
+    path = str(tmp_path / "matched.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    m = model()
+    assert m.embedding(nxt).constraint(cb.id).match_speed
+    assert chain_speeds(m, a, b, 15) == (v0, v1)
+
+
+def test_match_speed_refuses_off_a_key_and_unchained(arm_scene):
+    bpy.context.scene.frame_set(1)
+    gp_context.set_active_embedding(gp(), model(), 1, arm_scene.upper)
+    assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
+    refused(bpy.ops.transient.match_speed, "not chained")
+    bpy.context.scene.frame_set(4)
+    refused(bpy.ops.transient.match_speed, "not a key")
