@@ -163,10 +163,14 @@ class Evaluation:
         geometric mean is what makes an eased key coherent: an ease to a near
         stop on one side brings the other side down to the same slow speed
         (both sides ease into the key), rather than being averaged away.
-        None when a trajectory is static or no side can adapt.
+        None when a trajectory is static, the constraint is off on a side or
+        follows a leader, or no side can adapt.
         """
         (ea, sa, ca), (eb, sb, cb) = left, right
-        ta, tb = ea.constraint(ca).trajectories[sa], eb.constraint(cb).trajectories[sb]
+        xa, xb = ea.constraint(ca), eb.constraint(cb)
+        if not (xa.active[sa] and xb.active[sb]) or xa.leader is not None or xb.leader is not None:
+            return None         # the point is not on its own trajectory there
+        ta, tb = xa.trajectories[sa], xb.trajectories[sb]
         if ta is None or tb is None or ta.length == 0.0 or tb.length == 0.0:
             return None
         Sa, Sb = ea.segments[sa].spacing, eb.segments[sb].spacing
