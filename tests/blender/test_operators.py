@@ -46,7 +46,7 @@ OPERATORS = ("animate_layer", "new_embedding", "pick_embedding", "register", "sh
              "set_fade", "add_constraint", "remove_constraint", "set_preview", "bake",
              "clear_bake", "sync_dopesheet", "remove_animation", "edit_spacing",
              "select_constraint", "set_leader", "set_constraint_active", "edit_trajectory",
-             "sketch_trajectory", "chain_constraint", "reset_trajectory", "move_constraint",
+             "sketch_trajectory", "chain_constraint", "match_speed", "reset_trajectory", "move_constraint",
              "add_pin", "remove_pin", "clear_pins",
              # issue 11: cells, end keys, embedding management (tests/blender/test_cells_end_keys.py)
              "edit_cells", "set_cell_size", "edit_end_key", "apply_end_key", "cancel_end_key",
@@ -747,7 +747,7 @@ UNDO_CASES = [
 
 #: Undo of these is tested in tests/blender/test_trajectories.py (they need two
 #: embeddings, a guide layer, or change only the interface state).
-UNDO_ELSEWHERE = {"select_constraint", "set_leader", "sketch_trajectory", "chain_constraint"}
+UNDO_ELSEWHERE = {"select_constraint", "set_leader", "sketch_trajectory", "chain_constraint", "match_speed"}
 
 
 #: Operators that write source key drawings (SPEC §6), and what they do to the keys.

@@ -42,10 +42,12 @@ def speeds(model, a, b, fk):
     (2.0, 1.0, (0, 8, 20), ("LINEAR", "EASE_OUT")),
     (1.0, 3.0, (0, 10, 18), ("EASE_OUT", "LINEAR")),       # eased into the key on one side only
     (1.5, 1.0, (0, 9, 21), ("EASE_IN_OUT", "EASE_IN_OUT")),
+    (4.0, 1.0, (0, 20, 24), ("EASE_OUT", "LINEAR")),         # a strong ease meets a short linear side
+    (1.0, 3.0, (0, 2, 9), ("LINEAR", "LINEAR")),             # two frames: one tick serves the key
+    (1.0, 3.0, (0, 3, 5), ("LINEAR", "EASE_IN")),
 ])
 def test_speed_is_continuous_at_a_matched_chain_key(d0, d1, frames, presets):
     off = chained(d0, d1, frames, presets, match=False)
-    before, after = speeds(*off)
     model, a, b, fk = chained(d0, d1, frames, presets)
     v0, v1 = speeds(model, a, b, fk)
     assert abs(v0 - v1) <= 0.05 * max(v0, v1), (v0, v1)
@@ -54,8 +56,12 @@ def test_speed_is_continuous_at_a_matched_chain_key(d0, d1, frames, presets):
     for e, s in ((model.embedding(a[0]), 0), (model.embedding(b[0]), 0)):
         S = model.timing(e, s)
         assert (S(S.f0), S(S.f1)) == (0.0, 1.0) and (S.f0, S.f1) == tuple(e.key_frames)
-    if presets == ("LINEAR", "LINEAR"):
-        assert abs(before - after) > 0.3 * max(before, after)     # it jumped before
+    assert min(v0, v1) > 0
+
+
+def test_the_issue_case_jumps_one_to_three_without_it():
+    before, after = speeds(*chained(1.0, 3.0, (0, 10, 20), match=False))
+    assert 2.5 < after / before < 3.5
 
 
 def test_only_the_ticks_next_to_the_key_move():
@@ -128,3 +134,55 @@ def test_refused_without_a_chain():
     from transient_embeddings.core.errors import AnimationError
     with pytest.raises(AnimationError, match="not chained"):
         model.set_match_speed(a[0], a[1], 0)
+
+
+def broken_down_matched():
+    """One embedding 0 -> 16 broken down at 4, both halves edited, speed matched at 4."""
+    model = LayerAnimation.from_key_drawings({0: ball(seed=1)}, end_frame=16, cell_size=H)
+    eid = model.embeddings[0].id
+    model.set_key_lattice(eid, 16, shift_V(model.embedding(eid), dx=4.0, dy=1.0))
+    cid = model.add_constraint(eid, model.embedding(eid).keys[0].strokes.points[3])
+    model.split_interval(4)
+    model.set_spacing(eid, 0, SpacingChart.from_preset(0, 4, "EASE_IN"))
+    model.set_spacing(eid, 1, SpacingChart.from_preset(4, 16, "EASE_OUT"))
+    model.set_match_speed(eid, cid, 4)
+    return model, eid, cid
+
+
+@pytest.mark.parametrize("at, end_keys", [(10, False), (2, False), (10, True), (13, False)])
+def test_splits_next_to_a_matched_breakdown_change_no_frame(at, end_keys):
+    model, eid, cid = broken_down_matched()
+    before = [model.evaluate(f).points for f in range(0, 17)]
+    model.split_interval(at, make_end_keys=end_keys)
+    for f, p in zip(range(0, 17), before):
+        assert np.array_equal(model.evaluate(f).points, p), f
+
+
+def test_removing_the_breakdown_drops_its_match():
+    model, eid, cid = broken_down_matched()
+    model.remove_interval(4)
+    e = model.embedding(eid)
+    assert e.key_frames == [0, 16] and model.timing(e, 0) == e.segments[0].spacing
+
+
+def test_undo_is_a_state_the_model_copies_carry():
+    model, eid, cid = broken_down_matched()
+    saved = model.copy()
+    model.set_match_speed(eid, cid, 4, on=False)
+    assert model.embedding(eid).keys[1].match_speed is None
+    assert saved.embedding(eid).keys[1].match_speed == cid
+    assert saved.timing(saved.embedding(eid), 1) != saved.embedding(eid).segments[1].spacing
+
+
+def test_with_key_steps_keeps_the_ends_and_other_ticks():
+    from transient_embeddings.core.spacing import with_key_steps
+    sp = SpacingChart.from_preset(3, 13, "EASE_IN_OUT")
+    out = with_key_steps(sp, 0.05, 0.03)
+    assert (out.f0, out.f1) == (3, 13) and out(3) == 0.0 and out(13) == 1.0
+    assert out(4) == 0.05 and abs((1.0 - out(12)) - 0.03) < 1e-15
+    assert np.array_equal(out.ticks[2:-2], sp.ticks[2:-2])
+    assert np.all(np.diff(out(np.linspace(3, 13, 1001))) > 0)
+    assert with_key_steps(SpacingChart.linear(0, 1), 0.3) == SpacingChart.linear(0, 1)
+    # asked for more than the next tick allows: clamped inside, still increasing
+    big = with_key_steps(sp, 0.9)
+    assert sp.ticks[2] > big(4) > 0.99 * sp.ticks[2]
