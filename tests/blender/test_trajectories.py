@@ -363,18 +363,24 @@ def test_sketch_trajectory_deletes_the_guide_stroke_at_its_key_only(arm_scene):
 
 # -- chains ------------------------------------------------------------------------------------
 
-def test_chain_constraint_into_the_next_embedding_with_g1(arm_scene):
+def ready_to_chain(a, offset):
+    """The embedding holding the frame-13 drawing (13 -> 25) shifted by ``offset``,
+    a constraint at the elbow of the upper arm, frame 7; returns that embedding's id."""
     obj = gp()
-    # the embedding holding the frame-13 drawing (13 -> 25) moves
     m = model()
     nxt = [e for e, _ in m.embeddings_starting(13)][0].id
     bpy.context.scene.frame_set(14)
     gp_context.set_active_embedding(obj, m, 14, nxt)
-    assert bpy.ops.transient.shift(offset=(0.3, 0.2), angle=0.4) == {'FINISHED'}
+    assert bpy.ops.transient.shift(offset=offset, angle=0.4) == {'FINISHED'}
     bpy.context.scene.frame_set(1)
-    gp_context.set_active_embedding(obj, model(), 1, arm_scene.upper)
+    gp_context.set_active_embedding(obj, model(), 1, a.upper)
     assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
     bpy.context.scene.frame_set(7)
+    return nxt
+
+
+def test_chain_constraint_into_the_next_embedding_with_g1(arm_scene):
+    nxt = ready_to_chain(arm_scene, (0.3, 0.2))
     bpy.ops.ed.undo_push(message="before")
     before = state()
     assert bpy.ops.transient.chain_constraint('EXEC_DEFAULT', True, use_g1=True) == {'FINISHED'}
@@ -514,15 +520,7 @@ def chain_speeds(m, a, b, k):
 
 def test_chain_with_match_speed_toggle_retime_undo_reload(arm_scene, tmp_path):
     obj = gp()
-    m = model()
-    nxt = [e for e, _ in m.embeddings_starting(13)][0].id
-    bpy.context.scene.frame_set(14)
-    gp_context.set_active_embedding(obj, m, 14, nxt)
-    assert bpy.ops.transient.shift(offset=(1.2, 0.6), angle=0.4) == {'FINISHED'}
-    bpy.context.scene.frame_set(1)
-    gp_context.set_active_embedding(obj, model(), 1, arm_scene.upper)
-    assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
-    bpy.context.scene.frame_set(7)
+    nxt = ready_to_chain(arm_scene, (1.2, 0.6))
     assert bpy.ops.transient.chain_constraint('EXEC_DEFAULT', True, use_g1=True, match_speed=True) \
         == {'FINISHED'}
     m = model()
