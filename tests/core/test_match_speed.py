@@ -186,3 +186,18 @@ def test_with_key_steps_keeps_the_ends_and_other_ticks():
     # asked for more than the next tick allows: clamped inside, still increasing
     big = with_key_steps(sp, 0.9)
     assert sp.ticks[2] > big(4) > 0.99 * sp.ticks[2]
+
+
+def test_the_spacing_chart_marks_the_matched_ticks():
+    from transient_embeddings import spacing_chart
+    model, a, b, fk = chained(1.0, 3.0, (0, 10, 20))
+    ea, eb = model.embedding(a[0]), model.embedding(b[0])
+    assert spacing_chart.matched_frames(model, ea, 0) == (9,)
+    assert spacing_chart.matched_frames(model, eb, 0) == (11,)
+    values, frames, bbox = spacing_chart.embedding_chart(model, eb, 0, 12)
+    assert np.array_equal(values, model.timing(eb, 0).ticks)
+    geom = spacing_chart.chart_geometry(values, frames, bbox, matched=(11,))
+    lay = spacing_chart.chart_layout(bbox)
+    assert len(geom["matched"]) == 2 and np.allclose(geom["matched"][:, 1], lay.y_top - values[1] * lay.length)
+    off, *_ = chained(1.0, 3.0, (0, 10, 20), match=False)
+    assert spacing_chart.matched_frames(off, off.embedding(b[0]), 0) == ()
