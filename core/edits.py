@@ -694,10 +694,12 @@ class Edits:
         return cid
 
     def remove_constraint(self, eid, cid):
-        """Remove a constraint; the other unedited trajectories are refit without it."""
+        """Remove a constraint; the other unedited trajectories are refit without it
+        (and a breakdown matching its speed matches none)."""
         e = self.embedding(eid)
         e.constraint(cid)
-        new = self._refit(e.replace(constraints=[c for c in e.constraints if c.id != cid]))
+        keys = tuple(k.replace(match_speed=None) if k.match_speed == cid else k for k in e.keys)
+        new = self._refit(e.replace(constraints=[c for c in e.constraints if c.id != cid], keys=keys))
         embs = self._replace_embedding(self.embeddings, new)
         embs = [self._drop_constraint_refs(x, (eid, cid)) for x in embs]
         self._install(self.boundaries, embs)
@@ -725,7 +727,8 @@ class Edits:
         if not any(c.chain_prev == ref or c.leader == ref for c in e.constraints):
             return e
         return e.replace(constraints=[c.replace(chain_prev=None if c.chain_prev == ref else c.chain_prev,
-                                                leader=None if c.leader == ref else c.leader)
+                                                leader=None if c.leader == ref else c.leader,
+                                                match_speed=c.match_speed and c.chain_prev != ref)
                                       for c in e.constraints])
 
     def set_constraint_active(self, eid, cid, segment, active, onwards=False):

@@ -110,8 +110,8 @@ class Evaluation:
         """
         memo = self._joins_memo()
         hit = memo.get(("joins", id(e), s))
-        if hit is not None:
-            return hit
+        if hit is not None and hit[0] is e:      # the same object, not one that reused its id
+            return hit[1]
         start = end = None
         owner = self._embedding_or_none(e.id)
         ids = {c.id for c in e.constraints}
@@ -134,7 +134,7 @@ class Evaluation:
             end = next((((e, s, x.chain_prev[1]), _shown(b, 0, x.id), e.keys[s + 1].frame) for b in self.embeddings
                         for x in b.constraints if x.match_speed and x.chain_prev is not None
                         and x.chain_prev[0] == e.id and x.chain_prev[1] in ids), None)
-        memo[("joins", id(e), s)] = (start, end)
+        memo[("joins", id(e), s)] = (e, (start, end))
         return start, end
 
     def _embedding_or_none(self, eid):
@@ -209,8 +209,8 @@ class Evaluation:
         seg = e.segments[s]
         memo = self._joins_memo()
         hit = memo.get(("timing", id(e), s))
-        if hit is not None:
-            return hit
+        if hit is not None and hit[0] is e:
+            return hit[1]
         start, end = self.speed_joins(e, s)
         steps = []
         for join, mine in ((start, 1), (end, 0)):
@@ -220,7 +220,7 @@ class Evaluation:
                 step /= me[0].constraint(me[2]).trajectories[me[1]].length
             steps.append(step)
         chart = seg.spacing if steps == [None, None] else with_key_steps(seg.spacing, *steps)
-        memo[("timing", id(e), s)] = chart
+        memo[("timing", id(e), s)] = (e, chart)
         return chart
 
     def lattice_at(self, e, s, frame=None, t=None):

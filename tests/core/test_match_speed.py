@@ -201,3 +201,13 @@ def test_the_spacing_chart_marks_the_matched_ticks():
     assert len(geom["matched"]) == 2 and np.allclose(geom["matched"][:, 1], lay.y_top - values[1] * lay.length)
     off, *_ = chained(1.0, 3.0, (0, 10, 20), match=False)
     assert spacing_chart.matched_frames(off, off.embedding(b[0]), 0) == ()
+
+
+def test_removing_the_constraint_or_its_chain_drops_the_match():
+    model, eid, cid = broken_down_matched()
+    model.remove_constraint(eid, cid)
+    assert model.embedding(eid).keys[1].match_speed is None
+    model, a, b, fk = chained()
+    model.remove_constraint(*a)
+    c = model.embedding(b[0]).constraint(b[1])
+    assert c.chain_prev is None and not c.match_speed
