@@ -62,11 +62,14 @@ class TRANSIENT_OT_bake(utils.AnimatedLayerOperator, bpy.types.Operator):
     bl_idname = "transient.bake"
     bl_label = "Bake Inbetweens"
 
-    frame_start: IntProperty(name="Start", default=0, **utils.FRAME_BOUNDS,
+    # SKIP_SAVE: a bake of one range or of every layer is never repeated by a
+    # later plain Bake (the panel's button and a farm script bake the whole
+    # animation of the active layer unless told otherwise).
+    frame_start: IntProperty(name="Start", default=0, options={'SKIP_SAVE'}, **utils.FRAME_BOUNDS,
                              description="First frame to bake (0 and 0: the whole animation)")
-    frame_end: IntProperty(name="End", default=0, **utils.FRAME_BOUNDS,
+    frame_end: IntProperty(name="End", default=0, options={'SKIP_SAVE'}, **utils.FRAME_BOUNDS,
                            description="Last frame to bake (0 and 0: the whole animation)")
-    all_layers: BoolProperty(name="All Layers", default=False,
+    all_layers: BoolProperty(name="All Layers", default=False, options={'SKIP_SAVE'},
                              description="Bake every animated layer of the object, not only the active one")
 
     def execute(self, context):
@@ -79,5 +82,6 @@ class TRANSIENT_OT_bake(utils.AnimatedLayerOperator, bpy.types.Operator):
             bake_layers(obj, names, self.frame_start, self.frame_end, context.window_manager)
         except TransientError as err:
             return utils.cancel(self, err)
-        self.report({'INFO'}, f"Baked {', '.join(repr(n) for n in names)}")
+        a, b = session.baked_range(obj, names[0])
+        self.report({'INFO'}, f"Baked {', '.join(repr(n) for n in names)} over frames {a}-{b}")
         return {'FINISHED'}

@@ -13,7 +13,7 @@ class TRANSIENT_OT_clear_bake(utils.AnimatedLayerOperator, bpy.types.Operator):
     bl_idname = "transient.clear_bake"
     bl_label = "Clear Bake"
 
-    all_layers: BoolProperty(name="All Layers", default=False,
+    all_layers: BoolProperty(name="All Layers", default=False, options={'SKIP_SAVE'},
                              description="Clear the bake of every animated layer of the object, "
                                          "not only the active one (as Bake's option)")
 

@@ -467,11 +467,27 @@ class VIEW3D_PT_transient_bake(_AnimatedPanel, bpy.types.Panel):
         except TransientError:
             status = {"baked": False, "stale_bake": False}
         if status["baked"]:
-            layout.label(text="Baked" + (" (out of date)" if status["stale_bake"] else ""),
+            layout.label(text=bake_label(obj, name, status),
                          icon='ERROR' if status["stale_bake"] else 'CHECKMARK')
         row = layout.row(align=True)
-        row.operator("transient.bake", icon='RENDER_ANIMATION')
-        row.operator("transient.clear_bake", icon='TRASH')
+        # Explicit: the whole animation of the active layer, whatever a
+        # script's last call asked for.
+        op = row.operator("transient.bake", icon='RENDER_ANIMATION')
+        op.frame_start, op.frame_end, op.all_layers = 0, 0, False
+        op = row.operator("transient.clear_bake", icon='TRASH')
+        op.all_layers = False
+
+
+def bake_label(obj, name, status):
+    """"Baked 1-240 (of 1-240)": the baked frames against the scene's, so a
+    partial bake is never mistaken for a whole one."""
+    try:
+        a, b = session.baked_range(obj, name)
+    except (TransientError, TypeError):
+        return "Baked" + (" (out of date)" if status["stale_bake"] else "")
+    scene = bpy.context.scene
+    text = f"Baked {a}-{b} (scene {scene.frame_start}-{scene.frame_end})"
+    return text + (" (out of date)" if status["stale_bake"] else "")
 
 
 classes = (

@@ -223,6 +223,27 @@ def test_warnings_unsynced_keys_and_stale_bake(gp):
     assert any("out of date" in t for t in draw_panel(panels.VIEW3D_PT_transient_bake).labels())
 
 
+def test_bake_range_and_all_layers_are_not_remembered(gp):
+    """Issue 21 §4: a range bake, cleared, then a plain Bake bakes the whole animation."""
+    for op, props in (("bake", ("frame_start", "frame_end", "all_layers")), ("clear_bake", ("all_layers",))):
+        rna = getattr(bpy.ops.transient, op).get_rna_type()
+        # the UI reuses an operator's last options unless SKIP_SAVE (headless bpy.ops never does)
+        assert all(rna.properties[p].is_skip_save for p in props), op
+    animate(gp)
+    assert bpy.ops.transient.bake(frame_start=3, frame_end=9, all_layers=True) == {'FINISHED'}
+    assert session.baked_range(gp, LAYER) == (3, 9)
+    labels = draw_panel(panels.VIEW3D_PT_transient_bake).labels()
+    assert any(t.startswith("Baked 3-9") for t in labels), labels
+    assert bpy.ops.transient.clear_bake() == {'FINISHED'}
+    assert bpy.ops.transient.bake() == {'FINISHED'}
+    a, b = session.baked_range(gp, LAYER)
+    assert a <= 1 and b >= 13
+    layout = draw_panel(panels.VIEW3D_PT_transient_bake)
+    for prop, value in (("frame_start", 0), ("frame_end", 0), ("all_layers", False)):
+        assert ("set", "transient.bake", prop, value) in layout.log
+    assert ("set", "transient.clear_bake", "all_layers", False) in layout.log
+
+
 def test_warnings_unreadable_stored_data(gp):
     animate(gp)
     for entry in gp.data[session.PROP]["layers"].values():
