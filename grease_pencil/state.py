@@ -221,7 +221,9 @@ def take_own_write(grease_pencil):
 
 
 def clear_all():
-    """Forget everything (file load)."""
+    """Forget everything (file load), a frame change left open by the file read
+    included: its noted writes would swallow the artist's first update."""
+    _FRAME_CHANGE[0] = False
     _STATUS.clear()
     _LIVE.clear()
     _SYNCED.clear()

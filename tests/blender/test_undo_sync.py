@@ -120,3 +120,25 @@ def test_the_stored_record_tells_a_move_from_a_delete_and_an_add(balls):
     from transient_embeddings.grease_pencil import drawing_io
     drawing_io.write_drawing(layer.frames.new(15).drawing, drawings.rough_ball((0.3, 0.0), 0.4, seed=7))
     assert sync.moves_of(gp().data, "L0", entry(), layer, m) is None
+
+
+@pytest.mark.parametrize("case", ["file", "file_without_record", "frame_change_left_open"])
+def test_the_first_move_after_opening_a_file_is_retimed(balls, tmp_path, case):
+    """Issue 21 §4: the first dope-sheet move after load retimes like any later one,
+    and the layer stays followed (a second move)."""
+    path = str(tmp_path / "moved.blend")
+    if case == "file_without_record":            # a file from before the stored record
+        del entry()[sync.FIELD]
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    if case == "frame_change_left_open":         # a frame change the file read never ends
+        state.begin_frame_change()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=path)
+        bpy.ops.ed.undo_push(message="opened")
+        dope_sheet_move(13, 15)
+        assert model().boundaries == (1, 15, 27)
+        assert session.layer_status(gp(), LAYER)["unsynced"] == {"added": [], "deleted": []}
+        dope_sheet_move(15, 17)
+        assert model().boundaries == (1, 17, 29)
+    finally:
+        state.end_frame_change()
