@@ -397,6 +397,23 @@ class LatticeEdits:
                                                       color=e.color if s == 0 else None))
         return new
 
+    def shown_frame(self, frame):
+        """The frame whose evaluation the output shows at ``frame`` (an int or float).
+
+        Inside ``[b0, bn)`` the frame itself; from ``bn`` on the last key
+        ``b(n-1)``, held to the end as the source layer holds its last key;
+        before ``b0`` the frame itself (nothing is shown there, nor does the
+        source show a key before its first).
+        """
+        bounds = self.boundaries
+        return bounds[-2] if frame >= bounds[-1] and len(bounds) > 1 else frame
+
+    def evaluate_shown(self, frame, hidden=()):
+        """What the output layer shows at ``frame``: :meth:`evaluate_visible` at
+        :meth:`shown_frame` (the last key held after the end, so a render of
+        any frame of the scene matches the source the preview keeps out of it)."""
+        return self.evaluate_visible(self.shown_frame(frame), hidden)
+
     def evaluate_visible(self, frame, hidden=()):
         """:meth:`~.evaluation.Evaluation.evaluate` without the embeddings whose ids are in
         ``hidden`` (display only: their constraints still lead their followers)."""

@@ -51,7 +51,8 @@ MAX_BAKE_FRAMES = 100_000
 
 
 def resolve_range(model, frame_start, frame_end):
-    """(a, b) inclusive: (0, 0) means the animated range [b0, bn] (bn shows nothing).
+    """(a, b) inclusive: (0, 0) means the animated range [b0, bn] (bn holds the last
+    key, and Blender holds that frame to the end: renders are never blank).
 
     Refuses (SessionError) a reversed range, frames outside Blender's range
     and a bake whose drawings would need more memory than
@@ -132,7 +133,7 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset()):
     n = b - a + 1
     prev_strokes, prev_frame = None, None
     for i, f in enumerate(range(a, b + 1)):
-        strokes = model.evaluate_visible(f, hidden)
+        strokes = model.evaluate_visible(model.shown_frame(f), hidden)
         if prev_frame is not None and strokes.equals(prev_strokes):
             out.frames.copy(prev_frame, f, instance_drawing=True)
         else:

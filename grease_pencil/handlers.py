@@ -8,8 +8,8 @@
 - ``load_pre`` → the callbacks of :func:`subscribe_before_load` (modal tools give
   back their draw handlers and overlay claims).
 - ``load_post`` → caches forgotten (a frame change the file read left open
-  included), layout-1 files migrated, then as after undo: the keys in sync
-  recorded, pending moves retimed, key drawings followed, full refresh.
+  included), layout-1 files migrated, the keys in sync recorded (as after
+  undo), full refresh.
 - ``undo_post``/``redo_post`` → synced records forgotten, hand edits of the
   stored property picked up, dope-sheet moves pushed before their retime
   retimed (:func:`.session.retime_moved_keys`, by the record stored in the
@@ -118,20 +118,27 @@ def on_load(*_args):
     store.invalidate()
     state.clear_all()
     runtime.migrate_all()
-    # As after undo: the keys in sync are recorded by drawing pointer now, so the
-    # first dope-sheet move of the session is told from a delete plus an add like
-    # any later one (a file from before the stored record, :data:`.sync.FIELD`,
-    # has nothing else), and a move saved before its retime is finished.
-    _guarded("refresh", _after_undo)
+    _guarded("refresh", _after_load)
     _notify()
 
 
+def _after_load():
+    """As after undo, the keys in sync are recorded by drawing pointer
+    (:func:`.sync.pending_moves`), so the first dope-sheet move of the session is
+    told from a delete plus an add like any later one (a file from before the
+    stored record, :data:`.sync.FIELD`, has nothing else). Loading edits nothing."""
+    scene = bpy.context.scene
+    if scene is not None:
+        for obj in runtime.animated_objects(scene):
+            sync.pending_moves(obj)
+    _refresh_all()
+
+
 def _after_undo():
-    """Undo, redo and file load may bring back keys moved in the dope sheet and a key
-    drawing the restored model does not follow yet (an undo step pushed before the
-    live update ran): the moves are retimed as they were then (the record stored in
-    the entry, :data:`.sync.FIELD`, into the same stored state) and the drawing is
-    the truth. Layers found in sync are recorded (:func:`.sync.moves_of`)."""
+    """Undo and redo may bring back keys moved in the dope sheet and a key drawing the
+    restored model does not follow yet (an undo step pushed before the live update
+    ran): the moves are retimed as they were then (the record stored in the entry,
+    :data:`.sync.FIELD`, into the same stored state) and the drawing is the truth."""
     scene = bpy.context.scene
     if scene is not None:
         for obj in runtime.animated_objects(scene):

@@ -7,9 +7,10 @@ with a stored animation and every animated layer that is neither paused nor
 baked, the strokes of the frame (``model.evaluate(frame)``, less the embeddings
 hidden in the preview, :mod:`.display`) into the output
 layer's one *live* keyframe drawing, which sits at the animation's first
-boundary ``b0``: before ``b0`` nothing shows, at and after the end
-``model.evaluate`` is empty so the drawing is cleared. The source layer is
-never written.
+boundary ``b0``: before ``b0`` nothing shows (nor does the source), at and
+after the end ``bn`` the last key is held (``model.shown_frame``), as the
+source layer holds its last key, so a render of any frame matches the
+viewport with the preview off. The source layer is never written.
 
 Per frame the handler does as little as it can (SPEC §5, a frame update
 <= 1 ms): nothing when the drawing already holds this frame of this model
@@ -151,6 +152,7 @@ def write_frame(out, model, frame, plane, live=None, token=None, hidden=frozense
     written (:class:`~.drawing_io.WriteRecord`).
     """
     drawing, fixed = _live_drawing(out, model)
+    frame = model.shown_frame(frame)   # from bn on the last key, held (renders never blank)
     if live is None:
         if frame >= model.boundaries[0]:  # before b0 the live key is not shown yet
             drawing_io.write_drawing(drawing, model.evaluate_visible(frame, hidden), plane)

@@ -741,7 +741,7 @@ def baked_range(obj, layer_name):
     """(a, b), the inclusive frames of the layer's bake, or None when the layer is live.
 
     ``bake(obj, layer_name, a, b)`` bakes the same frames again (a bake of the
-    whole animation ends on the empty frame ``bn`` either way).
+    whole animation ends on ``bn``, the last key held, either way).
     """
     grease_pencil, key, entry = _entry(obj, layer_name)
     if not store.int_field(entry, "baked"):

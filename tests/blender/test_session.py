@@ -243,11 +243,13 @@ def test_pose_to_pose_scrub(scene):
     bpy.context.scene.frame_set(13)
     s13 = output_strokes(obj, 13)
     assert s13.n_strokes == b.n_strokes
-    # before the first boundary nothing shows, after the end the drawing is empty
+    # before the first boundary nothing shows (nor does the source); from the end
+    # on the last key is held, as the source holds it (issue 21 §3)
     bpy.context.scene.frame_set(0)
     assert output_drawing(obj, 0) is None
     bpy.context.scene.frame_set(30)
-    assert output_drawing(obj, 30).attributes.domain_size("POINT") == 0
+    s30 = output_strokes(obj, 30)
+    assert s30.n_strokes == b.n_strokes and np.abs(s30.points - s13.points).max() < 1e-6
 
 
 def test_shift_and_trace(scene):
@@ -877,7 +879,7 @@ def test_several_layers_and_objects(scene):
                     assert d is None
                     continue
                 got = dio.read_drawing(d)
-                want = m.evaluate(f)
+                want = m.evaluate(min(f, m.boundaries[-2]) if f >= m.boundaries[-1] else f)
                 assert got.n_strokes == want.n_strokes
                 if want.n_points:
                     assert np.abs(got.points - want.points).max() < 1e-5
