@@ -133,7 +133,7 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset()):
     n = b - a + 1
     prev_strokes, prev_frame = None, None
     for i, f in enumerate(range(a, b + 1)):
-        strokes = model.evaluate_visible(model.shown_frame(f), hidden)
+        strokes = model.evaluate_shown(f, hidden)
         if prev_frame is not None and strokes.equals(prev_strokes):
             out.frames.copy(prev_frame, f, instance_drawing=True)
         else:

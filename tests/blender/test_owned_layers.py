@@ -204,6 +204,11 @@ def test_the_preview_resumes_once_the_drawn_key_is_gone():
 # -- 2. renders show the inbetweens only ----------------------------------------------------
 
 def _render_alpha(obj):
+    return int(np.count_nonzero(_render_mask(obj)))
+
+
+def _render_mask(obj):
+    """(96 * 96,) bool: the pixels a Workbench render of the current frame inks."""
     scene = bpy.context.scene
     if scene.camera is None:
         cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
@@ -224,7 +229,7 @@ def _render_alpha(obj):
     image = bpy.data.images.load(path)
     alpha = np.array(image.pixels[:]).reshape(-1, 4)[:, 3]
     bpy.data.images.remove(image)
-    return int(np.count_nonzero(alpha > 0.1))
+    return alpha > 0.1
 
 
 def test_the_source_is_kept_out_of_renders_and_restored():
@@ -250,6 +255,41 @@ def test_the_source_is_kept_out_of_renders_and_restored():
     obj.data.layers[OUT].hide = False
     assert bpy.ops.transient.remove_animation('EXEC_DEFAULT') == {'FINISHED'}
     assert obj.data.layers["Lines"].viewlayer_render == "ViewLayer"
+
+
+def test_renders_are_never_blank_and_match_the_source_outside_the_inbetweens():
+    """Issue 21 §3: at every frame of the scene the render shows what the source
+    would (nothing before the first key, the last key held to the scene's end),
+    live and baked, against a preview-off control; inside, the inbetweens."""
+    obj = scenes.animated_balls()
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 0, 60
+    assert session.get_model(obj, "Lines").boundaries == (1, 13, 25)
+    frames = (0, 1, 7, 13, 24, 25, 40, 60)
+
+    def masks():
+        out = {}
+        for f in frames:
+            scene.frame_set(f)
+            out[f] = _render_mask(obj)
+        return out
+
+    live = masks()
+    assert bpy.ops.transient.bake() == {'FINISHED'}
+    baked = masks()
+    assert bpy.ops.transient.clear_bake() == {'FINISHED'}
+    session.set_preview(obj, False)
+    control = masks()
+    for f in frames:
+        assert np.count_nonzero(baked[f] != live[f]) <= 2, f"frame {f}: the bake renders otherwise"
+        if f == 0:
+            assert not live[f].any() and not control[f].any()
+        elif f == 7:
+            assert live[f].any()                     # an inbetween, not the key the source holds
+        else:                                        # the keys and from the end on: the source
+            assert live[f].any(), f"frame {f} renders blank"
+            assert np.count_nonzero(live[f] != control[f]) <= 0.02 * np.count_nonzero(control[f]), f
+    assert np.count_nonzero(live[60] != live[13]) <= 2      # the last key, held
 
 
 # -- 3. nothing out of range gets in -----------------------------------------------------------

@@ -241,6 +241,19 @@ def test_evaluate_visible_leaves_hidden_embeddings_out():
     assert m.evaluate_visible(4, ()).equals(full)
 
 
+def test_the_output_holds_the_last_key_from_the_end_on():
+    """Issue 21 §3: what the output shows after bn is the last key, as the source holds it."""
+    a = drawings.rough_ball((0.0, 0.0), 0.5, seed=0)
+    b = drawings.rough_ball((1.0, 0.3), 0.5, seed=1)
+    m = LayerAnimation.from_key_drawings({1: a, 13: b}, end_frame=25, cell_size=H)
+    assert m.boundaries == (1, 13, 25)
+    assert [m.shown_frame(f) for f in (0, 1, 12.5, 24, 25, 1000)] == [0, 1, 12.5, 24, 13, 13]
+    assert m.evaluate(25).n_strokes == 0
+    assert m.evaluate_shown(1000).equals(m.evaluate(13))
+    assert m.evaluate_shown(0).n_strokes == 0
+    assert m.evaluate_shown(7).equals(m.evaluate(7))
+
+
 def test_new_embedding_shrinks_the_lattice_it_separates_strokes_from():
     """Issue 22 §2: after the forearm is separated, the upper arm's lattice no
     longer reaches it; the upper arm keeps its motion and the cells added with
