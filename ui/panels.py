@@ -123,9 +123,41 @@ def draw_status(layout, obj, name):
             parts.append("new keys at " + ", ".join(str(f) for f in unsynced["added"]))
         if unsynced["deleted"]:
             parts.append("missing keys at " + ", ".join(str(f) for f in unsynced["deleted"]))
-        box.label(text="Dope sheet out of sync", icon='DECORATE_KEYFRAME')
-        box.label(text="; ".join(parts))
-        box.operator("transient.sync_dopesheet", text="Sync", icon='FILE_REFRESH')
+        row = box.row()
+        row.label(text=sync_pending_text(unsynced), icon='DECORATE_KEYFRAME')
+        row.operator("transient.sync_dopesheet", text="Sync", icon='FILE_REFRESH')
+        for line in _wrap("; ".join(parts)):
+            box.label(text=line)
+
+
+def sync_pending_text(unsynced):
+    """"Sync pending: 2 keys added, 1 deleted" for ``layer_status()['unsynced']``
+    (a move the extension does not follow, e.g. on a baked layer, counts as both)."""
+    added, deleted = len(unsynced["added"]), len(unsynced["deleted"])
+    parts = []
+    if added:
+        parts.append(f"{added} key{'s' if added != 1 else ''} added")
+    if deleted:
+        parts.append(f"{deleted} deleted" if added else f"{deleted} key{'s' if deleted != 1 else ''} deleted")
+    return "Sync pending: " + ", ".join(parts)
+
+
+def draw_header_notice(self, context):
+    """Appended to the 3D viewport's header: the Sync pending notice of the active
+    animated layer, with its Sync button, while its keys and model disagree."""
+    obj, name, model, _ = _model(context)
+    if model is None:
+        return
+    try:
+        unsynced = session.layer_status(obj, name)["unsynced"]
+    except TransientError:
+        return
+    if not (unsynced["added"] or unsynced["deleted"]):
+        return
+    row = self.layout.row(align=True)
+    row.alert = True
+    row.label(text=sync_pending_text(unsynced), icon='DECORATE_KEYFRAME')
+    row.operator("transient.sync_dopesheet", text="Sync", icon='FILE_REFRESH')
 
 
 def _wrap(text, width=42):
@@ -502,4 +534,14 @@ classes = (
 )
 
 
-register, unregister = bpy.utils.register_classes_factory(classes)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    bpy.types.VIEW3D_HT_header.append(draw_header_notice)
+
+
+def unregister():
+    bpy.types.VIEW3D_HT_header.remove(draw_header_notice)
+    _unregister_classes()

@@ -219,6 +219,7 @@ def test_warnings_unsynced_keys_and_stale_bake(gp):
     layout = draw_panel(panels.VIEW3D_PT_transient)
     assert "transient.sync_dopesheet" in layout.operators()
     assert any("new keys at 19" in t for t in layout.labels())
+    assert "Sync pending: 1 key added" in layout.labels()
     assert any("out of date" in t for t in layout.labels())
     assert any("out of date" in t for t in draw_panel(panels.VIEW3D_PT_transient_bake).labels())
 
@@ -242,6 +243,34 @@ def test_bake_range_and_all_layers_are_not_remembered(gp):
     for prop, value in (("frame_start", 0), ("frame_end", 0), ("all_layers", False)):
         assert ("set", "transient.bake", prop, value) in layout.log
     assert ("set", "transient.clear_bake", "all_layers", False) in layout.log
+
+
+def test_sync_pending_notice_in_the_panel_and_the_viewport_header(gp):
+    """Issue 21 §2: keys added or deleted in the dope sheet are announced, with Sync."""
+    animate(gp)
+    layer = gp.data.layers[LAYER]
+    header = FakeLayout()
+    panels.draw_header_notice(SimpleNamespace(layout=header), bpy.context)
+    assert header.log == []                                   # in sync: nothing
+    for f in (19, 21):
+        dio.write_drawing(layer.frames.new(f).drawing, drawings.rough_ball((1.5, 0.0), 0.4, seed=f))
+    layer.frames.remove(13)
+    text = "Sync pending: 2 keys added, 1 deleted"
+    panels.draw_header_notice(SimpleNamespace(layout=header), bpy.context)
+    assert header.labels() == [text] and header.operators() == ["transient.sync_dopesheet"]
+    layout = draw_panel(panels.VIEW3D_PT_transient)
+    assert text in layout.labels() and "transient.sync_dopesheet" in layout.operators()
+    assert draw_header_notice_registered()
+    assert bpy.ops.transient.sync_dopesheet() == {'FINISHED'}
+    header = FakeLayout()
+    panels.draw_header_notice(SimpleNamespace(layout=header), bpy.context)
+    assert header.log == []
+    assert panels.sync_pending_text({"added": [], "deleted": [4]}) == "Sync pending: 1 key deleted"
+
+
+def draw_header_notice_registered():
+    return any(getattr(f, "__name__", "") == "draw_header_notice"
+               for f in getattr(bpy.types.VIEW3D_HT_header.draw, "_draw_funcs", []))
 
 
 def test_warnings_unreadable_stored_data(gp):
