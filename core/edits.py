@@ -246,51 +246,21 @@ class Edits:
             left_seg = Segment(left_sp, seg.fade, share=share * t, link=SplitLink(parent, corners))
             right_seg = Segment(right_sp, seg.fade, share=share * (1.0 - t), link=SplitLink(parent, corners))
             halves = [c.trajectories[s].split(t) for c in e.constraints]
-            if not make_end_keys:
-                keys = e.keys[:s + 1] + (Key(frame, BREAKDOWN, V_split, shown),) + e.keys[s + 1:]
-                segs = e.segments[:s] + (left_seg, right_seg) + e.segments[s + 1:]
-                cons = tuple(c.replace(active=c.active[:s] + (c.active[s],) * 2 + c.active[s + 1:],
-                                       trajectories=c.trajectories[:s] + h + c.trajectories[s + 1:],
-                                       edited=c.edited[:s] + (c.edited[s],) * 2 + c.edited[s + 1:])
-                             for c, h in zip(e.constraints, halves))
-                embs.append(e.replace(keys=keys, segments=segs, constraints=cons))
-                continue
-            # breakdown -> end key of e + a new embedding from frame on
-            keys = e.keys[:s + 1] + (Key(frame, END, V_split, shown),)
-            cons = tuple(c.replace(active=c.active[:s + 1],
-                                   trajectories=c.trajectories[:s] + (h[0],), edited=c.edited[:s + 1])
+            keys = e.keys[:s + 1] + (Key(frame, BREAKDOWN, V_split, shown),) + e.keys[s + 1:]
+            segs = e.segments[:s] + (left_seg, right_seg) + e.segments[s + 1:]
+            cons = tuple(c.replace(active=c.active[:s] + (c.active[s],) * 2 + c.active[s + 1:],
+                                   trajectories=c.trajectories[:s] + h + c.trajectories[s + 1:],
+                                   edited=c.edited[:s] + (c.edited[s],) * 2 + c.edited[s + 1:])
                          for c, h in zip(e.constraints, halves))
-            embs.append(e.replace(keys=keys, segments=e.segments[:s] + (left_seg,), constraints=cons))
-            if shown.n_points == 0:
-                continue  # nothing shows at the split: the new embedding would be empty
-            new_lat = Lattice.from_strokes(shown, e.lattice.cell_size)
-            carrier = e.lattice.embed_deformed(new_lat.corners, V_split)
-            nkeys = [Key(frame, START, new_lat.corners, shown)]
-            for old in e.keys[s + 1:]:
-                nkeys.append(Key(old.frame, old.kind, e.lattice.apply(carrier, old.V), old.strokes))
-            # the new lattice rides on the lattice each interval is evaluated in
-            carriers = {id(e.lattice): carrier}
-            if parent.lattice is not e.lattice:
-                V_p, _ = self.lattice_at(parent, 0, frame)
-                carriers[id(parent.lattice)] = parent.lattice.embed_deformed(new_lat.corners, V_p)
-            nsegs = []
-            for j, sg in enumerate((right_seg,) + e.segments[s + 1:]):
-                p_j, _ = (parent, None) if j == 0 else _parent_of(e, s + j)
-                link = carriers.get(id(p_j.lattice))
-                link = None if link is None else SplitLink(p_j, link)
-                nsegs.append(sg.replace(link=link))
-            ncons = []
-            for c, h in zip(e.constraints, halves):
-                p = h[1].start
-                pe = new_lat.embed(p[None])
-                if pe.outside[0]:
-                    continue  # the constrained point left the drawing shown at the split
-                ncons.append(Constraint(c.id, pe.cell[0], pe.uv[0], c.active[s:],
-                                        (h[1],) + c.trajectories[s + 1:], chain_prev=(e.id, c.id),
-                                        leader=c.leader, edited=c.edited[s:]))
-            new_embs.append(Embedding(nid, PALETTE[nid % len(PALETTE)], new_lat, nkeys, nsegs,
-                                      ncons))
-            nid += 1
+            b = e.replace(keys=keys, segments=segs, constraints=cons)
+            if not make_end_keys:
+                embs.append(b)
+                continue
+            left, started = self._end_and_restart(b, s + 1, nid)
+            embs.append(left)
+            if started is not None:
+                new_embs.append(started)
+                nid += 1
         # a chain that continued an embedding now continues the one its end went to
         ends = {(x.constraints[0].chain_prev[0], x.end_frame): x.id for x in new_embs if x.constraints}
         embs = [self._chains_moved(x, ends, {n.id: n for n in new_embs}) for x in embs] + new_embs
@@ -312,6 +282,108 @@ class Edits:
         if not any(c.chain_prev is not None for c in x.constraints):
             return x
         return x.replace(constraints=[moved(c) for c in x.constraints])
+
+    def _end_and_restart(self, b, i, nid):
+        """(``b`` ending at its breakdown key ``i``, the embedding ``nid`` starting
+        there or None): the breakdown becomes an end key and a new embedding
+        starts at its frame on a fresh axis-aligned lattice of the strokes it
+        holds, riding on the lattice each later interval is evaluated in
+        (:class:`~.embedding.SplitLink`), so it inherits the remaining motion
+        and shows what ``b`` showed until edited. None when the breakdown holds
+        no strokes (the new embedding would be empty)."""
+        bk = b.keys[i]
+        frame, V_split, shown = bk.frame, bk.V, bk.strokes
+        left = b.replace(keys=b.keys[:i] + (bk.replace(kind=END),), segments=b.segments[:i],
+                         constraints=tuple(c.replace(active=c.active[:i], trajectories=c.trajectories[:i],
+                                                     edited=c.edited[:i]) for c in b.constraints))
+        if shown.n_points == 0:
+            return left, None
+        parent, _ = _parent_of(b, i)
+        new_lat = Lattice.from_strokes(shown, b.lattice.cell_size)
+        carrier = b.lattice.embed_deformed(new_lat.corners, V_split)
+        nkeys = [Key(frame, START, new_lat.corners, shown)]
+        for old in b.keys[i + 1:]:
+            nkeys.append(Key(old.frame, old.kind, b.lattice.apply(carrier, old.V), old.strokes))
+        # the new lattice rides on the lattice each interval is evaluated in
+        carriers = {id(b.lattice): carrier}
+        if parent.lattice is not b.lattice:
+            V_p, _ = self.lattice_at(parent, 0, frame)
+            carriers[id(parent.lattice)] = parent.lattice.embed_deformed(new_lat.corners, V_p)
+        nsegs = []
+        for j, sg in enumerate(b.segments[i:]):
+            p_j, _ = _parent_of(b, i + j)
+            link = carriers.get(id(p_j.lattice))
+            link = None if link is None else SplitLink(p_j, link)
+            nsegs.append(sg.replace(link=link))
+        ncons = []
+        for c in b.constraints:
+            p = c.trajectories[i].start
+            pe = new_lat.embed(p[None])
+            if pe.outside[0]:
+                continue  # the constrained point left the drawing shown at the split
+            ncons.append(Constraint(c.id, pe.cell[0], pe.uv[0], c.active[i:], c.trajectories[i:],
+                                    chain_prev=(b.id, c.id), leader=c.leader, edited=c.edited[i:]))
+        return left, Embedding(nid, PALETTE[nid % len(PALETTE)], new_lat, nkeys, nsegs, ncons)
+
+    def breakdown_to_key(self, frame):
+        """Make the breakdown keys at boundary ``frame`` keys with end keys (Fig. 4a):
+        each embedding with a breakdown there ends on an end key and a new
+        embedding starts, inheriting the motion, as ``split_interval(frame,
+        make_end_keys=True)`` makes them; every frame shows what it showed.
+        Refuses (AnimationError) a frame where no embedding has a breakdown."""
+        frame = self._check_boundary(frame)
+        if not any(e.keys[i].kind == BREAKDOWN for e in self.embeddings
+                   for i in [e.key_index(frame)] if i is not None):
+            raise AnimationError(f"no breakdown key at frame {frame}")
+        embs, new_embs, nid = [], [], self.next_id
+        for e in self.embeddings:
+            i = e.key_index(frame)
+            if i is None or e.keys[i].kind != BREAKDOWN:
+                embs.append(e)
+                continue
+            left, started = self._end_and_restart(e, i, nid)
+            embs.append(left)
+            if started is not None:
+                new_embs.append(started)
+                nid += 1
+        ends = {(x.constraints[0].chain_prev[0], x.end_frame): x.id for x in new_embs if x.constraints}
+        embs = [self._chains_moved(x, ends, {n.id: n for n in new_embs}) for x in embs] + new_embs
+        self._install(list(self.boundaries), embs, nid)
+        return self
+
+    def key_to_breakdown(self, frame):
+        """Merge the embeddings ending and starting at boundary ``frame`` back into
+        ones with a breakdown there (the inverse of :meth:`breakdown_to_key`).
+
+        Well defined only where every embedding ending on an end key at
+        ``frame`` and every one starting there are the unedited two sides of
+        one split with end keys (:class:`~.embedding.SplitLink`); otherwise
+        refused (AnimationError, nothing changed): which embedding continues
+        which would be a guess.
+        """
+        frame = self._check_boundary(frame)
+        starting = [e for e in self.embeddings if e.start_frame == frame]
+        ending = [e for e in self.embeddings
+                  for i in [e.key_index(frame)] if i is not None and e.keys[i].kind == END]
+        if not starting or not ending:
+            raise AnimationError(f"no key with end keys at frame {frame}")
+        joined, used, moved = {}, set(), {}     # moved: consumed id -> the id it joined
+        for e in ending:
+            found = self._rejoined(e, [x for x in starting if x.id not in used], keep_breakdown=True)
+            if found is None:
+                raise AnimationError(
+                    f"the embeddings ending and starting at frame {frame} were edited since they were "
+                    "split (or were never one): a key there cannot become a breakdown; use Remove Interval")
+            joined[e.id], fid = found
+            used.add(fid)
+            moved[fid] = e.id
+        if used != {x.id for x in starting}:
+            raise AnimationError(f"an embedding starting at frame {frame} continues none ending there: "
+                                 "a key there cannot become a breakdown")
+        embs = [joined.get(e.id, e) for e in self.embeddings if e.id not in used]
+        embs = [self._drop_refs(e, used, moved) for e in embs]
+        self._install(list(self.boundaries), embs)
+        return self
 
     def remove_interval(self, frame):
         """Remove the interval starting at boundary ``frame`` (Fig. 4b).
@@ -379,7 +451,7 @@ class Edits:
         return e.replace(constraints=[c.replace(chain_prev=ref(c.chain_prev), leader=ref(c.leader))
                                       for c in e.constraints])
 
-    def _rejoined(self, e, starting):
+    def _rejoined(self, e, starting, keep_breakdown=False):
         """(``e`` joined again with the embedding that a split with new
         embeddings started at ``e``'s end key, that embedding's id), or None.
 
@@ -422,6 +494,8 @@ class Edits:
             except AnimationError:
                 continue
             whole = e.replace(keys=keys, segments=segs, constraints=cons)
+            if keep_breakdown:
+                return whole, f.id
             return self._without_breakdown(whole, len(e.keys) - 1), f.id
         return None
 

@@ -15,6 +15,7 @@ import drawings
 from transient_embeddings.core.animation import LayerAnimation
 from transient_embeddings.core.spacing import PRESETS, SpacingChart
 from transient_embeddings.core.storage import from_dict, to_dict
+from transient_embeddings.core.errors import AnimationError
 from transient_embeddings.core.strokes import Strokes
 from test_animation import H, shift_V
 
@@ -289,3 +290,59 @@ def test_stored_links_shares_and_older_forms():
     d["embeddings"][0]["segments"][0]["share"] = -1.0
     with pytest.raises(StorageError, match="share"):
         from_dict(d)
+
+
+# -- breakdown <-> key (issue 21 §1) ----------------------------------------------------
+
+@pytest.mark.parametrize("seed", range(12))
+def test_breakdown_to_key_is_split_with_end_keys_and_back(seed):
+    """A breakdown made a key is what split with end keys makes (stored alike, every
+    frame the same); made a breakdown again, it is the breakdown split again."""
+    model, rng = random_model(seed)
+    before = model.copy()
+    f = inner_frame(model, rng)
+    with_breakdown = model.copy().split_interval(f)
+    with_end_keys = model.copy().split_interval(f, make_end_keys=True)
+    converted = with_breakdown.copy().breakdown_to_key(f)
+    assert to_dict(converted) == to_dict(with_end_keys)
+    assert_same_frames(before, converted, frames_of(before), "breakdown made a key")
+    back = converted.copy().key_to_breakdown(f)
+    assert same_but_ids(back, with_breakdown)
+    assert_same_frames(before, back, frames_of(before), "key made a breakdown again")
+    loaded = from_dict(to_dict(converted)).key_to_breakdown(f)        # saved and reloaded
+    assert same_but_ids(loaded, with_breakdown)
+
+
+def same_but_ids(a, b):
+    """The same embeddings (ids aside: never reused) with the same keys, and every
+    frame the same (later intervals may stay linked to what they showed)."""
+    assert_same_frames(a, b, frames_of(a), "merged back")
+    keys = [[(k.frame, k.kind) for k in e.keys] for e in a.embeddings]
+    return a.boundaries == b.boundaries and keys == [[(k.frame, k.kind) for k in e.keys] for e in b.embeddings]
+
+
+def test_an_edited_breakdown_becomes_a_key_holding_its_drawing():
+    model, eid = edited_half_case()
+    model.split_interval(6)
+    V = model.embedding(eid).keys[1].V + [0.1, 0.0]
+    model.set_key_lattice(eid, 6, V)                  # both halves edited
+    before = model.copy()
+    model.breakdown_to_key(6)
+    assert len(model.embeddings) == 2
+    assert_same_frames(before, model, frames_of(before), "an edited breakdown made a key")
+
+
+def test_key_to_breakdown_is_refused_where_it_is_not_defined():
+    model, eid = edited_half_case()
+    with pytest.raises(AnimationError, match="no key with end keys"):
+        model.key_to_breakdown(0)                     # the first key: nothing ends there
+    model.split_interval(6, make_end_keys=True)
+    edited = model.copy()
+    new = [e for e in edited.embeddings if e.start_frame == 6][0]
+    edited.set_spacing(new.id, 0, SpacingChart.from_preset(6, 12, "EASE_IN", 1.0))
+    kept = to_dict(edited)
+    with pytest.raises(AnimationError, match="edited since they were split"):
+        edited.key_to_breakdown(6)
+    assert to_dict(edited) == kept                    # nothing changed
+    with pytest.raises(AnimationError, match="no breakdown key"):
+        model.breakdown_to_key(6)
