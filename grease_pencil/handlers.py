@@ -16,7 +16,9 @@
   entry), key drawings followed, full refresh (the output matches the
   restored model).
 - ``depsgraph_update_post`` → keys moved in the dope sheet retime their
-  boundaries (:func:`.session.retime_moved_keys`) and edited key drawings
+  boundaries (:func:`.session.retime_moved_keys`), keyframe types changed
+  there turn breakdowns into keys and back (:func:`.session.follow_key_types`),
+  and edited key drawings
   feed the model (:func:`.session.follow_key_drawings`), only when an
   animated GP data-block was updated and not for the frame handler's own writes.
 - subscribers (:func:`subscribe`): the interface's callbacks, called after
@@ -143,6 +145,7 @@ def _after_undo():
     if scene is not None:
         for obj in runtime.animated_objects(scene):
             session.retime_moved_keys(obj)     # a dope-sheet move pushed before its retime
+            session.follow_key_types(obj)      # a keyframe type change pushed before it was followed
             session.follow_key_drawings(obj)
     _refresh_all()
 
@@ -163,6 +166,7 @@ def _follow_updates(scene, depsgraph):
         obj = sync.owner(scene, data)
         if obj is not None:
             session.retime_moved_keys(obj)
+            session.follow_key_types(obj)
             session.follow_key_drawings(obj)
 
 

@@ -50,6 +50,7 @@ import bpy
 
 from ..core import key_drawings, key_sync, stroke_owners
 from ..core.animation import LayerAnimation
+from ..core.embedding import BREAKDOWN, END, START
 from ..core.errors import TransientError, brief
 from ..core.strokes import Strokes
 from . import bake as _bake
@@ -370,6 +371,80 @@ def retime_moved_keys(obj):
             continue
         done += 1
     return done
+
+
+def key_type_changes(model, keys):
+    """[(frame, 'KEY' | 'BREAKDOWN')] where the dope sheet's keyframe type of a
+    source key (``keys``: :func:`.sync.source_keys`, in sync with the
+    boundaries) says otherwise than the model: a ``BREAKDOWN`` key where
+    embeddings end on end keys and others start, any other type where the
+    embeddings hold breakdowns and none starts. The first key never counts."""
+    out = []
+    for f, _, t in keys[1:]:
+        kinds = {e.keys[i].kind for e in model.embeddings for i in [e.key_index(f)] if i is not None}
+        if t == "BREAKDOWN" and START in kinds and END in kinds and BREAKDOWN not in kinds:
+            out.append((f, "BREAKDOWN"))
+        elif t != "BREAKDOWN" and BREAKDOWN in kinds and START not in kinds:
+            out.append((f, "KEY"))
+    return out
+
+
+def follow_key_types(obj):
+    """Breakdown <-> key from the dope sheet's keyframe type (Fig. 4a).
+
+    For every animated layer of ``obj`` whose keys are in sync with its
+    boundaries (neither baked nor paused): a breakdown typed otherwise becomes a
+    key with end keys (:meth:`..core.edits.Edits.breakdown_to_key`), a key
+    typed ``BREAKDOWN`` merges its embeddings back
+    (:meth:`..core.edits.Edits.key_to_breakdown`), each layer in one edit.
+    A merge that is not well defined is refused: nothing changes and the
+    panel notes why (once per stored state). Called by the
+    ``depsgraph_update_post`` and undo handlers; never raises. Returns the
+    number of layers changed.
+    """
+    grease_pencil = obj.data
+    try:
+        items = store.entries(grease_pencil)
+        drawing_io.check_editable(grease_pencil, "Grease Pencil data")
+    except TransientError:
+        return 0
+    done = 0
+    for key, entry in items:
+        try:
+            if not hasattr(entry, "get") or store.int_field(entry, "baked") or \
+                    runtime.paused(grease_pencil, key, entry) is not None:
+                continue
+            source = ownership.source_layer(grease_pencil, entry)
+            model = store.load(grease_pencil, key, entry)
+            keys = sync.source_keys(source) if source is not None else []
+            if [k[0] for k in keys] != list(model.boundaries[:-1]):
+                continue
+            changes = key_type_changes(model, keys)
+            if not changes:
+                continue
+            name = source.name
+
+            def convert(m, changes=changes):
+                for f, kind in changes:
+                    m.breakdown_to_key(f) if kind == "KEY" else m.key_to_breakdown(f)
+            tok = store.derived_token(store.token(entry), repr(changes))
+            if _REFUSED.get((state.uid(grease_pencil), key)) == tok:
+                continue
+            try:
+                edit_model(obj, name, convert, token=tok)
+            except TransientError as err:
+                _REFUSED[(state.uid(grease_pencil), key)] = tok
+                store.add_note(grease_pencil, key, f"the key type at frame(s) "
+                               f"{', '.join(str(f) for f, _ in changes)} was not followed: {err}")
+                continue
+            done += 1
+        except TransientError as err:
+            print(f"Transient Embeddings: could not follow key types: {err}", file=sys.stderr)
+    return done
+
+
+#: (data uid, entry key) -> the token of a key-type change refused (noted once).
+_REFUSED = {}
 
 
 def follow_key_drawings(obj):

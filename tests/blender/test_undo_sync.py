@@ -142,3 +142,62 @@ def test_the_first_move_after_opening_a_file_is_retimed(balls, tmp_path, case):
         assert model().boundaries == (1, 17, 29)
     finally:
         state.end_frame_change()
+
+
+# -- breakdown <-> key from the dope sheet's keyframe type (issue 21 §1) ---------------------
+
+def dope_sheet_key_type(frame, kind):
+    """What the dope sheet's Keyframe Type menu (R) does: the type changes, the undo
+    step is pushed, then the depsgraph update runs the handlers."""
+    layer = gp().data.layers[LAYER]
+    [f for f in layer.frames if f.frame_number == frame][0].keyframe_type = kind
+    gp().data.update_tag()                 # the operator tags the data before its step is pushed
+    bpy.ops.ed.undo_push(message="Set Keyframe Type")
+    gp().data.update_tag()
+    bpy.context.view_layer.update()
+
+
+def kinds_at(frame):
+    m = model()
+    return sorted(e.keys[i].kind for e in m.embeddings for i in [e.key_index(frame)] if i is not None)
+
+
+def shown(frames=range(1, 26)):
+    m = model()
+    return [m.evaluate(f).points.copy() for f in frames]
+
+
+def test_a_breakdown_typed_keyframe_becomes_a_key_with_end_keys(balls):
+    op("split_interval", frame=7)                            # Insert Breakdown
+    assert kinds_at(7) == ["BREAKDOWN"]
+    as_breakdown, frames = seen(), shown()
+    dope_sheet_key_type(7, 'KEYFRAME')
+    assert kinds_at(7) == ["END", "START"] and len(model().embeddings) == 3
+    assert all(abs(a - b).max(initial=0) < 1e-9 for a, b in zip(frames, shown()))   # nothing moved
+    assert bpy.ops.ed.undo() == {'FINISHED'}                 # one step back: the breakdown
+    assert seen() == as_breakdown
+    assert not state.unexpected_failures()
+
+
+def test_a_key_typed_breakdown_merges_its_split_back(balls):
+    op("split_interval", frame=7, make_end_keys=True)        # Split with end keys
+    as_key, frames = seen(), shown()
+    assert kinds_at(7) == ["END", "START"]
+    dope_sheet_key_type(7, 'BREAKDOWN')
+    assert kinds_at(7) == ["BREAKDOWN"] and len(model().embeddings) == 2
+    assert all(abs(a - b).max(initial=0) < 1e-9 for a, b in zip(frames, shown()))
+    assert bpy.ops.ed.undo() == {'FINISHED'}
+    assert seen() == as_key
+    assert not state.unexpected_failures()
+
+
+def test_a_key_that_cannot_merge_back_is_refused_with_a_message(balls):
+    op("split_interval", frame=7, make_end_keys=True)        # Split with end keys
+    new = [e.id for e in model().embeddings if e.start_frame == 7][0]
+    m = model()
+    session.edit_model(gp(), LAYER, lambda m: m.set_fade(new, 0, "IN"))   # the new half edited
+    before = storage.to_dict(model())
+    dope_sheet_key_type(7, 'BREAKDOWN')
+    assert storage.to_dict(model()) == before               # nothing changed
+    assert any("frame(s) 7 was not followed" in n for n in session.layer_notes(gp(), LAYER))
+    assert session.layer_status(gp(), LAYER)["error"] is None
