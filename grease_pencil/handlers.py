@@ -7,14 +7,18 @@
   original data there are seen by the render of that frame.
 - ``load_pre`` → the callbacks of :func:`subscribe_before_load` (modal tools give
   back their draw handlers and overlay claims).
-- ``load_post`` → caches forgotten, layout-1 files migrated, full refresh.
+- ``load_post`` → caches forgotten (a frame change the file read left open
+  included), layout-1 files migrated, the keys in sync recorded (as after
+  undo), full refresh.
 - ``undo_post``/``redo_post`` → synced records forgotten, hand edits of the
   stored property picked up, dope-sheet moves pushed before their retime
   retimed (:func:`.session.retime_moved_keys`, by the record stored in the
   entry), key drawings followed, full refresh (the output matches the
   restored model).
 - ``depsgraph_update_post`` → keys moved in the dope sheet retime their
-  boundaries (:func:`.session.retime_moved_keys`) and edited key drawings
+  boundaries (:func:`.session.retime_moved_keys`), keyframe types changed
+  there turn breakdowns into keys and back (:func:`.session.follow_key_types`),
+  and edited key drawings
   feed the model (:func:`.session.follow_key_drawings`), only when an
   animated GP data-block was updated and not for the frame handler's own writes;
   a data-block that gained layers (an object joined into it) gives back the
@@ -119,8 +123,20 @@ def on_load(*_args):
     store.invalidate()
     state.clear_all()
     runtime.migrate_all()
-    _guarded("refresh", _refresh_all)
+    _guarded("refresh", _after_load)
     _notify()
+
+
+def _after_load():
+    """As after undo, the keys in sync are recorded by drawing pointer
+    (:func:`.sync.pending_moves`), so the first dope-sheet move of the session is
+    told from a delete plus an add like any later one (a file from before the
+    stored record, :data:`.sync.FIELD`, has nothing else). Loading edits nothing."""
+    scene = bpy.context.scene
+    if scene is not None:
+        for obj in runtime.animated_objects(scene):
+            sync.pending_moves(obj)
+    _refresh_all()
 
 
 def _after_undo():
@@ -132,6 +148,7 @@ def _after_undo():
     if scene is not None:
         for obj in runtime.animated_objects(scene):
             session.retime_moved_keys(obj)     # a dope-sheet move pushed before its retime
+            session.follow_key_types(obj)      # a keyframe type change pushed before it was followed
             session.follow_key_drawings(obj)
     _refresh_all()
 
@@ -156,6 +173,7 @@ def _follow_updates(scene, depsgraph):
         obj = sync.owner(scene, data)
         if obj is not None:
             session.retime_moved_keys(obj)
+            session.follow_key_types(obj)
             session.follow_key_drawings(obj)
 
 

@@ -249,9 +249,11 @@ def released(grease_pencil):
 
 
 def clear_all():
-    """Forget everything (file load)."""
+    """Forget everything (file load), a frame change left open by the file read
+    included: its noted writes would swallow the artist's first update."""
     _LAYER_COUNTS.clear()
     _RELEASED.clear()
+    _FRAME_CHANGE[0] = False
     _STATUS.clear()
     _LIVE.clear()
     _SYNCED.clear()

@@ -127,9 +127,41 @@ def draw_status(layout, obj, name):
             parts.append("new keys at " + ", ".join(str(f) for f in unsynced["added"]))
         if unsynced["deleted"]:
             parts.append("missing keys at " + ", ".join(str(f) for f in unsynced["deleted"]))
-        box.label(text="Dope sheet out of sync", icon='DECORATE_KEYFRAME')
-        box.label(text="; ".join(parts))
-        box.operator("transient.sync_dopesheet", text="Sync", icon='FILE_REFRESH')
+        row = box.row()
+        row.label(text=sync_pending_text(unsynced), icon='DECORATE_KEYFRAME')
+        row.operator("transient.sync_dopesheet", text="Sync", icon='FILE_REFRESH')
+        for line in _wrap("; ".join(parts)):
+            box.label(text=line)
+
+
+def sync_pending_text(unsynced):
+    """"Sync pending: 2 keys added, 1 deleted" for ``layer_status()['unsynced']``
+    (a move the extension does not follow, e.g. on a baked layer, counts as both)."""
+    added, deleted = len(unsynced["added"]), len(unsynced["deleted"])
+    parts = []
+    if added:
+        parts.append(f"{added} key{'s' if added != 1 else ''} added")
+    if deleted:
+        parts.append(f"{deleted} deleted" if added else f"{deleted} key{'s' if deleted != 1 else ''} deleted")
+    return "Sync pending: " + ", ".join(parts)
+
+
+def draw_header_notice(self, context):
+    """Appended to the 3D viewport's header: the Sync pending notice of the active
+    animated layer, with its Sync button, while its keys and model disagree."""
+    obj, name, model, _ = _model(context)
+    if model is None:
+        return
+    try:
+        unsynced = session.layer_status(obj, name)["unsynced"]
+    except TransientError:
+        return
+    if not (unsynced["added"] or unsynced["deleted"]):
+        return
+    row = self.layout.row(align=True)
+    row.alert = True
+    row.label(text=sync_pending_text(unsynced), icon='DECORATE_KEYFRAME')
+    row.operator("transient.sync_dopesheet", text="Sync", icon='FILE_REFRESH')
 
 
 def _wrap(text, width=42):
@@ -481,11 +513,27 @@ class VIEW3D_PT_transient_bake(_AnimatedPanel, bpy.types.Panel):
         except TransientError:
             status = {"baked": False, "stale_bake": False}
         if status["baked"]:
-            layout.label(text="Baked" + (" (out of date)" if status["stale_bake"] else ""),
+            layout.label(text=bake_label(obj, name, status),
                          icon='ERROR' if status["stale_bake"] else 'CHECKMARK')
         row = layout.row(align=True)
-        row.operator("transient.bake", icon='RENDER_ANIMATION')
-        row.operator("transient.clear_bake", icon='TRASH')
+        # Explicit: the whole animation of the active layer, whatever a
+        # script's last call asked for.
+        op = row.operator("transient.bake", icon='RENDER_ANIMATION')
+        op.frame_start, op.frame_end, op.all_layers = 0, 0, False
+        op = row.operator("transient.clear_bake", icon='TRASH')
+        op.all_layers = False
+
+
+def bake_label(obj, name, status):
+    """"Baked 1-240 (of 1-240)": the baked frames against the scene's, so a
+    partial bake is never mistaken for a whole one."""
+    try:
+        a, b = session.baked_range(obj, name)
+    except (TransientError, TypeError):
+        return "Baked" + (" (out of date)" if status["stale_bake"] else "")
+    scene = bpy.context.scene
+    text = f"Baked {a}-{b} (scene {scene.frame_start}-{scene.frame_end})"
+    return text + (" (out of date)" if status["stale_bake"] else "")
 
 
 classes = (
@@ -500,4 +548,14 @@ classes = (
 )
 
 
-register, unregister = bpy.utils.register_classes_factory(classes)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    bpy.types.VIEW3D_HT_header.append(draw_header_notice)
+
+
+def unregister():
+    bpy.types.VIEW3D_HT_header.remove(draw_header_notice)
+    _unregister_classes()
