@@ -107,7 +107,8 @@ def test_modules_register_in_order_and_unregister_in_mirror_order(monkeypatch):
     assert [c for c, _ in calls] == ["on"] * k + ["off"] * k
     assert names[:k] == names[k:][::-1]
     assert names[:k] == [f"transient_embeddings.{n}" for n in
-                         ("preferences", "grease_pencil.handlers", "operators", "ui", "cli")]
+                         ("preferences", "grease_pencil.active", "grease_pencil.handlers", "operators", "ui",
+                          "cli")]
     # inside ui/ the same discipline (the preferences, a root module, come first of all)
     assert [m.__name__.rsplit(".", 1)[1] for m in ui._MODULES][:1] == ["properties"]
 
