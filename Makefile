@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 # `make demo`, `make test` and `make build` do all set-up themselves (virtual
-# environments under .venv/ with bpy, numpy, scipy and pytest from PyPI).
+# environments under .venv/ with bpy, numpy, scipy, pytest and Pillow from PyPI).
 .PHONY: demo test bench build clean soak benchmarks growth architecture operators-doc
 
 demo:
