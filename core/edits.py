@@ -286,12 +286,18 @@ class Edits:
             if started is not None:
                 new_embs.append(started)
                 nid += 1
-        # a chain that continued an embedding now continues the one its end went to
-        ends = {(x.constraints[0].chain_prev[0], x.end_frame): x.id for x in new_embs if x.constraints}
-        embs = [self._chains_moved(x, ends, {n.id: n for n in new_embs}) for x in embs] + new_embs
+        embs = self._with_restarts(embs, new_embs)
         b = sorted(self.boundaries + (frame,))
         self._install(b, embs, nid)
         return self
+
+    def _with_restarts(self, embs, new_embs):
+        """``embs`` then ``new_embs`` (the embeddings a split or a breakdown made a
+        key started): a chain that continued an embedding now continues the new
+        one its end went to."""
+        ends = {(x.constraints[0].chain_prev[0], x.end_frame): x.id for x in new_embs if x.constraints}
+        new = {n.id: n for n in new_embs}
+        return [self._chains_moved(x, ends, new) for x in embs] + list(new_embs)
 
     @staticmethod
     def _chains_moved(x, ends, new):
@@ -372,8 +378,7 @@ class Edits:
             if started is not None:
                 new_embs.append(started)
                 nid += 1
-        ends = {(x.constraints[0].chain_prev[0], x.end_frame): x.id for x in new_embs if x.constraints}
-        embs = [self._chains_moved(x, ends, {n.id: n for n in new_embs}) for x in embs] + new_embs
+        embs = self._with_restarts(embs, new_embs)
         self._install(list(self.boundaries), embs, nid)
         return self
 
