@@ -250,12 +250,22 @@ def key_type_changes(model, keys):
     source key (``keys``: ``[(frame, drawing id, type)]``, in sync with the
     boundaries) says otherwise than the model (Fig. 4a): a ``BREAKDOWN`` key
     where embeddings end on end keys and others start, any other type where
-    the embeddings hold breakdowns and none starts. The first key never counts."""
+    the embeddings hold breakdowns and none starts. The first key never counts.
+
+    The answer is kept on the model for its embeddings tuple and the types
+    asked about (embeddings are values: an edit installs a new tuple), so
+    asking again at every update costs a comparison of the types.
+    """
+    types = tuple((k[0], k[2]) for k in keys[1:])
+    memo = getattr(model, "_key_types_memo", None)
+    if memo is not None and memo[0] is model.embeddings and memo[1] == types:
+        return list(memo[2])
     out = []
-    for f, _, t in keys[1:]:
+    for f, t in types:
         kinds = {e.keys[i].kind for e, i in keys_at(model, f)}
         if t == "BREAKDOWN" and START in kinds and END in kinds and BREAKDOWN not in kinds:
             out.append((f, "BREAKDOWN"))
         elif t != "BREAKDOWN" and BREAKDOWN in kinds and START not in kinds:
             out.append((f, "KEY"))
+    model._key_types_memo = (model.embeddings, types, tuple(out))
     return out

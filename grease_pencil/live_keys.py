@@ -101,10 +101,14 @@ def follow_key_types(obj, found=None):
             if store.int_field(entry, "baked") or runtime.paused(layer.data, layer.key, entry) is not None:
                 continue
             model = layer.model()
-            keys = sync.source_keys(layer.source)
-            if [k[0] for k in keys] != list(model.boundaries[:-1]):
-                continue
-            changes = key_sync.key_type_changes(model, keys)
+            bounds = list(model.boundaries[:-1])
+            keys = sync.key_types(layer.source)            # no drawing read
+            changes = key_sync.key_type_changes(model, keys) if [k[0] for k in keys] == bounds else None
+            if changes is None or changes:                 # hold-end markers (5.0) among them?
+                keys = sync.source_drawings(layer.source)
+                if [k[0] for k in keys] != bounds:
+                    continue
+                changes = key_sync.key_type_changes(model, keys)
             if not changes:
                 continue
 
@@ -146,10 +150,11 @@ def follow_key_drawings(obj, found=None):
             if runtime.paused(layer.data, key, entry) is not None:
                 continue
             model = layer.model()
-            if [k[0] for k in sync.source_keys(layer.source)] != list(model.boundaries[:-1]):
+            keys = sync.source_drawings(layer.source)
+            if [k[0] for k in keys] != list(model.boundaries[:-1]):
                 continue
             changed = sync.changed_key_drawings(layer.data, key, entry, layer.source, model,
-                                                layer.plane(model))
+                                                layer.plane(model), keys=keys)
             if not changed:
                 state.note_agreed(layer.data, key, True)
                 continue

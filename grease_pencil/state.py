@@ -13,10 +13,11 @@ data-block while Blender runs):
 - *synced records*: the source keys as last seen in sync with the
   boundaries (frame and drawing pointer), which tell a dope-sheet move from
   a delete plus an add (:mod:`..core.key_sync`);
-- *held drawings*: the shape (positions, radii, offsets) of each key
-  drawing as last seen equal to what the model holds, so checking a key
-  drawing for edits is three bulk reads and a comparison
-  (:mod:`..core.key_drawings`); and which data-blocks the frame handler
+- *held drawings*: per layer, the model's embeddings and, per key frame,
+  the shape (positions, radii, offsets, as raw bytes) of the key drawing
+  as last seen equal to what those embeddings hold, so checking a key
+  drawing for edits is three bulk reads and one bytes comparison
+  (:mod:`..core.key_drawings`, :func:`.sync.changed_key_drawings`); and which data-blocks the frame handler
   itself just wrote, and which layers an edit just stored and refreshed
   (their next depsgraph update is not an edit of the key drawings).
 """
@@ -36,8 +37,8 @@ _UNEXPECTED = []
 _LIVE = {}
 # (uid, key) -> (token, ((frame, drawing pointer), ...))
 _SYNCED = {}
-# (uid, key, frame) -> (shown keys' Strokes, drawing pointer, shape arrays) of a key drawing
-# last seen equal to what the model holds
+# (uid, key) -> (model embeddings, {frame: shape record of the key drawing there}): the key
+# drawings last seen equal to what those embeddings hold (:func:`.sync.changed_key_drawings`)
 _DRAWINGS = {}
 # uids of data-blocks the frame handler wrote since the last depsgraph update
 _OWN_WRITES = set()
@@ -182,15 +183,31 @@ def forget_synced():
 
 # -- key drawings the model holds (live key drawings) ---------------------------------------
 
+def held_drawings(grease_pencil, key):
+    """(embeddings, {frame: shape record}) of a layer's key drawings last seen equal to
+    what those embeddings (a model's ``embeddings`` tuple) hold, or None."""
+    return _DRAWINGS.get(_k(grease_pencil, key))
+
+
+def record_held_drawings(grease_pencil, key, embeddings, records):
+    """Remember that the key drawings of ``records`` ({frame: shape record}, the
+    record naming the drawing pointer, the shown keys' Strokes and the shape) equal
+    what ``embeddings`` hold there (kept by reference: immutable; an edit installs a
+    new tuple and keeps the Strokes objects of the keys it leaves alone)."""
+    _DRAWINGS[_k(grease_pencil, key)] = (embeddings, records)
+
+
 def held_drawing(grease_pencil, key, frame):
-    """(shown keys' Strokes objects, drawing pointer, shape arrays) last seen equal, or None."""
-    return _DRAWINGS.get((uid(grease_pencil), key, frame))
+    """The shape record of the key drawing at ``frame`` last seen equal, or None."""
+    held = _DRAWINGS.get(_k(grease_pencil, key))
+    return None if held is None else held[1].get(frame)
 
 
-def record_held_drawing(grease_pencil, key, frame, holder, pointer, arrays):
-    """Remember that the drawing (``pointer``, ``arrays``) equals the Strokes of ``holder``
-    (kept by reference: immutable, and an edit that leaves them alone keeps them)."""
-    _DRAWINGS[(uid(grease_pencil), key, frame)] = (holder, pointer, arrays)
+def held_records(grease_pencil):
+    """The {frame: shape record} of every layer of ``grease_pencil`` (for the key
+    hashes of an edit, :func:`.sync.synced_fields`, which compare the drawing again)."""
+    u = uid(grease_pencil)
+    return [records for (v, _), (_, records) in _DRAWINGS.items() if v == u]
 
 
 def forget_held_drawings():

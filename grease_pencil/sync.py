@@ -31,16 +31,66 @@ from ..core.errors import TransientError
 from . import drawing_io, layers, ownership, state, store
 from .errors import SessionError
 
+#: ``keyframe_type`` enum value -> identifier (``foreach_get`` reads the values).
+_KEY_TYPES = {item.value: item.identifier
+              for item in bpy.types.GreasePencilFrame.bl_rna.properties["keyframe_type"].enum_items}
+
+
+_GENERATED = next(v for v, name in _KEY_TYPES.items() if name == "GENERATED")
+
+
+def _frames(layer):
+    """(frame, frame number, keyframe type) of every frame of ``layer``, in order: the
+    numbers and types in two bulk reads, not two attribute reads per frame."""
+    frames = layer.frames
+    n = len(frames)
+    numbers = np.empty(n, np.int32)
+    types = np.empty(n, np.int32)
+    if n:
+        frames.foreach_get("frame_number", numbers)
+        frames.foreach_get("keyframe_type", types)
+    return zip(frames, numbers.tolist(), [_KEY_TYPES[t] for t in types.tolist()])
+
+
+def source_drawings(layer):
+    """[(frame, drawing, keyframe type)] of the source keys, sorted (the drawing
+    itself, not its pointer: what reading the key drawings starts from)."""
+    out = []
+    for f, number, kind in _frames(layer):
+        if kind == "GENERATED":
+            continue
+        drawing = f.drawing
+        if drawing is not None:          # else a hold-end marker (5.0 files)
+            out.append((number, drawing, kind))
+    return out
+
+
+def key_types(layer):
+    """[(frame, None, keyframe type)] of the frames of ``layer`` but ``GENERATED`` ones,
+    in two bulk reads (no frame's drawing read): the source keys and, in 5.0
+    files, hold-end markers, which only :func:`source_drawings` tells apart. So
+    what holds for none of these frames (no key-type change), or needs them to
+    be the boundaries, holds for the source keys too; anything else is checked
+    on :func:`source_drawings`."""
+    frames = layer.frames
+    n = len(frames)
+    numbers = np.empty(n, np.int32)
+    types = np.empty(n, np.int32)
+    if n:
+        frames.foreach_get("frame_number", numbers)
+        frames.foreach_get("keyframe_type", types)
+    return [(f, None, _KEY_TYPES[t]) for f, t in zip(numbers.tolist(), types.tolist()) if t != _GENERATED]
+
+
 def source_keys(layer):
     """[(frame, drawing pointer, keyframe type)] of the source keys, sorted."""
     out = []
-    for f in layer.frames:
-        if f.keyframe_type == "GENERATED":
+    for f, number, kind in _frames(layer):
+        if kind == "GENERATED":
             continue
         drawing = f.drawing
-        if drawing is None:
-            continue  # hold-end marker (5.0 files)
-        out.append((f.frame_number, drawing.as_pointer(), f.keyframe_type))
+        if drawing is not None:          # else a hold-end marker (5.0 files)
+            out.append((number, drawing.as_pointer(), kind))
     return out
 
 
@@ -49,12 +99,9 @@ def key_signature(layer):
     O(1) reads per key drawing (no stroke data), what :func:`.state.take_own_edit`
     compares to tell an edit's own update from one that added or erased strokes."""
     out = []
-    for f in layer.frames:
-        drawing = f.drawing
-        if f.keyframe_type == "GENERATED" or drawing is None:
-            continue
+    for f, drawing, kind in source_drawings(layer):
         sizes = drawing.attributes.domain_size
-        out.append((f.frame_number, drawing.as_pointer(), f.keyframe_type, sizes("POINT"), sizes("CURVE")))
+        out.append((f, drawing.as_pointer(), kind, sizes("POINT"), sizes("CURVE")))
     return tuple(out)
 
 
@@ -96,25 +143,128 @@ def report(grease_pencil, key, entry, layer, model):
 FIELD = "synced_keys"
 
 
+class _Shape:
+    """A key drawing's shape as read (:func:`_shape_bytes`): its pointer, the shown
+    keys' Strokes objects it was found equal to (``holder``), its ``sizes`` (points,
+    strokes, has radii) and its offsets, positions and radii as raw bytes (a
+    bytearray, never changed: ``blob == view`` of a fresh read is one memcmp)."""
+
+    __slots__ = ("pointer", "holder", "sizes", "blob", "_hash")
+
+    def __init__(self, pointer, holder, sizes, blob):
+        self.pointer, self.holder, self.sizes, self.blob, self._hash = pointer, holder, sizes, blob, None
+
+    def hash(self):
+        """:func:`key_hash` of the drawing as read (computed once)."""
+        if self._hash is None:
+            self._hash = _bytes_hash(self.blob, self.sizes)
+        return self._hash
+
+
+class _Scratch:
+    """The buffer the shape reads go to, as bytes and as 4-byte ints and floats
+    (memoryviews: slicing one costs less than a numpy view); grown on demand."""
+
+    def __init__(self, words):
+        self.array = np.empty(words, np.int32)
+        self.bytes = memoryview(self.array).cast("B")
+        self.ints = self.bytes.cast("i")
+        self.floats = self.bytes.cast("f")
+
+
+_SCRATCH = [_Scratch(1 << 16)]
+
+
+def _scratch(words, keep=0):
+    """The scratch buffer, of at least ``words`` 4-byte words (its first ``keep`` kept)."""
+    buf = _SCRATCH[0]
+    if len(buf.ints) < words:
+        new = _Scratch(2 * words)
+        new.ints[:keep] = buf.ints[:keep]
+        buf = _SCRATCH[0] = new
+    return buf
+
+
+def _shape_bytes(drawing, radii=True):
+    """(sizes, bytes) of a drawing's shape: ``sizes`` (points N, strokes S, has radii),
+    the bytes its offsets (S + 1,) int32, positions (N, 3) float32 and radii (N,)
+    float32 (when it has them and ``radii``), read in at most three bulk copies
+    into one buffer.
+
+    What :func:`.drawing_io.shape_arrays` returns, compared as one bytes object
+    (an exact check: equal sizes and bytes, equal arrays). N is the last offset
+    (a curves invariant), so the only size read is the offsets' length. The
+    bytes are a memoryview of the scratch buffer, valid until the next read:
+    ``bytearray(...)`` keeps them, and a bytearray compares with it by memcmp.
+    """
+    curve_offsets = drawing.curve_offsets
+    o = len(curve_offsets)                 # S + 1
+    if o > 1:
+        buf = _scratch(o)
+        curve_offsets.foreach_get("value", buf.ints[:o])
+        n = buf.ints[o - 1]
+    else:                                  # no stroke: offsets [0], as shape_arrays has them
+        buf, o, n = _scratch(1), 1, 0
+        buf.ints[0] = 0
+    if not n:
+        return (0, o - 1, False), buf.bytes[:4 * o]
+    attributes = drawing.attributes
+    radius = attributes.get("radius") if radii else None
+    end = o + (4 if radius is not None else 3) * n
+    buf = _scratch(end, o)
+    attributes["position"].data.foreach_get("vector", buf.floats[o:o + 3 * n])
+    if radius is not None:
+        radius.data.foreach_get("value", buf.floats[o + 3 * n:end])
+    return (n, o - 1, radius is not None), buf.bytes[:4 * end]
+
+
+def _bytes_hash(blob, sizes):
+    """:func:`key_hash` from :func:`_shape_bytes` (its positions and offsets)."""
+    n, s, _ = sizes
+    view = memoryview(blob)
+    o = 4 * (s + 1)
+    h = zlib.adler32(view[:o], zlib.adler32(view[o:o + 12 * n]))
+    return h - (1 << 32) if h >= 1 << 31 else h
+
+
 def key_hash(drawing):
     """A drawing's identity across undo: adler32 of its positions and offsets (int32)."""
-    positions, _, offsets = drawing_io.shape_arrays(drawing)
-    h = zlib.adler32(np.ascontiguousarray(offsets).tobytes(), zlib.adler32(np.ascontiguousarray(positions).tobytes()))
-    return h - (1 << 32) if h >= 1 << 31 else h
+    sizes, blob = _shape_bytes(drawing, radii=False)
+    return _bytes_hash(blob, sizes)
+
+
+def _key_hashes(layer, keys):
+    """[(frame, drawing shape hash)] of ``keys`` (:func:`source_drawings` of ``layer``).
+
+    A key drawing whose bytes are those of a shape last seen by the live check
+    (:func:`changed_key_drawings`, any layer of the data-block) takes that
+    shape's hash, computed once: three bulk reads and a bytes comparison per
+    key, the checksum only for the drawings that changed.
+    """
+    tables = state.held_records(layer.id_data)
+    out = []
+    for f, drawing, _ in keys:
+        pointer = drawing.as_pointer()
+        rec = next((r for r in (t.get(f) for t in tables) if r is not None and r.pointer == pointer), None)
+        sizes, blob = _shape_bytes(drawing, radii=rec is not None)
+        out.append((f, rec.hash() if rec is not None and rec.sizes == sizes and rec.blob == blob
+                    else _bytes_hash(blob, sizes)))
+    return out
 
 
 def _hashed_keys(layer):
     """[(frame, drawing shape hash, keyframe type)] of the source keys, sorted."""
-    return [(f, key_hash(layers.frame_at(layer, f).drawing), t) for f, _, t in source_keys(layer)]
+    keys = source_drawings(layer)
+    return [(f, h, t) for (f, h), (_, _, t) in zip(_key_hashes(layer, keys), keys)]
 
 
 def synced_fields(layer, model):
     """{FIELD: [frame, hash, ...]} when the source keys are in sync with the model's
     boundaries (what :func:`moves_of` reads after undo), else {} (the record kept)."""
-    keys = source_keys(layer)
+    keys = source_drawings(layer)
     if [k[0] for k in keys] != list(model.boundaries[:-1]):
         return {}
-    return {FIELD: [x for f, h, _ in _hashed_keys(layer) for x in (f, h)]}
+    return {FIELD: [x for f, h in _key_hashes(layer, keys) for x in (f, h)]}
 
 
 def stored_record(entry):
@@ -208,38 +358,55 @@ def owner(scene, grease_pencil):
     return None
 
 
-def changed_key_drawings(grease_pencil, key, entry, layer, model, plane):
+def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=None):
     """[(frame, Strokes)] of the key drawings at boundaries that differ from what the
     model holds there (:func:`..core.key_drawings.same_strokes`).
 
     A drawing last seen equal to the same stroke sets of the model
-    (:func:`.state.held_drawing`: the shown keys' Strokes objects, which an
-    edit that leaves them alone keeps; the same drawing; the same positions,
-    radii and offsets) costs three bulk reads and a comparison; another one
-    is read whole and compared once. Only for layers whose keys are in sync
-    with the boundaries.
+    (:func:`.state.held_drawings`: the model's embeddings tuple then, and per
+    frame the shown keys' Strokes objects, which an edit that leaves them
+    alone keeps; the same drawing; the same positions, radii and offsets)
+    costs three bulk reads into one buffer and one bytes comparison
+    (:func:`_shape_bytes`); while the model's embeddings are that
+    same tuple the Strokes objects are too, and are not looked up. Another
+    drawing is read whole and compared once. Only for layers whose keys are
+    in sync with the boundaries; ``keys``: :func:`source_drawings` of
+    ``layer`` when already read.
     """
-    frames = {k[0]: k[1] for k in source_keys(layer)}
-    out = []
-    for f in model.boundaries[:-1]:
-        pointer = frames.get(f)
-        if pointer is None:
-            continue
-        holder = tuple(e.keys[i].strokes for e, i in key_drawings.shown_keys(model, f))
-        drawing = layers.frame_at(layer, f).drawing
-        arrays = drawing_io.shape_arrays(drawing)
-        held = state.held_drawing(grease_pencil, key, f)
-        if held is not None and held[1] == pointer and len(held[0]) == len(holder) and \
-                all(a is b for a, b in zip(held[0], holder)) and _same_arrays(held[2], arrays):
-            continue
-        strokes = drawing_io.read_drawing(drawing, plane)
-        if key_drawings.same_strokes(model, f, strokes):
-            state.record_held_drawing(grease_pencil, key, f, holder, pointer, arrays)
-        else:
-            out.append((f, strokes))
+    bounds = set(model.boundaries[:-1])
+    embeddings = model.embeddings
+    held = state.held_drawings(grease_pencil, key)
+    same_model = held is not None and held[0] is embeddings
+    records = {} if held is None else held[1]
+    kept, out = {}, []
+    try:
+        for f, drawing, _ in (source_drawings(layer) if keys is None else keys):
+            if f not in bounds:
+                continue
+            pointer = drawing.as_pointer()
+            sizes, blob = _shape_bytes(drawing)
+            rec = records.get(f)
+            if rec is not None and same_model:
+                holder = rec.holder           # these embeddings show the same Strokes
+            else:
+                holder = _holder(model, f)
+            if rec is not None and rec.pointer == pointer and rec.sizes == sizes and rec.blob == blob and \
+                    (holder is rec.holder or (len(rec.holder) == len(holder) and
+                                              all(a is b for a, b in zip(rec.holder, holder)))):
+                kept[f] = rec
+                continue
+            strokes = drawing_io.read_drawing(drawing, plane)
+            if key_drawings.same_strokes(model, f, strokes):
+                kept[f] = _Shape(pointer, holder, sizes, bytearray(blob))
+            else:
+                out.append((f, strokes))
+    finally:
+        # every record kept holds the Strokes these embeddings show at its frame
+        state.record_held_drawings(grease_pencil, key, embeddings, kept)
+    out.sort(key=lambda fs: fs[0])
     return out
 
 
-def _same_arrays(a, b):
-    return all((x is None and y is None) or (x is not None and y is not None and np.array_equal(x, y))
-               for x, y in zip(a, b))
+def _holder(model, frame):
+    """The Strokes objects of the keys shown at ``frame`` (start and breakdown keys)."""
+    return tuple(e.keys[i].strokes for e, i in key_drawings.shown_keys(model, frame))
