@@ -100,8 +100,8 @@ def key_signature(layer):
     compares to tell an edit's own update from one that added or erased strokes."""
     out = []
     for f, drawing, kind in source_drawings(layer):
-        sizes = drawing.attributes.domain_size
-        out.append((f, drawing.as_pointer(), kind, sizes("POINT"), sizes("CURVE")))
+        strokes = len(drawing.curve_offsets) - 1        # cheaper than domain_size("CURVE")
+        out.append((f, drawing.as_pointer(), kind, drawing.attributes.domain_size("POINT"), max(strokes, 0)))
     return tuple(out)
 
 
@@ -163,26 +163,22 @@ class _Shape:
 
 class _Scratch:
     """The buffer the shape reads go to, as bytes and as 4-byte ints and floats
-    (memoryviews: slicing one costs less than a numpy view); grown on demand."""
+    (memoryviews: slicing one costs less than a numpy view), ``words`` long."""
 
-    def __init__(self, words):
+    __slots__ = ("words", "array", "bytes", "ints", "floats")
+
+    def __init__(self, words, keep=None):
+        self.words = words
         self.array = np.empty(words, np.int32)
         self.bytes = memoryview(self.array).cast("B")
         self.ints = self.bytes.cast("i")
         self.floats = self.bytes.cast("f")
+        if keep is not None:
+            self.ints[:len(keep)] = keep
 
 
+#: The scratch buffer (replaced by a larger one on demand).
 _SCRATCH = [_Scratch(1 << 16)]
-
-
-def _scratch(words, keep=0):
-    """The scratch buffer, of at least ``words`` 4-byte words (its first ``keep`` kept)."""
-    buf = _SCRATCH[0]
-    if len(buf.ints) < words:
-        new = _Scratch(2 * words)
-        new.ints[:keep] = buf.ints[:keep]
-        buf = _SCRATCH[0] = new
-    return buf
 
 
 def _shape_bytes(drawing, radii=True):
@@ -197,24 +193,27 @@ def _shape_bytes(drawing, radii=True):
     bytes are a memoryview of the scratch buffer, valid until the next read:
     ``bytearray(...)`` keeps them, and a bytearray compares with it by memcmp.
     """
+    buf = _SCRATCH[0]
     curve_offsets = drawing.curve_offsets
     o = len(curve_offsets)                 # S + 1
-    if o > 1:
-        buf = _scratch(o)
-        curve_offsets.foreach_get("value", buf.ints[:o])
-        n = buf.ints[o - 1]
-    else:                                  # no stroke: offsets [0], as shape_arrays has them
-        buf, o, n = _scratch(1), 1, 0
+    if o < 2:                              # no stroke: offsets [0], as shape_arrays has them
         buf.ints[0] = 0
+        return (0, 0, False), buf.bytes[:4]
+    if buf.words < o:
+        buf = _SCRATCH[0] = _Scratch(2 * o)
+    curve_offsets.foreach_get("value", buf.ints[:o])
+    n = buf.ints[o - 1]
     if not n:
         return (0, o - 1, False), buf.bytes[:4 * o]
     attributes = drawing.attributes
     radius = attributes.get("radius") if radii else None
-    end = o + (4 if radius is not None else 3) * n
-    buf = _scratch(end, o)
-    attributes["position"].data.foreach_get("vector", buf.floats[o:o + 3 * n])
+    p = o + 3 * n
+    end = p + n if radius is not None else p
+    if buf.words < end:
+        buf = _SCRATCH[0] = _Scratch(2 * end, buf.ints[:o])
+    attributes["position"].data.foreach_get("vector", buf.floats[o:p])
     if radius is not None:
-        radius.data.foreach_get("value", buf.floats[o + 3 * n:end])
+        radius.data.foreach_get("value", buf.floats[p:end])
     return (n, o - 1, radius is not None), buf.bytes[:4 * end]
 
 
@@ -236,19 +235,25 @@ def key_hash(drawing):
 def _key_hashes(layer, keys):
     """[(frame, drawing shape hash)] of ``keys`` (:func:`source_drawings` of ``layer``).
 
-    A key drawing whose bytes are those of a shape last seen by the live check
-    (:func:`changed_key_drawings`, any layer of the data-block) takes that
-    shape's hash, computed once: three bulk reads and a bytes comparison per
-    key, the checksum only for the drawings that changed.
+    A key drawing whose offsets and positions are those of the shape last seen
+    at its frame by the live check (:func:`changed_key_drawings`, any layer of
+    the data-block; the same drawing) takes that shape's hash, computed once:
+    two bulk reads and a bytes comparison per key, the checksum only for the
+    drawings that changed.
     """
     tables = state.held_records(layer.id_data)
     out = []
     for f, drawing, _ in keys:
         pointer = drawing.as_pointer()
-        rec = next((r for r in (t.get(f) for t in tables) if r is not None and r.pointer == pointer), None)
-        sizes, blob = _shape_bytes(drawing, radii=rec is not None)
-        out.append((f, rec.hash() if rec is not None and rec.sizes == sizes and rec.blob == blob
-                    else _bytes_hash(blob, sizes)))
+        sizes, blob = _shape_bytes(drawing, radii=False)
+        rec = None
+        for records in tables:
+            rec = records.get(f)
+            if rec is not None and rec.pointer == pointer and rec.sizes[:2] == sizes[:2] and \
+                    rec.blob.startswith(blob):     # offsets and positions: the record's first bytes
+                break
+            rec = None
+        out.append((f, _bytes_hash(blob, sizes) if rec is None else rec.hash()))
     return out
 
 
@@ -363,21 +368,21 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=No
     model holds there (:func:`..core.key_drawings.same_strokes`).
 
     A drawing last seen equal to the same stroke sets of the model
-    (:func:`.state.held_drawings`: the model's embeddings tuple then, and per
-    frame the shown keys' Strokes objects, which an edit that leaves them
-    alone keeps; the same drawing; the same positions, radii and offsets)
-    costs three bulk reads into one buffer and one bytes comparison
-    (:func:`_shape_bytes`); while the model's embeddings are that
-    same tuple the Strokes objects are too, and are not looked up. Another
-    drawing is read whole and compared once. Only for layers whose keys are
-    in sync with the boundaries; ``keys``: :func:`source_drawings` of
-    ``layer`` when already read.
+    (:func:`.state.held_drawings`: per frame the shown keys' Strokes objects,
+    which an edit that leaves them alone keeps; the same drawing; the same
+    positions, radii and offsets) costs three bulk reads into one buffer and
+    one bytes comparison (:func:`_shape_bytes`). The Strokes shown at a frame
+    are looked up only where an embedding with a key there is not one of the
+    embeddings the records were taken with (:func:`_moved_frames`): elsewhere
+    they are the same objects. Another drawing is read whole and compared
+    once. Only for layers whose keys are in sync with the boundaries;
+    ``keys``: :func:`source_drawings` of ``layer`` when already read.
     """
     bounds = set(model.boundaries[:-1])
     embeddings = model.embeddings
     held = state.held_drawings(grease_pencil, key)
-    same_model = held is not None and held[0] is embeddings
     records = {} if held is None else held[1]
+    moved = () if held is None or held[0] is embeddings else _moved_frames(held[0], embeddings)
     kept, out = {}, []
     try:
         for f, drawing, _ in (source_drawings(layer) if keys is None else keys):
@@ -386,10 +391,7 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=No
             pointer = drawing.as_pointer()
             sizes, blob = _shape_bytes(drawing)
             rec = records.get(f)
-            if rec is not None and same_model:
-                holder = rec.holder           # these embeddings show the same Strokes
-            else:
-                holder = _holder(model, f)
+            holder = rec.holder if rec is not None and f not in moved else _holder(model, f)
             if rec is not None and rec.pointer == pointer and rec.sizes == sizes and rec.blob == blob and \
                     (holder is rec.holder or (len(rec.holder) == len(holder) and
                                               all(a is b for a, b in zip(rec.holder, holder)))):
@@ -410,3 +412,14 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=No
 def _holder(model, frame):
     """The Strokes objects of the keys shown at ``frame`` (start and breakdown keys)."""
     return tuple(e.keys[i].strokes for e, i in key_drawings.shown_keys(model, frame))
+
+
+def _moved_frames(before, after):
+    """{frame} of every key of the embeddings in one of the tuples ``before``, ``after``
+    and not (the same object) in the other: at any other frame the embeddings with
+    a key there are the same objects in both, so are the Strokes they show (the
+    keys are sorted by embedding id, :func:`..core.stroke_owners.keys_at`)."""
+    ids = {id(e) for e in before}
+    ids_after = {id(e) for e in after}
+    return {k.frame for e in before if id(e) not in ids_after for k in e.keys} | \
+        {k.frame for e in after if id(e) not in ids for k in e.keys}
