@@ -25,19 +25,20 @@ from .edit import edit_model
 _REFUSED = {}
 
 
-def follow(obj):
+def follow(obj, depsgraph=None):
     """The model follows the source keys of every animated layer of ``obj`` (the
     depsgraph handler; never raises): layers whose update is an operator's
     edit's own write (their key drawings agreed with the model before it, and
     read the same keys, point and stroke counts as when it stored them) are
     left alone; the others are retimed, their key types and key drawings
-    followed."""
+    followed. ``depsgraph``: the one whose update this is (just evaluated),
+    whose copy of the key drawings the check reads (:func:`follow_key_drawings`)."""
     found = [layer for layer in layers_of(obj)
              if not state.take_own_edit(layer.data, layer.key, lambda s=layer.source: sync.key_signature(s))]
     if found:
         retime_moved_keys(obj, found)
         follow_key_types(obj, found)
-        follow_key_drawings(obj, found)
+        follow_key_drawings(obj, found, depsgraph)
 
 
 def _layers(obj, found):
@@ -132,7 +133,7 @@ def follow_key_types(obj, found=None):
     return done
 
 
-def follow_key_drawings(obj, found=None):
+def follow_key_drawings(obj, found=None, depsgraph=None):
     """Make the model follow edits of its key drawings (SPEC §6: key drawings are live).
 
     For every animated layer of ``obj`` whose keys are in sync with its
@@ -141,6 +142,10 @@ def follow_key_drawings(obj, found=None):
     (:func:`..core.key_drawings.feed`), in one edit; what was re-assigned is
     noted once for the panel (``session.layer_notes``). Never raises (a
     refused feed pauses the layer). Returns the number of layers updated.
+
+    ``depsgraph``: a depsgraph just evaluated (the handler's): the check reads
+    the key drawings of its copy of the data-block, which equal the originals
+    and whose reads cost the undo step nothing (:func:`.sync.changed_key_drawings`).
     """
     done = 0
     for layer in _writable(obj, found):
@@ -153,8 +158,9 @@ def follow_key_drawings(obj, found=None):
             keys = sync.source_drawings(layer.source)
             if [k[0] for k in keys] != list(model.boundaries[:-1]):
                 continue
+            evaluated = None if depsgraph is None else depsgraph.id_eval_get(layer.data)
             changed = sync.changed_key_drawings(layer.data, key, entry, layer.source, model,
-                                                layer.plane(model), keys=keys)
+                                                layer.plane(model), keys=keys, evaluated=evaluated)
             if not changed:
                 state.note_agreed(layer.data, key, True)
                 continue

@@ -363,7 +363,7 @@ def owner(scene, grease_pencil):
     return None
 
 
-def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=None):
+def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=None, evaluated=None):
     """[(frame, Strokes)] of the key drawings at boundaries that differ from what the
     model holds there (:func:`..core.key_drawings.same_strokes`).
 
@@ -377,19 +377,30 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=No
     they are the same objects. Another drawing is read whole and compared
     once. Only for layers whose keys are in sync with the boundaries;
     ``keys``: :func:`source_drawings` of ``layer`` when already read.
+
+    ``evaluated``: the data-block's copy in a depsgraph just evaluated
+    (``depsgraph.id_eval_get(grease_pencil)``, modifiers not applied: equal to
+    the original bit for bit), whose key drawings the bulk reads then go to.
+    Reading an original drawing's arrays through RNA un-shares them from the
+    undo step, which then stores every key drawing again; the copy's are
+    not stored. A drawing that differs from its record is read from the
+    original (and recorded from it).
     """
     bounds = set(model.boundaries[:-1])
     embeddings = model.embeddings
     held = state.held_drawings(grease_pencil, key)
     records = {} if held is None else held[1]
     moved = () if held is None or held[0] is embeddings else _moved_frames(held[0], embeddings)
+    keys = source_drawings(layer) if keys is None else keys
+    copies = {} if evaluated is None else _copies(evaluated, layer.name, bounds)
     kept, out = {}, []
     try:
-        for f, drawing, _ in (source_drawings(layer) if keys is None else keys):
+        for f, drawing, _ in keys:
             if f not in bounds:
                 continue
             pointer = drawing.as_pointer()
-            sizes, blob = _shape_bytes(drawing)
+            copy = copies.get(f, drawing)
+            sizes, blob = _shape_bytes(copy)
             rec = records.get(f)
             holder = rec.holder if rec is not None and f not in moved else _holder(model, f)
             if rec is not None and rec.pointer == pointer and rec.sizes == sizes and rec.blob == blob and \
@@ -399,6 +410,8 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=No
                 continue
             strokes = drawing_io.read_drawing(drawing, plane)
             if key_drawings.same_strokes(model, f, strokes):
+                if copy is not drawing:
+                    sizes, blob = _shape_bytes(drawing)
                 kept[f] = _Shape(pointer, holder, sizes, bytearray(blob))
             else:
                 out.append((f, strokes))
@@ -406,6 +419,20 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=No
         # every record kept holds the Strokes these embeddings show at its frame
         state.record_held_drawings(grease_pencil, key, embeddings, kept)
     out.sort(key=lambda fs: fs[0])
+    return out
+
+
+def _copies(evaluated, name, frames):
+    """{frame: drawing} of the keys at ``frames`` on layer ``name`` of the evaluated copy."""
+    copy = evaluated.layers.get(name)
+    if copy is None:
+        return {}
+    out = {}
+    for f, number, _ in _frames(copy):
+        if number in frames:
+            drawing = f.drawing
+            if drawing is not None:
+                out[number] = drawing
     return out
 
 

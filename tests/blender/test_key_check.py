@@ -196,3 +196,54 @@ def test_key_type_changes_follow_the_types_and_the_model():
     assert key_sync.key_type_changes(split, at3) == [(3, "KEY")]            # another embeddings tuple
     assert key_sync.key_type_changes(split, [keys[0], (3, None, "BREAKDOWN")] + keys[1:]) == []
     assert key_sync.key_type_changes(model, typed) == [(5, "BREAKDOWN")]
+
+
+def _evaluated(obj):
+    """The data-block's copy in the depsgraph, as just evaluated (what the handler has)."""
+    return bpy.context.evaluated_depsgraph_get().id_eval_get(obj.data)
+
+
+def test_the_evaluated_copy_is_read_as_the_original():
+    """Given the handler's depsgraph, the check reads its copy of the key drawings
+    (modifiers not applied: an Offset modifier changes nothing there) and finds a
+    change at any key as reading the originals does."""
+    obj = _scene()
+    mod = obj.modifiers.new("offset", "GREASE_PENCIL_OFFSET")
+    mod.location = (0.5, 0.0, 0.0)
+    bpy.context.scene.frame_set(KEYS[2])
+    data = obj.data
+    key, entry = ownership.find_entry(data, LAYER)
+
+    def check(model, evaluated=None):
+        return [f for f, _ in sync.changed_key_drawings(data, key, entry, data.layers[LAYER], model, "FRONT",
+                                                        evaluated=evaluated)]
+    model = session.get_model(obj, LAYER)
+    assert check(model, _evaluated(obj)) == [] and check(model, _evaluated(obj)) == []
+    for far in (KEYS[-1], KEYS[2]):          # another key, and the current frame's (modified) one
+        model = session.get_model(obj, LAYER)
+        dio.write_drawing(_drawing(obj, far), _nudged(dio.read_drawing(_drawing(obj, far)), point=1))
+        assert check(model) == [far]         # the originals
+        data.update_tag()
+        evaluated = _evaluated(obj)          # (its update makes the model follow: a new model)
+        assert session.get_model(obj, LAYER) is not model
+        assert check(model, evaluated) == [far]
+        assert check(session.get_model(obj, LAYER), evaluated) == []
+
+
+def test_follow_with_the_depsgraph_feeds_the_model(monkeypatch):
+    """``live_keys.follow(obj, depsgraph)`` as the handler would call it (the handler
+    itself held off, so the update is this test's to follow)."""
+    from transient_embeddings.grease_pencil import handlers
+    obj = _scene()
+    bpy.context.evaluated_depsgraph_get()
+    monkeypatch.setattr(handlers, "_busy", True)          # the handler returns at once
+    far = KEYS[-1]
+    before = session.get_model(obj, LAYER)
+    moved = dio.read_drawing(_drawing(obj, far))
+    moved = moved.with_points(moved.points + np.where(moved.stroke_index[:, None] == 0, 0.02, 0.0))
+    dio.write_drawing(_drawing(obj, far), moved)
+    obj.data.update_tag()
+    dg = bpy.context.evaluated_depsgraph_get()
+    assert session.get_model(obj, LAYER) is before       # nobody followed yet
+    live_keys.follow(obj, dg)
+    assert session.get_model(obj, LAYER) is not before and _check(obj) == []
