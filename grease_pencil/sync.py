@@ -39,9 +39,9 @@ _KEY_TYPES = {item.value: item.identifier
 _GENERATED = next(v for v, name in _KEY_TYPES.items() if name == "GENERATED")
 
 
-def _frames(layer):
-    """(frame, frame number, keyframe type) of every frame of ``layer``, in order: the
-    numbers and types in two bulk reads, not two attribute reads per frame."""
+def _numbers_and_types(layer):
+    """(frame numbers, keyframe types) of every frame of ``layer``, in order, as lists
+    of ints: two bulk reads, not two attribute reads per frame."""
     frames = layer.frames
     n = len(frames)
     numbers = np.empty(n, np.int32)
@@ -49,20 +49,21 @@ def _frames(layer):
     if n:
         frames.foreach_get("frame_number", numbers)
         frames.foreach_get("keyframe_type", types)
-    return zip(frames, numbers.tolist(), [_KEY_TYPES[t] for t in types.tolist()])
+    return numbers.tolist(), types.tolist()
+
+
+def _frames(layer):
+    """(frame, frame number, keyframe type) of every frame of ``layer``, in order."""
+    numbers, types = _numbers_and_types(layer)
+    return zip(layer.frames, numbers, [_KEY_TYPES[t] for t in types])
 
 
 def source_drawings(layer):
     """[(frame, drawing, keyframe type)] of the source keys, sorted (the drawing
     itself, not its pointer: what reading the key drawings starts from)."""
-    out = []
-    for f, number, kind in _frames(layer):
-        if kind == "GENERATED":
-            continue
-        drawing = f.drawing
-        if drawing is not None:          # else a hold-end marker (5.0 files)
-            out.append((number, drawing, kind))
-    return out
+    numbers, types = _numbers_and_types(layer)
+    return [(n, d, _KEY_TYPES[t]) for f, n, t in zip(layer.frames, numbers, types) if t != _GENERATED
+            for d in (f.drawing,) if d is not None]         # else a hold-end marker (5.0 files)
 
 
 def key_types(layer):
@@ -72,26 +73,15 @@ def key_types(layer):
     what holds for none of these frames (no key-type change), or needs them to
     be the boundaries, holds for the source keys too; anything else is checked
     on :func:`source_drawings`."""
-    frames = layer.frames
-    n = len(frames)
-    numbers = np.empty(n, np.int32)
-    types = np.empty(n, np.int32)
-    if n:
-        frames.foreach_get("frame_number", numbers)
-        frames.foreach_get("keyframe_type", types)
-    return [(f, None, _KEY_TYPES[t]) for f, t in zip(numbers.tolist(), types.tolist()) if t != _GENERATED]
+    numbers, types = _numbers_and_types(layer)
+    return [(n, None, _KEY_TYPES[t]) for n, t in zip(numbers, types) if t != _GENERATED]
 
 
 def source_keys(layer):
     """[(frame, drawing pointer, keyframe type)] of the source keys, sorted."""
-    out = []
-    for f, number, kind in _frames(layer):
-        if kind == "GENERATED":
-            continue
-        drawing = f.drawing
-        if drawing is not None:          # else a hold-end marker (5.0 files)
-            out.append((number, drawing.as_pointer(), kind))
-    return out
+    numbers, types = _numbers_and_types(layer)
+    return [(n, d.as_pointer(), _KEY_TYPES[t]) for f, n, t in zip(layer.frames, numbers, types) if t != _GENERATED
+            for d in (f.drawing,) if d is not None]         # else a hold-end marker (5.0 files)
 
 
 def key_signature(layer):
