@@ -418,8 +418,8 @@ def _copies(evaluated, name, frames):
     if copy is None:
         return {}
     out = {}
-    for f, number, _ in _frames(copy):
-        if number in frames:
+    for f, number, kind in _frames(copy):
+        if number in frames and kind != "GENERATED":
             drawing = f.drawing
             if drawing is not None:
                 out[number] = drawing
