@@ -29,7 +29,8 @@ import numpy as np
 
 from .edits import TRAJECTORY_SAMPLES, TRAJECTORY_TOLERANCE, Edits
 from .embedding import (BREAKDOWN, END, FADES, KINDS, PALETTE, START, Constraint, Embedding, Key,
-                        Segment, check_embedding, check_new_constraints, frame_number)
+                        Segment, check_embedding, check_embedding_context, check_new_constraints,
+                        frame_number)
 from .errors import AnimationError, TransientError, brief
 from .evaluation import Evaluation
 from .lattice_edits import LatticeEdits
@@ -90,13 +91,17 @@ class LayerAnimation(Evaluation, Edits, Matching, LatticeEdits, PivotEdits):
         candidate.embeddings = tuple(embeddings)
         candidate.plane = self.plane
         candidate.next_id = self.next_id if next_id is None else int(next_id)
-        candidate.validate()
+        # an embedding this validated state already holds was checked whole when
+        # it came in (embeddings are immutable): only its place in the new
+        # state (keys on boundaries, references) is checked again
+        candidate.validate(checked=self.embeddings if self._is_validated() else ())
         before = {e.id: e for e in self.embeddings}
         for e in candidate.embeddings:
             if before.get(e.id) is not e:
                 check_new_constraints(e, before.get(e.id))
         self.boundaries, self.embeddings, self.next_id = (
             candidate.boundaries, candidate.embeddings, candidate.next_id)
+        self._validated = candidate._validated       # the same objects: this state is validated
         return self
 
     @contextmanager
@@ -119,29 +124,45 @@ class LayerAnimation(Evaluation, Edits, Matching, LatticeEdits, PivotEdits):
         (1, 11)
         """
         saved = self._state()
+        validated = getattr(self, "_validated", None)
         try:
             yield self
         except TransientError:
             self.boundaries, self.embeddings, self.plane, self.next_id = saved
+            self._validated = validated         # the state before, as validated as it was
             raise
 
     def copy(self):
         """An independent model sharing the (immutable) embeddings."""
         m = object.__new__(type(self))
         m.boundaries, m.embeddings, m.plane, m.next_id = self._state()
+        if self._is_validated():
+            m._validated = self._validated          # the same state objects
         return m
 
-    def validate(self):
+    def _is_validated(self):
+        """Whether :meth:`validate` passed on this very state (the same objects)."""
+        seen = getattr(self, "_validated", None)
+        return seen is not None and all(x is y for x, y in zip(seen, self._state()))
+
+    def validate(self, checked=()):
         """Raise AnimationError unless every structural invariant holds.
 
         A state already validated (the same boundaries, embeddings — immutable —,
         plane and next id objects, as after an engine edit's install) is not
         checked again: an edit's store validates the model its edit just
         validated (~9 ms per check at 128 keys).
+
+        ``checked``: embeddings of a validated state this one is built from
+        (:meth:`_install` passes the state before the edit).  Those found here
+        (the same objects) were checked whole when they came in, so only their
+        place in this state is checked (:func:`~.embedding.check_embedding_context`:
+        keys on boundaries, constraint references); every other embedding —
+        an edit's new ones, a loaded or foreign model's — gets the whole check.
+        An edit thus validates what it changed, not the whole timeline.
         """
         state = self._state()
-        seen = getattr(self, "_validated", None)
-        if seen is not None and all(x is y for x, y in zip(seen, state)):
+        if self._is_validated():
             return self
         b = self.boundaries
         if len(b) < 2:
@@ -155,8 +176,12 @@ class LayerAnimation(Evaluation, Edits, Matching, LatticeEdits, PivotEdits):
         if any(i >= self.next_id for i in ids):
             raise AnimationError("next_id must exceed every embedding id")
         by_id = {e.id: e for e in self.embeddings}
+        known = {id(e) for e in checked}
         for e in self.embeddings:
-            check_embedding(e, bset, by_id)
+            if id(e) in known:
+                check_embedding_context(e, bset, by_id)
+            else:
+                check_embedding(e, bset, by_id)
         self._validated = state
         return self
 

@@ -40,6 +40,7 @@ from .strokes import RADIUS, Strokes
 
 __all__ = ["START", "BREAKDOWN", "END", "KINDS", "FADES", "PALETTE", "frame_number", "Key",
            "Segment", "SplitLink", "Constraint", "Embedding", "InputCache", "check_embedding",
+           "check_embedding_context",
            "CONSTRAINT_SEPARATION", "check_new_constraints"]
 
 START, BREAKDOWN, END = "START", "BREAKDOWN", "END"
@@ -718,15 +719,36 @@ def check_embedding(e, bset, by_id):
             raise AnimationError(f"{where}: constraint {c.id} needs one weight in [0, 1] per segment")
         if c.slide is not None and not (len(c.slide) >= 2 and np.all(np.isfinite(c.slide))):
             raise AnimationError(f"{where}: constraint {c.id} slide path must be two or more finite points")
-        for ref, what in ((c.chain_prev, "chained"), (c.leader, "leader")):
-            if ref is None:
-                continue
-            other = by_id.get(ref[0])
-            if other is None or ref[1] not in [x.id for x in other.constraints]:
-                raise AnimationError(f"{where}: constraint {c.id} refers to a missing "
-                                     f"{what} constraint {ref}")
-            if what == "leader" and ref[0] == e.id:
-                raise AnimationError(f"{where}: constraint {c.id} cannot lead itself")
+        _check_references(c, e, by_id, where)
+
+
+def check_embedding_context(e, bset, by_id):
+    """Raise AnimationError unless an embedding already checked whole
+    (:func:`check_embedding`) fits another animation state: its keys lie on
+    the boundaries ``bset`` and its constraints' chain and leader references
+    exist in ``by_id``.  These are the only checks of :func:`check_embedding`
+    that read anything but ``e`` (immutable), in the same order and with the
+    same messages, so for such an embedding the two raise alike.
+    """
+    where = f"embedding {e.id}"
+    missing = [k.frame for k in e.keys if k.frame not in bset]
+    if missing:
+        raise AnimationError(f"{where}: keys at {brief(missing)} are not on an interval boundary")
+    for c in e.constraints:
+        _check_references(c, e, by_id, where)
+
+
+def _check_references(c, e, by_id, where):
+    """Raise AnimationError unless constraint ``c``'s chain and leader references exist."""
+    for ref, what in ((c.chain_prev, "chained"), (c.leader, "leader")):
+        if ref is None:
+            continue
+        other = by_id.get(ref[0])
+        if other is None or ref[1] not in [x.id for x in other.constraints]:
+            raise AnimationError(f"{where}: constraint {c.id} refers to a missing "
+                                 f"{what} constraint {ref}")
+        if what == "leader" and ref[0] == e.id:
+            raise AnimationError(f"{where}: constraint {c.id} cannot lead itself")
 
 
 def _check_link(link, f0, f1, K, where):
