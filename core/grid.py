@@ -127,13 +127,20 @@ def components(cells, index=None):
         return np.zeros(0, np.int64), 0
     index = CellIndex(cells) if index is None else index
     pairs = adjacent_pairs(cells, index)
-    graph = sparse.coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])),
-                              shape=(n, n)).tocsr()
-    k, lab = connected_components(graph, directed=False)
+    k, lab = connected_components(pair_graph(pairs[:, 0], pairs[:, 1], n), directed=False)
     _, first = np.unique(lab, return_index=True)
     rank = np.empty(k, np.int64)
     rank[np.argsort(first, kind="stable")] = np.arange(k, dtype=np.int64)
     return rank[lab], int(k)
+
+
+def pair_graph(src, dst, n):
+    """(n, n) CSR graph with an edge src -> dst per pair (for ``connected_components``),
+    built directly in CSR form (rows by a stable sort: ~2x faster than COO to CSR)."""
+    order = np.argsort(src, kind="stable")
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    return sparse.csr_matrix((np.ones(len(src), np.int8), np.take(dst, order), indptr), shape=(n, n))
 
 
 def too_many_cells(n, cell_size, max_cells, at_least=False):
@@ -171,10 +178,11 @@ def traverse(a, b, lo_k, n):
     """
     # Pieces of a segment are the gaps between its sorted crossing times t in
     # [0, 1] (with 0 and 1 as ends).  Most segments of a drawing cross no grid
-    # line or one: their pieces are known without sorting ((0, 1), or (0, t)
-    # and (t, 1)); only segments crossing two lines or more are sorted (one
+    # line, one or two: their pieces are known without sorting ((0, 1); (0, t)
+    # and (t, 1); (0, t1), (t1, t2), (t2, 1) with t1 <= t2 the two times
+    # ordered); only segments crossing three lines or more are sorted (one
     # lexsort by segment, then t).  The pieces and their midpoints are exactly
-    # those of sorting every segment.
+    # those of sorting every segment (the same times, the same arithmetic).
     cnt = n[:, 0] + n[:, 1]
     parts = []
     zero = cnt == 0
@@ -192,12 +200,39 @@ def traverse(a, b, lo_k, n):
         first, second = t1 > lo_t, hi_t > t1                # t1 in [0, 1]: 0 <= t1 <= 1
         parts.append(_midpoints(a, b, one[first], lo_t[first], t1[first]))
         parts.append(_midpoints(a, b, one[second], t1[second], hi_t[second]))
-    many = np.flatnonzero(cnt >= 2)
+    two = np.flatnonzero(cnt == 2)
+    if len(two):
+        parts.extend(_two_crossings(a, b, lo_k, n, two))
+    many = np.flatnonzero(cnt >= 3)
     if len(many):
         parts.append(_traverse_sorted(a, b, lo_k, n, many))
     if not parts:
         return np.zeros((0, 2), np.int64)
     return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
+
+def _two_crossings(a, b, lo_k, n, two):
+    """The cells of the pieces of segments ``two`` crossing exactly two grid
+    lines (two x = k, two y = k, or one of each), without sorting."""
+    nx = np.take(n[:, 0], two)
+    ax1 = (nx == 0).astype(np.int64)            # the first line's axis: x unless both are y lines
+    ax2 = (nx != 2).astype(np.int64)            # the second's: y unless both are x lines
+    flat_a, flat_b, flat_k = a.reshape(-1), b.reshape(-1), lo_k.reshape(-1)
+    times = []
+    for axis, step in ((ax1, None), (ax2, nx != 1)):
+        i = 2 * two + axis
+        k = np.take(flat_k, i)
+        if step is not None:
+            k = k + step                        # the next line of the same axis
+        ax = np.take(flat_a, i)
+        times.append((k - ax) / (np.take(flat_b, i) - ax))
+    t1, t2 = np.minimum(times[0], times[1]), np.maximum(times[0], times[1])
+    zero, one = np.zeros(len(two)), np.ones(len(two))
+    out = []
+    for t0, t_1 in ((zero, t1), (t1, t2), (t2, one)):
+        keep = t_1 > t0
+        out.append(_midpoints(a, b, two[keep], t0[keep], t_1[keep]))
+    return out
 
 
 def _midpoints(a, b, s, t0, t1):
@@ -529,8 +564,7 @@ def hole_cells(cells, cell_size=1.0, max_cells=None):
                                 - np.repeat(np.cumsum(cnt) - cnt, cnt))
     src = np.concatenate([src, np.flatnonzero(out)])
     dst = np.concatenate([dst, np.full(int(out.sum()), r, np.int64)])
-    graph = sparse.coo_matrix((np.ones(len(src), np.int8), (src, dst)), shape=(r + 1, r + 1)).tocsr()
-    _, lab = connected_components(graph, directed=False)
+    _, lab = connected_components(pair_graph(src, dst, r + 1), directed=False)
     hole = lab[:r] != lab[r]
     if not np.any(hole):
         return np.zeros((0, 2), np.int64)

@@ -160,15 +160,25 @@ class Strokes:
         seg = self.segments()
         if len(seg) == 0:
             return self.points.copy()
-        a, b = self.points[seg[:, 0]], self.points[seg[:, 1]]
-        n_extra = np.maximum(np.ceil(np.hypot(*(b - a).T) / spacing).astype(np.int64) - 1, 0)
+        # np.take and per-column arithmetic: several times faster than fancy
+        # indexing and operations on strided (M, 2) views, with the same values
+        pts = self.points
+        d = np.take(pts, seg[:, 1], axis=0) - np.take(pts, seg[:, 0], axis=0)
+        n_extra = np.maximum(np.ceil(np.hypot(d[:, 0], d[:, 1]) / spacing).astype(np.int64) - 1, 0)
         total = int(n_extra.sum())
         if total == 0:
-            return self.points.copy()
-        owner = np.repeat(np.arange(len(seg)), n_extra)
-        rank = np.arange(total) - np.repeat(np.cumsum(n_extra) - n_extra, n_extra) + 1
-        w = (rank / (n_extra[owner] + 1))[:, None]
-        return np.concatenate([self.points, a[owner] * (1 - w) + b[owner] * w])
+            return pts.copy()
+        long = np.flatnonzero(n_extra)
+        cnt = np.take(n_extra, long)
+        owner = np.repeat(long, cnt)
+        rank = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt) + 1
+        w = (rank / (np.take(n_extra, owner) + 1))[:, None]
+        a = np.take(pts, np.take(seg[:, 0], owner), axis=0)
+        b = np.take(pts, np.take(seg[:, 1], owner), axis=0)
+        out = np.empty((len(pts) + total, 2))
+        out[:len(pts)] = pts
+        np.add(a * (1 - w), b * w, out=out[len(pts):])
+        return out
 
     def bounds(self):
         """(2, 2) float64 ``[[xmin, ymin], [xmax, ymax]]``; raises on no points."""

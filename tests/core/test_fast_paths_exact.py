@@ -1,0 +1,85 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The engine's fast paths give exactly what they replace (issue 27).
+
+Each test compares a fast path with the plain computation it stands for,
+written out here: the same cells, the same points, bit for bit.
+"""
+
+import numpy as np
+import pytest
+from scipy import sparse
+from scipy.sparse.csgraph import connected_components
+
+from transient_embeddings.core import Strokes, grid
+
+
+def _segment_cells_sorted(a, b):
+    """Every segment's cells by sorting all its crossing times (the reference)."""
+    lo_k = np.floor(np.minimum(a, b)) + 1
+    n = np.maximum(np.ceil(np.maximum(a, b)) - 1 - lo_k + 1, 0).astype(np.int64)
+    cells = grid._traverse_sorted(a, b, lo_k, n, np.arange(len(a)))
+    return np.unique(grid.encode(cells)), lo_k, n
+
+
+def _polylines(rng, kind, m):
+    if kind == 0:      # long jumps: many crossings
+        return rng.normal(size=(m + 1, 2)) * rng.uniform(0.5, 20)
+    if kind == 1:      # ends on grid lines and corners
+        return np.round(rng.normal(size=(m + 1, 2)) * 8) / rng.choice([1, 2, 4])
+    if kind == 2:      # a random walk of short steps (a drawing)
+        return np.cumsum(rng.normal(size=(m + 1, 2)) * rng.uniform(0.05, 2), axis=0)
+    p = rng.integers(-5, 5, size=(m + 1, 2)).astype(float)   # axis-parallel runs along lines
+    p[:, rng.integers(2)] += rng.choice([0.0, 0.5])
+    return p
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_traverse_gives_the_cells_of_sorting_every_segment(seed):
+    rng = np.random.default_rng(seed)
+    for kind in range(4):
+        p = _polylines(rng, kind, int(rng.integers(1, 2000)))
+        a, b = p[:-1], p[1:]
+        ref, lo_k, n = _segment_cells_sorted(a, b)
+        counts = np.bincount(np.minimum(n.sum(axis=1), 3), minlength=4)
+        got = np.unique(grid.encode(grid.traverse(a, b, lo_k, n)))
+        np.testing.assert_array_equal(got, ref, err_msg=f"kind {kind}, crossings 0/1/2/3+: {counts}")
+
+
+def test_pair_graph_has_the_components_of_the_coo_graph():
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 50, 700):
+        m = int(rng.integers(0, 2 * n))
+        src, dst = rng.integers(0, n, m), rng.integers(0, n, m)
+        coo = sparse.coo_matrix((np.ones(m, np.int8), (src, dst)), shape=(n, n)).tocsr()
+        k0, lab0 = connected_components(coo, directed=False)
+        k1, lab1 = connected_components(grid.pair_graph(src, dst, n), directed=False)
+        assert k0 == k1
+        np.testing.assert_array_equal(lab0, lab1)
+
+
+def _resampled_reference(s, spacing):
+    seg = s.segments()
+    if len(seg) == 0:
+        return s.points.copy()
+    a, b = s.points[seg[:, 0]], s.points[seg[:, 1]]
+    n_extra = np.maximum(np.ceil(np.hypot(*(b - a).T) / spacing).astype(np.int64) - 1, 0)
+    total = int(n_extra.sum())
+    if total == 0:
+        return s.points.copy()
+    owner = np.repeat(np.arange(len(seg)), n_extra)
+    rank = np.arange(total) - np.repeat(np.cumsum(n_extra) - n_extra, n_extra) + 1
+    w = (rank / (n_extra[owner] + 1))[:, None]
+    return np.concatenate([s.points, a[owner] * (1 - w) + b[owner] * w])
+
+
+def test_resampled_points_are_those_of_the_plain_formula():
+    rng = np.random.default_rng(5)
+    lines = [np.cumsum(rng.normal(size=(int(rng.integers(1, 60)), 2)) * 0.1, axis=0) for _ in range(40)]
+    s = Strokes.from_polylines(lines)
+    cyclic = Strokes(s.points, s.offsets, s.point_attrs,
+                     {**s.stroke_attrs, "cyclic": (np.arange(s.n_strokes) % 2).astype(bool)})
+    for strokes in (s, cyclic, Strokes.from_polylines([[(0.0, 0.0)], [(1.0, 1.0), (1.0, 1.0)]])):
+        for spacing in (1e-3, 0.02, 0.1, 1.0, 100.0):
+            got, ref = strokes.resampled_points(spacing), _resampled_reference(strokes, spacing)
+            assert got.shape == ref.shape
+            np.testing.assert_array_equal(got, ref)
