@@ -102,7 +102,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
-from .bilinear import bilinear_weights
+from .bilinear import bilinear_weights, csr_of_parts
 from .errors import InterpolationError
 from .validate import finite_points
 
@@ -375,7 +375,7 @@ def _bfs_parents(graph, roots):
         k = len(roots)
         indptr = np.concatenate([graph.indptr, [graph.indptr[-1] + k]])
         indices = np.concatenate([graph.indices, roots])
-        g = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n + 1, n + 1))
+        g = csr_of_parts(np.ones(len(indices)), indices, indptr, (n + 1, n + 1))
         _, pred = csgraph.breadth_first_order(g, n, directed=True, return_predecessors=True)
         pred = pred[:n]
     parent = np.asarray(pred, dtype=np.int64)
@@ -696,9 +696,10 @@ class ARAPFactor:
         # Small system of the multipliers and the pieces' translations.
         self._single = n_pieces == 1
         self._counts = counts
-        CN = np.zeros((self.n_rows, n_pieces))
         Cc = self.C.tocoo()
-        np.add.at(CN, (Cc.row, piece[Cc.col]), Cc.data)
+        # sums by bincount: the same sequential sums as np.add.at, ~10x faster
+        CN = np.bincount(Cc.row.astype(np.int64) * n_pieces + piece[Cc.col], weights=Cc.data,
+                         minlength=self.n_rows * n_pieces).reshape(self.n_rows, n_pieces)
         PCt = np.asfortranarray(self.C.T.toarray())
         self._balance(PCt)
         PCt[:, self.n_constraints:] = 0.0        # P of a mean row is exactly zero
@@ -729,6 +730,9 @@ class ARAPFactor:
         nnz = 3 * len(tri)
         self._q_indices = np.concatenate([cols, cols])
         self._q_indptr = np.concatenate([indptr, indptr[1:] + nnz])
+        if max(2 * K, 2 * nnz) < np.iinfo(np.int32).max:     # as scipy stores them (csr_of_parts)
+            self._q_indices = self._q_indices.astype(np.int32)
+            self._q_indptr = self._q_indptr.astype(np.int32)
 
     def _check_rank(self, C_user):
         gram = (C_user @ C_user.T).toarray()
@@ -752,8 +756,9 @@ class ARAPFactor:
         """Banded Cholesky factor (lower, LAPACK storage) of the pinned matrix
         given as (row, column, value) entries (duplicates summed) of bandwidth ``bw``."""
         lower = rows >= cols
-        ab = np.zeros((bw + 1, K))
-        np.add.at(ab, (rows[lower] - cols[lower], cols[lower]), vals[lower])
+        # the band's entries summed by bincount (the same sequential sums as np.add.at)
+        ab = np.bincount((rows[lower] - cols[lower]) * K + cols[lower], weights=vals[lower],
+                         minlength=(bw + 1) * K).reshape(bw + 1, K)
         try:
             band = sla.cholesky_banded(ab, lower=True, check_finite=False)
         except np.linalg.LinAlgError as err:  # not positive definite: exactly singular
@@ -805,8 +810,7 @@ class ARAPFactor:
         w = self.weights[:, None]
         data = np.concatenate([(w * X0).ravel()[self._slot_order],
                                (w * Y1).ravel()[self._slot_order]])
-        return sp.csr_matrix((data, self._q_indices, self._q_indptr),
-                             shape=(2 * self.n_corners, self.n_triangles))
+        return csr_of_parts(data, self._q_indices, self._q_indptr, (2 * self.n_corners, self.n_triangles))
 
     def _balance(self, f):
         """Remove from the Fortran array ``f`` (K, R), in place, its total over

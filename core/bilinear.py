@@ -29,7 +29,7 @@ from .errors import LatticeError
 
 __all__ = ["INSIDE_TOL", "bilinear_weights", "bilinear_matrix", "inverse_bilinear",
            "quad_coeffs", "inverse_bilinear_rows", "outside_amount_uv", "least_squares_uv",
-           "cross2"]
+           "cross2", "csr_of_parts"]
 
 #: Tolerance, in cell units, for a point to count as inside a cell: a point
 #: whose (u, v) lies in [-INSIDE_TOL, 1 + INSIDE_TOL]^2 is inside.  It makes a
@@ -94,8 +94,26 @@ def bilinear_matrix(cell_corners, cell, uv, n_corners):
     n = len(cell)
     w = bilinear_weights(uv)
     idx = np.take(np.asarray(cell_corners, dtype=np.int64), cell, axis=0)  # take: ~10x faster than [cell]
-    return sparse.csr_matrix((w.ravel(), idx.ravel(), np.arange(0, 4 * n + 1, 4)),
-                             shape=(n, int(n_corners)))
+    return csr_of_parts(w.ravel(), idx.ravel(), np.arange(0, 4 * n + 1, 4), (n, int(n_corners)))
+
+
+_INT32_MAX = np.iinfo(np.int32).max
+
+
+def csr_of_parts(data, indices, indptr, shape):
+    """``scipy.sparse.csr_matrix((data, indices, indptr), shape)`` with the index
+    arrays handed over as int32 when the shape and the entry count allow it.
+
+    scipy stores such a matrix with int32 indices anyway, but given int64 ones
+    it first scans them (their minimum and maximum) and then copies them: for
+    the bilinear matrices of a drawing (tens of thousands of rows) that is
+    about 60 % of building the matrix.  The indices must lie within ``shape``
+    (as every caller's do by construction); the matrix is the same.
+    """
+    if max(shape[0], shape[1], len(indices)) < _INT32_MAX:
+        indices = np.asarray(indices).astype(np.int32, copy=False)
+        indptr = np.asarray(indptr).astype(np.int32, copy=False)
+    return sparse.csr_matrix((data, indices, indptr), shape=shape)
 
 
 def cross2(a, b):

@@ -140,7 +140,10 @@ def pair_graph(src, dst, n):
     order = np.argsort(src, kind="stable")
     indptr = np.zeros(n + 1, np.int64)
     np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
-    return sparse.csr_matrix((np.ones(len(src), np.int8), np.take(dst, order), indptr), shape=(n, n))
+    wide = max(n, len(src)) >= np.iinfo(np.int32).max     # int32 indices: no scan and copy in scipy
+    kind = np.int64 if wide else np.int32
+    return sparse.csr_matrix((np.ones(len(src), np.int8), np.take(dst, order).astype(kind),
+                              indptr.astype(kind)), shape=(n, n))
 
 
 def too_many_cells(n, cell_size, max_cells, at_least=False):

@@ -103,7 +103,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from .bilinear import bilinear_matrix as bilinear_operator, bilinear_weights
+from .bilinear import bilinear_matrix as bilinear_operator, bilinear_weights, csr_of_parts
 from .errors import RegistrationError
 from .nearest import as_tree, destination_tree_for, fit_from_sums, mean_nearest_distance  # noqa: F401
 from .prealign import (PREALIGN_MODES, PREALIGN_POINTS, auto_prealignment, prealignment,  # noqa: F401
@@ -475,10 +475,10 @@ class Regularizer:
         indices = np.concatenate([cols, cols])
         indptr = np.arange(0, 8 * n_cells + 1, 4)
         values = np.concatenate([np.conj(rz), np.full(4 * n_cells, 0.25 + 0j)])
-        self._M = sp.csr_matrix((values, indices, indptr), shape=(2 * n_cells, k))
+        self._M = csr_of_parts(values, indices, indptr, (2 * n_cells, k))
         # The average is the transpose pattern, weighted omega_c / den_j.
-        self._A = sp.csr_matrix((np.concatenate([wa * rz, wa + 0j]), indices, indptr),
-                                shape=(2 * n_cells, k)).T.tocsr()
+        self._A = csr_of_parts(np.concatenate([wa * rz, wa + 0j]), indices, indptr,
+                               (2 * n_cells, k)).T.tocsr()
         # A current cell shrunk below 1e-9 of its rest size has no defined
         # rotation (its a, b are rounding noise): it keeps the identity.
         self._tiny = 1e-9 * np.sum(r * r, axis=(1, 2))
@@ -631,7 +631,7 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
     warp = PolynomialWarp(top, o, r, coef)
 
     def cost(warp):
-        xa = warp(x)
+        xa = X @ warp.coefficients          # warp(x): the samples' monomials are X
         d1, i1 = tree.query(xa, workers=workers)
         d2, i2 = cKDTree(xa, balanced_tree=False, compact_nodes=False).query(y, workers=workers)
         return 0.5 * (d1.mean() + d2.mean()), i1, i2
