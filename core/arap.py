@@ -668,8 +668,13 @@ class ARAPFactor:
         row_of_piece = np.full(n_pieces, -1, dtype=np.int64)
         row_of_piece[free] = np.arange(len(free))
         cols = np.flatnonzero(row_of_piece[piece] >= 0)
-        C_mean = sp.csr_matrix((1.0 / counts[piece[cols]], (row_of_piece[piece[cols]], cols)),
-                               shape=(len(free), K))
+        # rows by a stable sort (columns increasing within a row): the CSR of
+        # these COO entries (each (row, column) once), without the conversion
+        mean_rows = row_of_piece[piece[cols]]
+        by_row = np.argsort(mean_rows, kind="stable")
+        mean_ptr = np.zeros(len(free) + 1, np.int64)
+        np.cumsum(np.bincount(mean_rows, minlength=len(free)), out=mean_ptr[1:])
+        C_mean = csr_of_parts(1.0 / counts[piece[cols[by_row]]], cols[by_row], mean_ptr, (len(free), K))
         self.C = sp.vstack([C_user, C_mean], format="csr") if len(C_user.data) else C_mean
         self.n_rows = self.C.shape[0]
 
@@ -696,11 +701,15 @@ class ARAPFactor:
         # Small system of the multipliers and the pieces' translations.
         self._single = n_pieces == 1
         self._counts = counts
-        Cc = self.C.tocoo()
-        # sums by bincount: the same sequential sums as np.add.at, ~10x faster
-        CN = np.bincount(Cc.row.astype(np.int64) * n_pieces + piece[Cc.col], weights=Cc.data,
+        # C's entries row by row (as C.tocoo() lists them); sums by bincount:
+        # the same sequential sums as np.add.at, ~10x faster
+        C_row = np.repeat(np.arange(self.n_rows, dtype=np.int64), np.diff(self.C.indptr))
+        C_col = self.C.indices.astype(np.int64)
+        CN = np.bincount(C_row * n_pieces + piece[C_col], weights=self.C.data,
                          minlength=self.n_rows * n_pieces).reshape(self.n_rows, n_pieces)
-        PCt = np.asfortranarray(self.C.T.toarray())
+        # C^T dense in Fortran order (C has no duplicate entries: CSR canonical)
+        PCt = np.zeros((K, self.n_rows), order="F")
+        PCt[C_col, C_row] = self.C.data
         self._balance(PCt)
         PCt[:, self.n_constraints:] = 0.0        # P of a mean row is exactly zero
         self._Z = self._pinned_solve(PCt, overwrite=True)                # G P C^T
