@@ -142,7 +142,8 @@ def pair_graph(src, dst, n):
     np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
     wide = max(n, len(src)) >= np.iinfo(np.int32).max     # int32 indices: no scan and copy in scipy
     kind = np.int64 if wide else np.int32
-    return sparse.csr_matrix((np.ones(len(src), np.int8), np.take(dst, order).astype(kind),
+    # float64 values: what csgraph works on, so it converts nothing
+    return sparse.csr_matrix((np.ones(len(src)), np.take(dst, order).astype(kind),
                               indptr.astype(kind)), shape=(n, n))
 
 
@@ -618,7 +619,9 @@ def grow(base, seed, cell_size, max_cells, connect, fill_holes):
     (B + X, 2) int64
     """
     base_keys = encode(base)
-    seed_keys = np.setdiff1d(np.unique(encode(seed)), base_keys)
+    seed_keys = sorted_unique(encode(seed))                 # np.setdiff1d's sorted unique values
+    if len(base_keys):
+        seed_keys = seed_keys[~np.isin(seed_keys, base_keys)]
     cells = np.concatenate([base, decode(seed_keys)])
     if len(cells) > max_cells:
         raise too_many_cells(len(cells), cell_size, max_cells)
