@@ -557,7 +557,9 @@ class Embedding:
         hit = self._cache.get("carrier", inputs)
         if hit is None:
             if k.kind == START:
-                emb = self.lattice.embed(k.strokes.points)
+                emb = self._cache.get("start embedding", inputs)
+                if emb is None:
+                    emb = self.lattice.embed(k.strokes.points)
             else:
                 emb = self.lattice.embed_deformed(k.strokes.points, k.V, offsets=k.strokes.offsets)
             hit = self._cache.put("carrier", inputs, (), (
@@ -565,6 +567,17 @@ class Embedding:
                     k.strokes.point_attrs.get(RADIUS, np.full(k.strokes.n_points, 0.01)), float)))
         self._memo[(which, s)] = hit
         return hit
+
+    def keep_start_embedding(self, embedding):
+        """Keep ``embedding``, the start key's stroke points embedded in the rest
+        lattice (what ``self.lattice.embed(self.keys[0].strokes.points)`` gives;
+        a registration embeds them anyway, the vertices of its resampled
+        source), for the forward carrier of segment 0 to use instead of
+        embedding them again.  Kept by every edited embedding that keeps the
+        lattice and the start key's strokes (:class:`InputCache`)."""
+        k = self.keys[0]
+        if k.kind == START and len(embedding.cell) == k.strokes.n_points:
+            self._cache.put("start embedding", self._carrier_inputs(k), (), embedding)
 
     def _static(self, s):
         """True when segment ``s``'s two keys hold the same corners (a static

@@ -20,6 +20,7 @@ import numpy as np
 from .edits import static_trajectory
 from .embedding import BREAKDOWN, END, START, Key, Segment, frame_number
 from .errors import AnimationError, TransientError
+from .lattice import LatticeEmbedding
 from .registration import Glide, destination_tree_for, register as register_lattice, roughness
 from .validate import finite_points
 from .spacing import SpacingChart
@@ -117,7 +118,8 @@ class Matching:
                 results[e.id] = register_lattice(e.lattice, src, dest, V_init=e.keys[i].V if reset else nk.V,
                                                  n_regularize=n_regularize, prealign=prealign,
                                                  pins=pins, destination_tree=tree,
-                                                 noise=noise_of(e.keys[i].strokes), warp=warp)
+                                                 noise=noise_of(e.keys[i].strokes), warp=warp,
+                                                 source_embedding=self._source_embedding(e, i, src))
             except TransientError as err:
                 raise AnimationError(f"registration of embedding {e.id} failed: {err}") from None
             sources[e.id] = e
@@ -148,6 +150,22 @@ class Matching:
         if k.kind != START:  # rest-lattice coordinates of a breakdown's strokes
             src = e.lattice.apply(e.lattice.embed_deformed(src, k.V), e.lattice.corners)
         return src
+
+    @staticmethod
+    def _source_embedding(e, i, src):
+        """``e.lattice.embed(src)`` for a start key's resampled strokes (the
+        registration's own first step), its first rows — the stroke vertices
+        (``Strokes.resampled_points``) — kept for the forward carrier
+        (:meth:`~.embedding.Embedding.keep_start_embedding`: the first frame
+        shown after Register need not embed them again); None otherwise (the
+        registration embeds, and refuses non-finite points, itself)."""
+        k = e.keys[i]
+        if k.kind != START or not np.isfinite(src).all():
+            return None
+        emb = e.lattice.embed(src)
+        n = k.strokes.n_points
+        e.keep_start_embedding(LatticeEmbedding(emb.cell[:n], emb.uv[:n], emb.outside[:n]))
+        return emb
 
     @staticmethod
     def _registration_pins(e, i):

@@ -83,3 +83,40 @@ def test_resampled_points_are_those_of_the_plain_formula():
             got, ref = strokes.resampled_points(spacing), _resampled_reference(strokes, spacing)
             assert got.shape == ref.shape
             np.testing.assert_array_equal(got, ref)
+
+
+def test_the_forward_carrier_after_register_is_the_one_embedded_afresh(monkeypatch):
+    from transient_embeddings.core.animation import LayerAnimation
+    from transient_embeddings.core.embedding import InputCache
+    from transient_embeddings.core.lattice import Lattice
+
+    rng = np.random.default_rng(7)
+    lines = [np.cumsum(rng.normal(size=(30, 2)) * 0.05, axis=0) + rng.uniform(0, 1, 2) for _ in range(12)]
+    a = Strokes.from_polylines(lines)
+    b = a.with_points(a.points * 1.05 + [0.1, 0.02])
+    model = LayerAnimation.from_key_drawings({1: a, 11: b}, 21, 0.1)
+    eid = model.embeddings_starting(1)[0][0].id
+    model.register(eid, 1, b)
+    e = model.embedding(eid)
+    calls = []
+    embed = Lattice.embed
+
+    def counted(self, points):
+        calls.append(len(points))
+        return embed(self, points)
+    monkeypatch.setattr(Lattice, "embed", counted)
+    strokes, B, radius = e._carrier(0, "fwd")
+    assert calls == []                                  # the registration's embedding was kept
+    fresh = e.replace()
+    fresh._cache, fresh._memo = InputCache(), {}
+    strokes0, B0, radius0 = fresh._carrier(0, "fwd")
+    assert calls == [a.n_points]
+    assert (B != B0).nnz == 0 and np.array_equal(B.indices, B0.indices) and np.array_equal(B.data, B0.data)
+    np.testing.assert_array_equal(radius, radius0)
+    np.testing.assert_array_equal(model.evaluate(5).points, fresh_model_points(model, eid, fresh))
+
+
+def fresh_model_points(model, eid, fresh):
+    m = model.copy()
+    m.embeddings = tuple(fresh if x.id == eid else x for x in m.embeddings)
+    return m.evaluate(5).points
