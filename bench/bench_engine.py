@@ -59,30 +59,23 @@ def main():
 
     prof = cProfile.Profile() if args.profile else None
     times = {"animate": [], "register": [], "bake": []}
-    for run in range(args.runs + 1):
+
+    def phase(name, fn, warm):
+        """fn() timed (after the warm-up run) and profiled when ``--profile name``."""
+        on = prof is not None and args.profile == name and not warm
         t0 = time.process_time()
-        if prof and args.profile == "animate" and run:
+        if on:
             prof.enable()
-        m = animate()
-        if prof:
+        out = fn()
+        if on:
             prof.disable()
-        t1 = time.process_time()
-        if prof and args.profile == "register" and run:
-            prof.enable()
-        res = register(m)
-        if prof:
-            prof.disable()
-        t2 = time.process_time()
-        if prof and args.profile == "bake" and run:
-            prof.enable()
-        frames = bake(m)
-        if prof:
-            prof.disable()
-        t3 = time.process_time()
-        if run:                      # the first run warms up
-            times["animate"].append(t1 - t0)
-            times["register"].append(t2 - t1)
-            times["bake"].append(t3 - t2)
+        if not warm:
+            times[name].append(time.process_time() - t0)
+        return out
+    for run in range(args.runs + 1):       # the first run warms up
+        m = phase("animate", animate, run == 0)
+        phase("register", lambda: register(m), run == 0)
+        phase("bake", lambda: bake(m), run == 0)
     med = {k: 1e3 * float(np.median(v)) for k, v in times.items()}
     print(f"{root}: CPU ms, median of {args.runs}: animate {med['animate']:.2f}, register "
           f"{med['register']:.2f}, evaluate 2..10 {med['bake']:.2f}, total {sum(med.values()):.2f}")
