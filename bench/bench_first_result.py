@@ -33,7 +33,8 @@ strokes, points and cells, 1,136 strokes) and ``long`` (one layer of
 that fish bent, moved and stroked again, every interval registered:
 animate, registering every interval and one interval, Set Spacing, the idle
 update a stroke or selection triggers and a whole depsgraph update with the
-handler, a frame change, the stored property's size).
+handler, a frame change, the stored property's size, and the memory one undo
+step of Set Spacing adds to the process).
 
 Prints the machine, the versions, the load (uptime) and the commit.
 
@@ -46,6 +47,7 @@ one thread).
 """
 
 import argparse
+import itertools
 import os
 import subprocess
 import sys
@@ -297,7 +299,7 @@ def long_timeline(n_keys, runs):
     out["register every interval (s)"] = clock() - t0
     out["register one interval (median)"] = 1e3 * float(np.median(regs))
     scene.frame_set(mid + 3)
-    presets = iter(["EASE_IN", "EASE_OUT"] * (runs + 2))
+    presets = itertools.cycle(["EASE_IN", "EASE_OUT"])
     out["Set Spacing"] = median_ms(lambda: bpy.ops.transient.set_spacing(preset=next(presets)), runs)
 
     def idle():
@@ -317,7 +319,31 @@ def long_timeline(n_keys, runs):
         scene.frame_set(f)
     out["frame change (median)"] = median_ms(lambda: scene.frame_set(mid + 1 + next(frames) % 9), 3 * runs)
     out["stored property (MB)"] = stored_bytes(obj) / 1e6
+    out["undo memory per Set Spacing step (MB)"] = undo_step_mb(
+        lambda: bpy.ops.transient.set_spacing(preset=next(presets)), runs)
     return out
+
+
+def rss_mb():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def undo_step_mb(edit, runs):
+    """What one undo step of ``edit`` adds to the memory of this process: the growth of
+    the resident set over ``4 * runs`` edits each pushed as an undo step, per step,
+    after as many edits without undo (the extension's caches filled)."""
+    for _ in range(2 * runs):
+        edit()
+    bpy.ops.ed.undo_push(message="bench")
+    before, n = rss_mb(), 4 * runs
+    for i in range(n):
+        edit()
+        bpy.ops.ed.undo_push(message=f"bench {i}")
+    return (rss_mb() - before) / n
 
 
 def commit():

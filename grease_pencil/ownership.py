@@ -10,7 +10,7 @@ random positive integer in a reserved tag of its ``parent_bone`` field
 (:data:`~.layers.ID_TAG`: Blender keeps it through renames, moves, undo,
 save/reload and object join, and ignores it on a layer with no armature
 parent); the stored entry keeps both as ``source_id`` and ``output_id``
-(store layout 3; :func:`migrate` upgrades layout 1 files, which named the
+(store layout 3 and later; :func:`migrate` upgrades layout 1 files, which named the
 layers only, and :func:`.output.adopt` moves 0.2's ``LAYER``-domain attribute, which
 Blender's join corrupts, into the tags). A layer that cannot carry a tag (parented to a bone, or
 to an object that moved since: writing the field would move the layer)

@@ -34,7 +34,17 @@ Layout 1 (files of 0.1) had no identities; layout 2 (0.2) kept them in a
 ``LAYER``-domain attribute, which Blender's object join corrupts; layout 3
 keeps them in the layers' tags (:mod:`.layers`). :func:`.ownership.migrate`
 upgrades both in place when such a file loads (an older extension refuses
-layout 3 as newer rather than misreading it). Every field is checked for
+a newer layout rather than misreading it). Layout 4 stores MODEL's
+embeddings packed: ``model.embeddings`` is the group ``{"__list__": 1,
+"e<id>": PACKED, ...}`` (in the model's order), each PACKED five ID
+properties (:func:`pack`: a JSON text and one float32, float64 and int32
+array) instead of the ~80 groups and arrays of the plain tree. Blender
+allocates and copies every ID property of the data-block each time it
+re-evaluates it (every frame the handler writes; at 128 keys ~10,000
+properties cost ~3.5 ms, one array of the same 10 MB 0.5 ms), and an edit
+then replaces only the embeddings it changed (:func:`write_entry`), which
+Blender's undo shares with the step before. Layout-3 entries (a list of
+plain trees) are read as they are and packed by their next edit. Every field is checked for
 its type (:func:`check_entry`) before any is used, so a hand-edited or
 corrupted entry gives a :class:`StoredDataError` naming its path.
 
@@ -76,6 +86,7 @@ immutable), so an edit encodes only the parts it replaced.
 
 import array
 import hashlib
+import json
 import secrets
 import sys
 import zlib
@@ -92,7 +103,8 @@ from .fields import FIELDS, PROP, Field, check_entry, float_field, int_field, st
 from .state import _note, add_note, clear_notes, notes, say_kept, take_kept  # noqa: F401 (the layers' notes)
 
 #: Version of the layout above (the model inside has its own schema number).
-VERSION = 3
+#: Layout 4 stores each embedding packed (:func:`pack`) under ``model.embeddings``.
+VERSION = 4
 #: Models kept per layer (undo/redo steps served from memory).
 CACHE_DEPTH = 8
 
@@ -180,6 +192,148 @@ def _numeric(values):
     return None  # strings, None, integers beyond int64: encoded item by item
 
 
+# -- packed embeddings (layout 4) ---------------------------------------------------
+
+#: Marks a group holding one packed value (:func:`pack`).
+_PACK = "__pack__"
+#: Marks a group standing for a list (its other items, in order): a stored list of
+#: groups cannot be changed one item at a time, a group can (:func:`write_entry`).
+_LIST = "__list__"
+_ARRAY_KINDS = {"f": np.float32, "d": np.float64, "i": np.int32}
+
+
+def pack(form):
+    """One encoded value (:func:`encode`) as a group of five ID properties.
+
+    ``{"__pack__": 1, "tree": str, "f": float32[], "d": float64[], "i": int32[]}``:
+    ``tree`` is the JSON text of the value with every numeric array replaced by
+    ``[kind, offset, length]`` into the array of its kind (a stored list never
+    holds strings, so a list starting with one is such a reference). An
+    embedding encodes to ~80 ID properties, each of which Blender allocates,
+    copies on every re-evaluation of the data-block (every frame the handler
+    writes), and writes anew into every undo step; packed it is five. The
+    values read back are the encoded ones, bit for bit (JSON writes floats
+    with ``repr``, NaN and infinities included).
+    """
+    parts = {k: [] for k in _ARRAY_KINDS}
+    sizes = dict.fromkeys(_ARRAY_KINDS, 0)
+
+    def tree(v):
+        if isinstance(v, np.ndarray):
+            kind = "f" if v.dtype == np.float32 else "d" if v.dtype.kind == "f" else "i"
+            ref = [kind, sizes[kind], int(v.size)]
+            parts[kind].append(v.reshape(-1))
+            sizes[kind] += int(v.size)
+            return ref
+        if isinstance(v, dict):
+            return {k: tree(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [tree(x) for x in v]
+        return v
+    text = json.dumps(tree(form), separators=(",", ":"))
+    out = {_PACK: 1, "tree": text}
+    for kind, dtype in _ARRAY_KINDS.items():
+        out[kind] = np.concatenate(parts[kind]).astype(dtype, copy=False) if parts[kind] \
+            else np.zeros(0, dtype)
+    return out
+
+
+def _is_packed(v):
+    return hasattr(v, "keys") and _PACK in v.keys() and "tree" in v.keys()
+
+
+def _packed_tree(v, where):
+    """The JSON tree of a packed group (StoredDataError naming ``where`` when unreadable)."""
+    text = v["tree"]
+    if not isinstance(text, str):
+        raise StoredDataError(_path_text(where), "a packed value without its text")
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as err:
+        raise StoredDataError(_path_text(where), f"unreadable packed value ({err})") from None
+
+
+def _unpack(v, arrays, where, nodes):
+    """Plain values of a packed group (see :func:`_plain`); ``nodes`` a one-item
+    list counting groups and items against :data:`MAX_NODES`."""
+    flat = {}
+    for kind in _ARRAY_KINDS:
+        a = v.get(kind)
+        if a is None:
+            flat[kind] = np.zeros(0)
+        elif hasattr(a, "typecode") or isinstance(a, np.ndarray):    # stored, or as packed
+            flat[kind] = np.array(a, dtype=np.int64 if kind == "i" else np.float64)
+        else:
+            raise StoredDataError(_path_text((where, kind)), "not a numeric array")
+    top = [None]
+    stack = [(top, 0, _packed_tree(v, where), 0, where)]
+    while stack:
+        out, slot, x, depth, at = stack.pop()
+        if isinstance(x, list) and x and isinstance(x[0], str):
+            kind, o, n = (x + [None, None])[:3]
+            a = flat.get(kind)
+            if a is None or not all(isinstance(i, int) and not isinstance(i, bool) for i in (o, n)) \
+                    or len(x) != 3 or o < 0 or n < 0 or o + n > len(a):
+                raise StoredDataError(_path_text(at), f"a packed array reference out of range ({x!r})")
+            part = a[o:o + n]
+            out[slot] = part.copy() if arrays else part.tolist()
+            continue
+        if not isinstance(x, (dict, list)):
+            out[slot] = x
+            continue
+        if depth >= MAX_DEPTH:
+            raise StoredDataError(_path_text(at), f"groups nested more than {MAX_DEPTH} levels "
+                                                  "deep; the stored data is not readable")
+        nodes[0] += 1 + len(x)
+        if nodes[0] > MAX_NODES:
+            raise StoredDataError(_path_text(at), f"more than {MAX_NODES:,} stored groups and "
+                                                  "items; the stored data is not readable")
+        if isinstance(x, dict):
+            if list(x) == [_NONE] and x[_NONE] == 1:
+                out[slot] = None
+                continue
+            d = out[slot] = dict.fromkeys(x)
+            for k, y in x.items():
+                stack.append((d, k, y, depth + 1, (at, str(k))))
+        else:
+            lst = out[slot] = [None] * len(x)
+            for i, y in enumerate(x):
+                stack.append((lst, i, y, depth + 1, (at, f"[{i}]")))
+    return top[0]
+
+
+class _Declared:
+    """What :func:`..core.storage.declared` reads of a stored model: its list and array
+    lengths, packed embeddings read from their text (nothing is built)."""
+
+    @staticmethod
+    def view(model):
+        embeddings = model.get("embeddings") if hasattr(model, "get") else None
+        if not (hasattr(embeddings, "keys") and _LIST in embeddings.keys()):
+            return model
+        items = [embeddings[k] for k in embeddings.keys() if k != _LIST]
+        view = {k: model[k] for k in model.keys() if k != "embeddings"}
+        view["embeddings"] = [_Declared._skeleton(e, (None, f"model.embeddings[{i}]")) if _is_packed(e) else e
+                              for i, e in enumerate(items)]
+        return view
+
+    @staticmethod
+    def _skeleton(v, where):
+        def walk(x):
+            if isinstance(x, list) and x and isinstance(x[0], str):
+                n = x[2] if len(x) == 3 and isinstance(x[2], int) else 0
+                return range(max(n, 0))
+            if isinstance(x, dict):
+                return {k: walk(y) for k, y in x.items()}
+            if isinstance(x, list):
+                return [walk(y) for y in x]
+            return x
+        try:
+            return walk(_packed_tree(v, where))
+        except RecursionError:
+            raise StoredDataError(_path_text(where), "unreadable packed value (nested too deep)") from None
+
+
 #: How deep stored groups and lists may nest (a model needs 8 levels), and how many
 #: groups, lists and their items reading one stored value may visit: a hand-made
 #: or corrupted property is refused naming its path, instead of exhausting
@@ -216,7 +370,7 @@ def _plain(value, arrays, path):
     """
     top = [None]
     stack = [(top, 0, value, 0, (None, path))]
-    nodes = 0
+    nodes = [0]
     while stack:
         out, slot, v, depth, where = stack.pop()
         if hasattr(v, "typecode"):  # IDPropertyArray: one bulk copy
@@ -235,10 +389,19 @@ def _plain(value, arrays, path):
             raise StoredDataError(_path_text(where), f"groups nested more than {MAX_DEPTH} levels "
                                                      "deep; the stored data is not readable")
         keys = list(v.keys()) if group else None
-        nodes += 1 + (len(keys) if group else len(v))
-        if nodes > MAX_NODES:
+        nodes[0] += 1 + (len(keys) if group else len(v))
+        if nodes[0] > MAX_NODES:
             raise StoredDataError(_path_text(where), f"more than {MAX_NODES:,} stored groups and "
                                                      "items; the stored data is not readable")
+        if group and _PACK in keys and "tree" in keys:
+            out[slot] = _unpack(v, arrays, where, nodes)
+            continue
+        if group and _LIST in keys:     # a list stored as a group (layout 4)
+            items = [k for k in keys if k != _LIST]
+            lst = out[slot] = [None] * len(items)
+            for i, k in enumerate(items):
+                stack.append((lst, i, v[k], depth + 1, (where, f"[{i}]")))
+            continue
         if group:
             if keys == [_NONE] and _scalar(v[_NONE]) == 1:
                 out[slot] = None
@@ -481,23 +644,111 @@ def derived_token(tok, what):
 
 
 def write_entry(grease_pencil, key, fields, tok=None):
-    """Create or replace the entry ``key`` with ``fields`` (a dict; 'model' already encoded).
+    """Create or replace the entry ``key`` with ``fields`` (a dict; 'model' already encoded,
+    its embeddings a list of encoded forms as :func:`model_form` makes them).
 
-    The token ``tok`` is set (default: a new random one); returns it.
+    The embeddings are stored packed (:func:`pack`) under names of their ids in a
+    group standing for their list. When the entry stored now is the one this
+    module last wrote under its token (undo steps included), only the
+    embeddings whose forms changed are packed and replaced and the small
+    fields rewritten: the others' ID properties are left as they are, so an
+    edit costs, and Blender's undo step holds, what it changed (ID properties
+    rewritten with the same values are not shared between undo steps). Else,
+    or when anything goes wrong on the way, the whole entry is replaced (built
+    before the old one goes). The token ``tok`` is set (default: a new random
+    one); returns it.
     """
     layers = ensure_root(grease_pencil)["layers"]
     fields = dict(fields)
     fields["token"] = tok or new_token()
-    try:
-        layers[key] = fields
-    except (TypeError, ValueError, OverflowError) as err:
-        # raised while building the new property, before the old one is replaced
-        raise StoreError(f"the animation cannot be stored: {err}") from None
-    forms = fields.get("model", {}).get("embeddings") if isinstance(fields.get("model"), dict) else None
+    model = fields.get("model")
+    forms = model.get("embeddings") if isinstance(model, dict) else None
+    if not isinstance(forms, list):
+        forms = None
+    names = _embedding_names(forms) if forms is not None else None
+    uid = state.uid(grease_pencil)
+    old = layers.get(key)
+    record = _STORED.get((uid, key))
+    prev = record.get(token(old)) if record is not None and old is not None else None
+    if prev is None or forms is None or not _write_in_place(old, fields, names, forms, prev):
+        stored = fields
+        if forms is not None:
+            stored = dict(fields)
+            stored["model"] = dict(model)
+            stored["model"]["embeddings"] = {_LIST: 1, **{n: pack(f) for n, f in zip(names, forms)}}
+        try:
+            layers[key] = stored
+        except (TypeError, ValueError, OverflowError) as err:
+            # raised while building the new property, before the old one is replaced
+            raise StoreError(f"the animation cannot be stored: {err}") from None
     _WRITTEN.clear()              # only the latest write is checksummed from its forms
-    if isinstance(forms, list):
-        _WRITTEN[(state.uid(grease_pencil), key, fields["token"])] = forms
+    if forms is not None:
+        _WRITTEN[(uid, key, fields["token"])] = forms
+        slot = _STORED.setdefault((uid, key), OrderedDict())
+        slot[fields["token"]] = (names, tuple(forms))
+        slot.move_to_end(fields["token"])
+        while len(slot) > CACHE_DEPTH:
+            slot.popitem(last=False)
+    else:
+        _STORED.pop((uid, key), None)
     return fields["token"]
+
+
+def _embedding_names(forms):
+    """Stored names of encoded embeddings: ``e<id>`` (positions if ids repeat)."""
+    names = [f"e{f.get('id')}" if isinstance(f, dict) else "" for f in forms]
+    if len(set(names)) != len(names) or "" in names:
+        names = [f"p{i}" for i in range(len(forms))]
+    return tuple(names)
+
+
+def _assign(group, k, v):
+    if k in group and not isinstance(v, (int, float, str)):
+        # bpy 5.0.1/5.3.0: a buffer assigned onto an existing array property is
+        # copied into it at its old length (see set_fields); groups are made whole
+        del group[k]
+    group[k] = v
+
+
+def _write_in_place(entry, fields, names, forms, prev):
+    """Write ``fields`` over ``entry`` replacing only the embeddings whose forms are
+    not the ones stored (``prev``: (names, forms) written under its token).
+    False (nothing to rely on: the caller replaces the whole entry) when the
+    stored layout or order does not allow it or a write fails."""
+    mg = entry.get("model")
+    eg = mg.get("embeddings") if hasattr(mg, "get") else None
+    if not (hasattr(eg, "keys") and _LIST in eg.keys()):
+        return False
+    old_names, old_forms = prev
+    if [k for k in eg.keys() if k != _LIST] != list(old_names):
+        return False
+    old = dict(zip(old_names, old_forms))
+    kept = [n for n in names if n in old]
+    if [n for n in old_names if n in set(names)] != kept or list(names[:len(kept)]) != kept:
+        return False      # reordered, or inserted before a kept one: the list is rewritten
+    model = fields["model"]
+    try:
+        for k in [k for k in entry.keys() if k not in fields]:
+            del entry[k]
+        for k, v in fields.items():
+            if k not in ("model", "token"):
+                _assign(entry, k, v)
+        for k in [k for k in mg.keys() if k not in model]:
+            del mg[k]
+        for k, v in model.items():
+            if k != "embeddings":
+                _assign(mg, k, v)
+        gone = set(old_names) - set(names)
+        for n in old_names:
+            if n in gone:
+                del eg[n]
+        for n, f in zip(names, forms):
+            if old.get(n) is not f:
+                eg[n] = pack(f)          # in place when the name is stored, else appended
+        entry["token"] = fields["token"]
+    except (TypeError, ValueError, OverflowError, KeyError):
+        return False
+    return True
 
 
 def set_fields(entry, **fields):
@@ -514,6 +765,7 @@ def set_fields(entry, **fields):
 
 def remove_entry(grease_pencil, key):
     group = root(grease_pencil)
+    _STORED.pop((state.uid(grease_pencil), key), None)
     if group is not None and key in group["layers"]:
         del group["layers"][key]
         if not len(group["layers"]):
@@ -529,6 +781,8 @@ _DIGESTS = {}
 _FORM_DIGESTS = OrderedDict()
 # (uid, key, token) -> the encoded embedding forms write_entry just stored (taken by remember)
 _WRITTEN = {}
+# (uid, key) -> {token: (names, encoded embedding forms)} of what write_entry stored under a token
+_STORED = {}
 # (uid, key) -> notes to report once (repaired values, hand edits picked up)
 
 
@@ -547,6 +801,8 @@ def model_digest(entry, forms=None):
     """
     value = entry.get("model") if hasattr(entry, "get") else None
     embeddings = value.get("embeddings") if hasattr(value, "get") else None
+    if hasattr(embeddings, "keys") and _LIST in embeddings.keys():     # layout 4
+        embeddings = [embeddings[k] for k in embeddings.keys() if k != _LIST]
     if not isinstance(embeddings, list):
         return _digest(value, 1)
     budget = [MAX_NODES]
@@ -613,6 +869,7 @@ def invalidate(grease_pencil=None):
         _COUNTS.clear()
         _FORM_DIGESTS.clear()
         _WRITTEN.clear()
+        _STORED.clear()
         return
     uid = state.uid(grease_pencil)
     for k in [k for k in _CACHE if k[0] == uid]:
@@ -621,6 +878,8 @@ def invalidate(grease_pencil=None):
         del _DIGESTS[k]
     for k in [k for k in _COUNTS if k[0] == uid]:
         del _COUNTS[k]
+    for k in [k for k in _STORED if k[0] == uid]:
+        del _STORED[k]
 
 
 def remember(grease_pencil, key, tok, model, entry=None):
@@ -649,7 +908,7 @@ def _declared(grease_pencil, key, entry):
     if hit is None or hit[0] != tok:
         model = entry.get("model") if hasattr(entry, "get") else None
         try:
-            counts = storage.declared(model) if model is not None else {}
+            counts = storage.declared(_Declared.view(model)) if model is not None else {}
         except StorageError as err:
             counts = err
         hit = _COUNTS[k] = (tok, counts)
@@ -720,6 +979,7 @@ def verified(grease_pencil, key, entry):
     if stored is not None and stored != model_digest(entry):
         del slot[tok]
         _DIGESTS.pop((uid, key, tok), None)
+        _STORED.pop((uid, key), None)     # what is stored is no longer what was written
         _note(uid, key, "the stored animation was edited outside the extension; that edit is used")
         return False
     return True

@@ -144,3 +144,28 @@ def run_offscreen(body, tmp_path, name="offscreen.py", timeout=180):
         pytest.skip(f"no GPU context here: {run.stderr.strip().splitlines()[-1]}")
     assert run.returncode == 0, run.stderr[-2000:]
     return tuple(int(x) for x in line[0].split()[1:])
+
+
+# -- the stored model, as hand edits and older files hold it -----------------------------------------
+
+def stored_embeddings(entry):
+    """The stored (packed, layout 4) embedding groups of an entry, in order."""
+    from transient_embeddings.grease_pencil import store
+    group = entry["model"]["embeddings"]
+    return [group[k] for k in group.keys() if k != store._LIST]
+
+
+def edit_packed(group, old, new):
+    """Hand-edit a packed embedding's text (a pipeline script's edit: the token stays)."""
+    assert old in group["tree"], old
+    group["tree"] = group["tree"].replace(old, new, 1)
+
+
+def unpack_stored_model(entry):
+    """Rewrite an entry's stored model as layout 3 (0.3 and before) stored it: every
+    embedding a tree of groups in a list. The token stays (what an older file or
+    a hand edit holds); returns the stored model group to poke at."""
+    from transient_embeddings.grease_pencil import store
+    plain = store.decode(entry["model"])
+    entry["model"] = store.encode(plain)
+    return entry["model"]

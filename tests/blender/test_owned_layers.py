@@ -21,6 +21,7 @@ import drawings  # noqa: E402
 from transient_embeddings.grease_pencil import drawing_io as dio  # noqa: E402
 from transient_embeddings.grease_pencil import layers as gl  # noqa: E402
 from transient_embeddings.grease_pencil import bake, ownership, session, state, store  # noqa: E402
+import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
 
 FIXTURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "fixtures")
@@ -116,7 +117,7 @@ def test_identity_survives_rename_move_undo_and_reload(tmp_path):
     e = entry(obj)
     sid, oid = e["source_id"], e["output_id"]
     assert sid and oid and sid != oid
-    assert store.layout_version(obj.data) == store.VERSION == 3
+    assert store.layout_version(obj.data) == store.VERSION == 4
     assert obj.data.layers[OUT].lock
     group = obj.data.layer_groups.new("Group")
     obj.data.layers.move_to_layer_group(obj.data.layers["Lines"], group)
@@ -383,7 +384,8 @@ def test_nan_radius_is_refused_at_input_and_repaired_in_stored_files(tmp_path):
     drawing.attributes["radius"].data.foreach_set("value", radius)
     assert bpy.ops.transient.animate_layer() == {'FINISHED'}
     # a file of 0.1 that stored a NaN radius
-    data = obj.data[store.PROP]["layers"]["L0"]["model"]["embeddings"][0]["keys"][0]["strokes"]
+    model = harness.unpack_stored_model(obj.data[store.PROP]["layers"]["L0"])
+    data = model["embeddings"][0]["keys"][0]["strokes"]
     attr = data["point_attrs"]["radius"]["data"]
     values = np.array(attr, dtype=np.float64)
     values[5] = np.nan
@@ -399,7 +401,7 @@ def test_nan_radius_is_refused_at_input_and_repaired_in_stored_files(tmp_path):
     assert np.all(np.isfinite(r))
     obj.data.layers.active = obj.data.layers["Lines"]
     assert bpy.ops.transient.set_fade(mode='NONE') in ({'FINISHED'},)
-    stored = obj.data[store.PROP]["layers"]["L0"]["model"]["embeddings"][0]["keys"][0]["strokes"]
+    stored = store.decode(obj.data[store.PROP]["layers"]["L0"]["model"])["embeddings"][0]["keys"][0]["strokes"]
     assert np.all(np.isfinite(np.array(stored["point_attrs"]["radius"]["data"])))   # written back
     assert session.layer_notes(obj, "Lines") == []
 
@@ -467,10 +469,9 @@ def test_newer_data_is_refused_and_kept():
 def test_hand_edits_of_the_property_are_picked_up_before_an_edit():
     obj = new_scene()
     bpy.context.scene.frame_set(5)
-    seg = obj.data[store.PROP]["layers"]["L0"]["model"]["embeddings"][0]["segments"][0]
-    assert seg["fade"] == "NONE"
+    e = harness.stored_embeddings(obj.data[store.PROP]["layers"]["L0"])[0]
     linear = session.get_model(obj, "Lines").embeddings[0].segments[0].spacing.to_dict()
-    seg["fade"] = "OUT"                                   # token unchanged
+    harness.edit_packed(e, '"fade":"NONE"', '"fade":"OUT"')        # token unchanged
     assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}
     m = session.get_model(obj, "Lines")
     assert m.embeddings[0].segments[0].fade == "OUT"      # the hand edit was not overwritten
@@ -484,9 +485,9 @@ def test_a_hand_edit_of_an_embedding_an_edit_left_alone_is_picked_up():
     obj = new_scene()
     bpy.context.scene.frame_set(5)
     assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}       # embedding 0
-    embs = obj.data[store.PROP]["layers"]["L0"]["model"]["embeddings"]
-    assert len(embs) == 2 and embs[1]["segments"][0]["fade"] == "NONE"
-    embs[1]["segments"][0]["fade"] = "OUT"                # token unchanged
+    embs = harness.stored_embeddings(obj.data[store.PROP]["layers"]["L0"])
+    assert len(embs) == 2
+    harness.edit_packed(embs[1], '"fade":"NONE"', '"fade":"OUT"')  # token unchanged
     assert bpy.ops.transient.set_spacing(preset='EASE_OUT') == {'FINISHED'}
     m = session.get_model(obj, "Lines")
     assert m.embeddings[1].segments[0].fade == "OUT"      # the hand edit was not overwritten
@@ -525,7 +526,7 @@ def test_a_file_saved_by_0_2_loads_migrates_and_scrubs_identically():
     bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "c6cd410.blend"))
     obj = gp()
     data = obj.data
-    assert data.attributes.get(gl.LEGACY_LAYER_ID) is None and store.layout_version(data) == 3
+    assert data.attributes.get(gl.LEGACY_LAYER_ID) is None and store.layout_version(data) == store.VERSION
     e = entry(obj, "Ink")
     out = data.layers["Ink (inbetweens)"]
     assert e["source_id"] == gl.layer_id(data, data.layers["Ink"]) > 0

@@ -19,6 +19,7 @@ import transient_embeddings.grease_pencil.drawing_io as dio  # noqa: E402
 from transient_embeddings.core.errors import TransientError  # noqa: E402
 from transient_embeddings.core.strokes import Strokes  # noqa: E402
 from transient_embeddings.grease_pencil import bake, handlers, key_io, layers, live_keys, session, state, store  # noqa: E402
+import harness  # noqa: E402  (tests/blender/harness.py)
 
 OUT = "Lines (inbetweens)"
 
@@ -605,7 +606,7 @@ def test_corrupt_property_is_reported_and_untouched(scene, tmp_path):
 def test_failing_layer_pauses_once_and_resumes_on_new_token(scene, capsys):
     obj = pose_to_pose(new_gp())
     entry = obj.data[session.PROP]["layers"]["L0"]
-    entry["model"]["embeddings"][0]["keys"][0]["V"] = [1.0, 2.0]   # wrong length
+    harness.unpack_stored_model(entry)["embeddings"][0]["keys"][0]["V"] = [1.0, 2.0]   # wrong length
     entry["token"] = "edited-elsewhere"
     for f in range(1, 6):
         bpy.context.scene.frame_set(f)

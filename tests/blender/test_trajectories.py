@@ -496,7 +496,7 @@ def test_a_file_saved_before_edited_flags_loads(arm_scene, tmp_path):
     assert bpy.ops.transient.add_constraint(location=ELBOW) == {'FINISHED'}
     layers = gp().data[session.PROP]["layers"]
     for key in layers.keys():
-        for e in layers[key]["model"]["embeddings"]:
+        for e in harness.unpack_stored_model(layers[key])["embeddings"]:   # as 0.3 stored it
             for c in e["constraints"]:
                 del c["edited"]                       # what an earlier version stored
     path = str(tmp_path / "old.blend")
