@@ -33,6 +33,7 @@ ROOM_TIER = {
     "grease_pencil.compat": 0,
     "grease_pencil.drawing_io": 1,      # GP drawings <-> core strokes
     "grease_pencil.fields": 1,          # the typed fields of a stored entry
+    "grease_pencil.encoding": 1,        # values <-> ID properties (encode, pack, bounded reads)
     "grease_pencil.state": 2,           # per-layer runtime state (uid)
     "grease_pencil.layers": 2,          # layers and keyframes
     "grease_pencil.store": 3,           # the model as a custom property
@@ -68,6 +69,7 @@ ROOM_NOTES = {
     "ownership": "which layers are ours",
     "output": "the output layer: the only module that writes it",
     "fields": "the typed fields of a stored entry",
+    "encoding": "values <-> ID properties",
     "animated": "an animated layer resolved once per call (AnimatedLayer)",
     "bake": "bake (touch-ups kept)",
     "edit": "edit_model: build, validate, then store",
