@@ -412,6 +412,32 @@ def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=No
     return out
 
 
+def note_keys_read(grease_pencil, key, source, model, drawings):
+    """Record key drawings just read whole as held, in the records
+    :func:`changed_key_drawings` keeps (e.g. by Animate, whose first update then
+    checks them with three bulk reads each instead of reading them whole again).
+
+    ``drawings``: {frame: Strokes} read from the key drawings of ``source``
+    (with the model's plane), nothing written to them since; ``model``: the
+    model as stored, the object the next check is given. A frame is recorded
+    only where ``model`` holds exactly those strokes
+    (:func:`..core.key_drawings.same_strokes`), as the check records it.
+    Returns the frames recorded.
+    """
+    bounds = set(model.boundaries[:-1])
+    held = state.held_drawings(grease_pencil, key)
+    records = dict(held[1]) if held is not None and held[0] is model.embeddings else {}
+    done = []
+    for f, drawing, _ in source_drawings(source):
+        strokes = drawings.get(f)
+        if f in bounds and strokes is not None and key_drawings.same_strokes(model, f, strokes):
+            sizes, blob = _shape_bytes(drawing)
+            records[f] = _Shape(drawing.as_pointer(), _holder(model, f), sizes, bytearray(blob))
+            done.append(f)
+    state.record_held_drawings(grease_pencil, key, model.embeddings, records)
+    return done
+
+
 def _copies(evaluated, name, frames):
     """{frame: drawing} of the keys at ``frames`` on layer ``name`` of the evaluated copy."""
     copy = evaluated.layers.get(name)

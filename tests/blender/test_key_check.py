@@ -247,3 +247,22 @@ def test_follow_with_the_depsgraph_feeds_the_model(monkeypatch):
     assert session.get_model(obj, LAYER) is before       # nobody followed yet
     live_keys.follow(obj, dg)
     assert session.get_model(obj, LAYER) is not before and _check(obj) == []
+
+
+def test_keys_read_by_animate_are_recorded_as_held(monkeypatch):
+    """What Animate read whole (``sync.note_keys_read``) is not read whole again by
+    the next check; a frame whose strokes the model does not hold is not recorded."""
+    obj = _scene()
+    data = obj.data
+    key, _ = ownership.find_entry(data, LAYER)
+    layer = data.layers[LAYER]
+    model = session.get_model(obj, LAYER)
+    state.forget_held_drawings()
+    read = sync.read_keys(layer, KEYS, "FRONT", LAYER)
+    read[KEYS[1]] = read[KEYS[2]]                       # not what the model holds at KEYS[1]
+    assert sync.note_keys_read(data, key, layer, model, read) == [f for f in KEYS if f != KEYS[1]]
+    reads = []
+    real = dio.read_drawing
+    monkeypatch.setattr(dio, "read_drawing", lambda d, *a, **k: reads.append(d.as_pointer()) or real(d, *a, **k))
+    assert _check(obj) == []
+    assert reads == [_drawing(obj, KEYS[1]).as_pointer()]
