@@ -12,7 +12,8 @@ Prints medians in ms (CPU time of this process, ``time.process_time``):
   copy of the data-block (``follow_key_drawings(obj, depsgraph=...)``, what
   the handler does when it passes its depsgraph);
 - the first idle update after an edit (Set Spacing: a new embeddings tuple);
-- an edit's key hashes (``sync.synced_fields``);
+- an edit's key hashes (``sync.synced_fields``; with ``unchanged=True``, the
+  records of the live check taken without reading the drawings);
 
 and the undo memory one undo step costs after a key check, in MB (resident
 memory growth per ``ed.undo_push``; reading an original drawing's arrays
@@ -99,11 +100,15 @@ def case(n_keys, runs):
     layer = animated.layers_of(obj)[0]
     out["synced_fields (an edit's key hashes)"] = median_ms(lambda: sync.synced_fields(layer.source, layer.model()),
                                                             runs)
+    out["synced_fields(unchanged=True)"] = median_ms(
+        lambda: sync.synced_fields(layer.source, layer.model(), unchanged=True), runs)
     out["undo MB/step: nothing"] = undo_mb(lambda: None)
     out["undo MB/step: key check (originals)"] = undo_mb(lambda: live_keys.follow_key_drawings(obj))
     out["undo MB/step: key check (depsgraph copy)"] = undo_mb(
         lambda: live_keys.follow_key_drawings(obj, depsgraph=bpy.context.evaluated_depsgraph_get()))
     out["undo MB/step: synced_fields"] = undo_mb(lambda: sync.synced_fields(layer.source, layer.model()))
+    out["undo MB/step: synced_fields(unchanged=True)"] = undo_mb(
+        lambda: sync.synced_fields(layer.source, layer.model(), unchanged=True))
     return out
 
 

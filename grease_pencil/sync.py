@@ -222,19 +222,28 @@ def key_hash(drawing):
     return _bytes_hash(blob, sizes)
 
 
-def _key_hashes(layer, keys):
+def _key_hashes(layer, keys, unchanged=False):
     """[(frame, drawing shape hash)] of ``keys`` (:func:`source_drawings` of ``layer``).
 
     A key drawing whose offsets and positions are those of the shape last seen
     at its frame by the live check (:func:`changed_key_drawings`, any layer of
     the data-block; the same drawing) takes that shape's hash, computed once:
     two bulk reads and a bytes comparison per key, the checksum only for the
-    drawings that changed.
+    drawings that changed. ``unchanged``: the caller knows the key drawings
+    were not written since that check (see :func:`synced_fields`): a record of
+    the same drawing, point and stroke counts is taken without reading it.
     """
     tables = state.held_records(layer.id_data)
     out = []
     for f, drawing, _ in keys:
         pointer = drawing.as_pointer()
+        if unchanged:
+            counts = (drawing.attributes.domain_size("POINT"), max(len(drawing.curve_offsets) - 1, 0))
+            rec = next((r for r in (t.get(f) for t in tables)
+                        if r is not None and r.pointer == pointer and r.sizes[:2] == counts), None)
+            if rec is not None:
+                out.append((f, rec.hash()))
+                continue
         sizes, blob = _shape_bytes(drawing, radii=False)
         rec = None
         for records in tables:
@@ -253,13 +262,24 @@ def _hashed_keys(layer):
     return [(f, h, t) for (f, h), (_, _, t) in zip(_key_hashes(layer, keys), keys)]
 
 
-def synced_fields(layer, model):
+def synced_fields(layer, model, unchanged=False):
     """{FIELD: [frame, hash, ...]} when the source keys are in sync with the model's
-    boundaries (what :func:`moves_of` reads after undo), else {} (the record kept)."""
+    boundaries (what :func:`moves_of` reads after undo), else {} (the record kept).
+
+    Each key drawing is read (offsets and positions) and compared with the live
+    check's record of it (:func:`_key_hashes`); reading an original drawing's
+    arrays un-shares them from the undo step, which then stores every key
+    drawing again. ``unchanged`` True (opt-in, the caller's knowledge: no key
+    drawing written since the live check last found them agreeing with the
+    model, ``state.agreed``, and the edit writes none, as
+    :func:`.state.note_own_edit` already assumes for the edit's own update)
+    takes the recorded hash of each key whose drawing, point and stroke counts
+    are those recorded, reading none of them.
+    """
     keys = source_drawings(layer)
     if [k[0] for k in keys] != list(model.boundaries[:-1]):
         return {}
-    return {FIELD: [x for f, h in _key_hashes(layer, keys) for x in (f, h)]}
+    return {FIELD: [x for f, h in _key_hashes(layer, keys, unchanged) for x in (f, h)]}
 
 
 def stored_record(entry):

@@ -266,3 +266,16 @@ def test_keys_read_by_animate_are_recorded_as_held(monkeypatch):
     monkeypatch.setattr(dio, "read_drawing", lambda d, *a, **k: reads.append(d.as_pointer()) or real(d, *a, **k))
     assert _check(obj) == []
     assert reads == [_drawing(obj, KEYS[1]).as_pointer()]
+
+
+def test_key_hashes_of_unchanged_drawings_read_none():
+    """``synced_fields(..., unchanged=True)``: the live check's records give the hashes
+    (the same as reading them); a drawing without a record is still read."""
+    obj = _scene()
+    layer = obj.data.layers[LAYER]
+    model = session.get_model(obj, LAYER)
+    _check(obj)
+    exact = sync.synced_fields(layer, model)
+    assert sync.synced_fields(layer, model, unchanged=True) == exact
+    state.forget_held_drawings()
+    assert sync.synced_fields(layer, model, unchanged=True) == exact
