@@ -263,15 +263,16 @@ def bake(layer, frame_start=0, frame_end=0, progress=None):
     a, b = resolve_range(model, frame_start, frame_end)
     out = output.ensure_output(layer.obj, entry, source, full=True, out=layer.out)
     kept = clear(layer.obj, entry, source, out) if store.int_field(entry, "baked") else None
+    sums = np.zeros(b - a + 1, np.int32)      # checksums(out, a, b), from the values written
     try:
         n = output.bake_frames(out, model, layer.plane(model), a, b, progress,
-                               hidden=visibility.hidden_ids(entry, model))
+                               hidden=visibility.hidden_ids(entry, model), sums=sums)
     except BaseException:
         output.clear_frames(out)
         mark_live(entry)
         runtime.refresh_layer(layer, current_frame(), model=model)
         raise
-    mark_baked(entry, a, b, checksums(out, a, b))
+    mark_baked(entry, a, b, sums)
     store.say_kept(layer.data, layer.key, kept)
     state.clear_failure(layer.data, layer.key)
     return n

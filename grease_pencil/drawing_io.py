@@ -448,6 +448,15 @@ class WriteRecord:
     def valid(self):
         return self.pointer is not None
 
+    def follow_copy(self, drawing):
+        """``drawing`` was just made a copy of the drawing this record last wrote
+        (``frames.copy`` of its keyframe, not instanced): the record now describes
+        the copy, so a write into it sends only what differs (the bake's case:
+        consecutive frames share their stroke layout and static attributes,
+        which then stay shared between the copies in Blender's memory)."""
+        if self.valid:
+            self.pointer = drawing.as_pointer()
+
 
 def _layout_key(strokes):
     """(domain, name, dtype, trailing shape) of every attribute to write, in plan order."""
@@ -660,23 +669,35 @@ def _check_shapes(strokes):
                 raise StrokeError(f"{kind} attribute '{name}' has {np.shape(values)[:1]} rows, expected {rows}")
 
 
-def _content(drawing, selection=True):
+def _content(drawing, selection=True, known=None):
     """The byte chunks (bytes or contiguous arrays) of a drawing's content: its counts, offsets and every attribute's
     name, type and bytes, attributes in (domain, name) order (the selection ones,
-    ``.selection*``, only with ``selection``)."""
+    ``.selection*``, only with ``selection``).
+
+    ``known``: (offsets, {name: (domain, data_type, native buffer)}) of values
+    the caller knows the drawing holds (what it just wrote): those chunks come
+    from the buffers instead of a read back, the same bytes."""
     attributes = drawing.attributes
     n_points = attributes.domain_size("POINT")
     n_strokes = attributes.domain_size("CURVE")
     yield np.array([n_points, n_strokes], np.int64).tobytes()
+    buffers = {} if known is None else known[1]
     if n_strokes:
-        offsets = np.empty(n_strokes + 1, np.int32)
-        drawing.curve_offsets.foreach_get("value", offsets)
-        yield offsets.tobytes()
+        if known is not None and len(known[0]) == n_strokes + 1:
+            yield np.ascontiguousarray(known[0], np.int32)
+        else:
+            offsets = np.empty(n_strokes + 1, np.int32)
+            drawing.curve_offsets.foreach_get("value", offsets)
+            yield offsets.tobytes()
     entries = sorted((domain, name, data_type) for name, domain, data_type in _table(attributes)
                      if selection or not name.startswith(".selection"))
     for domain, name, data_type in entries:
         count = attributes.domain_size(domain)
         yield f"\0{domain}\0{name}\0{data_type}\0".encode()
+        buf = buffers.get(name)
+        if buf is not None and buf[:2] == (domain, data_type) and len(buf[2]) == count:
+            yield buf[2]
+            continue
         attribute = attributes[name]
         if data_type in DATA_TYPES:
             yield np.ascontiguousarray(_get(attribute, data_type, count))   # a buffer: no copy
@@ -705,6 +726,27 @@ def drawing_checksum(drawing):
     was written (a bake's touch-ups), not for telling drawings apart."""
     h = 1
     for chunk in _content(drawing, selection=False):
+        h = zlib.adler32(chunk, h)
+    return int(np.array([h], np.uint32).view(np.int32)[0])
+
+
+def written_checksum(drawing, record):
+    """:func:`drawing_checksum` of a drawing just written through ``record`` (a
+    :class:`WriteRecord` of that drawing): the values the record holds (offsets,
+    positions and every attribute written, except ``BYTE_COLOR`` ones, whose
+    buffers are not the bytes read back) are not read back; the rest
+    (``curve_type``, internal attributes) is. The same value as
+    :func:`drawing_checksum` (tests/blender/test_drawing_io.py)."""
+    if not record.valid or record.pointer != drawing.as_pointer():
+        return drawing_checksum(drawing)
+    buffers = {name: (domain, data_type, np.ascontiguousarray(record.buffers[name]))
+               for domain, name, data_type, _, _ in record.layout
+               if data_type != "BYTE_COLOR" and name in record.buffers}
+    position = record.buffers.get("position")
+    if position is not None:
+        buffers["position"] = ("POINT", "FLOAT_VECTOR", position)
+    h = 1
+    for chunk in _content(drawing, selection=False, known=(record.offsets, buffers)):
         h = zlib.adler32(chunk, h)
     return int(np.array([h], np.uint32).view(np.int32)[0])
 

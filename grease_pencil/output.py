@@ -232,23 +232,32 @@ def clear_frames(out):
         out.frames.remove(n)
 
 
-def bake_frames(out, model, plane, a, b, progress=None, hidden=frozenset()):
+def bake_frames(out, model, plane, a, b, progress=None, hidden=frozenset(), sums=None):
     """Replace every frame of ``out`` with one GENERATED keyframe per frame of [a, b].
 
     Embeddings whose ids are in ``hidden`` (the preview's hide / solo,
-    :mod:`.visibility`) are left out, as in the live output.
+    :mod:`.visibility`) are left out, as in the live output. ``sums``: a
+    (b - a + 1,) int32 array, filled with the
+    :func:`~.drawing_io.drawing_checksum` of each frame's drawing (computed from
+    the values written, :func:`~.drawing_io.written_checksum`; held frames
+    share their drawing's).
 
     Refuses (:class:`~.ownership.OwnershipError`, nothing written) an ``out``
     holding a frame that is not GENERATED.
     """
     with layers.unlocked(out):
-        return _bake_frames(out, model, plane, a, b, progress, hidden)
+        return _bake_frames(out, model, plane, a, b, progress, hidden, sums)
 
 
-def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset()):
+def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset(), sums=None):
+    """Each frame that is not held is a copy of the previous one overwritten through
+    one :class:`~.drawing_io.WriteRecord`: only the values that differ (positions,
+    radii) are written, the rest stays shared with the previous frame's drawing."""
     clear_frames(out)
     n = b - a + 1
     prev_strokes, prev_frame = None, None
+    record = drawing_io.WriteRecord()
+    total = 0
     for i, f in enumerate(range(a, b + 1)):
         strokes = model.evaluate_shown(f, hidden)
         if prev_frame is not None and strokes.equals(prev_strokes):
@@ -257,7 +266,13 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset()):
             if prev_frame is not None:
                 out.frames.copy(prev_frame, f)
             drawing = layers.ensure_drawing(out, f)
-            drawing_io.write_drawing(drawing, strokes, plane)
+            if prev_frame is not None:
+                record.follow_copy(drawing)
+            drawing_io.write_drawing(drawing, strokes, plane, record=record)
+            if sums is not None:
+                total = drawing_io.written_checksum(drawing, record)
+        if sums is not None:
+            sums[i] = total
         layers.set_keyframe_type(out, f, GENERATED)
         prev_strokes, prev_frame = strokes, f
         if progress is not None:

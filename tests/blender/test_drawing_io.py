@@ -180,6 +180,46 @@ def test_a_write_record_sends_only_changed_values_and_matches_a_full_write(gp_ob
     assert dio.drawing_fingerprint(live) == before
 
 
+def test_a_record_follows_a_copied_frame_and_its_checksum_needs_no_read_back(gp_object, monkeypatch):
+    """The bake's writes: each frame a copy of the previous one (``frames.copy``),
+    written through the record that wrote the previous (only changed values are
+    sent); the drawings equal full writes and :func:`written_checksum` equals
+    :func:`drawing_checksum` (a BYTE_COLOR attribute and an internal one read back)."""
+    base = dio.read_drawing(fill_drawing(new_drawing(gp_object), LENGTHS, seed=3))
+    base.point_attrs["tint"] = np.arange(4 * base.n_points, dtype=np.uint8).reshape(-1, 4)
+    layer = gp_object.data.layers.new("Baked")
+    rec = dio.WriteRecord()
+    sent = []
+    real_set = dio._set
+    monkeypatch.setattr(dio, "_set", lambda attribute, *args: sent.append(attribute.name) or real_set(attribute, *args))
+    sub = base.subset([0, 2])
+    steps = [base, base.with_points(base.points + 0.25), sub, sub.with_points(sub.points - 1.0), sub]
+    for f, strokes in enumerate(steps, start=1):
+        if f == 1:
+            drawing = layer.frames.new(f).drawing
+        else:
+            layer.frames.copy(f - 1, f)
+            drawing = gl.frame_at(layer, f).drawing
+            rec.follow_copy(drawing)
+        if f == 5:
+            drawing.attributes.new(".is_fill_guide", "BOOLEAN", "CURVE")   # a full write then
+        sent.clear()
+        dio.write_drawing(drawing, strokes, record=rec)
+        if f in (2, 4):
+            assert sent == []           # positions only (not through _set): the rest stays shared
+        ref = new_drawing(gp_object, "Ref", f)
+        dio.write_drawing(ref, strokes)
+        assert dio.read_drawing(drawing).equals(dio.read_drawing(ref))
+        if f < 5:
+            assert dio.drawing_fingerprint(drawing) == dio.drawing_fingerprint(ref)
+        assert dio.written_checksum(drawing, rec) == dio.drawing_checksum(drawing)
+    assert ".is_fill_guide" in drawing.attributes
+    # a record of another drawing, or a cleared one, reads the drawing back
+    assert dio.written_checksum(ref, rec) == dio.drawing_checksum(ref)
+    rec.clear()
+    assert dio.written_checksum(drawing, rec) == dio.drawing_checksum(drawing)
+
+
 def test_empty_drawing_and_clearing(gp_object):
     empty = new_drawing(gp_object)
     s = dio.read_drawing(empty)

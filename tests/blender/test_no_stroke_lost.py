@@ -247,6 +247,20 @@ def touched_up_bake(frame=7):
     return fingerprint(frame, OUT)
 
 
+def test_the_bake_records_the_checksums_of_its_drawings_read_back():
+    """The sums a bake stores come from the values it wrote (no read back): they are
+    what :func:`.bake.checksums` reads from the baked drawings, so an untouched bake
+    has no touched-up frame."""
+    from transient_embeddings.grease_pencil import bake
+    scenes.animated_balls()
+    assert bpy.ops.transient.bake() == {'FINISHED'}
+    out = obj_().data.layers[OUT]
+    (_, entry), = store.entries(obj_().data)
+    a, b = (int(v) for v in entry["baked_range"])
+    assert list(entry[bake.SUMS]) == list(bake.checksums(out, a, b))
+    assert bake.touched_frames(out, entry) == []
+
+
 def touch_ups():
     """{frame: (keyframe type, fingerprint or None when empty)} of the touch-ups layer, or None."""
     keep = obj_().data.layers.get(TOUCH)
