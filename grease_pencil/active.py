@@ -18,7 +18,7 @@ from bpy.props import CollectionProperty, IntProperty, PointerProperty
 
 from ..core import stroke_owners
 from ..core.errors import TransientError
-from . import session, state
+from . import runtime, session, state, store
 from .drawing_io import PLANES
 from .errors import OperatorInputError
 
@@ -50,6 +50,25 @@ def animated_layer_name(obj):
         return name if name in session.animated_layers(obj) else None
     except TransientError:
         return None
+
+
+def active_model(obj):
+    """The model of the active animated layer of ``obj`` (:func:`animated_layer_name`), or
+    None when that layer is not animated; StoredDataError when its entry is unreadable.
+
+    At the end of a frame change the layer the frame handler just wrote (found by
+    identity, its stored names current) is not resolved again
+    (:func:`.runtime.shown_layer`): the same model, the entry checked the same way.
+    """
+    if obj is None:
+        return None
+    hit = runtime.shown_layer(obj.data, obj.data.layers.active)
+    if hit is not None:
+        key, entry, model = hit
+        store.check_entry(key, entry)     # as resolving it would
+        return model
+    name = animated_layer_name(obj)
+    return None if name is None else session.get_model(obj, name)
 
 
 def current_frame(context):

@@ -427,10 +427,12 @@ class WriteRecord:
     behind its back with the counts kept (another script writing the same
     drawing, undo restoring it at the same address) are not seen: a caller
     that knows the drawing was replaced or edited calls :meth:`clear`.
+    An array that is the very object last written is unchanged (Strokes' arrays
+    are values, never modified in place): not compared again.
     """
 
     __slots__ = ("pointer", "plane", "n_points", "n_strokes", "n_attributes", "offsets",
-                 "layout", "buffers")
+                 "layout", "buffers", "sources")
 
     def __init__(self):
         self.clear()
@@ -443,17 +445,16 @@ class WriteRecord:
         self.offsets = None
         self.layout = None   # ((name, domain, data_type, dtype, trailing shape), ...)
         self.buffers = {}    # name -> native buffer last written ("position": (N, 3) float32)
+        self.sources = {}    # name -> the array object those values came from (kept by reference)
 
     @property
     def valid(self):
         return self.pointer is not None
 
     def follow_copy(self, drawing):
-        """``drawing`` was just made a copy of the drawing this record last wrote
-        (``frames.copy`` of its keyframe, not instanced): the record now describes
-        the copy, so a write into it sends only what differs (the bake's case:
-        consecutive frames share their stroke layout and static attributes,
-        which then stay shared between the copies in Blender's memory)."""
+        """``drawing`` was just copied (``frames.copy``) from the one this record last
+        wrote: the record now describes the copy (the bake: what a frame does not
+        change is not written, and stays shared with the previous frame's drawing)."""
         if self.valid:
             self.pointer = drawing.as_pointer()
 
@@ -470,8 +471,7 @@ def _positions(strokes, axes):
     positions = np.empty((strokes.n_points, 3), np.float32)
     positions[:, u] = strokes.points[:, 0]
     positions[:, v] = strokes.points[:, 1]
-    depth = strokes.point_attrs.get(DEPTH)
-    positions[:, d] = 0.0 if depth is None else depth
+    positions[:, d] = strokes.point_attrs.get(DEPTH, 0.0)
     return positions
 
 
@@ -502,10 +502,13 @@ def _rewrite(drawing, strokes, plane, axes, record):
     if tuple(x[:2] + x[3:] for x in record.layout) != _layout_key(strokes):
         return None
     _check_shapes(strokes)
-    buffers = record.buffers
+    buffers, sources = record.buffers, record.sources
     written = False
     for (domain, name, data_type, _, _) in record.layout:
         values = (strokes.point_attrs if domain == "POINT" else strokes.stroke_attrs)[name]
+        if values is sources.get(name):
+            continue       # the array last written (values are never modified in place)
+        sources[name] = values
         buf = _native(data_type, values)
         if _same(buf, buffers.get(name)):
             continue
@@ -536,6 +539,7 @@ def _remember(record, drawing, strokes, plane, plan, buffers):
     record.layout = tuple((domain, name, data_type, np.asarray(values).dtype, np.shape(values)[1:])
                           for name, domain, data_type, values in plan)
     record.buffers = buffers
+    record.sources = {name: values for name, _, _, values in plan}
 
 
 def write_drawing(drawing, strokes, plane="FRONT", data_types=None, record=None, checked=False):
@@ -669,37 +673,33 @@ def _check_shapes(strokes):
                 raise StrokeError(f"{kind} attribute '{name}' has {np.shape(values)[:1]} rows, expected {rows}")
 
 
-def _content(drawing, selection=True, known=None):
+def _content(drawing, selection=True, record=None):
     """The byte chunks (bytes or contiguous arrays) of a drawing's content: its counts, offsets and every attribute's
     name, type and bytes, attributes in (domain, name) order (the selection ones,
-    ``.selection*``, only with ``selection``).
-
-    ``known``: (offsets, {name: (domain, data_type, native buffer)}) of values
-    the caller knows the drawing holds (what it just wrote): those chunks come
-    from the buffers instead of a read back, the same bytes."""
+    ``.selection*``, only with ``selection``). ``record``: a :class:`WriteRecord` that
+    just wrote the drawing, whose buffers give those values' bytes (not read back)."""
     attributes = drawing.attributes
     n_points = attributes.domain_size("POINT")
     n_strokes = attributes.domain_size("CURVE")
     yield np.array([n_points, n_strokes], np.int64).tobytes()
-    buffers = {} if known is None else known[1]
+    known = {} if record is None else dict(
+        [((d, n, t), record.buffers[n]) for d, n, t, _, _ in record.layout if t != "BYTE_COLOR"]
+        + [(("POINT", "position", "FLOAT_VECTOR"), record.buffers["position"])])
     if n_strokes:
-        if known is not None and len(known[0]) == n_strokes + 1:
-            yield np.ascontiguousarray(known[0], np.int32)
-        else:
+        offsets = None if record is None else record.offsets
+        if offsets is None:
             offsets = np.empty(n_strokes + 1, np.int32)
             drawing.curve_offsets.foreach_get("value", offsets)
-            yield offsets.tobytes()
+        yield np.ascontiguousarray(offsets, np.int32)
     entries = sorted((domain, name, data_type) for name, domain, data_type in _table(attributes)
                      if selection or not name.startswith(".selection"))
     for domain, name, data_type in entries:
         count = attributes.domain_size(domain)
         yield f"\0{domain}\0{name}\0{data_type}\0".encode()
-        buf = buffers.get(name)
-        if buf is not None and buf[:2] == (domain, data_type) and len(buf[2]) == count:
-            yield buf[2]
-            continue
-        attribute = attributes[name]
-        if data_type in DATA_TYPES:
+        attribute = None if (domain, name, data_type) in known else attributes[name]
+        if attribute is None:
+            yield np.ascontiguousarray(known[domain, name, data_type])
+        elif data_type in DATA_TYPES:
             yield np.ascontiguousarray(_get(attribute, data_type, count))   # a buffer: no copy
         elif data_type == "STRING":  # no bulk access exists; rare enough to loop
             yield b"\0".join(item.value for item in attribute.data)
@@ -720,33 +720,16 @@ def drawing_fingerprint(drawing, selection=True):
     return h.hexdigest()
 
 
-def drawing_checksum(drawing):
+def drawing_checksum(drawing, record=None):
     """int32 Adler-32 of the same content as :func:`drawing_fingerprint`, the selection
     left out: several times cheaper, for telling whether a drawing changed since it
-    was written (a bake's touch-ups), not for telling drawings apart."""
+    was written (a bake's touch-ups), not for telling drawings apart. ``record``: the
+    :class:`WriteRecord` that just wrote ``drawing`` (the same value, the values it
+    wrote not read back; ignored when it is not that drawing's)."""
+    if record is not None and (not record.valid or record.pointer != drawing.as_pointer()):
+        record = None
     h = 1
-    for chunk in _content(drawing, selection=False):
-        h = zlib.adler32(chunk, h)
-    return int(np.array([h], np.uint32).view(np.int32)[0])
-
-
-def written_checksum(drawing, record):
-    """:func:`drawing_checksum` of a drawing just written through ``record`` (a
-    :class:`WriteRecord` of that drawing): the values the record holds (offsets,
-    positions and every attribute written, except ``BYTE_COLOR`` ones, whose
-    buffers are not the bytes read back) are not read back; the rest
-    (``curve_type``, internal attributes) is. The same value as
-    :func:`drawing_checksum` (tests/blender/test_drawing_io.py)."""
-    if not record.valid or record.pointer != drawing.as_pointer():
-        return drawing_checksum(drawing)
-    buffers = {name: (domain, data_type, np.ascontiguousarray(record.buffers[name]))
-               for domain, name, data_type, _, _ in record.layout
-               if data_type != "BYTE_COLOR" and name in record.buffers}
-    position = record.buffers.get("position")
-    if position is not None:
-        buffers["position"] = ("POINT", "FLOAT_VECTOR", position)
-    h = 1
-    for chunk in _content(drawing, selection=False, known=(record.offsets, buffers)):
+    for chunk in _content(drawing, selection=False, record=record):
         h = zlib.adler32(chunk, h)
     return int(np.array([h], np.uint32).view(np.int32)[0])
 

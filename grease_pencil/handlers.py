@@ -108,18 +108,23 @@ def _refresh_all():
 @persistent
 def on_frame_change(scene, depsgraph=None):
     state.begin_frame_change()
+    runtime.forget_shown()
     _guarded("frame update", runtime.update_scene, scene)
 
 
 @persistent
 def on_frame_change_post(*_args):
     state.end_frame_change()
-    with animated.one_call():
-        _notify()
+    try:
+        with animated.one_call():
+            _notify()     # the interface may reuse what the frame handler found (runtime.shown_layer)
+    finally:
+        runtime.forget_shown()
 
 
 @persistent
 def on_load(*_args):
+    runtime.forget_shown()
     store.invalidate()
     state.clear_all()
     runtime.migrate_all()
@@ -157,6 +162,7 @@ def _after_undo():
 
 @persistent
 def on_undo_redo(*_args):
+    runtime.forget_shown()
     state.forget_synced()
     state.forget_held_drawings()
     runtime.verify_all()
@@ -182,6 +188,7 @@ def _follow_updates(scene, depsgraph):
 def on_depsgraph_update(scene, depsgraph):
     if _busy:
         return
+    runtime.forget_shown()
     with animated.one_call():
         _guarded("key sync", _follow_updates, scene, depsgraph)
         _notify()

@@ -237,10 +237,9 @@ def bake_frames(out, model, plane, a, b, progress=None, hidden=frozenset(), sums
 
     Embeddings whose ids are in ``hidden`` (the preview's hide / solo,
     :mod:`.visibility`) are left out, as in the live output. ``sums``: a
-    (b - a + 1,) int32 array, filled with the
-    :func:`~.drawing_io.drawing_checksum` of each frame's drawing (computed from
-    the values written, :func:`~.drawing_io.written_checksum`; held frames
-    share their drawing's).
+    (b - a + 1,) int32 array, filled with the :func:`~.drawing_io.drawing_checksum`
+    of each frame's drawing (from the values written, not read back; held
+    frames share their drawing's).
 
     Refuses (:class:`~.ownership.OwnershipError`, nothing written) an ``out``
     holding a frame that is not GENERATED.
@@ -270,7 +269,7 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset(), sums=Non
                 record.follow_copy(drawing)
             drawing_io.write_drawing(drawing, strokes, plane, record=record)
             if sums is not None:
-                total = drawing_io.written_checksum(drawing, record)
+                total = drawing_io.drawing_checksum(drawing, record)
         if sums is not None:
             sums[i] = total
         layers.set_keyframe_type(out, f, GENERATED)

@@ -57,6 +57,35 @@ def missing_source_error(entry):
                         "undo its removal or remove its animation")
 
 
+#: What the frame handler found in the frame change running, {(data-block pointer, layer
+#: pointer): (key, entry, model)} for the source and the output layer of every layer it
+#: wrote (or found already written), for the interface's refresh at the frame change's end
+#: (:func:`shown_layer`); emptied then and by every other handler (:mod:`.handlers`),
+#: so no Blender reference outlives the frame change.
+_SHOWN = {}
+
+
+def shown_layer(grease_pencil, layer):
+    """(key, entry, model) of the animated layer whose source or output is ``layer``, as
+    the frame handler of the frame change running just found it (by identity, the
+    stored names current), or None: the caller resolves it itself then."""
+    if not _SHOWN or layer is None:
+        return None
+    return _SHOWN.get((grease_pencil.as_pointer(), layer.as_pointer()))
+
+
+def forget_shown():
+    """The frame change ended (or another handler runs): :func:`shown_layer` answers None."""
+    _SHOWN.clear()
+
+
+def _note_shown(grease_pencil, key, entry, model, source, out):
+    if out is None or source.name != entry.get("name") or out.name != entry.get("output"):
+        return        # a rename the next full resolution follows
+    data = grease_pencil.as_pointer()
+    _SHOWN[(data, source.as_pointer())] = _SHOWN[(data, out.as_pointer())] = (key, entry, model)
+
+
 def refresh_entry(obj, key, entry, frame, full=True, found=None, model=None, checked=False):
     """Load, check and place the output layer and write ``frame``; raises on failure.
 
@@ -84,6 +113,8 @@ def refresh_entry(obj, key, entry, frame, full=True, found=None, model=None, che
         return model
     output.write_frame(out, model, frame, store.str_field(entry, "plane") or model.plane, live,
                        store.token(entry), visibility.hidden_ids(entry, model), checked=checked)
+    if not full and live.layers is not None:
+        _note_shown(grease_pencil, key, entry, model, source, out)
     return model
 
 

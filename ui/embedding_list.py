@@ -20,11 +20,8 @@ KIND_LETTERS = {"START": "S", "BREAKDOWN": "B", "END": "E"}
 
 def _active_model(obj):
     """The model of the active object's active animated layer, or None (never raises)."""
-    name = gp_active.animated_layer_name(obj) if obj is not None else None
-    if name is None:
-        return None
     try:
-        return session.get_model(obj, name)
+        return gp_active.active_model(obj)
     except TransientError:
         return None
 

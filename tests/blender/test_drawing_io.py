@@ -183,8 +183,8 @@ def test_a_write_record_sends_only_changed_values_and_matches_a_full_write(gp_ob
 def test_a_record_follows_a_copied_frame_and_its_checksum_needs_no_read_back(gp_object, monkeypatch):
     """The bake's writes: each frame a copy of the previous one (``frames.copy``),
     written through the record that wrote the previous (only changed values are
-    sent); the drawings equal full writes and :func:`written_checksum` equals
-    :func:`drawing_checksum` (a BYTE_COLOR attribute and an internal one read back)."""
+    sent); the drawings equal full writes and the checksum from the record's
+    buffers equals the one read back (a BYTE_COLOR attribute and an internal one read back)."""
     base = dio.read_drawing(fill_drawing(new_drawing(gp_object), LENGTHS, seed=3))
     base.point_attrs["tint"] = np.arange(4 * base.n_points, dtype=np.uint8).reshape(-1, 4)
     layer = gp_object.data.layers.new("Baked")
@@ -212,12 +212,12 @@ def test_a_record_follows_a_copied_frame_and_its_checksum_needs_no_read_back(gp_
         assert dio.read_drawing(drawing).equals(dio.read_drawing(ref))
         if f < 5:
             assert dio.drawing_fingerprint(drawing) == dio.drawing_fingerprint(ref)
-        assert dio.written_checksum(drawing, rec) == dio.drawing_checksum(drawing)
+        assert dio.drawing_checksum(drawing, rec) == dio.drawing_checksum(drawing)
     assert ".is_fill_guide" in drawing.attributes
     # a record of another drawing, or a cleared one, reads the drawing back
-    assert dio.written_checksum(ref, rec) == dio.drawing_checksum(ref)
+    assert dio.drawing_checksum(ref, rec) == dio.drawing_checksum(ref)
     rec.clear()
-    assert dio.written_checksum(drawing, rec) == dio.drawing_checksum(drawing)
+    assert dio.drawing_checksum(drawing, rec) == dio.drawing_checksum(drawing)
 
 
 def test_empty_drawing_and_clearing(gp_object):
