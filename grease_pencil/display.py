@@ -71,7 +71,7 @@ def set_embedding_display(layer, mode, eid=-1):
             store.say_kept(layer.data, layer.key, bake.clear(layer.obj, entry, source, layer.out))
         bake.mark_live(entry)
     visibility.set_state(entry, hidden, solo)
-    runtime.refresh_layer(layer, current_frame(), raise_errors=False, model=model)
+    runtime.refresh_layer(layer, current_frame(), raise_errors=False, model=model, keep_record=True)
     return sorted(visibility.hidden_ids(entry, model))
 
 

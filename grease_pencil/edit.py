@@ -72,7 +72,7 @@ def edit_model(layer, fn, source_edit=None, finish_moves=True, token=None):
     store.say_kept(grease_pencil, key, kept)
     state.clear_failure(grease_pencil, key)
     writes = state.writes()
-    runtime.refresh_layer(layer, current_frame(), raise_errors=False, model=candidate)
+    runtime.refresh_layer(layer, current_frame(), raise_errors=False, model=candidate, keep_record=True)
     sync.note_synced(grease_pencil, key, entry, source, candidate)
     if in_operator() and state.writes() != writes and state.agreed(grease_pencil, key):
         state.note_own_edit(grease_pencil, key, sync.key_signature(source))   # its update is its own

@@ -163,6 +163,7 @@ def _after_undo():
 @persistent
 def on_undo_redo(*_args):
     runtime.forget_shown()
+    state.forget_live()          # drawings restored, maybe at the same address: write them whole
     state.forget_synced()
     state.forget_held_drawings()
     runtime.verify_all()

@@ -19,7 +19,12 @@ Per frame the handler does as little as it can (SPEC §5, a frame update
 of the values that changed (:class:`~.drawing_io.WriteRecord`: positions
 and radii within an interval); display settings are copied again only
 when the source's read differently. Every non-handler refresh (edits,
-undo, redo, load, :func:`refresh_entry` with ``full``) forgets all that.
+undo, redo, load, :func:`refresh_entry` with ``full``) forgets all that but
+what an edit's refresh keeps (``keep_record``): the write record of the live
+drawing, which only this extension writes, so an edit that leaves the
+current frame as it was writes nothing there; undo, redo and load forget it
+too (:func:`.state.forget_live`, :func:`.state.clear_all`: they restore
+drawings, maybe at the same address).
 
 Handlers never raise into Blender. A layer that fails is recorded once (its
 reason, printed once to stderr, and shown by ``session.layer_status``) and
@@ -86,7 +91,8 @@ def _note_shown(grease_pencil, key, entry, model, source, out):
     _SHOWN[(data, source.as_pointer())] = _SHOWN[(data, out.as_pointer())] = (key, entry, model)
 
 
-def refresh_entry(obj, key, entry, frame, full=True, found=None, model=None, checked=False):
+def refresh_entry(obj, key, entry, frame, full=True, found=None, model=None, checked=False,
+                  keep_record=False):
     """Load, check and place the output layer and write ``frame``; raises on failure.
 
     Both layers are found by identity (``found``: the (source, output) the
@@ -94,11 +100,17 @@ def refresh_entry(obj, key, entry, frame, full=True, found=None, model=None, che
     (:func:`.output.resolve`). ``full`` (every refresh but the frame
     handler's) also re-places the output layer, copies every display setting
     and rewrites the whole drawing, forgetting what the handler remembered
-    of its last write. ``model``: the entry's model when the caller holds it;
-    ``checked``: the caller checked that the data-block may be edited.
+    of its last write; with ``keep_record`` (an edit's refresh) only the
+    values that differ from the last write are written (the live drawing's
+    :class:`~.drawing_io.WriteRecord` is kept). ``model``: the entry's model
+    when the caller holds it; ``checked``: the caller checked that the
+    data-block may be edited.
     """
     grease_pencil = obj.data
+    record = state.live(grease_pencil, key).record if full and keep_record else None
     live = state.live(grease_pencil, key, reset=full)
+    if record is not None:
+        live.record = record
     source, out = _layers(grease_pencil, entry, live) if found is None else found
     if source is None:
         raise missing_source_error(entry)
@@ -118,18 +130,20 @@ def refresh_entry(obj, key, entry, frame, full=True, found=None, model=None, che
     return model
 
 
-def refresh_layer(layer, frame, raise_errors=True, model=None):
+def refresh_layer(layer, frame, raise_errors=True, model=None, keep_record=False):
     """Refresh the output of an animated layer (``layer``: an
     :class:`~.animated.AnimatedLayer`) at ``frame``; a failure is recorded
     (``layer_status``) and raised if asked.
 
     After a successful store the edit stands even if the output cannot be
     written, so callers there pass ``raise_errors=False``. ``model``: the
-    layer's model when the caller holds it (nothing is loaded again).
+    layer's model when the caller holds it (nothing is loaded again);
+    ``keep_record``: an edit's refresh (see :func:`refresh_entry`).
     """
     try:
         refresh_entry(layer.obj, layer.key, layer.entry, frame, full=True,
-                      found=(layer.source, layer.out), model=model, checked=layer.editable)
+                      found=(layer.source, layer.out), model=model, checked=layer.editable,
+                      keep_record=keep_record)
     except TransientError as err:
         pause(layer.data, layer.key, layer.entry, err)
         if raise_errors:
