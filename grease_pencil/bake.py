@@ -12,13 +12,16 @@ dope sheet on a baked layer, which is not retimed automatically).
 Each frame of the range gets a keyframe. A frame whose strokes equal the
 previous frame's (holds, frames after the end) shares the previous frame's
 drawing (``frames.copy(..., instance_drawing=True)``); otherwise the
-previous frame is copied and overwritten, which keeps the stroke layout
-(``write_drawing`` then only overwrites values, no reallocation).
+previous frame is copied and overwritten through the write record of the
+previous write, which keeps the stroke layout and writes only the values
+that differ (positions, radii: the rest stays shared with the previous
+frame's drawing in Blender's memory).
 
 Touch-ups. A baked layer is an artist's to fix: unlocked, a baked frame can
 be redrawn by hand. So the bake records a checksum of every baked frame's
-drawing (:data:`SUMS`, one int32 per frame of the range; held frames share
-a drawing and its checksum; selecting strokes changes none), and whatever
+drawing (:data:`SUMS`, one int32 per frame of the range, computed from the
+values written; held frames share a drawing and its checksum; selecting
+strokes changes none), and whatever
 clears the bake first moves the frames whose drawing no longer matches —
 with their frame numbers and keyframe types, instanced frames still sharing
 one drawing — to a new plain layer ``'<source> (touch-ups)'`` directly above
