@@ -43,7 +43,6 @@ Rules every function keeps (SPEC §6):
 
 import numpy as np
 
-from ..core import key_drawings
 from ..core.animation import LayerAnimation
 from ..core.errors import TransientError, brief
 from ..core.lattice import default_cell_size
@@ -205,23 +204,7 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
     runtime.refresh_layer(AnimatedLayer(obj, key, entry, source, None), current_frame(), raise_errors=False,
                           model=model)
     sync.note_synced(grease_pencil, key, entry, source, model)
-    _note_held_keys(grease_pencil, key, source, model, drawings)
     return model
-
-
-def _note_held_keys(grease_pencil, key, source, model, drawings):
-    """The key drawings Animate just read (``drawings``) and the model holds are
-    recorded as held (:func:`.state.record_held_drawing`, as
-    :func:`.sync.changed_key_drawings` records them after reading them whole): the
-    update after Animate then checks them with three bulk reads each instead of
-    reading them whole again. The source is not written in between."""
-    frames = {k[0]: k[1] for k in sync.source_keys(source)}
-    for f in model.boundaries[:-1]:
-        strokes, pointer = drawings.get(f), frames.get(f)
-        if strokes is not None and pointer is not None and key_drawings.same_strokes(model, f, strokes):
-            holder = tuple(e.keys[i].strokes for e, i in key_drawings.shown_keys(model, f))
-            state.record_held_drawing(grease_pencil, key, f, holder, pointer,
-                                      drawing_io.shape_arrays(layers.frame_at(source, f).drawing))
 
 
 def remove_animation(obj, layer_name):
