@@ -314,11 +314,9 @@ def _check_finite_attributes(point_attrs, stroke_attrs, offsets):
     or infinite: the same rule as positions, so no such value gets into a model."""
     for domain, attrs in (("point", point_attrs), ("stroke", stroke_attrs)):
         for name, a in attrs.items():
-            if a.dtype.kind != "f" or not a.size:
+            if a.dtype.kind != "f" or not a.size or np.isfinite(a).all():   # flat: ~20x a per-row .all
                 continue
             finite = np.isfinite(a).reshape(len(a), -1).all(axis=1)
-            if finite.all():
-                continue
             bad = np.flatnonzero(~finite)
             first = int(bad[0])
             stroke = first if domain == "stroke" else int(np.searchsorted(offsets, first, side="right")) - 1
@@ -328,9 +326,9 @@ def _check_finite_attributes(point_attrs, stroke_attrs, offsets):
 
 def _check_finite(positions, offsets):
     """DrawingError naming the count when a position (any axis) is NaN or infinite."""
-    finite = np.isfinite(positions).all(axis=1)
-    if finite.all():
+    if np.isfinite(positions).all():    # flat: ~20x faster than per row
         return
+    finite = np.isfinite(positions).all(axis=1)
     bad = np.flatnonzero(~finite)
     first = int(bad[0])
     stroke = int(np.searchsorted(offsets, first, side="right")) - 1
