@@ -34,7 +34,17 @@ Layout 1 (files of 0.1) had no identities; layout 2 (0.2) kept them in a
 ``LAYER``-domain attribute, which Blender's object join corrupts; layout 3
 keeps them in the layers' tags (:mod:`.layers`). :func:`.ownership.migrate`
 upgrades both in place when such a file loads (an older extension refuses
-layout 3 as newer rather than misreading it). Every field is checked for
+a newer layout rather than misreading it). Layout 4 stores MODEL's
+embeddings packed: ``model.embeddings`` is the group ``{"__list__": 1,
+"e<id>": PACKED, ...}`` (in the model's order), each PACKED five ID
+properties (:func:`pack`: a JSON text and one float32, float64 and int32
+array) instead of the ~80 groups and arrays of the plain tree. Blender
+allocates and copies every ID property of the data-block each time it
+re-evaluates it (every frame the handler writes; at 128 keys ~10,000
+properties cost ~3.5 ms, one array of the same 10 MB 0.5 ms), and an edit
+then replaces only the embeddings it changed (:func:`write_entry`), which
+Blender's undo shares with the step before. Layout-3 entries (a list of
+plain trees) are read as they are and packed by their next edit. Every field is checked for
 its type (:func:`check_entry`) before any is used, so a hand-edited or
 corrupted entry gives a :class:`StoredDataError` naming its path.
 
@@ -74,7 +84,6 @@ embeddings and key stroke sets it stored (by identity: they are
 immutable), so an edit encodes only the parts it replaced.
 """
 
-import array
 import hashlib
 import secrets
 import sys
@@ -87,187 +96,17 @@ from ..core import storage
 from ..core.errors import StorageError
 from ..core.strokes import Strokes
 from . import state
+from .encoding import (_LIST, _NONE, _PACK, MAX_DEPTH, MAX_NODES, _Declared, _is_packed,  # noqa: F401
+                       _model_values, _path_text, _plain, _unpack, decode, encode, pack)
 from .errors import NewerDataError, StoreError, StoredDataError
 from .fields import FIELDS, PROP, Field, check_entry, float_field, int_field, str_field  # noqa: F401
 from .state import _note, add_note, clear_notes, notes, say_kept, take_kept  # noqa: F401 (the layers' notes)
 
 #: Version of the layout above (the model inside has its own schema number).
-VERSION = 3
+#: Layout 4 stores each embedding packed (:func:`pack`) under ``model.embeddings``.
+VERSION = 4
 #: Models kept per layer (undo/redo steps served from memory).
 CACHE_DEPTH = 8
-
-_NONE = "__none__"
-_INT32 = (-2 ** 31, 2 ** 31 - 1)
-
-
-# -- encoding -------------------------------------------------------------------
-
-def encode(value, path="model"):
-    """ID-property-safe form of a plain value (see module docstring)."""
-    if value is None:
-        return {_NONE: 1}
-    if isinstance(value, bool):
-        return int(value)
-    if isinstance(value, dict):
-        return {str(k): encode(v, f"{path}.{k}") for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        if value.ndim and value.dtype.kind in "biuf":
-            return _numeric_property(value.reshape(-1), path)
-        value = value.reshape(-1).tolist() if value.ndim else value.item()
-    if isinstance(value, (list, tuple)):
-        if not value:
-            return np.zeros(0, np.int32)
-        a = _numeric(value)
-        if a is not None:
-            return _numeric_property(a, path)
-        return [encode(x, f"{path}[{i}]") for i, x in enumerate(value)]
-    if isinstance(value, (np.integer, int)):
-        v = int(value)
-        if not _INT32[0] <= v <= _INT32[1]:
-            raise StoreError(f"{path}: integer out of the 32-bit range ID properties hold")
-        return v
-    if isinstance(value, (np.floating, float)):
-        return float(value)
-    if isinstance(value, str):
-        return value
-    raise StoreError(f"{path}: cannot store a {type(value).__name__}")
-
-
-def _numeric_property(a, path):
-    """The ID-property array storing the flat numeric array ``a`` exactly."""
-    if a.size == 0:
-        return np.zeros(0, np.int32)
-    if a.dtype.kind == "f":
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        with np.errstate(over="ignore"):   # beyond float32: inf, unequal, stays double
-            single = a.astype(np.float32)
-        # NaN never compares equal: such arrays stay doubles (exact either way)
-        return single if np.array_equal(single, a) else a
-    if a.dtype.kind == "b":
-        return a.astype(np.int32)
-    if a.min() < _INT32[0] or a.max() > _INT32[1]:
-        raise StoreError(f"{path}: integer out of the 32-bit range ID properties hold")
-    return a.astype(np.int32)
-
-
-def _numeric(values):
-    """A flat float64 or int64 array of a list of plain numbers, else None.
-
-    One bulk conversion instead of a Python pass per element; lists holding
-    bools, strings, None or nested lists are refused (they are encoded item
-    by item).
-    """
-    first = values[0]
-    if isinstance(first, bool) or not isinstance(first, (int, float, np.integer, np.floating)):
-        return None
-    if type(first) is float:
-        # array('d') takes numbers only (TypeError on str, None, lists), 30 %
-        # faster than numpy's type inference over a long list
-        try:
-            return np.frombuffer(array.array("d", values), np.float64)
-        except (TypeError, OverflowError):
-            return None
-    try:
-        a = np.asarray(values)
-    except (ValueError, TypeError, OverflowError):
-        return None
-    if a.ndim != 1:
-        return None
-    if a.dtype.kind == "f":
-        return a.astype(np.float64, copy=False)
-    if a.dtype.kind in "iub":
-        return a.astype(np.int64)
-    return None  # strings, None, integers beyond int64: encoded item by item
-
-
-#: How deep stored groups and lists may nest (a model needs 8 levels), and how many
-#: groups, lists and their items reading one stored value may visit: a hand-made
-#: or corrupted property is refused naming its path, instead of exhausting
-#: Python's recursion or taking minutes (the model limits, core.storage.LIMITS,
-#: need far fewer).
-MAX_DEPTH = 32
-MAX_NODES = 250_000
-
-
-def _path_text(where):
-    """'model.embeddings[0].name.g.…' of a path kept as (parent, part) links, short."""
-    parts = []
-    while where is not None:
-        where, part = where
-        parts.append(part)
-    parts.reverse()
-    if len(parts) > 8:
-        parts = parts[:6] + [f"…({len(parts) - 8} more)…"] + parts[-2:]
-    return "".join(p if p.startswith("[") or not i else "." + p for i, p in enumerate(parts))
-
-
-def _plain(value, arrays, path):
-    """Plain values of a stored value, read iteratively (no recursion), refused past
-    :data:`MAX_DEPTH` levels or :data:`MAX_NODES` groups and items.
-
-    IDPropertyGroups (and dicts) become dicts, lists stay lists; numeric arrays
-    become lists, or with ``arrays`` float64 / int64 numpy copies (never views
-    of Blender memory). ``{"__none__": 1}`` reads back as None.
-
-    Raises
-    ------
-    StoredDataError
-        Naming the path where the nesting or the size passes the bound.
-    """
-    top = [None]
-    stack = [(top, 0, value, 0, (None, path))]
-    nodes = 0
-    while stack:
-        out, slot, v, depth, where = stack.pop()
-        if hasattr(v, "typecode"):  # IDPropertyArray: one bulk copy
-            if arrays and v.typecode in "fd":
-                out[slot] = np.array(v, dtype=np.float64)
-            elif arrays and v.typecode == "i":
-                out[slot] = np.array(v, dtype=np.int64)
-            else:
-                out[slot] = np.asarray(v).tolist()
-            continue
-        group = hasattr(v, "keys")
-        if not group and not isinstance(v, (list, tuple)):
-            out[slot] = v
-            continue
-        if depth >= MAX_DEPTH:
-            raise StoredDataError(_path_text(where), f"groups nested more than {MAX_DEPTH} levels "
-                                                     "deep; the stored data is not readable")
-        keys = list(v.keys()) if group else None
-        nodes += 1 + (len(keys) if group else len(v))
-        if nodes > MAX_NODES:
-            raise StoredDataError(_path_text(where), f"more than {MAX_NODES:,} stored groups and "
-                                                     "items; the stored data is not readable")
-        if group:
-            if keys == [_NONE] and _scalar(v[_NONE]) == 1:
-                out[slot] = None
-                continue
-            d = out[slot] = dict.fromkeys(keys)     # the stored order
-            for k in keys:
-                stack.append((d, k, v[k], depth + 1, (where, str(k))))
-        else:
-            lst = out[slot] = [None] * len(v)
-            for i in range(len(v)):
-                stack.append((lst, i, v[i], depth + 1, (where, f"[{i}]")))
-    return top[0]
-
-
-def decode(value, path="value"):
-    """Plain values (dicts, lists, ints, floats, str, None) from an ID property
-    (StoredDataError naming ``path`` past the bounds of :func:`_plain`)."""
-    return _plain(value, False, path)
-
-
-def _model_values(value, path="model"):
-    """Like :func:`decode`, but numeric arrays become numpy arrays (float64 / int64
-    copies) instead of lists: what :func:`..core.storage.from_dict` reads in bulk,
-    5x faster than lists."""
-    return _plain(value, True, path)
-
-
-def _scalar(v):
-    return v if isinstance(v, (int, float, str)) else None
 
 
 # -- the property --------------------------------------------------------------
@@ -481,23 +320,111 @@ def derived_token(tok, what):
 
 
 def write_entry(grease_pencil, key, fields, tok=None):
-    """Create or replace the entry ``key`` with ``fields`` (a dict; 'model' already encoded).
+    """Create or replace the entry ``key`` with ``fields`` (a dict; 'model' already encoded,
+    its embeddings a list of encoded forms as :func:`model_form` makes them).
 
-    The token ``tok`` is set (default: a new random one); returns it.
+    The embeddings are stored packed (:func:`pack`) under names of their ids in a
+    group standing for their list. When the entry stored now is the one this
+    module last wrote under its token (undo steps included), only the
+    embeddings whose forms changed are packed and replaced and the small
+    fields rewritten: the others' ID properties are left as they are, so an
+    edit costs, and Blender's undo step holds, what it changed (ID properties
+    rewritten with the same values are not shared between undo steps). Else,
+    or when anything goes wrong on the way, the whole entry is replaced (built
+    before the old one goes). The token ``tok`` is set (default: a new random
+    one); returns it.
     """
     layers = ensure_root(grease_pencil)["layers"]
     fields = dict(fields)
     fields["token"] = tok or new_token()
-    try:
-        layers[key] = fields
-    except (TypeError, ValueError, OverflowError) as err:
-        # raised while building the new property, before the old one is replaced
-        raise StoreError(f"the animation cannot be stored: {err}") from None
-    forms = fields.get("model", {}).get("embeddings") if isinstance(fields.get("model"), dict) else None
+    model = fields.get("model")
+    forms = model.get("embeddings") if isinstance(model, dict) else None
+    if not isinstance(forms, list):
+        forms = None
+    names = _embedding_names(forms) if forms is not None else None
+    uid = state.uid(grease_pencil)
+    old = layers.get(key)
+    record = _STORED.get((uid, key))
+    prev = record.get(token(old)) if record is not None and old is not None else None
+    if prev is None or forms is None or not _write_in_place(old, fields, names, forms, prev):
+        stored = fields
+        if forms is not None:
+            stored = dict(fields)
+            stored["model"] = dict(model)
+            stored["model"]["embeddings"] = {_LIST: 1, **{n: pack(f) for n, f in zip(names, forms)}}
+        try:
+            layers[key] = stored
+        except (TypeError, ValueError, OverflowError) as err:
+            # raised while building the new property, before the old one is replaced
+            raise StoreError(f"the animation cannot be stored: {err}") from None
     _WRITTEN.clear()              # only the latest write is checksummed from its forms
-    if isinstance(forms, list):
-        _WRITTEN[(state.uid(grease_pencil), key, fields["token"])] = forms
+    if forms is not None:
+        _WRITTEN[(uid, key, fields["token"])] = forms
+        slot = _STORED.setdefault((uid, key), OrderedDict())
+        slot[fields["token"]] = (names, tuple(forms))
+        slot.move_to_end(fields["token"])
+        while len(slot) > CACHE_DEPTH:
+            slot.popitem(last=False)
+    else:
+        _STORED.pop((uid, key), None)
     return fields["token"]
+
+
+def _embedding_names(forms):
+    """Stored names of encoded embeddings: ``e<id>`` (positions if ids repeat)."""
+    names = [f"e{f.get('id')}" if isinstance(f, dict) else "" for f in forms]
+    if len(set(names)) != len(names) or "" in names:
+        names = [f"p{i}" for i in range(len(forms))]
+    return tuple(names)
+
+
+def _assign(group, k, v):
+    if k in group and not isinstance(v, (int, float, str)):
+        # bpy 5.0.1/5.3.0: a buffer assigned onto an existing array property is
+        # copied into it at its old length (see set_fields); groups are made whole
+        del group[k]
+    group[k] = v
+
+
+def _write_in_place(entry, fields, names, forms, prev):
+    """Write ``fields`` over ``entry`` replacing only the embeddings whose forms are
+    not the ones stored (``prev``: (names, forms) written under its token).
+    False (nothing to rely on: the caller replaces the whole entry) when the
+    stored layout or order does not allow it or a write fails."""
+    mg = entry.get("model")
+    eg = mg.get("embeddings") if hasattr(mg, "get") else None
+    if not (hasattr(eg, "keys") and _LIST in eg.keys()):
+        return False
+    old_names, old_forms = prev
+    if [k for k in eg.keys() if k != _LIST] != list(old_names):
+        return False
+    old = dict(zip(old_names, old_forms))
+    kept = [n for n in names if n in old]
+    if [n for n in old_names if n in set(names)] != kept or list(names[:len(kept)]) != kept:
+        return False      # reordered, or inserted before a kept one: the list is rewritten
+    model = fields["model"]
+    try:
+        for k in [k for k in entry.keys() if k not in fields]:
+            del entry[k]
+        for k, v in fields.items():
+            if k not in ("model", "token"):
+                _assign(entry, k, v)
+        for k in [k for k in mg.keys() if k not in model]:
+            del mg[k]
+        for k, v in model.items():
+            if k != "embeddings":
+                _assign(mg, k, v)
+        gone = set(old_names) - set(names)
+        for n in old_names:
+            if n in gone:
+                del eg[n]
+        for n, f in zip(names, forms):
+            if old.get(n) is not f:
+                eg[n] = pack(f)          # in place when the name is stored, else appended
+        entry["token"] = fields["token"]
+    except (TypeError, ValueError, OverflowError, KeyError):
+        return False
+    return True
 
 
 def set_fields(entry, **fields):
@@ -514,6 +441,7 @@ def set_fields(entry, **fields):
 
 def remove_entry(grease_pencil, key):
     group = root(grease_pencil)
+    _STORED.pop((state.uid(grease_pencil), key), None)
     if group is not None and key in group["layers"]:
         del group["layers"][key]
         if not len(group["layers"]):
@@ -529,6 +457,8 @@ _DIGESTS = {}
 _FORM_DIGESTS = OrderedDict()
 # (uid, key, token) -> the encoded embedding forms write_entry just stored (taken by remember)
 _WRITTEN = {}
+# (uid, key) -> {token: (names, encoded embedding forms)} of what write_entry stored under a token
+_STORED = {}
 # (uid, key) -> notes to report once (repaired values, hand edits picked up)
 
 
@@ -547,6 +477,8 @@ def model_digest(entry, forms=None):
     """
     value = entry.get("model") if hasattr(entry, "get") else None
     embeddings = value.get("embeddings") if hasattr(value, "get") else None
+    if hasattr(embeddings, "keys") and _LIST in embeddings.keys():     # layout 4
+        embeddings = [embeddings[k] for k in embeddings.keys() if k != _LIST]
     if not isinstance(embeddings, list):
         return _digest(value, 1)
     budget = [MAX_NODES]
@@ -613,6 +545,7 @@ def invalidate(grease_pencil=None):
         _COUNTS.clear()
         _FORM_DIGESTS.clear()
         _WRITTEN.clear()
+        _STORED.clear()
         return
     uid = state.uid(grease_pencil)
     for k in [k for k in _CACHE if k[0] == uid]:
@@ -621,6 +554,8 @@ def invalidate(grease_pencil=None):
         del _DIGESTS[k]
     for k in [k for k in _COUNTS if k[0] == uid]:
         del _COUNTS[k]
+    for k in [k for k in _STORED if k[0] == uid]:
+        del _STORED[k]
 
 
 def remember(grease_pencil, key, tok, model, entry=None):
@@ -649,7 +584,7 @@ def _declared(grease_pencil, key, entry):
     if hit is None or hit[0] != tok:
         model = entry.get("model") if hasattr(entry, "get") else None
         try:
-            counts = storage.declared(model) if model is not None else {}
+            counts = storage.declared(_Declared.view(model)) if model is not None else {}
         except StorageError as err:
             counts = err
         hit = _COUNTS[k] = (tok, counts)
@@ -720,6 +655,7 @@ def verified(grease_pencil, key, entry):
     if stored is not None and stored != model_digest(entry):
         del slot[tok]
         _DIGESTS.pop((uid, key, tok), None)
+        _STORED.pop((uid, key), None)     # what is stored is no longer what was written
         _note(uid, key, "the stored animation was edited outside the extension; that edit is used")
         return False
     return True
