@@ -18,7 +18,7 @@ from bpy.props import CollectionProperty, IntProperty, PointerProperty
 
 from ..core import stroke_owners
 from ..core.errors import TransientError
-from . import runtime, session, state, store
+from . import runtime, session, state
 from .drawing_io import PLANES
 from .errors import OperatorInputError
 
@@ -57,16 +57,14 @@ def active_model(obj):
     None when that layer is not animated; StoredDataError when its entry is unreadable.
 
     At the end of a frame change the layer the frame handler just wrote (found by
-    identity, its stored names current) is not resolved again
-    (:func:`.runtime.shown_layer`): the same model, the entry checked the same way.
+    identity, its stored names current, its entry checked) is not resolved again
+    (:func:`.runtime.shown_layer`): the same model.
     """
     if obj is None:
         return None
     hit = runtime.shown_layer(obj.data, obj.data.layers.active)
     if hit is not None:
-        key, entry, model = hit
-        store.check_entry(key, entry)     # as resolving it would
-        return model
+        return hit[1]
     name = animated_layer_name(obj)
     return None if name is None else session.get_model(obj, name)
 

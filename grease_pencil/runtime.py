@@ -63,17 +63,17 @@ def missing_source_error(entry):
 
 
 #: What the frame handler found in the frame change running, {(data-block pointer, layer
-#: pointer): (key, entry, model)} for the source and the output layer of every layer it
-#: wrote (or found already written), for the interface's refresh at the frame change's end
-#: (:func:`shown_layer`); emptied then and by every other handler (:mod:`.handlers`),
-#: so no Blender reference outlives the frame change.
+#: pointer): (key, model)} for the source and the output layer of every layer it wrote
+#: (or found already written) whose entry's fields check (:func:`.store.check_entry`), for
+#: the interface's refresh at the frame change's end (:func:`shown_layer`); emptied then
+#: and by every other handler (:mod:`.handlers`). No Blender reference is kept.
 _SHOWN = {}
 
 
 def shown_layer(grease_pencil, layer):
-    """(key, entry, model) of the animated layer whose source or output is ``layer``, as
-    the frame handler of the frame change running just found it (by identity, the
-    stored names current), or None: the caller resolves it itself then."""
+    """(key, model) of the animated layer whose source or output is ``layer``, as the
+    frame handler of the frame change running just found it (by identity, the stored
+    names current, the entry checked), or None: the caller resolves it itself then."""
     if not _SHOWN or layer is None:
         return None
     return _SHOWN.get((grease_pencil.as_pointer(), layer.as_pointer()))
@@ -87,8 +87,12 @@ def forget_shown():
 def _note_shown(grease_pencil, key, entry, model, source, out):
     if out is None or source.name != entry.get("name") or out.name != entry.get("output"):
         return        # a rename the next full resolution follows
+    try:
+        store.check_entry(key, entry)     # as resolving the layer would
+    except TransientError:
+        return
     data = grease_pencil.as_pointer()
-    _SHOWN[(data, source.as_pointer())] = _SHOWN[(data, out.as_pointer())] = (key, entry, model)
+    _SHOWN[(data, source.as_pointer())] = _SHOWN[(data, out.as_pointer())] = (key, model)
 
 
 def refresh_entry(obj, key, entry, frame, full=True, found=None, model=None, checked=False,

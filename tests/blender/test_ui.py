@@ -313,6 +313,28 @@ def test_embedding_list_rows_follow_the_frame_and_edits(gp):
     assert len(ui.embeddings) == 0
 
 
+def test_embedding_list_at_a_frame_change_reuses_the_handlers_layer_and_keeps_nothing(gp, monkeypatch):
+    """At the end of a frame change the list takes the model the frame handler just
+    wrote (the source or the output layer active alike), the same rows as resolving
+    the layer; nothing of it outlives the frame change."""
+    from transient_embeddings.grease_pencil import active as gp_active, runtime
+    animate(gp)
+    ui = bpy.context.window_manager.transient_ui
+    resolved = []
+    slow = gp_active.animated_layer_name
+    monkeypatch.setattr(gp_active, "animated_layer_name", lambda obj: resolved.append(1) or slow(obj))
+    for active, frame in ((LAYER, 15), (LAYER + " (inbetweens)", 7)):
+        gp.data.layers.active = gp.data.layers[active]
+        bpy.context.scene.frame_set(frame)
+        assert resolved == [] and not runtime._SHOWN
+        fast = [(r.eid, r.kinds, r.segment, r.fade) for r in ui.embeddings]
+        ui.embeddings.clear()
+        embedding_list.refresh()                # outside a frame change: resolved
+        assert resolved and [(r.eid, r.kinds, r.segment, r.fade) for r in ui.embeddings] == fast
+        resolved.clear()
+    assert fast == [(0, "S1 E13", 0, ui.embeddings[0].fade)]
+
+
 def test_embedding_list_draw_item(gp):
     animate(gp)
     embedding_list.refresh()
