@@ -102,7 +102,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
-from .bilinear import bilinear_weights
+from .bilinear import bilinear_weights, csr_of_parts
 from .errors import InterpolationError
 from .validate import finite_points
 
@@ -375,7 +375,7 @@ def _bfs_parents(graph, roots):
         k = len(roots)
         indptr = np.concatenate([graph.indptr, [graph.indptr[-1] + k]])
         indices = np.concatenate([graph.indices, roots])
-        g = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n + 1, n + 1))
+        g = csr_of_parts(np.ones(len(indices)), indices, indptr, (n + 1, n + 1))
         _, pred = csgraph.breadth_first_order(g, n, directed=True, return_predecessors=True)
         pred = pred[:n]
     parent = np.asarray(pred, dtype=np.int64)
@@ -668,8 +668,13 @@ class ARAPFactor:
         row_of_piece = np.full(n_pieces, -1, dtype=np.int64)
         row_of_piece[free] = np.arange(len(free))
         cols = np.flatnonzero(row_of_piece[piece] >= 0)
-        C_mean = sp.csr_matrix((1.0 / counts[piece[cols]], (row_of_piece[piece[cols]], cols)),
-                               shape=(len(free), K))
+        # rows by a stable sort (columns increasing within a row): the CSR of
+        # these COO entries (each (row, column) once), without the conversion
+        mean_rows = row_of_piece[piece[cols]]
+        by_row = np.argsort(mean_rows, kind="stable")
+        mean_ptr = np.zeros(len(free) + 1, np.int64)
+        np.cumsum(np.bincount(mean_rows, minlength=len(free)), out=mean_ptr[1:])
+        C_mean = csr_of_parts(1.0 / counts[piece[cols[by_row]]], cols[by_row], mean_ptr, (len(free), K))
         self.C = sp.vstack([C_user, C_mean], format="csr") if len(C_user.data) else C_mean
         self.n_rows = self.C.shape[0]
 
@@ -696,10 +701,15 @@ class ARAPFactor:
         # Small system of the multipliers and the pieces' translations.
         self._single = n_pieces == 1
         self._counts = counts
-        CN = np.zeros((self.n_rows, n_pieces))
-        Cc = self.C.tocoo()
-        np.add.at(CN, (Cc.row, piece[Cc.col]), Cc.data)
-        PCt = np.asfortranarray(self.C.T.toarray())
+        # C's entries row by row (as C.tocoo() lists them); sums by bincount:
+        # the same sequential sums as np.add.at, ~10x faster
+        C_row = np.repeat(np.arange(self.n_rows, dtype=np.int64), np.diff(self.C.indptr))
+        C_col = self.C.indices.astype(np.int64)
+        CN = np.bincount(C_row * n_pieces + piece[C_col], weights=self.C.data,
+                         minlength=self.n_rows * n_pieces).reshape(self.n_rows, n_pieces)
+        # C^T dense in Fortran order (C has no duplicate entries: CSR canonical)
+        PCt = np.zeros((K, self.n_rows), order="F")
+        PCt[C_col, C_row] = self.C.data
         self._balance(PCt)
         PCt[:, self.n_constraints:] = 0.0        # P of a mean row is exactly zero
         self._Z = self._pinned_solve(PCt, overwrite=True)                # G P C^T
@@ -729,6 +739,9 @@ class ARAPFactor:
         nnz = 3 * len(tri)
         self._q_indices = np.concatenate([cols, cols])
         self._q_indptr = np.concatenate([indptr, indptr[1:] + nnz])
+        if max(2 * K, 2 * nnz) < np.iinfo(np.int32).max:     # as scipy stores them (csr_of_parts)
+            self._q_indices = self._q_indices.astype(np.int32)
+            self._q_indptr = self._q_indptr.astype(np.int32)
 
     def _check_rank(self, C_user):
         gram = (C_user @ C_user.T).toarray()
@@ -752,8 +765,9 @@ class ARAPFactor:
         """Banded Cholesky factor (lower, LAPACK storage) of the pinned matrix
         given as (row, column, value) entries (duplicates summed) of bandwidth ``bw``."""
         lower = rows >= cols
-        ab = np.zeros((bw + 1, K))
-        np.add.at(ab, (rows[lower] - cols[lower], cols[lower]), vals[lower])
+        # the band's entries summed by bincount (the same sequential sums as np.add.at)
+        ab = np.bincount((rows[lower] - cols[lower]) * K + cols[lower], weights=vals[lower],
+                         minlength=(bw + 1) * K).reshape(bw + 1, K)
         try:
             band = sla.cholesky_banded(ab, lower=True, check_finite=False)
         except np.linalg.LinAlgError as err:  # not positive definite: exactly singular
@@ -805,8 +819,7 @@ class ARAPFactor:
         w = self.weights[:, None]
         data = np.concatenate([(w * X0).ravel()[self._slot_order],
                                (w * Y1).ravel()[self._slot_order]])
-        return sp.csr_matrix((data, self._q_indices, self._q_indptr),
-                             shape=(2 * self.n_corners, self.n_triangles))
+        return csr_of_parts(data, self._q_indices, self._q_indptr, (2 * self.n_corners, self.n_triangles))
 
     def _balance(self, f):
         """Remove from the Fortran array ``f`` (K, R), in place, its total over

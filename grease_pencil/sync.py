@@ -31,17 +31,57 @@ from ..core.errors import TransientError
 from . import drawing_io, layers, ownership, state, store
 from .errors import SessionError
 
+#: ``keyframe_type`` enum value -> identifier (``foreach_get`` reads the values).
+_KEY_TYPES = {item.value: item.identifier
+              for item in bpy.types.GreasePencilFrame.bl_rna.properties["keyframe_type"].enum_items}
+
+
+_GENERATED = next(v for v, name in _KEY_TYPES.items() if name == "GENERATED")
+
+
+def _numbers_and_types(layer):
+    """(frame numbers, keyframe types) of every frame of ``layer``, in order, as lists
+    of ints: two bulk reads, not two attribute reads per frame."""
+    frames = layer.frames
+    n = len(frames)
+    numbers = np.empty(n, np.int32)
+    types = np.empty(n, np.int32)
+    if n:
+        frames.foreach_get("frame_number", numbers)
+        frames.foreach_get("keyframe_type", types)
+    return numbers.tolist(), types.tolist()
+
+
+def _frames(layer):
+    """(frame, frame number, keyframe type) of every frame of ``layer``, in order."""
+    numbers, types = _numbers_and_types(layer)
+    return zip(layer.frames, numbers, [_KEY_TYPES[t] for t in types])
+
+
+def source_drawings(layer):
+    """[(frame, drawing, keyframe type)] of the source keys, sorted (the drawing
+    itself, not its pointer: what reading the key drawings starts from)."""
+    numbers, types = _numbers_and_types(layer)
+    return [(n, d, _KEY_TYPES[t]) for f, n, t in zip(layer.frames, numbers, types) if t != _GENERATED
+            for d in (f.drawing,) if d is not None]         # else a hold-end marker (5.0 files)
+
+
+def key_types(layer):
+    """[(frame, None, keyframe type)] of the frames of ``layer`` but ``GENERATED`` ones,
+    in two bulk reads (no frame's drawing read): the source keys and, in 5.0
+    files, hold-end markers, which only :func:`source_drawings` tells apart. So
+    what holds for none of these frames (no key-type change), or needs them to
+    be the boundaries, holds for the source keys too; anything else is checked
+    on :func:`source_drawings`."""
+    numbers, types = _numbers_and_types(layer)
+    return [(n, None, _KEY_TYPES[t]) for n, t in zip(numbers, types) if t != _GENERATED]
+
+
 def source_keys(layer):
     """[(frame, drawing pointer, keyframe type)] of the source keys, sorted."""
-    out = []
-    for f in layer.frames:
-        if f.keyframe_type == "GENERATED":
-            continue
-        drawing = f.drawing
-        if drawing is None:
-            continue  # hold-end marker (5.0 files)
-        out.append((f.frame_number, drawing.as_pointer(), f.keyframe_type))
-    return out
+    numbers, types = _numbers_and_types(layer)
+    return [(n, d.as_pointer(), _KEY_TYPES[t]) for f, n, t in zip(layer.frames, numbers, types) if t != _GENERATED
+            for d in (f.drawing,) if d is not None]         # else a hold-end marker (5.0 files)
 
 
 def key_signature(layer):
@@ -49,12 +89,9 @@ def key_signature(layer):
     O(1) reads per key drawing (no stroke data), what :func:`.state.take_own_edit`
     compares to tell an edit's own update from one that added or erased strokes."""
     out = []
-    for f in layer.frames:
-        drawing = f.drawing
-        if f.keyframe_type == "GENERATED" or drawing is None:
-            continue
-        sizes = drawing.attributes.domain_size
-        out.append((f.frame_number, drawing.as_pointer(), f.keyframe_type, sizes("POINT"), sizes("CURVE")))
+    for f, drawing, kind in source_drawings(layer):
+        strokes = len(drawing.curve_offsets) - 1        # cheaper than domain_size("CURVE")
+        out.append((f, drawing.as_pointer(), kind, drawing.attributes.domain_size("POINT"), max(strokes, 0)))
     return tuple(out)
 
 
@@ -96,25 +133,153 @@ def report(grease_pencil, key, entry, layer, model):
 FIELD = "synced_keys"
 
 
+class _Shape:
+    """A key drawing's shape as read (:func:`_shape_bytes`): its pointer, the shown
+    keys' Strokes objects it was found equal to (``holder``), its ``sizes`` (points,
+    strokes, has radii) and its offsets, positions and radii as raw bytes (a
+    bytearray, never changed: ``blob == view`` of a fresh read is one memcmp)."""
+
+    __slots__ = ("pointer", "holder", "sizes", "blob", "_hash")
+
+    def __init__(self, pointer, holder, sizes, blob):
+        self.pointer, self.holder, self.sizes, self.blob, self._hash = pointer, holder, sizes, blob, None
+
+    def hash(self):
+        """:func:`key_hash` of the drawing as read (computed once)."""
+        if self._hash is None:
+            self._hash = _bytes_hash(self.blob, self.sizes)
+        return self._hash
+
+
+class _Scratch:
+    """The buffer the shape reads go to, as bytes and as 4-byte ints and floats
+    (memoryviews: slicing one costs less than a numpy view), ``words`` long."""
+
+    __slots__ = ("words", "array", "bytes", "ints", "floats")
+
+    def __init__(self, words, keep=None):
+        self.words = words
+        self.array = np.empty(words, np.int32)
+        self.bytes = memoryview(self.array).cast("B")
+        self.ints = self.bytes.cast("i")
+        self.floats = self.bytes.cast("f")
+        if keep is not None:
+            self.ints[:len(keep)] = keep
+
+
+#: The scratch buffer (replaced by a larger one on demand).
+_SCRATCH = [_Scratch(1 << 16)]
+
+
+def _shape_bytes(drawing, radii=True):
+    """(sizes, bytes) of a drawing's shape: ``sizes`` (points N, strokes S, has radii),
+    the bytes its offsets (S + 1,) int32, positions (N, 3) float32 and radii (N,)
+    float32 (when it has them and ``radii``), read in at most three bulk copies
+    into one buffer.
+
+    What :func:`.drawing_io.shape_arrays` returns, compared as one bytes object
+    (an exact check: equal sizes and bytes, equal arrays). N is the last offset
+    (a curves invariant), so the only size read is the offsets' length. The
+    bytes are a memoryview of the scratch buffer, valid until the next read:
+    ``bytearray(...)`` keeps them, and a bytearray compares with it by memcmp.
+    """
+    buf = _SCRATCH[0]
+    curve_offsets = drawing.curve_offsets
+    o = len(curve_offsets)                 # S + 1
+    if o < 2:                              # no stroke: offsets [0], as shape_arrays has them
+        buf.ints[0] = 0
+        return (0, 0, False), buf.bytes[:4]
+    if buf.words < o:
+        buf = _SCRATCH[0] = _Scratch(2 * o)
+    curve_offsets.foreach_get("value", buf.ints[:o])
+    n = buf.ints[o - 1]
+    if not n:
+        return (0, o - 1, False), buf.bytes[:4 * o]
+    attributes = drawing.attributes
+    radius = attributes.get("radius") if radii else None
+    p = o + 3 * n
+    end = p + n if radius is not None else p
+    if buf.words < end:
+        buf = _SCRATCH[0] = _Scratch(2 * end, buf.ints[:o])
+    attributes["position"].data.foreach_get("vector", buf.floats[o:p])
+    if radius is not None:
+        radius.data.foreach_get("value", buf.floats[p:end])
+    return (n, o - 1, radius is not None), buf.bytes[:4 * end]
+
+
+def _bytes_hash(blob, sizes):
+    """:func:`key_hash` from :func:`_shape_bytes` (its positions and offsets)."""
+    n, s, _ = sizes
+    view = memoryview(blob)
+    o = 4 * (s + 1)
+    h = zlib.adler32(view[:o], zlib.adler32(view[o:o + 12 * n]))
+    return h - (1 << 32) if h >= 1 << 31 else h
+
+
 def key_hash(drawing):
     """A drawing's identity across undo: adler32 of its positions and offsets (int32)."""
-    positions, _, offsets = drawing_io.shape_arrays(drawing)
-    h = zlib.adler32(np.ascontiguousarray(offsets).tobytes(), zlib.adler32(np.ascontiguousarray(positions).tobytes()))
-    return h - (1 << 32) if h >= 1 << 31 else h
+    sizes, blob = _shape_bytes(drawing, radii=False)
+    return _bytes_hash(blob, sizes)
+
+
+def _key_hashes(layer, keys, unchanged=False):
+    """[(frame, drawing shape hash)] of ``keys`` (:func:`source_drawings` of ``layer``).
+
+    A key drawing whose offsets and positions are those of the shape last seen
+    at its frame by the live check (:func:`changed_key_drawings`, any layer of
+    the data-block; the same drawing) takes that shape's hash, computed once:
+    two bulk reads and a bytes comparison per key, the checksum only for the
+    drawings that changed. ``unchanged``: the caller knows the key drawings
+    were not written since that check (see :func:`synced_fields`): a record of
+    the same drawing, point and stroke counts is taken without reading it.
+    """
+    tables = state.held_records(layer.id_data)
+    out = []
+    for f, drawing, _ in keys:
+        pointer = drawing.as_pointer()
+        if unchanged:
+            counts = (drawing.attributes.domain_size("POINT"), max(len(drawing.curve_offsets) - 1, 0))
+            rec = next((r for r in (t.get(f) for t in tables)
+                        if r is not None and r.pointer == pointer and r.sizes[:2] == counts), None)
+            if rec is not None:
+                out.append((f, rec.hash()))
+                continue
+        sizes, blob = _shape_bytes(drawing, radii=False)
+        rec = None
+        for records in tables:
+            rec = records.get(f)
+            if rec is not None and rec.pointer == pointer and rec.sizes[:2] == sizes[:2] and \
+                    rec.blob.startswith(blob):     # offsets and positions: the record's first bytes
+                break
+            rec = None
+        out.append((f, _bytes_hash(blob, sizes) if rec is None else rec.hash()))
+    return out
 
 
 def _hashed_keys(layer):
     """[(frame, drawing shape hash, keyframe type)] of the source keys, sorted."""
-    return [(f, key_hash(layers.frame_at(layer, f).drawing), t) for f, _, t in source_keys(layer)]
+    keys = source_drawings(layer)
+    return [(f, h, t) for (f, h), (_, _, t) in zip(_key_hashes(layer, keys), keys)]
 
 
-def synced_fields(layer, model):
+def synced_fields(layer, model, unchanged=False):
     """{FIELD: [frame, hash, ...]} when the source keys are in sync with the model's
-    boundaries (what :func:`moves_of` reads after undo), else {} (the record kept)."""
-    keys = source_keys(layer)
+    boundaries (what :func:`moves_of` reads after undo), else {} (the record kept).
+
+    Each key drawing is read (offsets and positions) and compared with the live
+    check's record of it (:func:`_key_hashes`); reading an original drawing's
+    arrays un-shares them from the undo step, which then stores every key
+    drawing again. ``unchanged`` True (opt-in, the caller's knowledge: no key
+    drawing written since the live check last found them agreeing with the
+    model, ``state.agreed``, and the edit writes none, as
+    :func:`.state.note_own_edit` already assumes for the edit's own update)
+    takes the recorded hash of each key whose drawing, point and stroke counts
+    are those recorded, reading none of them.
+    """
+    keys = source_drawings(layer)
     if [k[0] for k in keys] != list(model.boundaries[:-1]):
         return {}
-    return {FIELD: [x for f, h, _ in _hashed_keys(layer) for x in (f, h)]}
+    return {FIELD: [x for f, h in _key_hashes(layer, keys, unchanged) for x in (f, h)]}
 
 
 def stored_record(entry):
@@ -208,38 +373,116 @@ def owner(scene, grease_pencil):
     return None
 
 
-def changed_key_drawings(grease_pencil, key, entry, layer, model, plane):
+def changed_key_drawings(grease_pencil, key, entry, layer, model, plane, keys=None, evaluated=None):
     """[(frame, Strokes)] of the key drawings at boundaries that differ from what the
     model holds there (:func:`..core.key_drawings.same_strokes`).
 
     A drawing last seen equal to the same stroke sets of the model
-    (:func:`.state.held_drawing`: the shown keys' Strokes objects, which an
-    edit that leaves them alone keeps; the same drawing; the same positions,
-    radii and offsets) costs three bulk reads and a comparison; another one
-    is read whole and compared once. Only for layers whose keys are in sync
-    with the boundaries.
+    (:func:`.state.held_drawings`: per frame the shown keys' Strokes objects,
+    which an edit that leaves them alone keeps; the same drawing; the same
+    positions, radii and offsets) costs three bulk reads into one buffer and
+    one bytes comparison (:func:`_shape_bytes`). The Strokes shown at a frame
+    are looked up only where an embedding with a key there is not one of the
+    embeddings the records were taken with (:func:`_moved_frames`): elsewhere
+    they are the same objects. Another drawing is read whole and compared
+    once. Only for layers whose keys are in sync with the boundaries;
+    ``keys``: :func:`source_drawings` of ``layer`` when already read.
+
+    ``evaluated``: the data-block's copy in a depsgraph just evaluated
+    (``depsgraph.id_eval_get(grease_pencil)``, modifiers not applied: equal to
+    the original bit for bit), whose key drawings the bulk reads then go to.
+    Reading an original drawing's arrays through RNA un-shares them from the
+    undo step, which then stores every key drawing again; the copy's are
+    not stored. A drawing that differs from its record is read from the
+    original (and recorded from it).
     """
-    frames = {k[0]: k[1] for k in source_keys(layer)}
-    out = []
-    for f in model.boundaries[:-1]:
-        pointer = frames.get(f)
-        if pointer is None:
-            continue
-        holder = tuple(e.keys[i].strokes for e, i in key_drawings.shown_keys(model, f))
-        drawing = layers.frame_at(layer, f).drawing
-        arrays = drawing_io.shape_arrays(drawing)
-        held = state.held_drawing(grease_pencil, key, f)
-        if held is not None and held[1] == pointer and len(held[0]) == len(holder) and \
-                all(a is b for a, b in zip(held[0], holder)) and _same_arrays(held[2], arrays):
-            continue
-        strokes = drawing_io.read_drawing(drawing, plane)
-        if key_drawings.same_strokes(model, f, strokes):
-            state.record_held_drawing(grease_pencil, key, f, holder, pointer, arrays)
-        else:
-            out.append((f, strokes))
+    bounds = set(model.boundaries[:-1])
+    embeddings = model.embeddings
+    held = state.held_drawings(grease_pencil, key)
+    records = {} if held is None else held[1]
+    moved = () if held is None or held[0] is embeddings else _moved_frames(held[0], embeddings)
+    keys = source_drawings(layer) if keys is None else keys
+    copies = {} if evaluated is None else _copies(evaluated, layer.name, bounds)
+    kept, out = {}, []
+    try:
+        for f, drawing, _ in keys:
+            if f not in bounds:
+                continue
+            pointer = drawing.as_pointer()
+            copy = copies.get(f, drawing)
+            sizes, blob = _shape_bytes(copy)
+            rec = records.get(f)
+            holder = rec.holder if rec is not None and f not in moved else _holder(model, f)
+            if rec is not None and rec.pointer == pointer and rec.sizes == sizes and rec.blob == blob and \
+                    (holder is rec.holder or (len(rec.holder) == len(holder) and
+                                              all(a is b for a, b in zip(rec.holder, holder)))):
+                kept[f] = rec
+                continue
+            strokes = drawing_io.read_drawing(drawing, plane)
+            if key_drawings.same_strokes(model, f, strokes):
+                if copy is not drawing:
+                    sizes, blob = _shape_bytes(drawing)
+                kept[f] = _Shape(pointer, holder, sizes, bytearray(blob))
+            else:
+                out.append((f, strokes))
+    finally:
+        # every record kept holds the Strokes these embeddings show at its frame
+        state.record_held_drawings(grease_pencil, key, embeddings, kept)
+    out.sort(key=lambda fs: fs[0])
     return out
 
 
-def _same_arrays(a, b):
-    return all((x is None and y is None) or (x is not None and y is not None and np.array_equal(x, y))
-               for x, y in zip(a, b))
+def note_keys_read(grease_pencil, key, source, model, drawings):
+    """Record key drawings just read whole as held, in the records
+    :func:`changed_key_drawings` keeps (e.g. by Animate, whose first update then
+    checks them with three bulk reads each instead of reading them whole again).
+
+    ``drawings``: {frame: Strokes} read from the key drawings of ``source``
+    (with the model's plane), nothing written to them since; ``model``: the
+    model as stored, the object the next check is given. A frame is recorded
+    only where ``model`` holds exactly those strokes
+    (:func:`..core.key_drawings.same_strokes`), as the check records it.
+    Returns the frames recorded.
+    """
+    bounds = set(model.boundaries[:-1])
+    held = state.held_drawings(grease_pencil, key)
+    records = dict(held[1]) if held is not None and held[0] is model.embeddings else {}
+    done = []
+    for f, drawing, _ in source_drawings(source):
+        strokes = drawings.get(f)
+        if f in bounds and strokes is not None and key_drawings.same_strokes(model, f, strokes):
+            sizes, blob = _shape_bytes(drawing)
+            records[f] = _Shape(drawing.as_pointer(), _holder(model, f), sizes, bytearray(blob))
+            done.append(f)
+    state.record_held_drawings(grease_pencil, key, model.embeddings, records)
+    return done
+
+
+def _copies(evaluated, name, frames):
+    """{frame: drawing} of the keys at ``frames`` on layer ``name`` of the evaluated copy."""
+    copy = evaluated.layers.get(name)
+    if copy is None:
+        return {}
+    out = {}
+    for f, number, kind in _frames(copy):
+        if number in frames and kind != "GENERATED":
+            drawing = f.drawing
+            if drawing is not None:
+                out[number] = drawing
+    return out
+
+
+def _holder(model, frame):
+    """The Strokes objects of the keys shown at ``frame`` (start and breakdown keys)."""
+    return tuple(e.keys[i].strokes for e, i in key_drawings.shown_keys(model, frame))
+
+
+def _moved_frames(before, after):
+    """{frame} of every key of the embeddings in one of the tuples ``before``, ``after``
+    and not (the same object) in the other: at any other frame the embeddings with
+    a key there are the same objects in both, so are the Strokes they show (the
+    keys are sorted by embedding id, :func:`..core.stroke_owners.keys_at`)."""
+    ids = {id(e) for e in before}
+    ids_after = {id(e) for e in after}
+    return {k.frame for e in before if id(e) not in ids_after for k in e.keys} | \
+        {k.frame for e in after if id(e) not in ids for k in e.keys}
