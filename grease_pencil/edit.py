@@ -62,7 +62,8 @@ def edit_model(layer, fn, source_edit=None, finish_moves=True, token=None):
     fields = store.carried_fields(entry)
     fields.update(model=form, **_bake.LIVE_FIELDS)
     if source is not None:
-        fields.update(sync.synced_fields(source, candidate))
+        fields.update(sync.synced_fields(source, candidate, unchanged=source_edit is None and in_operator()
+                                         and state.agreed(grease_pencil, key)))
     kept = _bake.clear(layer.obj, entry, source, out) if was_baked and out is not None else None
     tok = store.write_entry(grease_pencil, key, fields, token)
     entry = store.entry_by_key(grease_pencil, key)

@@ -182,7 +182,8 @@ def _follow_updates(scene, depsgraph):
             continue   # the frame handler's own write of the output layer
         obj = sync.owner(scene, data)
         if obj is not None:
-            live_keys.follow(obj)   # not the layers an edit just stored (its own write)
+            live_keys.follow(obj, depsgraph)   # not the layers an edit just stored (its own write);
+            # the key check reads the depsgraph's evaluated copy (no un-sharing from the undo step)
 
 
 @persistent

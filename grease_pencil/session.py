@@ -204,6 +204,7 @@ def animate_layer(obj, layer, cell_size=0.0, plane="FRONT"):
     runtime.refresh_layer(AnimatedLayer(obj, key, entry, source, None), current_frame(), raise_errors=False,
                           model=model)
     sync.note_synced(grease_pencil, key, entry, source, model)
+    sync.note_keys_read(grease_pencil, key, source, model, drawings)   # the next key check reads them in bulk
     return model
 
 
