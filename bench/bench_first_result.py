@@ -131,7 +131,8 @@ def first_result(name, runs):
                       (registration, "prealignment"), (store, "model_digest"), (store, "model_form"),
                       (runtime, "refresh_entry"))
     bake_parts = ((arap.ARAPFactor, "__init__"), (arap.ARAPInterpolation, "_build_nodes"),
-                  (embedding.Embedding, "_carrier"), (drawing_io, "write_drawing"), (gp_bake, "checksums"))
+                  (embedding.Embedding, "_carrier"), (drawing_io, "write_drawing"),
+                  (drawing_io, "drawing_checksum"))
     cell = D.TABLE1_CELL
     for run in range(runs + 1):
         keep = run > 0
@@ -179,7 +180,7 @@ def first_result(name, runs):
             add("  node solves (_build_nodes)", sum(pb.times["_build_nodes"]))
             add("  carriers (Embedding._carrier)", sum(pb.times["_carrier"]))
             add("  writes (write_drawing)", sum(pb.times["write_drawing"]))
-            add("  checksums", sum(pb.times["checksums"]))
+            add("  checksums (drawing_checksum)", sum(pb.times["drawing_checksum"]))
             add("animate + register", t_anim + t_reg)
             add("end to end: animate + register + first bake", t_anim + t_reg + t_bake)
 
