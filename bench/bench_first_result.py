@@ -42,8 +42,10 @@ Prints the machine, the versions, the load (uptime) and the commit.
         [--runs N] [--keys 8,128] [--clock wall|process]
 
 ``--clock process`` measures the CPU time of this process (steadier while other
-work shares the cores; a fair comparison on bpy 5.3.0, where both sides run on
-one thread).
+work shares the cores, and fair for the engine rows and the built-in, which run
+on one thread; but Blender evaluates the data-block after our writes on worker
+threads, so a frame update reads about twice its wall time: the user waits for
+the wall clock, the default).
 """
 
 import argparse
