@@ -62,7 +62,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 sys.path.insert(0, HERE)
 import bench_interpolate as B  # noqa: E402  (loads the package, imports bpy)
-from timing import Timed  # noqa: E402
+from timing import Timed, undo_step_mb  # noqa: E402
 
 import bpy  # noqa: E402
 import drawings as D  # noqa: E402
@@ -323,30 +323,8 @@ def long_timeline(n_keys, runs):
     out["frame change (median)"] = median_ms(lambda: scene.frame_set(mid + 1 + next(frames) % 9), 3 * runs)
     out["stored property (MB)"] = stored_bytes(obj) / 1e6
     out["undo memory per Set Spacing step (MB)"] = undo_step_mb(
-        lambda: bpy.ops.transient.set_spacing(preset=next(presets)), runs)
+        lambda: bpy.ops.transient.set_spacing(preset=next(presets)), 4 * runs, warm=2 * runs)
     return out
-
-
-def rss_mb():
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
-
-
-def undo_step_mb(edit, runs):
-    """What one undo step of ``edit`` adds to the memory of this process: the growth of
-    the resident set over ``4 * runs`` edits each pushed as an undo step, per step,
-    after as many edits without undo (the extension's caches filled)."""
-    for _ in range(2 * runs):
-        edit()
-    bpy.ops.ed.undo_push(message="bench")
-    before, n = rss_mb(), 4 * runs
-    for i in range(n):
-        edit()
-        bpy.ops.ed.undo_push(message=f"bench {i}")
-    return (rss_mb() - before) / n
 
 
 def commit():

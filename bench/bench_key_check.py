@@ -33,6 +33,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 _argv, sys.argv = sys.argv, sys.argv[:1]
 sys.path.insert(0, HERE)
 import bench_first_result as F  # noqa: E402  (loads the checkout and Blender)
+from timing import undo_step_mb  # noqa: E402
 sys.argv = _argv
 
 import bpy  # noqa: E402
@@ -54,23 +55,9 @@ def median_ms(fn, runs, setup=None):
     return 1e3 * float(np.median(ts))
 
 
-def rss_mb():
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
-
-
 def undo_mb(fn, steps=6):
     """Resident memory growth per undo step when ``fn`` runs before each push."""
-    fn()
-    bpy.ops.ed.undo_push(message="warm")
-    r0 = rss_mb()
-    for i in range(steps):
-        fn()
-        bpy.ops.ed.undo_push(message=f"step {i}")
-    return (rss_mb() - r0) / steps
+    return undo_step_mb(fn, steps)
 
 
 def case(n_keys, runs):

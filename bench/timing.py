@@ -42,3 +42,30 @@ class Timed:
 
     def median_ms(self, name):
         return 1e3 * float(np.median(self.times[name])) if self.times[name] else 0.0
+
+
+def rss_mb():
+    """The resident memory of this process, MB (Linux ``/proc``; NaN elsewhere)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmRSS"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
+
+
+def undo_step_mb(fn, steps, warm=1):
+    """What one undo step of ``fn`` adds to the memory of this process, MB: the growth
+    of the resident set over ``steps`` calls each pushed as an undo step (Blender's
+    ``ed.undo_push``), after ``warm`` calls without (the extension's caches filled)."""
+    import bpy
+    for _ in range(warm):
+        fn()
+    bpy.ops.ed.undo_push(message="bench")
+    before = rss_mb()
+    for i in range(steps):
+        fn()
+        bpy.ops.ed.undo_push(message=f"bench {i}")
+    return (rss_mb() - before) / steps

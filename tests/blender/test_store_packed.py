@@ -17,18 +17,9 @@ from transient_embeddings.grease_pencil import session, store  # noqa: E402
 from transient_embeddings.grease_pencil.errors import StoredDataError  # noqa: E402
 import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
+from test_store import data  # noqa: E402,F401  (the fixture: an empty file with one GP data-block)
 
 extension = pytest.fixture(scope="module", autouse=True)(scenes.registered_extension)
-
-
-@pytest.fixture
-def data():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    store.invalidate()
-    gp = bpy.data.grease_pencils.new("GP")
-    obj = bpy.data.objects.new("GP", gp)
-    bpy.context.scene.collection.objects.link(obj)
-    return gp
 
 
 def model():
