@@ -9,7 +9,7 @@ Layout
 ------
 ``grease_pencil_data["transient_embeddings"]`` (:data:`PROP`)::
 
-    {"version": 3,
+    {"version": 4,
      "preview": {"enabled": 0/1, "dim": float},
      "layers": {"L0": ENTRY, "L1": ENTRY, ...}}
     ENTRY = {"name": str,              # source layer name (follows renames)
@@ -18,7 +18,7 @@ Layout
              "output_id": int,         #   0: none (the layer is gone)
              "plane": "FRONT" | "SIDE" | "TOP",
              "token": str,             # new random hex string at every save
-             "model": MODEL,           # core.storage.to_dict form, encoded (below)
+             "model": MODEL,           # core.storage.to_dict form, encoded, embeddings packed (below)
              "baked": 0/1, "baked_range": [a, b], "baked_token": str,
              "baked_sums": [int32, ...],  # one checksum per baked frame (bake.py: touch-ups)
              "source_saved": 0/1, "source_opacity": float, "source_hide": 0/1,
