@@ -87,6 +87,7 @@ class RandomSession:
         self.rng = random.Random(seed)
         self.seed = seed
         self.log = log or (lambda *_: None)
+        self.known_output_ids = set()      # see output_ids
         self.package = devpkg.load()
         import bpy
         self.bpy = bpy
@@ -141,13 +142,19 @@ class RandomSession:
         return out
 
     def output_ids(self):
-        """Identities of the owned outputs (a duplicate carrying one is not hand-drawn either)."""
+        """Identities of the owned outputs (a duplicate carrying one is not hand-drawn either).
+
+        While the stored property is unreadable (a hand edit replaced it), the
+        identities last read: the output layers still carry them, and Remove
+        Animation, which clears such a property, removes them as the
+        extension's own (every frame GENERATED); they were never hand-drawn."""
         ids = set()
         try:
             for _, entry in self.store.entries(self.obj.data):
                 ids.add(self.store.int_field(entry, "output_id"))
         except self.store.StoredDataError:
-            pass
+            return set(self.known_output_ids)
+        self.known_output_ids = ids - {0}
         return ids - {0}
 
     def hand_layer_list(self):
