@@ -211,36 +211,41 @@ def _unpack(v, arrays, where, nodes):
     return top[0]
 
 
-class _Declared:
+def listed(value):
+    """The items of a stored list of groups: of a group standing for one (layout 4:
+    ``{"__list__": 1, name: item, ...}``, in order) or of a list; None otherwise."""
+    if hasattr(value, "keys") and _LIST in value.keys():
+        return [value[k] for k in value.keys() if k != _LIST]
+    return value if isinstance(value, list) else None
+
+
+def declared_view(model):
     """What :func:`..core.storage.declared` reads of a stored model: its list and array
     lengths, packed embeddings read from their text (nothing is built)."""
+    items = listed(model.get("embeddings")) if hasattr(model, "get") else None
+    if items is None or isinstance(model.get("embeddings"), list):
+        return model
+    view = {k: model[k] for k in model.keys() if k != "embeddings"}
+    view["embeddings"] = [_skeleton(e, (None, f"model.embeddings[{i}]")) if _is_packed(e) else e
+                          for i, e in enumerate(items)]
+    return view
 
-    @staticmethod
-    def view(model):
-        embeddings = model.get("embeddings") if hasattr(model, "get") else None
-        if not (hasattr(embeddings, "keys") and _LIST in embeddings.keys()):
-            return model
-        items = [embeddings[k] for k in embeddings.keys() if k != _LIST]
-        view = {k: model[k] for k in model.keys() if k != "embeddings"}
-        view["embeddings"] = [_Declared._skeleton(e, (None, f"model.embeddings[{i}]")) if _is_packed(e) else e
-                              for i, e in enumerate(items)]
-        return view
 
-    @staticmethod
-    def _skeleton(v, where):
-        def walk(x):
-            if isinstance(x, list) and x and isinstance(x[0], str):
-                n = x[2] if len(x) == 3 and isinstance(x[2], int) else 0
-                return range(max(n, 0))
-            if isinstance(x, dict):
-                return {k: walk(y) for k, y in x.items()}
-            if isinstance(x, list):
-                return [walk(y) for y in x]
-            return x
-        try:
-            return walk(_packed_tree(v, where))
-        except RecursionError:
-            raise StoredDataError(_path_text(where), "unreadable packed value (nested too deep)") from None
+def _skeleton(v, where):
+    """A packed value's tree with each array reference a ``range`` of its length."""
+    def walk(x):
+        if isinstance(x, list) and x and isinstance(x[0], str):
+            n = x[2] if len(x) == 3 and isinstance(x[2], int) else 0
+            return range(max(n, 0))
+        if isinstance(x, dict):
+            return {k: walk(y) for k, y in x.items()}
+        if isinstance(x, list):
+            return [walk(y) for y in x]
+        return x
+    try:
+        return walk(_packed_tree(v, where))
+    except RecursionError:
+        raise StoredDataError(_path_text(where), "unreadable packed value (nested too deep)") from None
 
 
 #: How deep stored groups and lists may nest (a model needs 8 levels), and how many
@@ -302,7 +307,7 @@ def _plain(value, arrays, path):
         if nodes[0] > MAX_NODES:
             raise StoredDataError(_path_text(where), f"more than {MAX_NODES:,} stored groups and "
                                                      "items; the stored data is not readable")
-        if group and _PACK in keys and "tree" in keys:
+        if group and _is_packed(v):
             out[slot] = _unpack(v, arrays, where, nodes)
             continue
         if group and _LIST in keys:     # a list stored as a group (layout 4)

@@ -96,8 +96,7 @@ from ..core import storage
 from ..core.errors import StorageError
 from ..core.strokes import Strokes
 from . import state
-from .encoding import (_LIST, _NONE, _PACK, MAX_DEPTH, MAX_NODES, _Declared, _is_packed,  # noqa: F401
-                       _model_values, _path_text, _plain, _unpack, decode, encode, pack)
+from .encoding import MAX_DEPTH, MAX_NODES, _LIST, _model_values, declared_view, decode, encode, listed, pack  # noqa: F401
 from .errors import NewerDataError, StoreError, StoredDataError
 from .fields import FIELDS, PROP, Field, check_entry, float_field, int_field, str_field  # noqa: F401
 from .state import _note, add_note, clear_notes, notes, say_kept, take_kept  # noqa: F401 (the layers' notes)
@@ -476,10 +475,8 @@ def model_digest(entry, forms=None):
     (:func:`load`'s ``verify``: what is stored now) every subtree is read.
     """
     value = entry.get("model") if hasattr(entry, "get") else None
-    embeddings = value.get("embeddings") if hasattr(value, "get") else None
-    if hasattr(embeddings, "keys") and _LIST in embeddings.keys():     # layout 4
-        embeddings = [embeddings[k] for k in embeddings.keys() if k != _LIST]
-    if not isinstance(embeddings, list):
+    embeddings = listed(value.get("embeddings")) if hasattr(value, "get") else None
+    if embeddings is None:
         return _digest(value, 1)
     budget = [MAX_NODES]
     h = 1
@@ -584,7 +581,7 @@ def _declared(grease_pencil, key, entry):
     if hit is None or hit[0] != tok:
         model = entry.get("model") if hasattr(entry, "get") else None
         try:
-            counts = storage.declared(_Declared.view(model)) if model is not None else {}
+            counts = storage.declared(declared_view(model)) if model is not None else {}
         except StorageError as err:
             counts = err
         hit = _COUNTS[k] = (tok, counts)

@@ -150,9 +150,8 @@ def run_offscreen(body, tmp_path, name="offscreen.py", timeout=180):
 
 def stored_embeddings(entry):
     """The stored (packed, layout 4) embedding groups of an entry, in order."""
-    from transient_embeddings.grease_pencil import store
-    group = entry["model"]["embeddings"]
-    return [group[k] for k in group.keys() if k != store._LIST]
+    from transient_embeddings.grease_pencil import encoding
+    return encoding.listed(entry["model"]["embeddings"])
 
 
 def edit_packed(group, old, new):

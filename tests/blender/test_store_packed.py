@@ -13,7 +13,7 @@ import drawings as D  # noqa: E402
 
 from transient_embeddings.core import storage  # noqa: E402
 from transient_embeddings.core.animation import LayerAnimation  # noqa: E402
-from transient_embeddings.grease_pencil import session, store  # noqa: E402
+from transient_embeddings.grease_pencil import encoding, session, store  # noqa: E402
 from transient_embeddings.grease_pencil.errors import StoredDataError  # noqa: E402
 import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
@@ -35,7 +35,7 @@ def model():
 def addresses(entry):
     """{stored name: the address of its ID property} of an entry's embeddings."""
     group = entry["model"]["embeddings"]
-    return {k: repr(group[k]).rsplit("address=", 1)[1] for k in group.keys() if k != store._LIST}
+    return {k: repr(group[k]).rsplit("address=", 1)[1] for k in group.keys() if k != encoding._LIST}
 
 
 def test_packed_embeddings_round_trip_bit_for_bit(data):
@@ -44,19 +44,19 @@ def test_packed_embeddings_round_trip_bit_for_bit(data):
     store.write_entry(data, key, {"name": "L", "model": store.model_form(m)})
     entry = store.find_entry(data, "L")[1]
     group = entry["model"]["embeddings"]
-    assert [k for k in group.keys() if k != store._LIST] == [f"e{e.id}" for e in m.embeddings]
+    assert [k for k in group.keys() if k != encoding._LIST] == [f"e{e.id}" for e in m.embeddings]
     e0 = group[f"e{m.embeddings[0].id}"]
-    assert sorted(e0.keys()) == sorted([store._PACK, "tree", "f", "d", "i"])   # five ID properties
+    assert sorted(e0.keys()) == sorted([encoding._PACK, "tree", "f", "d", "i"])   # five ID properties
     assert storage.to_dict(store.parse(entry)) == storage.to_dict(m)            # every value, bit for bit
     assert store.decode(entry["model"]) == storage.to_dict(m)
     # what the limits count is read from the packed text, not built
-    counts = storage.declared(store._Declared.view(entry["model"]))
+    counts = storage.declared(encoding.declared_view(entry["model"]))
     assert counts == storage.counts(m)
 
 
 def test_special_floats_and_none_survive_packing(data):
     form = store.encode({"a": [1.5, float("nan"), float("inf"), -0.0, 5e-324], "b": None, "c": [], "s": "x"})
-    back = store._unpack(store.pack(form), True, (None, "v"), [0])
+    back = encoding._unpack(store.pack(form), True, (None, "v"), [0])
     assert np.array_equal(back["a"], [1.5, np.nan, np.inf, -0.0, 5e-324], equal_nan=True)
     assert np.signbit(back["a"][3]) and back["b"] is None and list(back["c"]) == [] and back["s"] == "x"
 
@@ -101,7 +101,7 @@ def test_a_layout_3_entry_loads_and_the_next_edit_packs_it():
     assert storage.to_dict(session.get_model(obj, "Lines")) == expected
     assert bpy.ops.transient.set_fade(mode='NONE') == {'FINISHED'}
     entry = store.find_entry(obj.data, "Lines")[1]
-    assert store._LIST in entry["model"]["embeddings"].keys()
+    assert encoding._LIST in entry["model"]["embeddings"].keys()
     assert storage.to_dict(store.parse(entry)) == storage.to_dict(session.get_model(obj, "Lines"))
 
 
