@@ -175,8 +175,9 @@ def first_result(name, runs):
             add("    registration tree + set-up + embed",
                 tim.get("tree", 0.0) + tim.get("setup", 0.0) + tim.get("embed", 0.0))
             add("  store digests (model_digest)", sum(pr.times["model_digest"]))
-            add("  store encode (model_form)", sum(pr.times["model_form"]))
-            add("  first refresh (refresh_entry)", sum(pr.times["refresh_entry"]))
+            # labels of their own: rows are keyed by label (Animate's would take these runs too)
+            add("  store encode (model_form) of Register", sum(pr.times["model_form"]))
+            add("  refresh (refresh_entry) of Register", sum(pr.times["refresh_entry"]))
             add("first bake of 2..10", t_bake)
             add("  factorization (ARAPFactor)", sum(pb.times["__init__"]))
             add("  node solves (_build_nodes)", sum(pb.times["_build_nodes"]))
