@@ -106,9 +106,11 @@ def extrapolate_runs(cells, p, outside, offsets, cell, uv, co, ctree, k=8, reach
     # rest grid positions of the candidates (n, k), x and y apart (the same
     # values as an (n, k, 2) array, in fewer and cheaper operations)
     Xx, Xy = np.take(cells[:, 0], nb) + u, np.take(cells[:, 1], nb) + v
-    inside = np.maximum(cell, 0)
-    uv0 = np.nan_to_num(uv)
-    Ix, Iy = cells[inside, 0] + uv0[:, 0], cells[inside, 1] + uv0[:, 1]   # inside points' rest positions
+
+    def rest(i):
+        """Rest grid positions (x, y) of the inside points ``i`` (the runs' neighbours)."""
+        c = cell[i]
+        return cells[c, 0] + uv[i, 0], cells[c, 1] + uv[i, 1]
     # forward pass over the positions j in the runs, every run at once
     # (runs longest first, so the runs still going at j are a prefix: their
     # costs are the first rows of ``cost``, kept in that order)
@@ -128,7 +130,8 @@ def extrapolate_runs(cells, p, outside, offsets, cell, uv, co, ctree, k=8, reach
             bi = before[order]
             b = np.flatnonzero(bi >= 0)
             p_in = bi[b]
-            step[b] = np.hypot(Xx[a[b]] - Ix[p_in, None], Xy[a[b]] - Iy[p_in, None])
+            Ix, Iy = rest(p_in)
+            step[b] = np.hypot(Xx[a[b]] - Ix[:, None], Xy[a[b]] - Iy[:, None])
             cost[:m] = node + step
         else:
             jump = np.hypot(Xx[a][:, None, :] - Xx[a - 1][:, :, None],
@@ -140,7 +143,8 @@ def extrapolate_runs(cells, p, outside, offsets, cell, uv, co, ctree, k=8, reach
     cost[order] = cost_sorted                                   # back to run order
     end = start + length - 1
     b = after >= 0
-    cost[b] += np.hypot(Xx[end[b]] - Ix[after[b], None], Xy[end[b]] - Iy[after[b], None])
+    Ix, Iy = rest(after[b])
+    cost[b] += np.hypot(Xx[end[b]] - Ix[:, None], Xy[end[b]] - Iy[:, None])
     pick = np.zeros(len(idx), np.int64)
     pick[end] = cost.argmin(axis=1)
     for j in range(len(going) - 1, 0, -1):

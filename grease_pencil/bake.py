@@ -102,10 +102,11 @@ def estimate_bytes(model, a, b):
 def memory_limit():
     """:data:`MAX_BAKE_BYTES`, or half the memory available now when that is less."""
     try:
-        with open("/proc/meminfo") as f:
-            info = dict(line.split(":", 1) for line in f)
-        available = int(info["MemAvailable"].split()[0]) * 1024
-    except (OSError, KeyError, ValueError):
+        with open("/proc/meminfo", "rb") as f:
+            data = f.read()
+        at = data.index(b"MemAvailable:") + len(b"MemAvailable:")     # one line read, not ~50
+        available = int(data[at:data.index(b"\n", at)].split()[0]) * 1024
+    except (OSError, IndexError, ValueError):
         return MAX_BAKE_BYTES
     return min(MAX_BAKE_BYTES, available // 2)
 

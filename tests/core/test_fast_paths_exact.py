@@ -120,3 +120,17 @@ def fresh_model_points(model, eid, fresh):
     m = model.copy()
     m.embeddings = tuple(fresh if x.id == eid else x for x in m.embeddings)
     return m.evaluate(5).points
+
+
+def test_the_carry_column_by_column_is_the_many_vector_product():
+    from transient_embeddings.core.evaluation import _carry
+
+    rng = np.random.default_rng(11)
+    for n, k in ((0, 5), (1, 4), (500, 37), (20000, 900)):
+        rows = np.repeat(np.arange(n), 4)
+        B = sparse.csr_matrix((rng.uniform(-0.5, 1.5, 4 * n), (rows, rng.integers(0, k, 4 * n))), shape=(n, k))
+        V = rng.normal(size=(k, 2)) * rng.uniform(0.1, 1e3)
+        got = _carry(B, V)
+        assert got.flags.c_contiguous and got.shape == (n, 2)
+        np.testing.assert_array_equal(got, B @ V)
+        np.testing.assert_array_equal(_carry(B, np.asfortranarray(V)), B @ V)
