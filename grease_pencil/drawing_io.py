@@ -692,8 +692,9 @@ def _content(drawing, selection=True, record=None):
         yield np.ascontiguousarray(offsets, np.int32)
     entries = sorted((domain, name, data_type) for name, domain, data_type in _table(attributes)
                      if selection or not name.startswith(".selection"))
+    counts = {"POINT": n_points, "CURVE": n_strokes}
     for domain, name, data_type in entries:
-        count = attributes.domain_size(domain)
+        count = counts[domain] if domain in counts else attributes.domain_size(domain)
         yield f"\0{domain}\0{name}\0{data_type}\0".encode()
         attribute = None if (domain, name, data_type) in known else attributes[name]
         if attribute is None:
