@@ -489,14 +489,6 @@ class _AngleTree:
         return out
 
 
-def _cross(u, v):
-    return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-
-
-def _dot(u, v):
-    return u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
-
-
 def polar_angles(triangles, V0, V1):
     """Per-triangle rotation angle of the polar decomposition, before unwrapping.
 
@@ -527,22 +519,41 @@ def polar_angles(triangles, V0, V1):
     defined : (T,) bool
     """
     tri = np.asarray(triangles, dtype=np.int64)
-    return _polar(np.asarray(V0, dtype=np.float64)[tri], np.asarray(V1, dtype=np.float64)[tri])
+    return _polar(*_corner_rows(np.asarray(V0, dtype=np.float64), tri),
+                  *_corner_rows(np.asarray(V1, dtype=np.float64), tri))
 
 
-def _polar(P0, P1):
-    """:func:`polar_angles` from gathered corners ``P0``, ``P1`` (T, 3, 2)."""
-    e1, e2 = P0[:, 1] - P0[:, 0], P0[:, 2] - P0[:, 0]
-    f1, f2 = P1[:, 1] - P1[:, 0], P1[:, 2] - P1[:, 0]
-    c = _cross(e1, f2) + _cross(f1, e2)
-    s = _dot(f1, e2) - _dot(f2, e1)
-    det0, det1 = _cross(e1, e2), _cross(f1, f2)
+def _corner_rows(V, tri):
+    """(x, y), each (3, T): the coordinates of every triangle's corners i = 0, 1, 2
+    as contiguous rows (gathered by ``np.take``: an (T, 3, 2) array's corner
+    columns are strided, and numpy's arithmetic on them is ~10x slower)."""
+    return np.take(V[:, 0], tri.T), np.take(V[:, 1], tri.T)
+
+
+def _centred(x, y):
+    """(T, 3) complex: each triangle's corners (rows of :func:`_corner_rows`) less
+    their mean, ``(c0 + c1 + c2) / 3``, as x + iy."""
+    out = np.empty((x.shape[1], 3), np.complex128)
+    out.real = (x - ((x[0] + x[1] + x[2]) * (1.0 / 3.0))).T
+    out.imag = (y - ((y[0] + y[1] + y[2]) * (1.0 / 3.0))).T
+    return out
+
+
+def _polar(x0, y0, x1, y1):
+    """:func:`polar_angles` from the corner rows (:func:`_corner_rows`) of ``V0`` and
+    ``V1``: the same operations on the same values as on (T, 3, 2) corners."""
+    e1x, e1y, e2x, e2y = x0[1] - x0[0], y0[1] - y0[0], x0[2] - x0[0], y0[2] - y0[0]
+    f1x, f1y, f2x, f2y = x1[1] - x1[0], y1[1] - y1[0], x1[2] - x1[0], y1[2] - y1[0]
+    c = (e1x * f2y - e1y * f2x) + (f1x * e2y - f1y * e2x)
+    s = (f1x * e2x + f1y * e2y) - (f2x * e1x + f2y * e1y)
+    det0, det1 = e1x * e2y - e1y * e2x, f1x * f2y - f1y * f2x
     proper = ((det0 > 0) & (det1 > 0)) | ((det0 < 0) & (det1 < 0))
     sigma = np.where(proper & (det0 < 0), -1.0, 1.0)
     theta = np.arctan2(sigma * s, sigma * c)
     if not proper.all():
         theta = np.where(proper, theta, _rem(theta, np.pi))
-    scale2 = (_dot(e1, e1) + _dot(e2, e2)) * (_dot(f1, f1) + _dot(f2, f2))
+    scale2 = (((e1x * e1x + e1y * e1y) + (e2x * e2x + e2y * e2y))
+              * ((f1x * f1x + f1y * f1y) + (f2x * f2x + f2y * f2y)))
     defined = s * s + c * c > (ANGLE_TOL * ANGLE_TOL) * scale2
     if not defined.all():
         theta = np.where(defined, theta, 0.0)
@@ -577,8 +588,9 @@ def rotation_angles(triangles, V0, V1, tree=None):
 
 def triangle_areas(triangles, V):
     """Unsigned areas (T,) of the triangles in a lattice with corners ``V``."""
-    P = np.asarray(V, dtype=np.float64)[np.asarray(triangles, dtype=np.int64)]
-    return 0.5 * np.abs(_cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]))
+    x, y = _corner_rows(np.asarray(V, dtype=np.float64), np.asarray(triangles, dtype=np.int64).reshape(-1, 3))
+    # (P1 - P0) x (P2 - P0) of the (T, 3, 2) corners P, on contiguous rows
+    return 0.5 * np.abs((x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0]))
 
 
 # ----------------------------------------------------------------------------
@@ -1058,16 +1070,15 @@ class ARAPInterpolation:
         tri = self.triangles
         f = self.factor
         self.V0, self.V1 = V0, V1
-        P0, P1 = V0[tri], V1[tri]
-        self.theta = f.tree.unwrap(*_polar(P0, P1))
+        x0, y0 = _corner_rows(V0, tri)
+        x1, y1 = _corner_rows(V1, tri)
+        self.theta = f.tree.unwrap(*_polar(x0, y0, x1, y1))
         # Centred corners per triangle as complex numbers x + iy (T, 3).
-        X0 = P0 - ((P0[:, 0] + P0[:, 1] + P0[:, 2]) * (1.0 / 3.0))[:, None]
-        X1 = P1 - ((P1[:, 0] + P1[:, 1] + P1[:, 2]) * (1.0 / 3.0))[:, None]
-        X0 = X0.view(np.complex128)[..., 0]
+        X0, X1 = _centred(x0, y0), _centred(x1, y1)
         rot = np.empty(len(tri), dtype=np.complex128)
         np.cos(self.theta, out=rot.real)
         np.sin(-self.theta, out=rot.imag)
-        Y1 = X1.view(np.complex128)[..., 0] * rot[:, None]
+        Y1 = X1 * rot[:, None]
         self._Q = f.rhs_matrix(X0, Y1)
         # Default constraint values at the keys (M_all, 2).
         self._D0 = f.C @ V0

@@ -68,14 +68,32 @@ def refresh(context=None):
     _follow_active(obj, model, scene.frame_current)
     want = rows(obj, scene.frame_current, model)
     rounded = [(r[0], tuple(round(c, 6) for c in r[1])) + r[2:] for r in want]
-    if _current(ui.embeddings) == rounded:
-        return False
-    ui.embeddings.clear()
-    for eid, color, n, s, fade, kinds in want:
-        item = ui.embeddings.add()
-        item["rgb"] = color
-        item.eid, item.n_strokes, item.segment, item.fade, item.kinds = eid, n, s, fade, kinds
-    return True
+    pointer = ui.as_pointer()
+    if _LAST.get(pointer) == rounded and len(ui.embeddings) == len(rounded):
+        return False          # the rows this found or wrote last (only it writes them)
+    _LAST.clear()
+    if _current(ui.embeddings) != rounded:
+        ui.embeddings.clear()
+        for eid, color, n, s, fade, kinds in want:
+            item = ui.embeddings.add()
+            item["rgb"] = color
+            item.eid, item.n_strokes, item.segment, item.fade, item.kinds = eid, n, s, fade, kinds
+        if _current(ui.embeddings) == rounded:      # as read back (colours stored as float32)
+            _LAST[pointer] = rounded
+        return True
+    _LAST[pointer] = rounded
+    return False
+
+
+#: {rows' owner pointer: the rows (rounded) :func:`refresh` last found or wrote there}:
+#: a frame change showing the same embeddings reads none of them back (~25 us a
+#: frame); forgotten before a file loads (another window manager, maybe at that address).
+_LAST = {}
+
+
+def forget():
+    """Forget the rows last seen (a file loads: its window manager replaces this one)."""
+    _LAST.clear()
 
 
 def _on_change():
@@ -131,8 +149,11 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(clas
 def register():
     _register_classes()
     handlers.subscribe(_on_change)
+    handlers.subscribe_before_load(forget)
 
 
 def unregister():
     handlers.unsubscribe(_on_change)
+    handlers.unsubscribe_before_load(forget)
+    forget()
     _unregister_classes()

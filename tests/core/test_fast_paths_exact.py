@@ -134,3 +134,47 @@ def test_the_carry_column_by_column_is_the_many_vector_product():
         assert got.flags.c_contiguous and got.shape == (n, 2)
         np.testing.assert_array_equal(got, B @ V)
         np.testing.assert_array_equal(_carry(B, np.asfortranarray(V)), B @ V)
+
+
+def _polar_reference(P0, P1):
+    """The polar angles on (T, 3, 2) gathered corners, as first written."""
+    def cross(u, v):
+        return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+
+    def dot(u, v):
+        return u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
+    e1, e2 = P0[:, 1] - P0[:, 0], P0[:, 2] - P0[:, 0]
+    f1, f2 = P1[:, 1] - P1[:, 0], P1[:, 2] - P1[:, 0]
+    c = cross(e1, f2) + cross(f1, e2)
+    s = dot(f1, e2) - dot(f2, e1)
+    det0, det1 = cross(e1, e2), cross(f1, f2)
+    proper = ((det0 > 0) & (det1 > 0)) | ((det0 < 0) & (det1 < 0))
+    sigma = np.where(proper & (det0 < 0), -1.0, 1.0)
+    theta = np.arctan2(sigma * s, sigma * c)
+    theta = np.where(proper, theta, theta - np.pi * np.rint(theta / np.pi))
+    scale2 = (dot(e1, e1) + dot(e2, e2)) * (dot(f1, f1) + dot(f2, f2))
+    defined = s * s + c * c > 1e-24 * scale2
+    theta = np.where(defined, theta, 0.0)
+    return theta, np.where(proper, 2.0 * np.pi, np.pi), defined, 0.5 * np.abs(cross(e1, e2))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_polar_angles_and_areas_on_corner_rows_are_those_of_gathered_corners(seed):
+    from transient_embeddings.core import arap
+    from transient_embeddings.core.lattice import Lattice
+
+    rng = np.random.default_rng(seed)
+    lat = Lattice(rng.integers(0, 12, size=(60, 2)), 0.5)
+    tri = lat.triangles
+    V0 = lat.corners + rng.normal(size=lat.corners.shape) * 0.05
+    V1 = V0 @ np.array([[0.0, -1.0], [1.0, 0.0]]) * rng.uniform(0.5, 2) + rng.normal(size=V0.shape) * 0.2
+    V1[: len(V1) // 4] = V1[0]                       # collapsed and folded triangles too
+    theta, period, defined, area = _polar_reference(V0[tri], V1[tri])
+    got = arap.polar_angles(tri, V0, V1)
+    for x, y in zip(got, (theta, period, defined)):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(arap.triangle_areas(tri, V0), area)
+    interp = arap.ARAPInterpolation(tri, V0, V1, V_rest=lat.corners)
+    X0 = (V0[tri] - ((V0[tri][:, 0] + V0[tri][:, 1] + V0[tri][:, 2]) * (1.0 / 3.0))[:, None])
+    np.testing.assert_array_equal(arap._centred(*arap._corner_rows(V0, tri)), X0.view(np.complex128)[..., 0])
+    assert interp.theta.shape == theta.shape
