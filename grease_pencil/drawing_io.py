@@ -430,7 +430,7 @@ class WriteRecord:
     """
 
     __slots__ = ("pointer", "plane", "n_points", "n_strokes", "n_attributes", "offsets",
-                 "layout", "buffers", "sources", "sums")
+                 "layout", "buffers", "sources")
 
     def __init__(self):
         self.clear()
@@ -444,7 +444,6 @@ class WriteRecord:
         self.layout = None   # ((name, domain, data_type, dtype, trailing shape), ...)
         self.buffers = {}    # name -> native buffer last written ("position": (N, 3) float32)
         self.sources = {}    # name -> the array object those values came from (kept by reference)
-        self.sums = {}       # id(buffer) -> (buffer, Adler-32, bytes): drawing_checksum's last buffers
 
     @property
     def valid(self):
@@ -729,45 +728,9 @@ def drawing_checksum(drawing, record=None):
     if record is not None and (not record.valid or record.pointer != drawing.as_pointer()):
         record = None
     h = 1
-    if record is None:
-        for chunk in _content(drawing, selection=False):
-            h = zlib.adler32(chunk, h)
-    else:
-        # the record's buffers are never modified in place: a buffer a write kept
-        # (the values did not change: a bake's opacity, colours) has the Adler-32
-        # it had, combined in instead of hashed again
-        seen, kept = record.sums, {}
-        for chunk in _content(drawing, selection=False, record=record):
-            if isinstance(chunk, np.ndarray) and chunk.nbytes >= _COMBINE_BYTES:
-                hit = seen.get(id(chunk))
-                if hit is None or hit[0] is not chunk:
-                    hit = (chunk, zlib.adler32(chunk), chunk.nbytes)
-                kept[id(chunk)] = hit
-                h = adler32_combine(h, hit[1], hit[2])
-            else:
-                h = zlib.adler32(chunk, h)
-        record.sums = kept
+    for chunk in _content(drawing, selection=False, record=record):
+        h = zlib.adler32(chunk, h)
     return int(np.array([h], np.uint32).view(np.int32)[0])
-
-
-#: Adler-32's modulus (RFC 1950).
-_ADLER_BASE = 65521
-#: Buffers at least this large have their Adler-32 kept by a :class:`WriteRecord`.
-_COMBINE_BYTES = 4096
-
-
-def adler32_combine(adler1, adler2, len2):
-    """The Adler-32 of two byte strings joined, from ``adler1`` (of the first, or
-    any running value), ``adler2`` (of the second alone, from the initial 1) and
-    ``len2`` (the second's length): ``zlib.adler32(b, zlib.adler32(a))`` ==
-    ``adler32_combine(zlib.adler32(a), zlib.adler32(b), len(b))`` (zlib's
-    ``adler32_combine``, which Python's zlib does not expose)."""
-    rem = len2 % _ADLER_BASE
-    s1 = adler1 & 0xFFFF
-    s2 = (rem * s1) % _ADLER_BASE
-    s1 = (s1 + (adler2 & 0xFFFF) + _ADLER_BASE - 1) % _ADLER_BASE
-    s2 = (s2 + ((adler1 >> 16) & 0xFFFF) + ((adler2 >> 16) & 0xFFFF) + _ADLER_BASE - rem) % _ADLER_BASE
-    return s1 | (s2 << 16)
 
 
 def selected_strokes(drawing, n_strokes):

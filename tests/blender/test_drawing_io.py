@@ -564,36 +564,3 @@ def test_hold_end_markers_are_reported_and_refused(gp_object):
         gl.ensure_drawing(layer, ends[0], "GENERATED")
     assert len(gl.keyframes(layer, include_ends=True)) == 3
 
-
-def test_adler32_combine_is_zlibs_running_sum():
-    import zlib
-    rng = np.random.default_rng(3)
-    for n1, n2 in ((0, 0), (1, 0), (0, 1), (5, 65521), (2 * 65521, 3), (100_000, 250_001), (7, 1)):
-        a = rng.integers(0, 256, n1, dtype=np.uint8).tobytes()
-        b = (np.full(n2, 255, np.uint8) if n2 % 2 else rng.integers(0, 256, n2, dtype=np.uint8)).tobytes()
-        for seed in (1, zlib.adler32(b"xyz"), 0xFFF0FFF0):
-            assert dio.adler32_combine(zlib.adler32(a, seed), zlib.adler32(b), len(b)) == \
-                zlib.adler32(b, zlib.adler32(a, seed))
-
-
-def test_a_records_checksum_of_kept_buffers_is_the_one_read_back(gp_object):
-    """Frames copied and rewritten through one record (a bake): the values a write
-    kept (opacity here) have their Adler-32 combined in, the same checksum as
-    reading every value back."""
-    layer = gp_object.data.layers.new("Lines")
-    rng = np.random.default_rng(4)
-    lines = [np.cumsum(rng.normal(size=(2000, 2)) * 0.01, axis=0) for _ in range(3)]
-    s = Strokes.from_polylines(lines)
-    s = Strokes(s.points, s.offsets, {**s.point_attrs, "opacity": np.full(s.n_points, 0.5)}, s.stroke_attrs)
-    rec = dio.WriteRecord()
-    for f in range(1, 5):
-        if f == 1:
-            drawing = layer.frames.new(1).drawing
-        else:
-            layer.frames.copy(f - 1, f)
-            drawing = gl.frame_at(layer, f).drawing
-            rec.follow_copy(drawing)
-        s = s.with_points(s.points + 0.01 * f)
-        dio.write_drawing(drawing, s, record=rec)
-        assert dio.drawing_checksum(drawing, rec) == dio.drawing_checksum(drawing)
-        assert len(rec.sums) >= 2          # position and opacity (and radius) kept for the next frame
