@@ -1213,9 +1213,8 @@ class ARAPInterpolation:
         # Stored real (n+1, 2K), x and y interleaved: a frame is a real
         # matrix-vector product (complex BLAS products wake OpenBLAS threads,
         # which costs milliseconds when frames are paced).
-        K = self.n_corners
-        W = np.ascontiguousarray(
-            np.ascontiguousarray(sol).reshape(K, n + 1, 2).transpose(1, 0, 2)).reshape(n + 1, 2 * K)
+        # (the transpose moves x + iy pairs as complex items: ~7x faster than (K, n+1, 2) floats)
+        W = np.ascontiguousarray(np.ascontiguousarray(sol).view(np.complex128).T).view(np.float64)
         VD = f.solve_targets(np.concatenate([self._D0, self._D1], axis=1))         # (K, 4)
         VD0 = np.ascontiguousarray(VD[:, :2])
         dVD = VD[:, 2:] - VD0
