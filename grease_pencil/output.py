@@ -24,6 +24,8 @@ What the ownership promise (``docs/ownership.md``) is about, for the layer
 layer anywhere else.
 """
 
+import numpy as np
+
 from . import drawing_io, layers, ownership, state, store
 from .errors import OwnershipError
 from .ownership import GENERATED, only_generated
@@ -259,7 +261,7 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset(), sums=Non
     total = 0
     for i, f in enumerate(range(a, b + 1)):
         strokes = model.evaluate_shown(f, hidden)
-        if prev_frame is not None and strokes.equals(prev_strokes):
+        if prev_frame is not None and _same_strokes(strokes, prev_strokes):
             out.frames.copy(prev_frame, f, instance_drawing=True)
         else:
             if prev_frame is not None:
@@ -277,6 +279,16 @@ def _bake_frames(out, model, plane, a, b, progress, hidden=frozenset(), sums=Non
         if progress is not None:
             progress(i + 1, n)
     return n
+
+
+def _same_strokes(strokes, prev):
+    """``strokes.equals(prev)``; a frame that moves is told from a strided sample of
+    64 of its points (a full comparison of every array only when those agree)."""
+    a, b = strokes.points, prev.points
+    step = max(len(a) // 64, 1)
+    if a.shape != b.shape or not np.array_equal(a[::step], b[::step]):
+        return False
+    return strokes.equals(prev)
 
 
 # -- preview --------------------------------------------------------------------------------

@@ -564,3 +564,16 @@ def test_hold_end_markers_are_reported_and_refused(gp_object):
         gl.ensure_drawing(layer, ends[0], "GENERATED")
     assert len(gl.keyframes(layer, include_ends=True)) == 3
 
+
+
+def test_a_bakes_held_frame_check_is_exact_equality():
+    from transient_embeddings.grease_pencil import output
+    rng = np.random.default_rng(8)
+    s = Strokes.from_polylines([rng.normal(size=(int(rng.integers(1, 400)), 2)) for _ in range(30)])
+    moved = s.points.copy()
+    moved[7] += 1e-12                              # off the strided sample: the full comparison tells
+    for other, same in ((s, True), (s.with_points(s.points.copy()), True), (s.with_points(moved), False),
+                        (s.with_points(s.points + 1.0), False), (s.subset(np.arange(29)), False),
+                        (Strokes(s.points, s.offsets, {**s.point_attrs, "radius": s.point_attrs["radius"] * 2}),
+                         False)):
+        assert output._same_strokes(s, other) is same == s.equals(other)
