@@ -180,75 +180,74 @@ def traverse(a, b, lo_k, n):
     (P, 2) int64
         Claimed cells, with repetitions.
     """
-    # Pieces of a segment are the gaps between its sorted crossing times t in
-    # [0, 1] (with 0 and 1 as ends).  Most segments of a drawing cross no grid
-    # line, one or two: their pieces are known without sorting ((0, 1); (0, t)
-    # and (t, 1); (0, t1), (t1, t2), (t2, 1) with t1 <= t2 the two times
-    # ordered); only segments crossing three lines or more are sorted (one
-    # lexsort by segment, then t).  The pieces and their midpoints are exactly
-    # those of sorting every segment (the same times, the same arithmetic).
-    cnt = n[:, 0] + n[:, 1]
-    parts = []
-    zero = cnt == 0
-    if zero.any():
-        z = np.flatnonzero(zero)
-        parts.append(_midpoints(a, b, z, np.zeros(len(z)), np.ones(len(z))))
-    one = np.flatnonzero(cnt == 1)
-    if len(one):
-        axis = (n[one, 1] == 1).astype(np.int64)            # the one axis crossed
-        ax = np.take(a.reshape(-1), 2 * one + axis)
-        bx = np.take(b.reshape(-1), 2 * one + axis)
-        k = np.take(lo_k.reshape(-1), 2 * one + axis)
-        t1 = (k - ax) / (bx - ax)
-        lo_t, hi_t = np.zeros(len(one)), np.ones(len(one))
-        first, second = t1 > lo_t, hi_t > t1                # t1 in [0, 1]: 0 <= t1 <= 1
-        parts.append(_midpoints(a, b, one[first], lo_t[first], t1[first]))
-        parts.append(_midpoints(a, b, one[second], t1[second], hi_t[second]))
-    two = np.flatnonzero(cnt == 2)
-    if len(two):
-        parts.extend(_two_crossings(a, b, lo_k, n, two))
-    many = np.flatnonzero(cnt >= 3)
-    if len(many):
-        parts.append(_traverse_sorted(a, b, lo_k, n, many))
+    i, j = _traverse_columns(a[:, 0], a[:, 1], b[:, 0], b[:, 1], lo_k[:, 0], lo_k[:, 1],
+                             n[:, 0], n[:, 1])
+    return np.stack([i, j], axis=1)
+
+
+def _traverse_columns(ax, ay, bx, by, kx, ky, nx, ny):
+    """:func:`traverse` on coordinate columns: (P,) int64 i and j of the claimed cells."""
+    parts = [(np.floor(x).astype(np.int64), np.floor(y).astype(np.int64))
+             for x, y in _piece_midpoints(ax, ay, bx, by, kx, ky, nx, ny)]
     if not parts:
-        return np.zeros((0, 2), np.int64)
-    return np.concatenate(parts) if len(parts) > 1 else parts[0]
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
-def _two_crossings(a, b, lo_k, n, two):
-    """The cells of the pieces of segments ``two`` crossing exactly two grid
-    lines (two x = k, two y = k, or one of each), without sorting."""
-    nx = np.take(n[:, 0], two)
-    ax1 = (nx == 0).astype(np.int64)            # the first line's axis: x unless both are y lines
-    ax2 = (nx != 2).astype(np.int64)            # the second's: y unless both are x lines
-    flat_a, flat_b, flat_k = a.reshape(-1), b.reshape(-1), lo_k.reshape(-1)
-    times = []
-    for axis, step in ((ax1, None), (ax2, nx != 1)):
-        i = 2 * two + axis
-        k = np.take(flat_k, i)
-        if step is not None:
-            k = k + step                        # the next line of the same axis
-        ax = np.take(flat_a, i)
-        times.append((k - ax) / (np.take(flat_b, i) - ax))
-    t1, t2 = np.minimum(times[0], times[1]), np.maximum(times[0], times[1])
-    zero, one = np.zeros(len(two)), np.ones(len(two))
-    out = []
-    for t0, t_1 in ((zero, t1), (t1, t2), (t2, one)):
+def _piece_midpoints(ax, ay, bx, by, kx, ky, nx, ny):
+    """The pieces' midpoints of segments a -> b (coordinate columns), in parts:
+    a list of (x, y) float64 arrays (floored, they name the claimed cells).
+
+    Pieces of a segment are the gaps between its sorted crossing times t in
+    [0, 1] (with 0 and 1 as ends).  Most segments of a drawing cross no grid
+    line, one or two: with T1 <= T2 the first two times (1 where there is
+    none) their pieces are (0, T1), (T1, T2) and (T2, 1), those of positive
+    length, found in one pass without sorting; only segments crossing three
+    lines or more are sorted (one lexsort by segment, then t).  The pieces
+    and their midpoints are exactly those of sorting every segment (the
+    same times, the same arithmetic: ``a + 0.5 (t0 + t1) (b - a)``).  Parts
+    stay the size of the segments (no concatenation of all pieces).
+    """
+    cnt = nx + ny
+    few = cnt <= 2
+    parts = []
+    if not few.all():
+        m = np.flatnonzero(~few)
+        a2, b2 = np.stack([ax[m], ay[m]], axis=1), np.stack([bx[m], by[m]], axis=1)
+        k2, n2 = np.stack([kx[m], ky[m]], axis=1), np.stack([nx[m], ny[m]], axis=1)
+        mid = _traverse_sorted(a2, b2, k2, n2, np.arange(len(m)), floor=False)
+        parts.append((mid[:, 0], mid[:, 1]))
+        f = np.flatnonzero(few)
+        ax, ay, bx, by, kx, ky, nx, ny, cnt = (np.take(v, f) for v in (ax, ay, bx, by, kx, ky, nx, ny, cnt))
+    if len(ax) == 0:
+        return parts
+    dx, dy = bx - ax, by - ay
+    with np.errstate(divide="ignore", invalid="ignore"):      # times of absent lines: unused
+        y_first = nx == 0                   # the first line's axis: x unless there is none
+        tf = (np.where(y_first, ky, kx) - np.where(y_first, ay, ax)) / np.where(y_first, dy, dx)
+        x_second = nx == 2                  # the second's: y unless both are x lines
+        ts = ((np.where(x_second, kx, ky) + (nx != 1) - np.where(x_second, ax, ay))
+              / np.where(x_second, dx, dy))
+    two = cnt == 2
+    t1 = np.where(two, np.minimum(tf, ts), np.where(cnt == 1, tf, 1.0))
+    t2 = np.where(two, np.maximum(tf, ts), 1.0)
+    for t0, t_1 in ((0.0, t1), (t1, t2), (t2, 1.0)):
         keep = t_1 > t0
-        out.append(_midpoints(a, b, two[keep], t0[keep], t_1[keep]))
-    return out
+        k = None if keep.all() else np.flatnonzero(keep)
+        if k is not None and len(k) == 0:
+            continue
+        tm = 0.5 * (t0 + t_1)
+        if k is None:
+            parts.append((ax + tm * dx, ay + tm * dy))
+        else:
+            tm = np.take(tm, k)
+            parts.append((np.take(ax, k) + tm * np.take(dx, k), np.take(ay, k) + tm * np.take(dy, k)))
+    return parts
 
 
-def _midpoints(a, b, s, t0, t1):
-    """(P, 2) int64 cells holding the pieces t0..t1 of segments ``s``."""
-    tm = 0.5 * (t0 + t1)
-    a_s = np.take(a, s, axis=0)
-    mid = a_s + tm[:, None] * (np.take(b, s, axis=0) - a_s)
-    return np.floor(mid).astype(np.int64)
-
-
-def _traverse_sorted(a, b, lo_k, n, which):
-    """:func:`traverse` of the segments ``which`` by sorting every crossing time."""
+def _traverse_sorted(a, b, lo_k, n, which, floor=True):
+    """:func:`traverse` of the segments ``which`` by sorting every crossing time
+    (with ``floor=False`` the pieces' midpoints, unfloored)."""
     a, b, lo_k, n = a[which], b[which], lo_k[which], n[which]
     m = len(a)
     seg_ids = [np.arange(m, dtype=np.int64), np.arange(m, dtype=np.int64)]
@@ -271,7 +270,7 @@ def _traverse_sorted(a, b, lo_k, n, which):
     tm = 0.5 * (t[:-1][piece] + t[1:][piece])
     s = seg[:-1][piece]
     mid = a[s] + tm[:, None] * (b[s] - a[s])
-    return np.floor(mid).astype(np.int64)
+    return np.floor(mid).astype(np.int64) if floor else mid
 
 
 def box_candidates(p, lo, hi):
@@ -379,47 +378,166 @@ def column_max(p):
     return np.array([p[:, 0].max(), p[:, 1].max()])
 
 
-def check_extent(q, cell_size, max_cells, extra=None):
+def check_extent(q, cell_size, max_cells, extra=None, bounds=None):
     """Refuse, from the extent alone, drawings a connected lattice cannot hold.
 
     A connected set of cells spanning W columns and H rows has at least
-    W + H - 1 cells.
+    W + H - 1 cells.  ``bounds`` = (column_min(q), column_max(q)) when the
+    caller has them (the same values, not computed again).
     """
-    ext = q if extra is None else np.concatenate([q, np.asarray(extra, dtype=np.float64)])
-    extent = np.maximum(np.ceil(column_max(ext)) - np.floor(column_min(ext)), 1.0)
+    if bounds is None:
+        ext = q if extra is None else np.concatenate([q, np.asarray(extra, dtype=np.float64)])
+        lo, hi = column_min(ext), column_max(ext)
+    else:
+        lo, hi = bounds
+        if extra is not None and len(extra):
+            e = np.asarray(extra, dtype=np.float64)
+            lo, hi = np.minimum(lo, column_min(e)), np.maximum(hi, column_max(e))
+    extent = np.maximum(np.ceil(hi) - np.floor(lo), 1.0)
     lower = float(extent.sum() - 1)
     if lower > max_cells:
         raise too_many_cells(int(min(lower, 2.0 ** 62)), cell_size, max_cells, at_least=True)
 
 
-def covered_cells(q, segments, isolated, cell_size, max_cells, connect, extent_points=None):
+def _dense_fits(cells_across, count):
+    """Whether a dense table of ``cells_across`` (W * H) entries is cheap
+    next to ``count`` cells or points (the rule of :class:`CellIndex`)."""
+    return cells_across <= 4 * count + 65536
+
+
+def covered_cells(q, segments, isolated, cell_size, max_cells, connect, extent_points=None,
+                  bounds=None):
     """Sorted unique keys of every cell claimed by segments and isolated points.
 
     Refuses (LatticeError) from cheap lower bounds before traversing, and
     after each chunk as soon as the unique count passes ``max_cells``.
     ``extent_points`` (grid units) widen the extent used for the connected
-    lower bound (an existing lattice being extended).
+    lower bound (an existing lattice being extended).  ``bounds`` =
+    (column_min(q), column_max(q)) when the caller has them.
+
+    A segment whose two ends floor to the same cell claims exactly that
+    cell (its midpoint lies between its ends, so it floors there too), so
+    only the others are traversed; when the points' floored bounding box is
+    small (a drawing: a few thousand cells) the claimed cells are marked in
+    a dense table over it instead of sorted (:func:`_covered_dense`).  Both
+    give the cells of traversing every segment.
     """
+    if bounds is None and len(q):
+        bounds = (column_min(q), column_max(q))
     if connect:
-        check_extent(q, cell_size, max_cells, extent_points)
+        check_extent(q, cell_size, max_cells, extent_points, bounds=bounds)
+    if len(q):
+        lo, hi = np.floor(bounds[0]), np.floor(bounds[1])
+        shape = hi - lo + 1
+        if _dense_fits(float(shape[0] * shape[1]), len(q)):
+            out = _covered_dense(q, segments, isolated, cell_size, max_cells, lo, shape)
+            if out is not None:
+                return out
+    return _covered_sorted(q, segments, isolated, cell_size, max_cells)
+
+
+def _segment_counts(a, b):
+    """lo_k (first grid line after min(a, b)) and n (lines strictly between), per axis
+    (elementwise: a and b may be (M, 2) or columns)."""
+    lo_k = np.floor(np.minimum(a, b)) + 1
+    n = np.maximum(np.ceil(np.maximum(a, b)) - 1 - lo_k + 1, 0).astype(np.int64)
+    return lo_k, n
+
+
+def _check_traversal(nx, ny, more, cell_size, max_cells, more_lines=0):
+    """Refuse from the crossing counts nx, ny (M,) of segments (and ``more``
+    traversal steps of other segments crossing at most ``more_lines`` lines
+    along an axis): a straight segment visits at least max(nx, ny) + 1
+    distinct cells; the traversal steps are capped.  Returns the number of
+    steps."""
+    lower = max(int(max(nx.max(), ny.max())) if len(nx) else 0, more_lines) + 1
+    if lower > max_cells:
+        raise too_many_cells(lower, cell_size, max_cells, at_least=True)
+    total = int(nx.sum()) + int(ny.sum()) + len(nx) + more
+    if total > MAX_TRAVERSAL:
+        raise LatticeError(
+            f"the strokes cross about {total:,} lattice cells in all (counting overdrawn "
+            f"cells again), more than the limit of {MAX_TRAVERSAL:,}; use a larger cell "
+            f"size (about {cell_size * total / MAX_TRAVERSAL * 1.05:.3g} or more)")
+    return total
+
+
+#: Points at least this far (in cells) from every grid line, within
+#: :data:`_SAFE_RANGE` of the origin, are "clear" (:func:`_covered_dense`).
+_CLEAR = 1e-6
+_SAFE_RANGE = float(1 << 20)
+
+
+def _covered_dense(q, segments, isolated, cell_size, max_cells, lo, shape):
+    """:func:`covered_cells` on a dense table over the floored bounding box
+    ``lo`` (2,), ``shape`` (2,) of q (rows of ``shape[1] + 1`` entries, so
+    that flat indices of cells one apart differ by 1 or by a row only when
+    the cells share an edge); None when it does not apply (more traversal
+    steps than one chunk, so that refusals keep the chunked counts), and the
+    caller takes the sorted path.
+
+    Two kinds of segments are claimed without traversal, with exactly the
+    cells traversal gives: a segment whose ends floor to the same cell
+    claims that cell (its midpoint lies between its ends); a segment whose
+    ends lie in edge-adjacent cells, both ends clear of the grid lines by
+    :data:`_CLEAR` (``1e-6`` cells, with coordinates below ``2^20`` cells:
+    rounding errors of the traversal's arithmetic stay below ``1e-8``), crosses
+    one grid line, and its two pieces' midpoints floor to the ends' cells.
+    """
+    h = int(shape[1]) + 1
+    qx, qy = q[:, 0], q[:, 1]
+    fx, fy = np.floor(qx), np.floor(qy)
+    flat = ((fx - lo[0]) * h + (fy - lo[1])).astype(np.int64)
+    mark = np.zeros(int(shape[0]) * h, bool)
+    if np.any(isolated):
+        mark[flat[isolated]] = True
+    if len(segments):
+        s0, s1 = segments[:, 0], segments[:, 1]
+        f0, f1 = np.take(flat, s0), np.take(flat, s1)
+        step = f1 - f0
+        claim = step == 0
+        n_same = int(np.count_nonzero(claim))
+        if max(-float(lo.min()), float(lo.max() + shape.max())) < _SAFE_RANGE:
+            np.abs(step, out=step)
+            clear = ((np.abs(qx - fx - 0.5) < 0.5 - _CLEAR) & (np.abs(qy - fy - 0.5) < 0.5 - _CLEAR))
+            one = ((step == 1) | (step == h)) & np.take(clear, s0) & np.take(clear, s1)
+            n_one = int(np.count_nonzero(one))
+            claim |= one
+        else:
+            n_one = 0
+        mark[f0[claim]] = True
+        if n_one:
+            mark[f1[claim]] = True
+        rest = np.flatnonzero(~claim)
+        i0, i1 = np.take(s0, rest), np.take(s1, rest)
+        ax, ay, bx, by = np.take(qx, i0), np.take(qy, i0), np.take(qx, i1), np.take(qy, i1)
+        kx, nx = _segment_counts(ax, bx)
+        ky, ny = _segment_counts(ay, by)
+        # the claimed segments' crossings: none, or one (two cells each)
+        total = _check_traversal(nx, ny, n_same + 2 * n_one, cell_size, max_cells, int(n_one > 0))
+        if total > CHUNK:
+            return None
+        for x, y in _piece_midpoints(ax, ay, bx, by, kx, ky, nx, ny):
+            fx, fy = np.floor(x) - lo[0], np.floor(y) - lo[1]
+            if min(fx.min(), fy.min()) < 0 or fx.max() >= shape[0] or fy.max() >= shape[1]:
+                return None                 # rounding outside the box (not seen): sort instead
+            mark[(fx * h + fy).astype(np.int64)] = True
+    cells = np.flatnonzero(mark)
+    if len(cells) > max_cells:
+        raise too_many_cells(len(cells), cell_size, max_cells, at_least=True)
+    return (((cells // h + (int(lo[0]) + _ENC_OFFSET)) << 32)
+            | (cells % h + (int(lo[1]) + _ENC_OFFSET)))
+
+
+def _covered_sorted(q, segments, isolated, cell_size, max_cells):
+    """:func:`covered_cells` by sorting the claimed keys, in chunks of traversal steps."""
     keys = [encode(np.floor(q[isolated]).astype(np.int64))] if np.any(isolated) else []
     if len(segments):
         a = np.take(q, segments[:, 0], axis=0)      # take: several times faster than q[idx]
         b = np.take(q, segments[:, 1], axis=0)
-        lo = np.minimum(a, b)
-        lo_k = np.floor(lo) + 1
-        n = np.maximum(np.ceil(np.maximum(a, b)) - 1 - lo_k + 1, 0).astype(np.int64)
-        # a straight segment visits distinct cells: >= max(nx, ny) + 1 of them
-        lower = int(max(n[:, 0].max(), n[:, 1].max())) + 1
-        if lower > max_cells:
-            raise too_many_cells(lower, cell_size, max_cells, at_least=True)
+        lo_k, n = _segment_counts(a, b)
+        total = _check_traversal(n[:, 0], n[:, 1], 0, cell_size, max_cells)
         per = n[:, 0] + n[:, 1] + 1
-        total = int(per.sum())
-        if total > MAX_TRAVERSAL:
-            raise LatticeError(
-                f"the strokes cross about {total:,} lattice cells in all (counting overdrawn "
-                f"cells again), more than the limit of {MAX_TRAVERSAL:,}; use a larger cell "
-                f"size (about {cell_size * total / MAX_TRAVERSAL * 1.05:.3g} or more)")
         cum = np.cumsum(per)
         cuts = np.searchsorted(cum, np.arange(CHUNK, total, CHUNK), side="right")
         bounds = np.unique(np.concatenate([[0], cuts, [len(segments)]]))
