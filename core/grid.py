@@ -25,7 +25,7 @@ steps, or components.
 """
 
 import numpy as np
-from scipy import sparse
+from scipy import ndimage, sparse
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -34,7 +34,7 @@ from .errors import LatticeError
 __all__ = ["MAX_TRAVERSAL", "CHUNK", "COORD_LIMIT", "CORNER_OFFSETS", "NEIGHBOUR_OFFSETS",
            "encode", "decode", "CellIndex", "adjacent_pairs", "components", "too_many_cells",
            "traverse", "box_candidates", "clip_for_query", "check_extent", "covered_cells",
-           "join_cells", "hole_cells", "grow", "check_cells"]
+           "join_cells", "hole_cells", "grow", "build", "check_cells"]
 
 #: Most grid-traversal steps (stroke segment / grid line crossings, counted
 #: with repetition) a build may take.  Drawings that pass this would need a
@@ -597,6 +597,17 @@ def join_cells(cells, cell_size, max_cells):
     labels, k = components(cells, index)
     if k <= 1:
         return np.zeros((0, 2), np.int64)
+
+    def neighbour_labels(ij):
+        rows = index.find(ij)
+        return labels[rows[rows >= 0]]
+    return _prim_join(cells, labels, k, neighbour_labels, cell_size, max_cells)
+
+
+def _prim_join(cells, labels, k, neighbour_labels, cell_size, max_cells):
+    """:func:`join_cells`' loop over the k > 1 components ``labels`` (numbered
+    by first cell) of ``cells``; ``neighbour_labels(ij)`` gives the labels
+    of those grid cells ij that are among ``cells`` (any order)."""
     sizes = np.bincount(labels, minlength=k)
     start = int(np.argmax(sizes))
     in_s = np.zeros(k, bool)
@@ -622,8 +633,8 @@ def join_cells(cells, cell_size, max_cells):
         if n + n_added > max_cells:
             raise too_many_cells(n + n_added, cell_size, max_cells, at_least=True)
         added.append(path)
-        nb = index.find((path[:, None, :] + NEIGHBOUR_OFFSETS[None]).reshape(-1, 2))
-        touched = np.unique(np.concatenate([labels[nb[nb >= 0]], labels[[bi]]]))
+        nb = neighbour_labels((path[:, None, :] + NEIGHBOUR_OFFSETS[None]).reshape(-1, 2))
+        touched = np.unique(np.concatenate([nb, labels[[bi]]]))
         touched = touched[~in_s[touched]]
         in_s[touched] = True
         new = np.concatenate([path, cells[np.isin(labels, touched)]])
@@ -751,3 +762,71 @@ def grow(base, seed, cell_size, max_cells, connect, fill_holes):
     tail = cells[len(base):]
     tail = tail[np.argsort(encode(tail), kind="stable")]
     return np.concatenate([base, tail])
+
+
+_FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)     # edge neighbours
+
+
+def build(cells, cell_size, max_cells, connect, fill_holes):
+    """``grow(empty, cells, ...)`` for unique cells sorted by (i, j): the
+    cells plus joining paths and hole cells, all sorted by (i, j).
+
+    When the cells' bounding box is small (the rule of :class:`CellIndex`)
+    the work is done on a dense occupancy grid over it, padded by one empty
+    cell on every side: components and holes are the edge-connected
+    (4-neighbour) components of the occupied and of the empty grid cells
+    (``scipy.ndimage.label``; holes are the empty components apart from the
+    one of the padding), and the result is read off the grid in (i, j)
+    order.  The joining paths are those of :func:`join_cells` (the same
+    loop, the same component numbering), so the cells are the same as
+    :func:`grow`'s.
+
+    Parameters
+    ----------
+    cells : (C, 2) int64
+        Unique, sorted by (i, j) (``decode`` of sorted keys).
+
+    Returns
+    -------
+    (X, 2) int64
+    """
+    n = len(cells)
+    empty = np.zeros((0, 2), np.int64)
+    if n == 0 or n > max_cells:
+        return grow(empty, cells, cell_size, max_cells, connect, fill_holes)
+    i0, j0 = int(cells[0, 0]) - 1, int(cells[:, 1].min()) - 1
+    w, h = int(cells[-1, 0]) - i0 + 2, int(cells[:, 1].max()) - j0 + 2
+    if not _dense_fits(w * h, n):
+        return grow(empty, cells, cell_size, max_cells, connect, fill_holes)
+    flat = (cells[:, 0] - i0) * h + (cells[:, 1] - j0)
+    occ = np.zeros(w * h, bool)
+    occ[flat] = True
+    if connect:
+        lab, k = ndimage.label(occ.reshape(w, h), _FOUR)
+        if k > 1:
+            labels = np.take(lab.reshape(-1), flat) - 1
+            _, first = np.unique(labels, return_index=True)
+            rank = np.empty(k, np.int64)
+            rank[np.argsort(first, kind="stable")] = np.arange(k, dtype=np.int64)
+            labels = rank[labels]                          # numbered by first cell
+            table = np.full(w * h, -1, np.int64)
+            table[flat] = labels
+
+            def neighbour_labels(ij):
+                got = np.take(table, (ij[:, 0] - i0) * h + (ij[:, 1] - j0))
+                return got[got >= 0]
+            path = _prim_join(cells, labels, k, neighbour_labels, cell_size, max_cells)
+            occ[(path[:, 0] - i0) * h + (path[:, 1] - j0)] = True
+            n += len(path)
+    if fill_holes:
+        lab, _ = ndimage.label(~occ.reshape(w, h), _FOUR)
+        lab = lab.reshape(-1)
+        hole = lab != lab[0]                               # not the padding's component
+        hole &= ~occ
+        total = int(np.count_nonzero(hole))
+        if total:
+            if max_cells is not None and n + total > max_cells:
+                raise too_many_cells(n + total, cell_size, max_cells)
+            occ |= hole
+    out = np.flatnonzero(occ)
+    return np.stack([out // h + i0, out % h + j0], axis=1)

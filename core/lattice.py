@@ -176,6 +176,12 @@ def _check_cell_size(cell_size):
     return h
 
 
+def _origin_around(lo, hi, h):
+    """:meth:`Lattice.default_origin` of points with column extremes lo, hi (2,)."""
+    n = np.maximum(np.ceil((hi - lo) / h + 0.5), 1.0)
+    return 0.5 * (lo + hi) - 0.5 * n * h
+
+
 def _check_points(points, what="points"):
     return finite_points(points, LatticeError, what)
 
@@ -199,6 +205,67 @@ def _check_segments(segments, n_points):
     if s.min() < 0 or s.max() >= n_points:
         raise LatticeError(f"segment indices must lie in 0..{n_points - 1}")
     return s
+
+
+# --------------------------------------------------------------------------
+# Corner numbering
+# --------------------------------------------------------------------------
+def _number_corners(c):
+    """Cells without repeats (first occurrence kept, in order), their corners
+    numbered by first appearance in ``cell_corners`` read row by row.
+
+    Returns
+    -------
+    cells (C, 2), cell_corners (C, 4), corner_grid (K, 2) : int64
+    """
+    _, first = np.unique(grid.encode(c), return_index=True)
+    if len(first) != len(c):
+        c = c[np.sort(first)]
+    n = len(c)
+    ij = (c[:, None, :] + grid.CORNER_OFFSETS[None]).reshape(-1, 2)
+    _, first, inv = np.unique(grid.encode(ij), return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty(len(first), np.int64)
+    rank[order] = np.arange(len(first), dtype=np.int64)
+    return c, rank[inv.reshape(-1)].reshape(n, 4), ij[first[order]]
+
+
+def _number_sorted_corners(c):
+    """:func:`_number_corners`' cell_corners and corner_grid for cells sorted
+    by (i, j) without repeats (what the builders make and a stored lattice
+    holds), on a dense table over their bounding box; None for other cells
+    or a large box.
+
+    In (i, j) order a corner is first met at the first of its cells: cell
+    (i, j)'s corner (i, j) is new unless cell (i-1, j-1), (i-1, j) or
+    (i, j-1) is present, (i+1, j) unless (i, j-1) is, (i+1, j+1) always,
+    (i, j+1) unless (i-1, j) or (i-1, j+1) is; the new corners, read row by
+    row, are numbered in turn.  No sort.
+    """
+    n = len(c)
+    k = grid.encode(c)
+    if n > 1 and not np.all(k[1:] > k[:-1]):
+        return None
+    i0, j0 = int(c[0, 0]) - 1, int(c[:, 1].min()) - 1
+    w, h = int(c[-1, 0]) - i0 + 2, int(c[:, 1].max()) - j0 + 2
+    if w * h > 4 * n + 65536:
+        return None
+    flat = (c[:, 0] - i0) * h + (c[:, 1] - j0)
+    occ = np.zeros(w * h, bool)
+    occ[flat] = True
+    left = np.take(occ, flat - h)
+    below = np.take(occ, flat - 1)
+    new = np.empty((n, 4), bool)
+    new[:, 0] = ~(left | below | np.take(occ, flat - h - 1))
+    new[:, 1] = ~below
+    new[:, 2] = True
+    new[:, 3] = ~(left | np.take(occ, flat - h + 1))
+    at = (flat[:, None] + np.array([0, h, h + 1, 1])).reshape(-1)   # corners in the same table
+    first = at[new.reshape(-1)]
+    ids = np.empty(w * h, np.int64)
+    ids[first] = np.arange(len(first), dtype=np.int64)
+    return (np.take(ids, at).reshape(n, 4),
+            np.stack([first // h + i0, first % h + j0], axis=1))
 
 
 # --------------------------------------------------------------------------
@@ -251,17 +318,12 @@ class Lattice:
         c = grid.check_cells(cells)
         if len(c) == 0:
             raise LatticeError("a lattice needs at least one cell")
-        _, first = np.unique(grid.encode(c), return_index=True)
-        if len(first) != len(c):
-            c = c[np.sort(first)]
+        numbered = _number_sorted_corners(c)
+        if numbered is None:
+            c, cell_corners, corner_grid = _number_corners(c)
+        else:
+            cell_corners, corner_grid = numbered
         n = len(c)
-        ij = (c[:, None, :] + grid.CORNER_OFFSETS[None]).reshape(-1, 2)
-        _, first, inv = np.unique(grid.encode(ij), return_index=True, return_inverse=True)
-        order = np.argsort(first, kind="stable")
-        rank = np.empty(len(first), np.int64)
-        rank[order] = np.arange(len(first), dtype=np.int64)
-        cell_corners = rank[inv.reshape(-1)].reshape(n, 4)
-        corner_grid = ij[first[order]]
         tri = np.empty((2 * n, 3), np.int64)
         tri[0::2] = cell_corners[:, [0, 1, 2]]
         tri[1::2] = cell_corners[:, [0, 2, 3]]
@@ -436,9 +498,7 @@ class Lattice:
         p = _check_points(points)
         if len(p) == 0:
             raise LatticeError("there are no points to place a lattice around")
-        lo, hi = grid.column_min(p), grid.column_max(p)
-        n = np.maximum(np.ceil((hi - lo) / h + 0.5), 1.0)
-        return 0.5 * (lo + hi) - 0.5 * n * h
+        return _origin_around(grid.column_min(p), grid.column_max(p), h)
 
     @classmethod
     def from_strokes(cls, strokes, cell_size, origin=None, fill_holes=True,
@@ -475,8 +535,12 @@ class Lattice:
         pts = getattr(strokes, "points", None)
         if pts is None or not hasattr(strokes, "segments"):
             raise LatticeError("from_strokes expects a Strokes object")
-        return cls.from_points(pts, strokes.segments(), cell_size, origin=origin,
-                               fill_holes=fill_holes, max_cells=max_cells, connect=connect)
+        h = _check_cell_size(cell_size)
+        p = _check_points(pts)
+        if len(p) == 0:
+            raise LatticeError("there are no stroke points to build a lattice around")
+        # a Strokes' segments index its points by construction: no check
+        return cls._built(p, strokes.segments(), h, origin, fill_holes, max_cells, connect)
 
     @classmethod
     def from_points(cls, points, segments, cell_size, origin=None, fill_holes=True,
@@ -502,18 +566,26 @@ class Lattice:
         if len(p) == 0:
             raise LatticeError("there are no stroke points to build a lattice around")
         seg = _check_segments(segments, len(p))
-        o = cls.default_origin(p, h) if origin is None else _check_origin(origin)
+        return cls._built(p, seg, h, origin, fill_holes, max_cells, connect)
+
+    @classmethod
+    def _built(cls, p, seg, h, origin, fill_holes, max_cells, connect):
+        """:meth:`from_points` on checked points p (N >= 1), segments and cell size."""
+        lo, hi = grid.column_min(p), grid.column_max(p)
+        o = _origin_around(lo, hi, h) if origin is None else _check_origin(origin)
         q = (p - o) / h
+        # (x - o) / h is monotone in x: the columns' extremes of q without a pass over q
+        bounds = ((lo - o) / h, (hi - o) / h)
         if connect:
-            grid.check_extent(q, h, max_cells)
-        if np.any(np.abs(q) > grid.COORD_LIMIT - 2):
+            grid.check_extent(q, h, max_cells, bounds=bounds)
+        if max(-float(bounds[0].min()), float(bounds[1].max())) > grid.COORD_LIMIT - 2:
             raise LatticeError(
                 f"the points lie more than {grid.COORD_LIMIT:,} cells from the lattice origin; "
                 f"use a larger cell size or an origin nearer the drawing")
         isolated = np.ones(len(p), bool)
         isolated[seg.reshape(-1)] = False
-        keys = grid.covered_cells(q, seg, isolated, h, max_cells, connect)
-        cells = grid.grow(np.zeros((0, 2), np.int64), grid.decode(keys), h, max_cells, connect, fill_holes)
+        keys = grid.covered_cells(q, seg, isolated, h, max_cells, False, bounds=bounds)
+        cells = grid.build(grid.decode(keys), h, max_cells, connect, fill_holes)
         return cls(cells, h, o)
 
     # -- adding cells ("add contiguous empty cells", §6) -----------------------

@@ -136,9 +136,14 @@ class Strokes:
         n = self.n_points
         if n < 2:
             return np.zeros((0, 2), np.int64)
-        idx = np.arange(n - 1, dtype=np.int64)
-        same = self.stroke_index[:-1] == self.stroke_index[1:]
-        seg = np.stack([idx[same], idx[same] + 1], axis=1)
+        # points i and i + 1 share a stroke unless a stroke starts at i + 1
+        same = np.ones(n - 1, bool)
+        starts = self.offsets[1:-1]
+        same[starts[(starts > 0) & (starts < n)] - 1] = False
+        first = np.flatnonzero(same)
+        seg = np.empty((len(first), 2), np.int64)
+        seg[:, 0] = first
+        np.add(first, 1, out=seg[:, 1])
         if close_cyclic:
             close = self.cyclic() & (self.lengths >= 3)
             if np.any(close):
