@@ -604,10 +604,24 @@ def join_cells(cells, cell_size, max_cells):
     return _prim_join(cells, labels, k, neighbour_labels, cell_size, max_cells)
 
 
+#: Most (S cell, remaining cell) pairs whose distances :func:`_prim_join`
+#: computes all at once instead of building a tree.
+_BRUTE_PAIRS = 1 << 16
+
+
 def _prim_join(cells, labels, k, neighbour_labels, cell_size, max_cells):
     """:func:`join_cells`' loop over the k > 1 components ``labels`` (numbered
     by first cell) of ``cells``; ``neighbour_labels(ij)`` gives the labels
-    of those grid cells ij that are among ``cells`` (any order)."""
+    of those grid cells ij that are among ``cells`` (any order).
+
+    The nearest new S cell of each remaining cell is that of a cKDTree query
+    (p=1).  When there are few pairs (at most :data:`_BRUTE_PAIRS`) the
+    distances are computed exactly on all pairs instead (integers, as the
+    tree's), and the tree is built only for a cell that gets linked while
+    several S cells were nearest to it: asked for that one cell, the tree of
+    the same S cells answers as it would have in the full query, so the
+    paths are the same.
+    """
     sizes = np.bincount(labels, minlength=k)
     start = int(np.argmax(sizes))
     in_s = np.zeros(k, bool)
@@ -615,6 +629,8 @@ def _prim_join(cells, labels, k, neighbour_labels, cell_size, max_cells):
     n = len(cells)
     dist = np.full(n, np.inf)
     near = np.zeros((n, 2), np.int64)
+    tied = np.full(n, -1, np.int64)     # the round whose S cells tie as nearest (-1: none)
+    rounds = []
     new = cells[labels == start]
     added = []
     n_added = 0
@@ -623,11 +639,29 @@ def _prim_join(cells, labels, k, neighbour_labels, cell_size, max_cells):
         rem = np.flatnonzero(~in_s[labels])
         if len(rem) == 0:
             break
-        d, j = cKDTree(new.astype(np.float64)).query(fcells[rem], k=1, p=1)
-        better = d < dist[rem]
-        dist[rem[better]] = d[better]
-        near[rem[better]] = new[j[better]]
+        if len(new) * len(rem) <= _BRUTE_PAIRS:
+            c = np.take(cells, rem, axis=0)
+            D = (np.abs(new[:, 0, None] - c[None, :, 0]) + np.abs(new[:, 1, None] - c[None, :, 1]))
+            dmin = D.min(axis=0)
+            d = dmin.astype(np.float64)
+            better = d < dist[rem]
+            rb = rem[better]
+            dist[rb] = d[better]
+            near[rb] = np.take(new, D.argmin(axis=0)[better], axis=0)
+            ties = np.count_nonzero(D == dmin, axis=0) > 1
+            tied[rb] = np.where(ties[better], len(rounds), -1)
+        else:
+            d, j = cKDTree(new.astype(np.float64)).query(fcells[rem], k=1, p=1)
+            better = d < dist[rem]
+            dist[rem[better]] = d[better]
+            near[rem[better]] = new[j[better]]
+            tied[rem[better]] = -1
+        rounds.append(new)
         bi = rem[int(np.argmin(dist[rem]))]
+        if tied[bi] >= 0:
+            src = rounds[tied[bi]]
+            _, j = cKDTree(src.astype(np.float64)).query(fcells[[bi]], k=1, p=1)
+            near[bi] = src[j[0]]
         path = _l_path(near[bi], cells[bi])
         n_added += len(path)
         if n + n_added > max_cells:
