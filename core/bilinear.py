@@ -59,7 +59,13 @@ def bilinear_weights(uv):
     """
     uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
     u, v = uv[:, 0], uv[:, 1]
-    return np.stack([(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v], axis=1)
+    u1, v1 = 1 - u, 1 - v
+    w = np.empty((len(uv), 4))
+    np.multiply(u1, v1, out=w[:, 0])
+    np.multiply(u, v1, out=w[:, 1])
+    np.multiply(u, v, out=w[:, 2])
+    np.multiply(u1, v, out=w[:, 3])
+    return w
 
 
 def bilinear_matrix(cell_corners, cell, uv, n_corners):

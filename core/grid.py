@@ -367,6 +367,17 @@ def sorted_unique(keys):
     return k[keep]
 
 
+def to_grid(p, origin, cell_size):
+    """(N, 2) float64 ``(p - origin) / cell_size`` for p (N, 2) float64, the
+    same values computed column by column (broadcasting the (2,) origin,
+    numpy loops over rows of two: ~4x slower)."""
+    q = np.empty(p.shape)
+    np.subtract(p[:, 0], origin[0], out=q[:, 0])
+    np.subtract(p[:, 1], origin[1], out=q[:, 1])
+    q /= cell_size
+    return q
+
+
 def column_min(p):
     """(2,) minimum of each column of p (N, 2), N >= 1 (the same values as
     ``p.min(axis=0)``, which numpy computes ~30x slower on two columns)."""

@@ -385,7 +385,8 @@ class Lattice:
 
     def grid_coords(self, points):
         """(N, 2) float64 ``(points - origin) / cell_size`` (grid units)."""
-        return (np.asarray(points, dtype=np.float64).reshape(-1, 2) - self.origin) / self.cell_size
+        return grid.to_grid(np.asarray(points, dtype=np.float64).reshape(-1, 2), self.origin,
+                            self.cell_size)
 
     def cell_centers(self, V=None):
         """(C, 2) float64 mean of each cell's four corners (rest if V is None)."""
@@ -573,7 +574,7 @@ class Lattice:
         """:meth:`from_points` on checked points p (N >= 1), segments and cell size."""
         lo, hi = grid.column_min(p), grid.column_max(p)
         o = _origin_around(lo, hi, h) if origin is None else _check_origin(origin)
-        q = (p - o) / h
+        q = grid.to_grid(p, o, h)
         # (x - o) / h is monotone in x: the columns' extremes of q without a pass over q
         bounds = ((lo - o) / h, (hi - o) / h)
         if connect:

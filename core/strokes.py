@@ -31,6 +31,32 @@ CYCLIC = "cyclic"
 DEFAULTS = {RADIUS: 0.01, OPACITY: 1.0, CYCLIC: False}
 
 
+def _extra_points(dx, dy, spacing):
+    """(M,) int64 ``max(ceil(hypot(dx, dy) / spacing) - 1, 0)``: the points to add
+    inside segments (dx, dy) so that gaps are at most ``spacing``.
+
+    ``np.hypot`` is ~10x slower than a square root; ``sqrt(dx² + dy²)``
+    differs from it by a few units in the last place, so the ceiling is
+    taken from the square root wherever the quotient is not within 1e-12
+    (relative) of an integer, and from ``np.hypot`` elsewhere: the same
+    counts.  (Squares that overflow, or a spacing so small that underflowing
+    ones would matter, take ``np.hypot`` everywhere.)
+    """
+    with np.errstate(over="ignore", under="ignore"):
+        s2 = dx * dx
+        s2 += dy * dy
+    if spacing >= 1e-140 and s2.max() < 1e300:
+        r = np.sqrt(s2, out=s2)
+        r /= spacing
+        lo = np.ceil(r * (1 - 1e-12))
+        odd = np.flatnonzero(lo != np.ceil(r * (1 + 1e-12)))
+        if len(odd):
+            lo[odd] = np.ceil(np.hypot(np.take(dx, odd), np.take(dy, odd)) / spacing)
+    else:
+        lo = np.ceil(np.hypot(dx, dy) / spacing)
+    return np.maximum(lo.astype(np.int64) - 1, 0)
+
+
 class Strokes:
     """A struct-of-arrays set of polylines.
 
@@ -166,10 +192,14 @@ class Strokes:
         if len(seg) == 0:
             return self.points.copy()
         # np.take and per-column arithmetic: several times faster than fancy
-        # indexing and operations on strided (M, 2) views, with the same values
+        # indexing and operations on (M, 2) arrays broadcast against (M, 1)
+        # or (2,) ones (numpy then loops over rows of two), with the same values
         pts = self.points
-        d = np.take(pts, seg[:, 1], axis=0) - np.take(pts, seg[:, 0], axis=0)
-        n_extra = np.maximum(np.ceil(np.hypot(d[:, 0], d[:, 1]) / spacing).astype(np.int64) - 1, 0)
+        px, py = pts[:, 0], pts[:, 1]
+        s0, s1 = seg[:, 0], seg[:, 1]
+        dx = np.take(px, s1) - np.take(px, s0)
+        dy = np.take(py, s1) - np.take(py, s0)
+        n_extra = _extra_points(dx, dy, spacing)
         total = int(n_extra.sum())
         if total == 0:
             return pts.copy()
@@ -177,12 +207,14 @@ class Strokes:
         cnt = np.take(n_extra, long)
         owner = np.repeat(long, cnt)
         rank = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt) + 1
-        w = (rank / (np.take(n_extra, owner) + 1))[:, None]
-        a = np.take(pts, np.take(seg[:, 0], owner), axis=0)
-        b = np.take(pts, np.take(seg[:, 1], owner), axis=0)
+        w = rank / (np.take(n_extra, owner) + 1)
+        i0, i1 = np.take(s0, owner), np.take(s1, owner)
         out = np.empty((len(pts) + total, 2))
         out[:len(pts)] = pts
-        np.add(a * (1 - w), b * w, out=out[len(pts):])
+        extra = out[len(pts):]
+        w0 = 1 - w
+        for c, pc in ((0, px), (1, py)):
+            np.add(np.take(pc, i0) * w0, np.take(pc, i1) * w, out=extra[:, c])
         return out
 
     def bounds(self):

@@ -312,3 +312,19 @@ def test_segments_are_those_of_the_stroke_index():
     want = np.stack([idx[same], idx[same] + 1], axis=1)
     np.testing.assert_array_equal(s.segments(close_cyclic=False), want)
     assert s.segments().dtype == np.int64
+
+
+def test_extra_points_are_those_of_hypot():
+    from transient_embeddings.core.strokes import _extra_points
+    rng = np.random.default_rng(9)
+    n = 20000
+    k = rng.integers(0, 40, n).astype(float)
+    base = np.array([[3.0, 4.0], [5.0, 12.0], [1.0, 0.0], [0.0, 1.0], [8.0, 15.0]])[rng.integers(0, 5, n)]
+    spacing = 0.0137
+    d = base / np.hypot(base[:, 0], base[:, 1])[:, None] * (k * spacing)[:, None]   # lengths ~ k spacings
+    d *= 1 + rng.choice([0.0, 1e-16, -1e-16, 3e-16, 1e-13, -1e-13], size=(n, 1))
+    d[:n // 4] = rng.normal(size=(n // 4, 2)) * rng.choice([1e-3, 1.0, 30.0], size=(n // 4, 1))
+    for dx, dy, sp in ((d[:, 0], d[:, 1], spacing), (d[:, 0] * 1e155, d[:, 1] * 1e155, spacing * 1e155),
+                       (d[:, 0] * 1e-160, d[:, 1] * 1e-160, 1e-150), (d[:, 0], -d[:, 1], 1.0)):
+        want = np.maximum(np.ceil(np.hypot(dx, dy) / sp).astype(np.int64) - 1, 0)
+        np.testing.assert_array_equal(_extra_points(dx.copy(), dy.copy(), sp), want)
