@@ -14,6 +14,9 @@ small or degenerate inputs (one point, straight lines, strokes along grid
 lines, points on or next to grid lines, huge coordinates).
 """
 
+import importlib.util
+import pathlib
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -22,6 +25,15 @@ import drawings as D
 from transient_embeddings.core import Strokes, grid
 from transient_embeddings.core.errors import LatticeError
 from transient_embeddings.core.lattice import MAX_CELLS, Lattice
+
+
+# the random polylines of the traversal's test (long jumps, ends on grid lines and
+# corners, random walks, axis-parallel runs along grid lines)
+_spec = importlib.util.spec_from_file_location(
+    "_fast_paths_exact", pathlib.Path(__file__).with_name("test_fast_paths_exact.py"))
+_fast_paths = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_fast_paths)
+_polylines = _fast_paths._polylines
 
 
 # -- the reference: the build as it was ------------------------------------------
@@ -214,18 +226,6 @@ def test_small_and_degenerate_inputs(case):
     for origin in (None, (0.0, 0.0), (0.5, -0.25)):
         for fill, connect in ((True, True), (False, True), (True, False)):
             _check_same(p, seg, h, origin=origin, fill_holes=fill, connect=connect)
-
-
-def _polylines(rng, kind, m):
-    if kind == 0:      # long jumps: many crossings
-        return rng.normal(size=(m + 1, 2)) * rng.uniform(0.5, 20)
-    if kind == 1:      # ends on grid lines and corners
-        return np.round(rng.normal(size=(m + 1, 2)) * 8) / rng.choice([1, 2, 4])
-    if kind == 2:      # a random walk of short steps (a drawing)
-        return np.cumsum(rng.normal(size=(m + 1, 2)) * rng.uniform(0.05, 2), axis=0)
-    p = rng.integers(-5, 5, size=(m + 1, 2)).astype(float)   # axis-parallel runs along lines
-    p[:, rng.integers(2)] += rng.choice([0.0, 0.5])
-    return p
 
 
 @pytest.mark.parametrize("seed", range(6))
