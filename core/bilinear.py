@@ -138,17 +138,30 @@ def quad_coeffs(quads):
     ``e x f + u e x g + v g x f`` is affine in u and v, so it keeps a strict
     sign on the square when it does at the four corners: a convex quad).
     """
-    a, b, c, d = quads[:, 0], quads[:, 1], quads[:, 2], quads[:, 3]
-    m = 0.25 * (a + b + c + d)                 # quads.mean(axis=1) is several times slower
-    size = np.maximum(np.maximum(np.abs(a - m), np.abs(b - m)),
-                      np.maximum(np.abs(c - m), np.abs(d - m)))
-    size = np.maximum(np.maximum(size[:, 0], size[:, 1]), 1e-300)
-    e, f, g = b - a, d - a, a - b + c - d
-    gxf, exf, exg = cross2(g, f), cross2(e, f), cross2(e, g)
-    jac = np.stack([exf, exf + exg, exf + gxf, exf + exg + gxf])   # at (0,0), (1,0), (0,1), (1,1)
-    one_to_one = np.all(jac > 0, axis=0) | np.all(jac < 0, axis=0)
-    return np.concatenate([a, e, f, g, size[:, None], gxf[:, None], exf[:, None],
-                           one_to_one.astype(np.float64)[:, None]], axis=1)
+    # column by column: operations on the strided (n, 2) corner views make
+    # numpy loop over rows of two (quads.mean(axis=1) is slower still)
+    out = np.empty((len(quads), 12))
+    size = None
+    for k in (0, 1):
+        a, b, c, d = quads[:, 0, k], quads[:, 1, k], quads[:, 2, k], quads[:, 3, k]
+        m = 0.25 * (a + b + c + d)
+        sk = np.maximum(np.maximum(np.abs(a - m), np.abs(b - m)),
+                        np.maximum(np.abs(c - m), np.abs(d - m)))
+        size = sk if size is None else np.maximum(size, sk)
+        out[:, k] = a
+        np.subtract(b, a, out=out[:, 2 + k])                  # e
+        np.subtract(d, a, out=out[:, 4 + k])                  # f
+        out[:, 6 + k] = a - b + c - d                         # g
+    np.maximum(size, 1e-300, out=out[:, 8])
+    ex, ey, fx, fy, gx, gy = (out[:, i] for i in range(2, 8))
+    gxf, exf, exg = gx * fy - gy * fx, ex * fy - ey * fx, ex * gy - ey * gx
+    out[:, 9] = gxf
+    out[:, 10] = exf
+    j1, j2 = exf + exg, exf + gxf                             # Jacobian at (1,0), (0,1)
+    j3 = j1 + gxf                                             # at (1,1); exf at (0,0)
+    out[:, 11] = (((exf > 0) & (j1 > 0) & (j2 > 0) & (j3 > 0))
+                  | ((exf < 0) & (j1 < 0) & (j2 < 0) & (j3 < 0)))
+    return out
 
 
 def _quadratic(hx, hy, c):

@@ -207,6 +207,28 @@ def _check_segments(segments, n_points):
     return s
 
 
+def _quad_boxes(quads):
+    """Centres (C, 2), radii (C,) (largest corner distance from the centre) and
+    bounding boxes lo, hi (C, 2) of quads (C, 4, 2).
+
+    Column by column: operations on the strided (C, 2) corner views make
+    numpy loop over rows of two (several times slower, the same values).
+    """
+    n = len(quads)
+    centres, lo, hi = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+    r2 = None
+    for k in (0, 1):
+        q0, q1, q2, q3 = quads[:, 0, k], quads[:, 1, k], quads[:, 2, k], quads[:, 3, k]
+        m = centres[:, k]
+        np.multiply(0.25, q0 + q1 + q2 + q3, out=m)
+        d2 = [(q - m) ** 2 for q in (q0, q1, q2, q3)]
+        r2 = d2 if r2 is None else [x + y for x, y in zip(r2, d2)]
+        np.minimum(np.minimum(q0, q1), np.minimum(q2, q3), out=lo[:, k])
+        np.maximum(np.maximum(q0, q1), np.maximum(q2, q3), out=hi[:, k])
+    radius = np.sqrt(np.maximum(np.maximum(r2[0], r2[1]), np.maximum(r2[2], r2[3])))
+    return centres, radius, lo, hi
+
+
 # --------------------------------------------------------------------------
 # Corner numbering
 # --------------------------------------------------------------------------
@@ -900,13 +922,10 @@ class Lattice:
             return LatticeEmbedding(np.zeros(0, np.int64), np.zeros((0, 2)))
         quads = np.take(V, self.cell_corners, axis=0)         # (C, 4, 2)
         co = quad_coeffs(quads)
-        q0, q1, q2, q3 = quads[:, 0], quads[:, 1], quads[:, 2], quads[:, 3]
-        centres = 0.25 * (q0 + q1 + q2 + q3)
-        radius = np.sqrt(np.max(np.stack([np.sum((q - centres) ** 2, axis=1) for q in (q0, q1, q2, q3)]),
-                                axis=0))
+        centres, radius, lo, hi = _quad_boxes(quads)
         slack = 1e-9 * max(float(np.abs(V).max()), float(radius.max()), 1e-300)
-        lo = np.minimum(np.minimum(q0, q1), np.minimum(q2, q3)) - slack
-        hi = np.maximum(np.maximum(q0, q1), np.maximum(q2, q3)) + slack
+        lo -= slack
+        hi += slack
         pi, ci = grid.box_candidates(p, lo, hi)
         cell = np.full(n, -1, np.int64)
         uv = np.full((n, 2), np.nan)

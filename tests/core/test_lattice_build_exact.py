@@ -328,3 +328,36 @@ def test_extra_points_are_those_of_hypot():
                        (d[:, 0] * 1e-160, d[:, 1] * 1e-160, 1e-150), (d[:, 0], -d[:, 1], 1.0)):
         want = np.maximum(np.ceil(np.hypot(dx, dy) / sp).astype(np.int64) - 1, 0)
         np.testing.assert_array_equal(_extra_points(dx.copy(), dy.copy(), sp), want)
+
+
+def _quads(rng, n):
+    """Deformed cells: squares, sheared, folded, flat and huge or tiny ones."""
+    base = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    q = base[None] + rng.normal(size=(n, 4, 2)) * rng.choice([0.0, 0.05, 0.4, 1.5], size=(n, 1, 1))
+    q *= rng.choice([1e-9, 1.0, 1e6], size=(n, 1, 1))
+    q[: n // 8, 2] = q[: n // 8, 1]                             # a corner doubled
+    q[n // 8: n // 4] = q[n // 8: n // 4, :1]                   # one point
+    return q + rng.normal(size=(n, 1, 2)) * 10
+
+
+def test_quad_coefficients_and_boxes_are_those_of_the_row_formulas():
+    from transient_embeddings.core.bilinear import cross2, quad_coeffs
+    from transient_embeddings.core.lattice import _quad_boxes
+    q = _quads(np.random.default_rng(4), 4000)
+    a, b, c, d = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    m = 0.25 * (a + b + c + d)
+    size = np.maximum(np.maximum(np.abs(a - m), np.abs(b - m)), np.maximum(np.abs(c - m), np.abs(d - m)))
+    size = np.maximum(np.maximum(size[:, 0], size[:, 1]), 1e-300)
+    e, f, g = b - a, d - a, a - b + c - d
+    gxf, exf, exg = cross2(g, f), cross2(e, f), cross2(e, g)
+    jac = np.stack([exf, exf + exg, exf + gxf, exf + exg + gxf])
+    one = np.all(jac > 0, axis=0) | np.all(jac < 0, axis=0)
+    want = np.concatenate([a, e, f, g, size[:, None], gxf[:, None], exf[:, None],
+                           one.astype(np.float64)[:, None]], axis=1)
+    np.testing.assert_array_equal(quad_coeffs(q), want)
+    centres, radius, lo, hi = _quad_boxes(q)
+    np.testing.assert_array_equal(centres, m)
+    np.testing.assert_array_equal(radius, np.sqrt(np.max(np.stack(
+        [np.sum((x - m) ** 2, axis=1) for x in (a, b, c, d)]), axis=0)))
+    np.testing.assert_array_equal(lo, np.minimum(np.minimum(a, b), np.minimum(c, d)))
+    np.testing.assert_array_equal(hi, np.maximum(np.maximum(a, b), np.maximum(c, d)))
