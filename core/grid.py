@@ -15,7 +15,8 @@ nothing here knows about cell size, origin or corners.
   cheap lower bounds first (:func:`check_extent`, :func:`too_many_cells`).
 - :func:`join_cells` — paths that make a cell set edge-connected;
   :func:`hole_cells` — the empty cells it encloses; :func:`grow` — both,
-  in the order a lattice keeps.
+  in the order a lattice keeps; :func:`build` — the same for a new
+  lattice, on a dense occupancy grid when the cells' box is small.
 - :func:`box_candidates` — (point, box) pairs through a grid hash (the
   candidate cells of a deformed lattice), :func:`clip_for_query`.
 
@@ -83,6 +84,24 @@ class CellIndex:
                 self.lo, self.shape = lo, shape
                 self.table = np.full(int(shape[0] * shape[1]), -1, np.int64)
                 self.table[(cells[:, 0] - lo[0]) * shape[1] + (cells[:, 1] - lo[1])] = np.arange(len(cells))
+
+    def find_floored(self, f):
+        """:meth:`find` of ``clip(f, -2^31, 2^31)`` as int64 for f (N, 2) float64
+        floored grid coordinates (``np.floor`` of points in grid units), the
+        same rows; with a dense table the index is formed in floats (exact:
+        whole numbers far below 2^53), without the int64 cells."""
+        if self.table is None or len(f) == 0:
+            return self.find(np.clip(f, -(1 << 31), 1 << 31).astype(np.int64))
+        i, j = f[:, 0] - float(self.lo[0]), f[:, 1] - float(self.lo[1])
+        ok = (i >= 0) & (i < self.shape[0]) & (j >= 0) & (j < self.shape[1])
+        if ok.all():
+            i *= self.shape[1]
+            i += j
+            return np.take(self.table, i.astype(np.int64))
+        out = np.full(len(f), -1, np.int64)
+        sel = np.flatnonzero(ok)
+        out[sel] = np.take(self.table, (np.take(i, sel) * self.shape[1] + np.take(j, sel)).astype(np.int64))
+        return out
 
     def find(self, ij):
         """(N, 2) int64 -> (N,) int64 row of each grid cell, -1 when absent."""

@@ -832,10 +832,10 @@ class Lattice:
             return LatticeEmbedding(np.zeros(0, np.int64), np.zeros((0, 2)))
         q = self.grid_coords(p)
         f = np.floor(q)
-        ij = np.clip(f, -(1 << 31), 1 << 31).astype(np.int64)
-        cell = self.find_cells(ij)
+        cell = self._index().find_floored(f)
         miss = np.flatnonzero(cell < 0)
         if len(miss):
+            ij = np.clip(f[miss], -(1 << 31), 1 << 31).astype(np.int64)
             frac = q[miss] - f[miss]
             lo_x, hi_x = frac[:, 0] <= INSIDE_TOL, frac[:, 0] >= 1 - INSIDE_TOL
             lo_y, hi_y = frac[:, 1] <= INSIDE_TOL, frac[:, 1] >= 1 - INSIDE_TOL
@@ -846,7 +846,7 @@ class Lattice:
                         continue
                     todo = (cell[miss] < 0) & cx & cy
                     if np.any(todo):
-                        cell[miss[todo]] = self.find_cells(ij[miss[todo]] + np.array([dx, dy]))
+                        cell[miss[todo]] = self.find_cells(ij[todo] + np.array([dx, dy]))
         outside = cell < 0
         if np.any(outside):
             if "centre_tree" not in self._cache:

@@ -361,3 +361,17 @@ def test_quad_coefficients_and_boxes_are_those_of_the_row_formulas():
         [np.sum((x - m) ** 2, axis=1) for x in (a, b, c, d)]), axis=0)))
     np.testing.assert_array_equal(lo, np.minimum(np.minimum(a, b), np.minimum(c, d)))
     np.testing.assert_array_equal(hi, np.maximum(np.maximum(a, b), np.maximum(c, d)))
+
+
+def test_find_floored_is_find_of_the_clipped_cells():
+    rng = np.random.default_rng(8)
+    for cells in (_blobs(rng), _blobs(rng) * 5000, np.array([[3, -7]])):     # table, keys, one cell
+        cells = grid.decode(np.unique(grid.encode(cells)))
+        index = grid.CellIndex(cells)
+        lo, hi = cells.min(axis=0) - 3, cells.max(axis=0) + 3
+        f = np.floor(rng.uniform(lo, hi + 1, size=(5000, 2)))
+        f[:50] = rng.choice([-1e300, -2.0 ** 40, -2.0 ** 31 - 1, 2.0 ** 31 + 1, 2.0 ** 35, 1e300], size=(50, 2))
+        f[50:60] = cells[:1]
+        for g in (f, f[60:], f[:0]):
+            want = index.find(np.clip(g, -(1 << 31), 1 << 31).astype(np.int64))
+            np.testing.assert_array_equal(index.find_floored(g), want)
