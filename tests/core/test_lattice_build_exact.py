@@ -180,6 +180,15 @@ def test_table1_keys_and_the_tiled_large_case():
         _check_strokes(tiled, D.TABLE1_CELL)
 
 
+def test_the_fish_of_the_long_case():
+    from transient_embeddings.core.lattice import default_cell_size
+    a = D.rough_fish(seed=1)
+    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
+    for h in (default_cell_size([a, b]), D.TABLE1_CELL):
+        for s in (a, b):
+            _check_strokes(s.with_points(s.points.astype(np.float32).astype(np.float64)), h)
+
+
 @pytest.mark.parametrize("h", [0.02, 0.054, 0.11, 0.3, 1.7])
 def test_drawings_of_the_tools_at_several_cell_sizes(h):
     shapes = [D.rough_ball(seed=3), D.rough_ball(radius=0.2, squash=0.5, seed=4),
