@@ -562,8 +562,11 @@ class Lattice:
         p = _check_points(pts)
         if len(p) == 0:
             raise LatticeError("there are no stroke points to build a lattice around")
-        # a Strokes' segments index its points by construction: no check
-        return cls._built(p, strokes.segments(), h, origin, fill_holes, max_cells, connect)
+        # a Strokes' segments index its points by construction: no check; the
+        # points no segment uses are those of one-point strokes
+        isolated = np.zeros(len(p), bool)
+        isolated[strokes.offsets[:-1][np.diff(strokes.offsets) == 1]] = True
+        return cls._built(p, strokes.segments(), h, origin, fill_holes, max_cells, connect, isolated)
 
     @classmethod
     def from_points(cls, points, segments, cell_size, origin=None, fill_holes=True,
@@ -592,8 +595,10 @@ class Lattice:
         return cls._built(p, seg, h, origin, fill_holes, max_cells, connect)
 
     @classmethod
-    def _built(cls, p, seg, h, origin, fill_holes, max_cells, connect):
-        """:meth:`from_points` on checked points p (N >= 1), segments and cell size."""
+    def _built(cls, p, seg, h, origin, fill_holes, max_cells, connect, isolated=None):
+        """:meth:`from_points` on checked points p (N >= 1), segments and cell
+        size; ``isolated`` (N,) bool marks the points no segment uses (found
+        from the segments when None)."""
         lo, hi = grid.column_min(p), grid.column_max(p)
         o = _origin_around(lo, hi, h) if origin is None else _check_origin(origin)
         q = grid.to_grid(p, o, h)
@@ -605,8 +610,9 @@ class Lattice:
             raise LatticeError(
                 f"the points lie more than {grid.COORD_LIMIT:,} cells from the lattice origin; "
                 f"use a larger cell size or an origin nearer the drawing")
-        isolated = np.ones(len(p), bool)
-        isolated[seg.reshape(-1)] = False
+        if isolated is None:
+            isolated = np.ones(len(p), bool)
+            isolated[seg.reshape(-1)] = False
         keys = grid.covered_cells(q, seg, isolated, h, max_cells, False, bounds=bounds)
         cells = grid.build(grid.decode(keys), h, max_cells, connect, fill_holes)
         return cls(cells, h, o)

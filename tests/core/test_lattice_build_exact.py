@@ -384,3 +384,14 @@ def test_find_floored_is_find_of_the_clipped_cells():
         for g in (f, f[60:], f[:0]):
             want = index.find(np.clip(g, -(1 << 31), 1 << 31).astype(np.int64))
             np.testing.assert_array_equal(index.find_floored(g), want)
+
+
+def test_one_point_and_empty_strokes():
+    rng = np.random.default_rng(12)
+    lengths = rng.choice([0, 1, 1, 2, 3, 7], size=80)
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    pts = np.cumsum(rng.normal(size=(offsets[-1], 2)) * 0.7, axis=0)
+    s = Strokes(pts, offsets, stroke_attrs={"cyclic": rng.random(80) < 0.5})
+    for h in (0.5, 1.0, 3.0):
+        _check_strokes(s, h)
+        _check_strokes(s, h, connect=False, fill_holes=False)
