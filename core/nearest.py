@@ -13,7 +13,7 @@ from scipy.spatial import cKDTree
 
 from .errors import RegistrationError
 
-__all__ = ["TREE_LEAF_SIZE", "DEGENERATE", "as_tree", "destination_tree_for",
+__all__ = ["TREE_LEAF_SIZE", "DEGENERATE", "as_tree", "destination_tree_for", "nearest",
            "mean_nearest_distance", "fit_from_sums"]
 
 #: Points per leaf of the destination tree (see :func:`destination_tree_for`).
@@ -42,7 +42,35 @@ def destination_tree_for(destination_points):
     return cKDTree(pts, leafsize=TREE_LEAF_SIZE, balanced_tree=False, compact_nodes=False)
 
 
-def mean_nearest_distance(points, tree_or_points, workers=1):
+def nearest(tree, points, bound=None, workers=1):
+    """``tree.query(points)``: the distance (N,) and index (N,) of each point's nearest tree point.
+
+    With ``bound`` the tree is searched within that distance first (the
+    search prunes from the start: ~15% cheaper for points near the tree's
+    points, e.g. registered source points, measured in
+    ``bench/bench_register_parts.py``), then the points with none within it
+    again without a bound: the same arrays as an unbounded query, whatever
+    the bound.
+
+    Parameters
+    ----------
+    tree : cKDTree
+    points : (N, 2) float64
+    bound : float, optional
+        Where most nearest distances are expected to lie (> 0).
+    workers : int
+        Threads of the queries.
+    """
+    if bound is None:
+        return tree.query(points, workers=workers)
+    d, nn = tree.query(points, distance_upper_bound=bound, workers=workers)
+    miss = nn == tree.n
+    if miss.any():
+        d[miss], nn[miss] = tree.query(points[miss], workers=workers)
+    return d, nn
+
+
+def mean_nearest_distance(points, tree_or_points, workers=1, bound=None):
     """Mean distance from each of ``points`` (N, 2) to its nearest destination point.
 
     Parameters
@@ -52,6 +80,9 @@ def mean_nearest_distance(points, tree_or_points, workers=1):
         The destination, as a tree or as points (a tree is then built).
     workers : int
         Threads of the query (see :func:`register`).
+    bound : float, optional
+        Where most distances are expected to lie (see :func:`nearest`; the
+        same mean either way).
 
     Returns
     -------
@@ -61,7 +92,7 @@ def mean_nearest_distance(points, tree_or_points, workers=1):
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         return float("nan")
-    d, _ = as_tree(tree_or_points).query(pts, workers=workers)
+    d, _ = nearest(as_tree(tree_or_points), pts, bound, workers)
     return float(np.mean(d))
 
 

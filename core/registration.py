@@ -105,7 +105,7 @@ from scipy.spatial import cKDTree
 
 from .bilinear import bilinear_matrix as bilinear_operator, bilinear_weights, csr_of_parts
 from .errors import RegistrationError
-from .nearest import as_tree, destination_tree_for, fit_from_sums, mean_nearest_distance  # noqa: F401
+from .nearest import as_tree, destination_tree_for, fit_from_sums, mean_nearest_distance, nearest  # noqa: F401
 from .prealign import (PREALIGN_MODES, PREALIGN_POINTS, auto_prealignment, prealignment,  # noqa: F401
                        roughness, strided)
 from .validate import finite_points
@@ -310,7 +310,7 @@ class Pins:
 # The two local phases (§6, Fig. 14)
 # ---------------------------------------------------------------------------
 def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pins=None,
-         pin_weight=PIN_WEIGHT, average=None, workers=1, symmetric=False):
+         pin_weight=PIN_WEIGHT, average=None, workers=1, symmetric=False, bound=None):
     """Push phase (Fig. 14, steps 1-2): per-cell rigid fits to nearest destination points.
 
     Parameters
@@ -347,6 +347,9 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
         the destination that no source point is closest to unmatched — a
         stretched tail, a bent end; the reverse pairs pull the nearest cells
         out to them.
+    bound : float, optional
+        Where most nearest distances are expected to lie: the query searches
+        within it first (:func:`~.nearest.nearest`; the same pairs either way).
 
     Returns
     -------
@@ -360,7 +363,7 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
     n_cells = len(cell_corners)
     tree = as_tree(destination)
     if max_distance is None:
-        dist, nn = tree.query(positions, workers=workers)
+        dist, nn = nearest(tree, positions, bound, workers)
         w = None
     else:
         dist, nn = tree.query(positions, distance_upper_bound=max_distance, workers=workers)
@@ -786,13 +789,19 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
     matrix = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     mode, distances = prealign, {}
     positions = None
+    B_pre = None
+    # Registered points lie near the destination: their queries search within
+    # half a cell first (the same pairs, cheaper; see nearest.nearest).  Before
+    # the local phases only after a global pre-alignment.
+    near = 0.5 * _cell_size(V0, cell_corners)
     if prealign != "NONE":
         # The global fit weighs every source point alike, so it samples all of
         # them, not the per-cell decimation of the push (which weighs cells
         # alike: a rigid fit of a bent drawing then lands ~10% farther).
         t0 = time.perf_counter()
         sub = strided(len(cell), PREALIGN_POINTS)
-        pre_points = bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V
+        B_pre = bilinear_operator(cell_corners, cell[sub], uv[sub], K)
+        pre_points = B_pre @ V
         pin_pairs = None if pins is None else (pins.positions(V, cell_corners), pins.targets)
         options = {"noise": noise, **(prealign_options or {})}
         if prealign == "AUTO":
@@ -831,7 +840,8 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         if positions is None:
             positions = B @ V
         V = push(V, cell_corners, cell_used, positions, tree, max_distance=max_distance, pins=pins,
-                 pin_weight=pin_weight, average=average, workers=workers, symmetric=symmetric)
+                 pin_weight=pin_weight, average=average, workers=workers, symmetric=symmetric,
+                 bound=None if prealign == "NONE" else near)
         t1 = time.perf_counter()
         if regularizer is not None:
             V = regularizer(V, n_regularize)
@@ -844,14 +854,17 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
 
     def measure():
         B_all = B if max_points_per_cell is None else bilinear_operator(cell_corners, cell, uv, K)
-        return mean_nearest_distance(B_all @ V_final, tree, workers=workers)
+        return mean_nearest_distance(B_all @ V_final, tree, workers=workers, bound=near)
 
     def estimate(n_samples):
         if len(cell) <= n_samples:
             return None
-        sub = strided(len(cell), n_samples)
-        return mean_nearest_distance(bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V_final, tree,
-                                     workers=workers)
+        if B_pre is not None and n_samples == PREALIGN_POINTS:
+            B_sub = B_pre          # the pre-alignment's samples: the same evenly spread points
+        else:
+            sub = strided(len(cell), n_samples)
+            B_sub = bilinear_operator(cell_corners, cell[sub], uv[sub], K)
+        return mean_nearest_distance(B_sub @ V_final, tree, workers=workers, bound=near)
 
     return Registration(V=V, prealign_matrix=matrix, timings=timings, _measure=measure,
                         prealign_mode=mode, prealign_distances=distances, _estimate=estimate, warped=warped)
