@@ -212,6 +212,23 @@ def strided(n, k):
     return (np.arange(k, dtype=np.int64) * (2 * (n - 1)) + (k - 1)) // (2 * (k - 1))
 
 
+def _plus(x, o):
+    """``x + o`` for points x (n, 2) and an offset o (2,), the same values.
+
+    As one subtraction of complex numbers (x's rows viewed as x + iy: the
+    same two float additions per row); numpy's broadcast over rows of two
+    is ~10x slower (its inner loop runs over two numbers).
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    return (x.view(np.complex128) + complex(o[0], o[1])).view(np.float64)
+
+
+def _minus(x, o):
+    """``x - o`` for points x (n, 2) and an offset o (2,), the same values (see :func:`_plus`)."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    return (x.view(np.complex128) - complex(o[0], o[1])).view(np.float64)
+
+
 def _centroid(x):
     """(2,) mean of points x (n, 2) (column means: ``x.mean(axis=0)`` is ~15x slower)."""
     return np.array([x[:, 0].mean(), x[:, 1].mean()])
@@ -249,6 +266,7 @@ class _NearestMap:
         self.size = max(int(size), 2)
         self.lo = np.asarray(centre, dtype=np.float64) - half
         self.inv = self.size / (2.0 * half)
+        self._row = np.array([float(self.size), 1.0])
         owner = np.full(self.size * self.size, -1, np.int64)
         owner[self._pixels(points)] = np.arange(len(points))
         empty = (owner < 0).reshape(self.size, self.size)
@@ -256,10 +274,12 @@ class _NearestMap:
         self.nearest = owner[(ind[0] * self.size + ind[1]).ravel()]
 
     def _pixels(self, q):
-        g = (q - self.lo) * self.inv
+        g = _minus(q, self.lo)
+        g *= self.inv
         np.floor(g, out=g)
-        np.clip(g, 0, self.size - 1, out=g)
-        return np.matmul(g, [float(self.size), 1.0]).astype(np.intp)
+        np.maximum(g, 0, out=g)              # np.clip's values, without its wrappers
+        np.minimum(g, self.size - 1, out=g)
+        return np.matmul(g, self._row).astype(np.intp)
 
     def __call__(self, q, walk=0):
         """(n,) int64 index of (about) the nearest point of each of ``q`` (n, 2).
@@ -269,7 +289,7 @@ class _NearestMap:
         points these are the neighbours along the stroke, which removes most
         of the pixel error (never worse; ~2x the cost of a plain lookup).
         """
-        idx = np.take(self.nearest, self._pixels(q))
+        idx = self.nearest.take(self._pixels(q))
         if walk > 0:
             cand = idx[:, None] + np.arange(-int(walk), int(walk) + 1)
             np.clip(cand, 0, len(self.x) - 1, out=cand)
@@ -463,7 +483,7 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
 def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS, n_samples=128,
                  n_coarse_iterations=10, n_refine_samples=256, max_iterations=30, n_finalists=2,
                  n_exact_samples=128, n_exact_iterations=4, grid_size=80, walk=2, tolerance=1e-3,
-                 max_distance=None, pins=None, workers=1, noise=0.0):
+                 max_distance=None, pins=None, workers=1, noise=0.0, frame=None):
     """Global ICP pre-alignment of the source onto the destination (beyond the paper, §8.2).
 
     Iterates nearest-neighbour pairing and the closed-form rigid (or, for
@@ -540,6 +560,9 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
         than :data:`TIE_FRACTION` of it are equal; 0 keeps the lowest one.
         A callable is called (once) only when a candidate turns less than
         the best one.
+    frame : tuple, optional
+        ``_destination_frame(tree)`` computed by the caller (internal:
+        :func:`auto_prealignment` shares it between its searches).
 
     Returns
     -------
@@ -554,13 +577,12 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         raise RegistrationError("the source has no points to align")
-    o = _centroid(dst)  # numerical origin
-    dst_c = dst - o
+    o, dst_c = _destination_frame(tree) if frame is None else frame
     pin_pairs = _shifted_pins(pins, o)
 
-    xs = pts[strided(len(pts), n_samples)] - o
+    xs = _minus(pts[strided(len(pts), n_samples)], o)
     ys = dst_c[strided(len(dst_c), n_samples)]
-    xr = pts[strided(len(pts), n_refine_samples)] - o
+    xr = _minus(pts[strided(len(pts), n_refine_samples)], o)
     yr = dst_c[strided(len(dst_c), n_refine_samples)]
     c_s, c_d, c_r = _centroid(xs), _centroid(ys), _centroid(xr)
     s0 = 1.0
@@ -577,7 +599,7 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
 
     def forward_map(walk):
         def forward(X):
-            Q = np.take(dst_c, dmap(X.reshape(-1, 2), walk), axis=0).reshape(X.shape)
+            Q = dst_c.take(dmap(X.reshape(-1, 2), walk), axis=0).reshape(X.shape)
             return _distances(X, Q), Q
         return forward
 
@@ -618,6 +640,13 @@ def prealignment(points, destination, mode="RIGID", *, n_trials=PREALIGN_TRIALS,
                         tolerance, max_distance, pin_pairs, workers)
 
 
+def _destination_frame(tree):
+    """``(o, dst_c)``: the destination's centroid (the numerical origin of the
+    pre-alignment) and its points moved by ``-o``."""
+    o = _centroid(tree.data)
+    return o, _minus(tree.data, o)
+
+
 def _shifted_pins(pins, o):
     """Pin pairs ((P, 2), (P, 2)) moved by ``-o`` (the shifted frame), or None."""
     if pins is None or not len(pins[0]):
@@ -633,12 +662,12 @@ def _exact_stage(A, pts, o, dst_c, tree, similarity, n_samples, iterations, tole
     ``A``, ``dst_c``, ``pins``); ``pts`` and ``tree`` are not shifted.
     Returns the (2, 3) affine back in the original frame.
     """
-    xe = pts[strided(len(pts), n_samples)] - o
+    xe = _minus(pts[strided(len(pts), n_samples)], o)
     ye = dst_c[strided(len(dst_c), n_samples)]
 
     def forward_tree(X):
-        d, nn = tree.query(X.reshape(-1, 2) + o, workers=workers)
-        return d.reshape(X.shape[:2]), np.take(dst_c, nn, axis=0).reshape(X.shape)
+        d, nn = tree.query(_plus(X.reshape(-1, 2), o), workers=workers)
+        return d.reshape(X.shape[:2]), dst_c.take(nn, axis=0).reshape(X.shape)
 
     def back_tree(A, x, X, y):
         dd, nearest = cKDTree(X[0]).query(y, workers=workers)     # one trial
@@ -719,12 +748,13 @@ def auto_prealignment(points, destination, *, gain=AUTO_SCALE_GAIN, scale_tolera
         options["noise"] = _Once(options["noise"])
     tree = as_tree(destination)
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    common = dict(max_distance=max_distance, pins=pins, workers=workers, **options)
+    frame = _destination_frame(tree)       # shared by the searches and the probe
+    common = dict(max_distance=max_distance, pins=pins, workers=workers, frame=frame, **options)
     rigid = prealignment(pts, tree, "RIGID", **common)
-    o = _centroid(tree.data)
+    o, dst_c = frame
     shifted = rigid.copy()
     shifted[:, 2] = rigid[:, 2] + rigid[:, :2] @ o - o
-    probe = _exact_stage(shifted, pts, o, tree.data - o, tree, True, options.get("n_exact_samples", 128),
+    probe = _exact_stage(shifted, pts, o, dst_c, tree, True, options.get("n_exact_samples", 128),
                          AUTO_PROBE_ITERATIONS, options.get("tolerance", 1e-3), max_distance,
                          _shifted_pins(pins, o), workers)
     similar = probe
@@ -753,7 +783,7 @@ _PREALIGN_OPTIONS = frozenset(("n_trials", "n_samples", "n_coarse_iterations", "
 def _mean(d, w):
     """(T,) mean of d (T, n) over the pairs with w > 0 (all when w is None), inf if none."""
     if w is None:
-        return d.mean(axis=1)
+        return np.add.reduce(d, axis=1) / d.shape[1]     # d.mean(axis=1) without its wrappers
     sw = w.sum(axis=1)
     return np.where(sw > 0, np.sum(np.where(w > 0, d, 0.0), axis=1) / np.maximum(sw, 1e-300), np.inf)
 
