@@ -1,0 +1,88 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Register's fast paths (issue 27) give the very values of the code they replace."""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from transient_embeddings.core import nearest, prealign, registration
+
+
+def _strokes_like(n, seed):
+    rng = np.random.default_rng(seed)
+    return np.cumsum(rng.normal(scale=0.01, size=(n, 2)), axis=0) + [3.0, -2.0]
+
+
+def test_bounded_nearest_is_the_plain_query():
+    dest = _strokes_like(3000, 1)
+    tree = nearest.destination_tree_for(dest)
+    rng = np.random.default_rng(2)
+    q = dest[rng.integers(0, len(dest), 700)] + rng.normal(scale=0.02, size=(700, 2))
+    q[:50] += 1.0                                  # some far beyond any bound
+    d0, i0 = tree.query(q)
+    for bound in (1e-4, 0.01, 0.05, 10.0):
+        d, i = nearest.nearest(tree, q, bound)
+        assert np.array_equal(d, d0) and np.array_equal(i, i0)
+    assert nearest.mean_nearest_distance(q, tree, bound=0.01) == float(np.mean(d0))
+
+
+def test_complex_offsets_are_the_broadcast():
+    x = _strokes_like(513, 3)
+    o = np.array([0.123456789, -7.654321])
+    assert np.array_equal(prealign._minus(x, o), x - o)
+    assert np.array_equal(prealign._plus(x, o), x + o)
+    assert np.array_equal(prealign._minus(x[::3], o), x[::3] - o)      # not contiguous: copied first
+    z = registration._complex_rows(x)
+    assert z.shape == (513, 1) and np.array_equal(z[:, 0].real, x[:, 0]) and np.array_equal(z[:, 0].imag, x[:, 1])
+
+
+def test_nearest_map_pixels_are_the_clipped_floor():
+    pts = _strokes_like(2000, 4)
+    centre = np.array([pts[:, 0].mean(), pts[:, 1].mean()])
+    m = prealign._NearestMap(pts, centre, 0.3, 80)
+    q = _strokes_like(900, 5)
+    g = np.floor((q - m.lo) * m.inv)
+    np.clip(g, 0, m.size - 1, out=g)
+    assert np.array_equal(m._pixels(q), np.matmul(g, [float(m.size), 1.0]).astype(np.intp))
+
+
+def test_unweighted_mean_is_numpy_mean():
+    d = np.random.default_rng(6).random((13, 128))
+    assert np.array_equal(prealign._mean(d, None), d.mean(axis=1))
+
+
+def test_push_matches_the_pairwise_formula():
+    """The push's per-cell rigid maps (complex views) equal the (x, y) formula they replaced."""
+    from transient_embeddings.core.lattice import Lattice
+    from transient_embeddings.core.strokes import Strokes
+    pts = _strokes_like(400, 7)
+    lat = Lattice.from_strokes(Strokes.from_polylines([pts]), 0.05)
+    emb = lat.embed(pts)
+    V = lat.corners + np.random.default_rng(8).normal(scale=0.004, size=lat.corners.shape)
+    cc = lat.cell_corners
+    positions = registration.bilinear_operator(cc, emb.cell, emb.uv, lat.n_corners) @ V
+    tree = nearest.destination_tree_for(pts + [0.01, -0.02])
+    got = registration.push(V, cc, emb.cell, positions, tree)
+    # the replaced code, step for step
+    _, nn = tree.query(positions)
+    q = tree.data[nn]
+    corners = V[cc]
+    ref = 0.25 * (corners[:, 0] + corners[:, 1] + corners[:, 2] + corners[:, 3])
+    o = ref[emb.cell]
+    px, py, qx, qy = positions[:, 0] - o[:, 0], positions[:, 1] - o[:, 1], q[:, 0] - o[:, 0], q[:, 1] - o[:, 1]
+
+    def total(x):
+        return np.bincount(emb.cell, weights=x, minlength=len(cc))
+    sw = np.bincount(emb.cell, minlength=len(cc)).astype(float)
+    cos, sin, _, p_star, q_star = nearest.fit_from_sums(
+        sw, np.stack([total(px), total(py)], axis=1), np.stack([total(qx), total(qy)], axis=1),
+        total(px * qx + py * qy), total(px * qy - py * qx), total(px * px + py * py), total(qx * qx + qy * qy))
+    local = corners - ref[:, None, :] - p_star[:, None, :]
+    moved = np.empty_like(corners)
+    moved[..., 0] = cos[:, None] * local[..., 0] - sin[:, None] * local[..., 1]
+    moved[..., 1] = sin[:, None] * local[..., 0] + cos[:, None] * local[..., 1]
+    moved += q_star[:, None, :] + ref[:, None, :]
+    empty = sw <= 0
+    moved[empty] = corners[empty]
+    want = registration._CornerAverage(cc, len(V))(moved)
+    assert np.array_equal(got, want)
+    assert np.array_equal(registration.push(V, cc, emb.cell, positions, tree, bound=0.01), want)
