@@ -480,7 +480,9 @@ class Regularizer:
         n_cells, k = len(cc), len(V0)
         omega = np.ones(n_cells) if cell_weights is None else np.asarray(cell_weights, dtype=np.float64)
         rest = V0[cc]
-        r = rest - 0.25 * (rest[:, 0] + rest[:, 1] + rest[:, 2] + rest[:, 3])[:, None, :]    # (C, 4, 2)
+        centre = 0.25 * (rest[:, 0] + rest[:, 1] + rest[:, 2] + rest[:, 3])
+        # rest - centre[:, None, :] (C, 4, 2), as complex views (see _complex_rows)
+        r = (_complex_rows(rest)[..., 0] - _complex_rows(centre)).view(np.float64).reshape(rest.shape)
         rz = (r[..., 0] + 1j * r[..., 1]).ravel()
         cols = cc.ravel()
         w4 = np.repeat(omega, 4)
@@ -575,11 +577,18 @@ def decimate_per_cell(cell, max_points, n_cells=None):
     starts = np.cumsum(counts) - counts
     sc = cell[order]
     rank = np.arange(len(cell)) - starts[sc]
-    cnt = counts[sc]
-    bin_now = rank * k // cnt
-    bin_prev = (rank - 1) * k // cnt
+    cnt = counts[sc].astype(np.float64)
+    # bin rank * k // cnt, in floats (exact: the quotient is below k, and when
+    # it is not a whole number it is at least 1 / cnt below the next one, far
+    # more than its rounding; numpy's integer division is ~3x slower)
+    step = rank * float(k)
+    bin_now = np.floor(step / cnt)
+    step -= k
+    bin_prev = np.floor(step / cnt)
     keep = (rank == 0) | (bin_now != bin_prev)
-    return np.sort(order[keep])
+    mask = np.zeros(len(cell), bool)      # the kept indices in increasing order (np.sort's)
+    mask[order[keep]] = True
+    return np.flatnonzero(mask)
 
 
 # ---------------------------------------------------------------------------

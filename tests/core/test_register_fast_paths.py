@@ -86,3 +86,17 @@ def test_push_matches_the_pairwise_formula():
     want = registration._CornerAverage(cc, len(V))(moved)
     assert np.array_equal(got, want)
     assert np.array_equal(registration.push(V, cc, emb.cell, positions, tree, bound=0.01), want)
+
+
+def test_decimate_per_cell_is_the_integer_formula():
+    rng = np.random.default_rng(9)
+    for n_cells, n, k in ((1, 50, 4), (752, 19162, 4), (300, 5000, 3), (40, 7000, 7), (5, 3, 4)):
+        cell = rng.integers(0, n_cells, n)
+        order = np.argsort(cell, kind="stable")
+        counts = np.bincount(cell, minlength=n_cells)
+        sc = cell[order]
+        rank = np.arange(n) - (np.cumsum(counts) - counts)[sc]
+        keep = (rank == 0) | (rank * k // counts[sc] != (rank - 1) * k // counts[sc])
+        want = np.sort(order[keep])
+        got = registration.decimate_per_cell(cell, k, n_cells)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
