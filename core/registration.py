@@ -479,7 +479,7 @@ class Regularizer:
         cc = np.asarray(cell_corners, dtype=np.int64)
         n_cells, k = len(cc), len(V0)
         omega = np.ones(n_cells) if cell_weights is None else np.asarray(cell_weights, dtype=np.float64)
-        rest = V0[cc]
+        rest = np.take(V0, cc, axis=0)
         centre = 0.25 * (rest[:, 0] + rest[:, 1] + rest[:, 2] + rest[:, 3])
         # rest - centre[:, None, :] (C, 4, 2), as complex views (see _complex_rows)
         r = (_complex_rows(rest)[..., 0] - _complex_rows(centre)).view(np.float64).reshape(rest.shape)
@@ -517,7 +517,10 @@ class Regularizer:
             ab = mv[:c]
             r = np.abs(ab)
             has = r > self._tiny
-            rhs[:c] = np.where(has, ab / np.where(has, r, 1.0), 1.0)    # the rotations z_c
+            if has.all():                 # the common case: the same quotients, fewer calls
+                np.divide(ab, r, out=rhs[:c])
+            else:
+                rhs[:c] = np.where(has, ab / np.where(has, r, 1.0), 1.0)    # the rotations z_c
             rhs[c:] = mv[c:]
             x = self._A @ rhs
         return np.stack([x.real, x.imag], axis=1)
@@ -698,7 +701,12 @@ def _cell_areas(V, cell_corners):
     """(C,) signed areas of the cells of corners V (shoelace over c0..c3)."""
     q = np.take(V, cell_corners, axis=0)
     x, y = q[..., 0], q[..., 1]
-    return 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+    nxt = np.take(V, cell_corners[:, _NEXT_CORNER], axis=0)      # np.roll(q, -1, axis=1), ~5x cheaper
+    return 0.5 * np.sum(x * nxt[..., 1] - nxt[..., 0] * y, axis=1)
+
+
+#: Each cell corner's successor, counter-clockwise (c0 -> c1 -> c2 -> c3 -> c0).
+_NEXT_CORNER = np.array([1, 2, 3, 0])
 
 
 def prealign_scale(matrix):

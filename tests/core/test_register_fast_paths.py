@@ -100,3 +100,38 @@ def test_decimate_per_cell_is_the_integer_formula():
         want = np.sort(order[keep])
         got = registration.decimate_per_cell(cell, k, n_cells)
         assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_cell_areas_are_the_shoelace_of_rolled_corners():
+    rng = np.random.default_rng(10)
+    V = rng.normal(size=(60, 2))
+    cc = rng.integers(0, 60, (40, 4))
+    q = V[cc]
+    x, y = q[..., 0], q[..., 1]
+    want = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+    assert np.array_equal(registration._cell_areas(V, cc), want)
+
+
+def test_regularizer_is_the_where_formula():
+    """The all-cells-defined shortcut gives the rotations np.where gave (and a shrunk cell still the identity)."""
+    from transient_embeddings.core.lattice import Lattice
+    from transient_embeddings.core.strokes import Strokes
+    lat = Lattice.from_strokes(Strokes.from_polylines([_strokes_like(300, 11)]), 0.04)
+    reg = registration.Regularizer(lat.corners, lat.cell_corners)
+    rng = np.random.default_rng(12)
+    for shrink in (False, True):
+        V = lat.corners + rng.normal(scale=0.003, size=lat.corners.shape)
+        if shrink:
+            V[lat.cell_corners[0]] = V[lat.cell_corners[0, 0]]    # one cell collapsed to a point
+        x = V[:, 0] + 1j * V[:, 1]
+        c = reg.n_cells
+        rhs = np.empty(2 * c, complex)
+        for _ in range(10):
+            mv = reg._M @ x
+            ab = mv[:c]
+            r = np.abs(ab)
+            has = r > reg._tiny
+            rhs[:c] = np.where(has, ab / np.where(has, r, 1.0), 1.0)
+            rhs[c:] = mv[c:]
+            x = reg._A @ rhs
+        assert np.array_equal(reg(V, 10), np.stack([x.real, x.imag], axis=1))
