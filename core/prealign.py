@@ -319,7 +319,10 @@ def _distances(X, Q):
     """(T, n) distances between points X and Q (T, n, 2)."""
     D = X - Q
     D *= D
-    return np.sqrt(np.matmul(D, np.ones(2)))
+    return np.sqrt(np.matmul(D, _ONES2))
+
+
+_ONES2 = np.ones(2)
 
 
 def _homogeneous(x):
@@ -372,9 +375,12 @@ def _rigid_fits_of_samples(xcT, c, spp, Q):
     b = S[:, 0, 1] - S[:, 1, 0]
     r = np.hypot(a, b)
     has = r > DEGENERATE * (spp + (Q * Q).sum(axis=(1, 2)))
-    rs = np.where(has, r, 1.0)
-    cos = np.where(has, a / rs, 1.0)
-    sin = np.where(has, b / rs, 0.0)
+    if has.all():                   # the common case: np.where's values in fewer calls
+        cos, sin = a / r, b / r
+    else:
+        rs = np.where(has, r, 1.0)
+        cos = np.where(has, a / rs, 1.0)
+        sin = np.where(has, b / rs, 0.0)
     A = np.empty((len(Q), 2, 3))
     A[:, 0, 0] = A[:, 1, 1] = cos
     A[:, 0, 1] = -sin
@@ -463,7 +469,7 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
         gain = np.where(np.isfinite(best), best - score, np.inf)
         best_A[better] = A[better]
         best = np.where(better, score, best)
-        if it == iterations or np.all(gain <= tolerance * np.maximum(score, 1e-300)):
+        if it == iterations or (gain <= tolerance * np.maximum(score, 1e-300)).all():
             break
         if plain:
             A = _rigid_fits_of_samples(xcT, c, spp, Q)

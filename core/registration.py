@@ -663,18 +663,22 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
         xa = X @ warp.coefficients          # warp(x): the samples' monomials are X
         d1, i1 = tree.query(xa, workers=workers)
         d2, i2 = cKDTree(xa, balanced_tree=False, compact_nodes=False).query(y, workers=workers)
-        return 0.5 * (d1.mean() + d2.mean()), i1, i2
+        # the means (np.mean's values without its wrappers)
+        return 0.5 * (np.add.reduce(d1) / len(d1) + np.add.reduce(d2) / len(d2)), i1, i2
     before, i1, i2 = cost(warp)
     after = before
     XtX = X.T @ X
+    dst = tree.data
     for degree, n_iterations in degrees:
         m = (int(degree) + 1) * (int(degree) + 2) // 2
+        Xm, eye = X[:, :m], np.eye(m)
+        XmT = Xm.T
         for _ in range(int(n_iterations)):
             # normal equations of the pairs both ways (m x m, m <= 6; lstsq's SVD costs ~50x more)
-            Xb = np.take(X[:, :m], i2, axis=0)
+            Xb = Xm.take(i2, axis=0)
             lhs = XtX[:m, :m] + Xb.T @ Xb
-            lhs += 1e-9 * np.trace(lhs) * np.eye(m)
-            rhs = X[:, :m].T @ np.take(tree.data, i1, axis=0) + Xb.T @ y
+            lhs += 1e-9 * lhs.trace() * eye
+            rhs = XmT @ dst.take(i1, axis=0) + Xb.T @ y
             new = np.zeros_like(coef)
             new[:m] = np.linalg.solve(lhs, rhs)
             # over-relaxed step (ICP creeps along a valley: the steps keep their direction)

@@ -135,3 +135,24 @@ def test_regularizer_is_the_where_formula():
             rhs[c:] = mv[c:]
             x = reg._A @ rhs
         assert np.array_equal(reg(V, 10), np.stack([x.real, x.imag], axis=1))
+
+
+def test_rigid_fits_of_samples_is_the_where_formula():
+    rng = np.random.default_rng(13)
+    x = rng.normal(size=(128, 2))
+    c = np.array([x[:, 0].mean(), x[:, 1].mean()])
+    xcT = np.ascontiguousarray(prealign._homogeneous(x - c).T)
+    spp = float(np.sum(x * x))
+    Q = rng.normal(size=(5, 128, 2))
+    Q[3] = 0.25                                   # all targets at one point: no rotation
+    S = np.matmul(xcT, Q)
+    a, b = S[:, 0, 0] + S[:, 1, 1], S[:, 0, 1] - S[:, 1, 0]
+    r = np.hypot(a, b)
+    has = r > prealign.DEGENERATE * (spp + (Q * Q).sum(axis=(1, 2)))
+    rs = np.where(has, r, 1.0)
+    cos, sin = np.where(has, a / rs, 1.0), np.where(has, b / rs, 0.0)
+    for sel in (slice(None), [0, 1, 2, 4]):       # with and without the degenerate trial
+        A = prealign._rigid_fits_of_samples(xcT, c, spp, Q[sel])
+        assert np.array_equal(A[:, 0, 0], cos[sel]) and np.array_equal(A[:, 1, 0], sin[sel])
+        q_star = S[sel, 2] * (1.0 / 128)
+        assert np.array_equal(A[:, 0, 2], q_star[:, 0] - cos[sel] * c[0] + sin[sel] * c[1])
