@@ -132,7 +132,9 @@ class Matching:
                 V = results[e.id].V
                 self.set_key_lattice(e.id, e.keys[i + 1].frame, V, carry_strokes=False)
                 if copy == "DESTINATION":
-                    mine = destination.subset(np.flatnonzero(owner == e.id))
+                    sel = np.flatnonzero(owner == e.id)
+                    # every stroke (one embedding): the destination itself, not a copy of it
+                    mine = destination if len(sel) == destination.n_strokes else destination.subset(sel)
                 else:
                     cur = self.embedding(e.id)
                     fwd, Bf, _ = cur._carrier(i, "fwd")
