@@ -659,10 +659,15 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
     coef[1, 0] = coef[2, 1] = r
     warp = PolynomialWarp(top, o, r, coef)
 
-    def cost(warp):
+    def cost(warp, pairs=None):
         xa = X @ warp.coefficients          # warp(x): the samples' monomials are X
-        d1, i1 = tree.query(xa, workers=workers)
-        d2, i2 = cKDTree(xa, balanced_tree=False, compact_nodes=False).query(y, workers=workers)
+        b1 = b2 = None
+        if pairs is not None:
+            # the last pairs bound the nearest distances: each sample's old
+            # partner is as far as that at most (the searches prune from it)
+            b1, b2 = _farthest(xa, pairs[0]), _farthest(y, xa.take(pairs[1], axis=0))
+        d1, i1 = nearest(tree, xa, b1, workers)
+        d2, i2 = nearest(cKDTree(xa, balanced_tree=False, compact_nodes=False), y, b2, workers)
         # the means (np.mean's values without its wrappers)
         return 0.5 * (np.add.reduce(d1) / len(d1) + np.add.reduce(d2) / len(d2)), i1, i2
     before, i1, i2 = cost(warp)
@@ -678,15 +683,16 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
             Xb = Xm.take(i2, axis=0)
             lhs = XtX[:m, :m] + Xb.T @ Xb
             lhs += 1e-9 * lhs.trace() * eye
-            rhs = XmT @ dst.take(i1, axis=0) + Xb.T @ y
+            q1 = dst.take(i1, axis=0)
+            rhs = XmT @ q1 + Xb.T @ y
             new = np.zeros_like(coef)
             new[:m] = np.linalg.solve(lhs, rhs)
             # over-relaxed step (ICP creeps along a valley: the steps keep their direction)
             trial = PolynomialWarp(top, o, r, warp.coefficients + WARP_RELAX * (new - warp.coefficients))
-            c, j1, j2 = cost(trial)
+            c, j1, j2 = cost(trial, (q1, i2))
             if WARP_RELAX != 1.0 and c >= after:
                 trial = PolynomialWarp(top, o, r, new)
-                c, j1, j2 = cost(trial)
+                c, j1, j2 = cost(trial, (q1, i2))
             if c < after:
                 warp, i1, i2 = trial, j1, j2
             step = c < after * (1.0 - WARP_STEP)
@@ -694,6 +700,14 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
             if not step:
                 break
     return warp, before, after
+
+
+def _farthest(a, b):
+    """A little more than the largest distance between paired points a, b (n, 2)
+    (a search bound: see :func:`~.nearest.nearest`)."""
+    D = a - b
+    D *= D
+    return float(np.sqrt(np.max(D[:, 0] + D[:, 1]))) * (1.0 + 1e-9) + 1e-300
 
 
 def _cell_size(V0, cell_corners):
