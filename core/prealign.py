@@ -291,13 +291,19 @@ class _NearestMap:
         """
         idx = self.nearest.take(self._pixels(q))
         if walk > 0:
-            cand = idx[:, None] + np.arange(-int(walk), int(walk) + 1)
-            np.clip(cand, 0, len(self.x) - 1, out=cand)
-            # per-coordinate (n, k) arrays: ops on (n, k, 2) arrays are ~5x slower
-            dx = np.take(self.x, cand) - q[:, 0, None]
-            dy = np.take(self.y, cand) - q[:, 1, None]
-            best = np.argmin(dx * dx + dy * dy, axis=1)
-            idx = np.take(cand.ravel(), np.arange(len(idx)) * cand.shape[1] + best)
+            # candidates (k, n), one row per offset: per-coordinate arrays (ops on
+            # (n, k, 2) arrays are ~5x slower), and rows of n broadcast faster
+            # than rows of k; the first nearest in offset order, as before
+            n = len(idx)
+            cand = idx + np.arange(-int(walk), int(walk) + 1)[:, None]
+            np.maximum(cand, 0, out=cand)
+            np.minimum(cand, len(self.x) - 1, out=cand)
+            dx = self.x.take(cand) - q[:, 0]
+            dy = self.y.take(cand) - q[:, 1]
+            dx *= dx
+            dy *= dy
+            dx += dy
+            idx = cand.take(dx.argmin(axis=0) * n + np.arange(n))
         return idx
 
 

@@ -93,7 +93,15 @@ build, and its queries were faster, not slower); queries run on one thread
 the thread start-up); a regularize repetition is two sparse products of one complex column
 (:class:`Regularizer`); ``mean_distance`` (another full query) is computed
 only when read; small (n, 2) reductions use column operations or matmuls
-(numpy's ``x.mean(axis=0)`` on (n, 2) arrays is ~15x slower).
+(numpy's ``x.mean(axis=0)`` on (n, 2) arrays is ~15x slower); adding an
+offset to (n, 2) points is one complex addition (:func:`_complex_rows`,
+``prealign._minus``: numpy's broadcast over rows of two is ~10x slower);
+queries of points already near the destination (after a pre-alignment, the
+report's estimate, the warp's trials) search within a bound first
+(:func:`~.nearest.nearest`, the same pairs).  Every such fast path gives the
+very values of the code it replaced (``tests/core/test_register_fast_paths.py``;
+``bench/bench_engine.py --compare`` and ``bench/bench_register_parts.py``
+check a whole registration).
 """
 
 import time

@@ -156,3 +156,21 @@ def test_rigid_fits_of_samples_is_the_where_formula():
         assert np.array_equal(A[:, 0, 0], cos[sel]) and np.array_equal(A[:, 1, 0], sin[sel])
         q_star = S[sel, 2] * (1.0 / 128)
         assert np.array_equal(A[:, 0, 2], q_star[:, 0] - cos[sel] * c[0] + sin[sel] * c[1])
+
+
+def test_nearest_map_walk_is_the_row_major_search():
+    pts = _strokes_like(3000, 14)
+    centre = np.array([pts[:, 0].mean(), pts[:, 1].mean()])
+    m = prealign._NearestMap(pts, centre, 0.6, 80)
+    q = _strokes_like(1000, 15)
+    for walk in (1, 2, 3):
+        idx = m.nearest.take(m._pixels(q))
+        cand = idx[:, None] + np.arange(-walk, walk + 1)
+        np.clip(cand, 0, len(m.x) - 1, out=cand)
+        dx = np.take(m.x, cand) - q[:, 0, None]
+        dy = np.take(m.y, cand) - q[:, 1, None]
+        best = np.argmin(dx * dx + dy * dy, axis=1)
+        want = np.take(cand.ravel(), np.arange(len(idx)) * cand.shape[1] + best)
+        assert np.array_equal(m(q, walk), want)
+    q[::7] = q[::7].round(2)                     # ties between candidates: the first one, as before
+    assert np.array_equal(m(q, 0), m.nearest.take(m._pixels(q)))
