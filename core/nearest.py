@@ -61,7 +61,7 @@ def nearest(tree, points, bound=None, workers=1):
     workers : int
         Threads of the queries.
     """
-    if bound is None:
+    if bound is None or not bound > 0:        # (a NaN or empty bound: the plain query)
         return tree.query(points, workers=workers)
     d, nn = tree.query(points, distance_upper_bound=bound, workers=workers)
     miss = nn == tree.n

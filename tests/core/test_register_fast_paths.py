@@ -19,7 +19,7 @@ def test_bounded_nearest_is_the_plain_query():
     q = dest[rng.integers(0, len(dest), 700)] + rng.normal(scale=0.02, size=(700, 2))
     q[:50] += 1.0                                  # some far beyond any bound
     d0, i0 = tree.query(q)
-    for bound in (1e-4, 0.01, 0.05, 10.0):
+    for bound in (1e-4, 0.01, 0.05, 10.0, 0.0, np.nan, np.inf):
         d, i = nearest.nearest(tree, q, bound)
         assert np.array_equal(d, d0) and np.array_equal(i, i0)
     assert nearest.mean_nearest_distance(q, tree, bound=0.01) == float(np.mean(d0))
