@@ -445,7 +445,7 @@ def _icp(A, x, y, forward, backward, iterations, tolerance, similarity, max_dist
     plain = not similarity and unweighted
     if plain:
         c = _centroid(x)
-        xcT = np.ascontiguousarray(_homogeneous(x - c).T)
+        xcT = np.ascontiguousarray(_homogeneous(_minus(x, c)).T)
         spp = float(np.sum(x * x))
     fast = similarity and unweighted    # similarity sums in two products
     if fast:

@@ -407,8 +407,11 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
     # Each cell works in a local frame centred on its current corners, so the
     # grouped moment sums do not cancel (coordinates far from the origin).
     corners = np.take(V, cell_corners, axis=0)                     # (C, 4, 2)
-    # (the centroids as sums of the four corners: mean(axis=1) is ~10x slower)
-    ref = 0.25 * (corners[:, 0] + corners[:, 1] + corners[:, 2] + corners[:, 3])
+    # (the centroids as sums of the four corners, in complex views: mean(axis=1)
+    # is ~10x slower, sums of (C, 2) slices ~2x)
+    cz = _complex_rows(corners)[..., 0]                            # (C, 4)
+    ref = (cz[:, 0] + cz[:, 1] + cz[:, 2] + cz[:, 3]).view(np.float64).reshape(-1, 2)
+    ref *= 0.25
     o = np.take(ref, cells, axis=0)
     px, py = p[:, 0] - o[:, 0], p[:, 1] - o[:, 1]
     qx, qy = q[:, 0] - o[:, 0], q[:, 1] - o[:, 1]
@@ -488,9 +491,11 @@ class Regularizer:
         n_cells, k = len(cc), len(V0)
         omega = np.ones(n_cells) if cell_weights is None else np.asarray(cell_weights, dtype=np.float64)
         rest = np.take(V0, cc, axis=0)
-        centre = 0.25 * (rest[:, 0] + rest[:, 1] + rest[:, 2] + rest[:, 3])
-        # rest - centre[:, None, :] (C, 4, 2), as complex views (see _complex_rows)
-        r = (_complex_rows(rest)[..., 0] - _complex_rows(centre)).view(np.float64).reshape(rest.shape)
+        # the centres, and rest - centre[:, None, :] (C, 4, 2), as complex views (see _complex_rows)
+        rz4 = _complex_rows(rest)[..., 0]
+        centre = (rz4[:, 0] + rz4[:, 1] + rz4[:, 2] + rz4[:, 3]).view(np.float64)
+        centre *= 0.25
+        r = (rz4 - centre.view(np.complex128)[:, None]).view(np.float64).reshape(rest.shape)
         rz = (r[..., 0] + 1j * r[..., 1]).ravel()
         cols = cc.ravel()
         w4 = np.repeat(omega, 4)
@@ -659,9 +664,11 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
     x = points[strided(len(points), n_samples)]
     y = tree.data[strided(tree.n, n_samples)]
     o = x.mean(axis=0)
-    r = float(np.sqrt(np.mean(np.sum((x - o) ** 2, axis=1)))) or 1.0
+    xo = _complex_rows(x) - complex(o[0], o[1])          # x - o, as complex views
+    xo = xo.view(np.float64)
+    r = float(np.sqrt(np.mean(np.sum(xo ** 2, axis=1)))) or 1.0
     top = max(d for d, _ in degrees)
-    X = _monomials((x - o) / r, top)
+    X = _monomials(xo / r, top)
     coef = np.zeros((X.shape[1], 2))
     coef[0] = o
     coef[1, 0] = coef[2, 1] = r

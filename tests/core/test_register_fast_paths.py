@@ -174,3 +174,15 @@ def test_nearest_map_walk_is_the_row_major_search():
         assert np.array_equal(m(q, walk), want)
     q[::7] = q[::7].round(2)                     # ties between candidates: the first one, as before
     assert np.array_equal(m(q, 0), m.nearest.take(m._pixels(q)))
+
+
+def test_regularizer_rest_cells_are_the_broadcast():
+    from transient_embeddings.core.lattice import Lattice
+    from transient_embeddings.core.strokes import Strokes
+    lat = Lattice.from_strokes(Strokes.from_polylines([_strokes_like(300, 16)]), 0.04)
+    reg = registration.Regularizer(lat.corners * 1.7 + [0.3, -5.1], lat.cell_corners)
+    rest = (lat.corners * 1.7 + [0.3, -5.1])[lat.cell_corners]
+    r = rest - 0.25 * (rest[:, 0] + rest[:, 1] + rest[:, 2] + rest[:, 3])[:, None, :]
+    assert np.array_equal(reg._tiny, 1e-9 * np.sum(r * r, axis=(1, 2)))
+    rz = (r[..., 0] + 1j * r[..., 1]).ravel()
+    assert np.array_equal(reg._M.data[:len(rz)], np.conj(rz))
