@@ -215,9 +215,10 @@ def strided(n, k):
 def _plus(x, o):
     """``x + o`` for points x (n, 2) and an offset o (2,), the same values.
 
-    As one subtraction of complex numbers (x's rows viewed as x + iy: the
+    As one addition of complex numbers (x's rows viewed as x + iy: the
     same two float additions per row); numpy's broadcast over rows of two
-    is ~10x slower (its inner loop runs over two numbers).
+    is ~10x slower (its inner loop runs over two numbers).  ``x`` is copied
+    first only when it is not C-contiguous float64.
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     return (x.view(np.complex128) + complex(o[0], o[1])).view(np.float64)
