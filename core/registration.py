@@ -93,7 +93,15 @@ build, and its queries were faster, not slower); queries run on one thread
 the thread start-up); a regularize repetition is two sparse products of one complex column
 (:class:`Regularizer`); ``mean_distance`` (another full query) is computed
 only when read; small (n, 2) reductions use column operations or matmuls
-(numpy's ``x.mean(axis=0)`` on (n, 2) arrays is ~15x slower).
+(numpy's ``x.mean(axis=0)`` on (n, 2) arrays is ~15x slower); adding an
+offset to (n, 2) points is one complex addition (:func:`_complex_rows`,
+``prealign._minus``: numpy's broadcast over rows of two is ~10x slower);
+queries of points already near the destination (after a pre-alignment, the
+report's estimate, the warp's trials) search within a bound first
+(:func:`~.nearest.nearest`, the same pairs).  Every such fast path gives the
+very values of the code it replaced (``tests/core/test_register_fast_paths.py``;
+``bench/bench_engine.py --compare`` and ``bench/bench_register_parts.py``
+check a whole registration).
 """
 
 import time
@@ -105,7 +113,7 @@ from scipy.spatial import cKDTree
 
 from .bilinear import bilinear_matrix as bilinear_operator, bilinear_weights, csr_of_parts
 from .errors import RegistrationError
-from .nearest import as_tree, destination_tree_for, fit_from_sums, mean_nearest_distance  # noqa: F401
+from .nearest import as_tree, destination_tree_for, fit_from_sums, mean_nearest_distance, nearest  # noqa: F401
 from .prealign import (PREALIGN_MODES, PREALIGN_POINTS, auto_prealignment, prealignment,  # noqa: F401
                        roughness, strided)
 from .validate import finite_points
@@ -310,7 +318,7 @@ class Pins:
 # The two local phases (§6, Fig. 14)
 # ---------------------------------------------------------------------------
 def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pins=None,
-         pin_weight=PIN_WEIGHT, average=None, workers=1, symmetric=False):
+         pin_weight=PIN_WEIGHT, average=None, workers=1, symmetric=False, bound=None):
     """Push phase (Fig. 14, steps 1-2): per-cell rigid fits to nearest destination points.
 
     Parameters
@@ -347,6 +355,9 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
         the destination that no source point is closest to unmatched — a
         stretched tail, a bent end; the reverse pairs pull the nearest cells
         out to them.
+    bound : float, optional
+        Where most nearest distances are expected to lie: the query searches
+        within it first (:func:`~.nearest.nearest`; the same pairs either way).
 
     Returns
     -------
@@ -360,7 +371,7 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
     n_cells = len(cell_corners)
     tree = as_tree(destination)
     if max_distance is None:
-        dist, nn = tree.query(positions, workers=workers)
+        dist, nn = nearest(tree, positions, bound, workers)
         w = None
     else:
         dist, nn = tree.query(positions, distance_upper_bound=max_distance, workers=workers)
@@ -396,8 +407,11 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
     # Each cell works in a local frame centred on its current corners, so the
     # grouped moment sums do not cancel (coordinates far from the origin).
     corners = np.take(V, cell_corners, axis=0)                     # (C, 4, 2)
-    # (the centroids as sums of the four corners: mean(axis=1) is ~10x slower)
-    ref = 0.25 * (corners[:, 0] + corners[:, 1] + corners[:, 2] + corners[:, 3])
+    # (the centroids as sums of the four corners, in complex views: mean(axis=1)
+    # is ~10x slower, sums of (C, 2) slices ~2x)
+    cz = _complex_rows(corners)[..., 0]                            # (C, 4)
+    ref = (cz[:, 0] + cz[:, 1] + cz[:, 2] + cz[:, 3]).view(np.float64).reshape(-1, 2)
+    ref *= 0.25
     o = np.take(ref, cells, axis=0)
     px, py = p[:, 0] - o[:, 0], p[:, 1] - o[:, 1]
     qx, qy = q[:, 0] - o[:, 0], q[:, 1] - o[:, 1]
@@ -411,11 +425,16 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
     cos, sin, _, p_star, q_star = fit_from_sums(
         sw, sp_, sq, total(px * qx + py * qy), total(px * qy - py * qx),
         total(px * px + py * py), total(qx * qx + qy * qy))
-    local = corners - ref[:, None, :] - p_star[:, None, :]
+    # (C, 4) and (C, 1) complex views of the corners and offsets: the same
+    # additions as on (x, y) pairs, without numpy's slow broadcast over pairs
+    ref_z = _complex_rows(ref)
+    local = _complex_rows(corners)[..., 0] - ref_z - _complex_rows(p_star)      # (C, 4)
+    lx, ly = local.real, local.imag
     moved = np.empty_like(corners)
-    moved[..., 0] = cos[:, None] * local[..., 0] - sin[:, None] * local[..., 1]
-    moved[..., 1] = sin[:, None] * local[..., 0] + cos[:, None] * local[..., 1]
-    moved += q_star[:, None, :] + ref[:, None, :]
+    moved[..., 0] = cos[:, None] * lx - sin[:, None] * ly
+    moved[..., 1] = sin[:, None] * lx + cos[:, None] * ly
+    moved_z = moved.view(np.complex128)[..., 0]                                  # shares moved
+    moved_z += _complex_rows(q_star) + ref_z
     # Cells without any correspondence: the identity, i.e. their current corners.
     empty = sw <= 0
     if np.any(empty):
@@ -424,6 +443,15 @@ def push(V, cell_corners, cell, positions, destination, *, max_distance=None, pi
         omega = None if pins is None else pins.cell_weights(n_cells, pin_weight)
         average = _CornerAverage(cell_corners, len(V), omega)
     return average(moved)
+
+
+def _complex_rows(x):
+    """x (..., 2) float64 viewed as (..., 1) complex ``x + iy`` (a copy only if x is not contiguous).
+
+    Adding or subtracting such views is the same two float operations per
+    point as on the pairs, ~10x faster than numpy's broadcasts over pairs.
+    """
+    return np.ascontiguousarray(x, dtype=np.float64).view(np.complex128)
 
 
 class Regularizer:
@@ -462,8 +490,12 @@ class Regularizer:
         cc = np.asarray(cell_corners, dtype=np.int64)
         n_cells, k = len(cc), len(V0)
         omega = np.ones(n_cells) if cell_weights is None else np.asarray(cell_weights, dtype=np.float64)
-        rest = V0[cc]
-        r = rest - 0.25 * (rest[:, 0] + rest[:, 1] + rest[:, 2] + rest[:, 3])[:, None, :]    # (C, 4, 2)
+        rest = np.take(V0, cc, axis=0)
+        # the centres, and rest - centre[:, None, :] (C, 4, 2), as complex views (see _complex_rows)
+        rz4 = _complex_rows(rest)[..., 0]
+        centre = (rz4[:, 0] + rz4[:, 1] + rz4[:, 2] + rz4[:, 3]).view(np.float64)
+        centre *= 0.25
+        r = (rz4 - centre.view(np.complex128)[:, None]).view(np.float64).reshape(rest.shape)
         rz = (r[..., 0] + 1j * r[..., 1]).ravel()
         cols = cc.ravel()
         w4 = np.repeat(omega, 4)
@@ -498,7 +530,10 @@ class Regularizer:
             ab = mv[:c]
             r = np.abs(ab)
             has = r > self._tiny
-            rhs[:c] = np.where(has, ab / np.where(has, r, 1.0), 1.0)    # the rotations z_c
+            if has.all():                 # the common case: the same quotients, fewer calls
+                np.divide(ab, r, out=rhs[:c])
+            else:
+                rhs[:c] = np.where(has, ab / np.where(has, r, 1.0), 1.0)    # the rotations z_c
             rhs[c:] = mv[c:]
             x = self._A @ rhs
         return np.stack([x.real, x.imag], axis=1)
@@ -558,11 +593,18 @@ def decimate_per_cell(cell, max_points, n_cells=None):
     starts = np.cumsum(counts) - counts
     sc = cell[order]
     rank = np.arange(len(cell)) - starts[sc]
-    cnt = counts[sc]
-    bin_now = rank * k // cnt
-    bin_prev = (rank - 1) * k // cnt
+    cnt = counts[sc].astype(np.float64)
+    # bin rank * k // cnt, in floats (exact: the quotient is below k, and when
+    # it is not a whole number it is at least 1 / cnt below the next one, far
+    # more than its rounding; numpy's integer division is ~3x slower)
+    step = rank * float(k)
+    bin_now = np.floor(step / cnt)
+    step -= k
+    bin_prev = np.floor(step / cnt)
     keep = (rank == 0) | (bin_now != bin_prev)
-    return np.sort(order[keep])
+    mask = np.zeros(len(cell), bool)      # the kept indices in increasing order (np.sort's)
+    mask[order[keep]] = True
+    return np.flatnonzero(mask)
 
 
 # ---------------------------------------------------------------------------
@@ -622,38 +664,50 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
     x = points[strided(len(points), n_samples)]
     y = tree.data[strided(tree.n, n_samples)]
     o = x.mean(axis=0)
-    r = float(np.sqrt(np.mean(np.sum((x - o) ** 2, axis=1)))) or 1.0
+    xo = _complex_rows(x) - complex(o[0], o[1])          # x - o, as complex views
+    xo = xo.view(np.float64)
+    r = float(np.sqrt(np.mean(np.sum(xo ** 2, axis=1)))) or 1.0
     top = max(d for d, _ in degrees)
-    X = _monomials((x - o) / r, top)
+    X = _monomials(xo / r, top)
     coef = np.zeros((X.shape[1], 2))
     coef[0] = o
     coef[1, 0] = coef[2, 1] = r
     warp = PolynomialWarp(top, o, r, coef)
 
-    def cost(warp):
+    def cost(warp, pairs=None):
         xa = X @ warp.coefficients          # warp(x): the samples' monomials are X
-        d1, i1 = tree.query(xa, workers=workers)
-        d2, i2 = cKDTree(xa, balanced_tree=False, compact_nodes=False).query(y, workers=workers)
-        return 0.5 * (d1.mean() + d2.mean()), i1, i2
+        b1 = b2 = None
+        if pairs is not None:
+            # the last pairs bound the nearest distances: each sample's old
+            # partner is as far as that at most (the searches prune from it)
+            b1, b2 = _farthest(xa, pairs[0]), _farthest(y, xa.take(pairs[1], axis=0))
+        d1, i1 = nearest(tree, xa, b1, workers)
+        d2, i2 = nearest(cKDTree(xa, balanced_tree=False, compact_nodes=False), y, b2, workers)
+        # the means (np.mean's values without its wrappers)
+        return 0.5 * (np.add.reduce(d1) / len(d1) + np.add.reduce(d2) / len(d2)), i1, i2
     before, i1, i2 = cost(warp)
     after = before
     XtX = X.T @ X
+    dst = tree.data
     for degree, n_iterations in degrees:
         m = (int(degree) + 1) * (int(degree) + 2) // 2
+        Xm, eye = X[:, :m], np.eye(m)
+        XmT = Xm.T
         for _ in range(int(n_iterations)):
             # normal equations of the pairs both ways (m x m, m <= 6; lstsq's SVD costs ~50x more)
-            Xb = np.take(X[:, :m], i2, axis=0)
+            Xb = Xm.take(i2, axis=0)
             lhs = XtX[:m, :m] + Xb.T @ Xb
-            lhs += 1e-9 * np.trace(lhs) * np.eye(m)
-            rhs = X[:, :m].T @ np.take(tree.data, i1, axis=0) + Xb.T @ y
+            lhs += 1e-9 * lhs.trace() * eye
+            q1 = dst.take(i1, axis=0)
+            rhs = XmT @ q1 + Xb.T @ y
             new = np.zeros_like(coef)
             new[:m] = np.linalg.solve(lhs, rhs)
             # over-relaxed step (ICP creeps along a valley: the steps keep their direction)
             trial = PolynomialWarp(top, o, r, warp.coefficients + WARP_RELAX * (new - warp.coefficients))
-            c, j1, j2 = cost(trial)
+            c, j1, j2 = cost(trial, (q1, i2))
             if WARP_RELAX != 1.0 and c >= after:
                 trial = PolynomialWarp(top, o, r, new)
-                c, j1, j2 = cost(trial)
+                c, j1, j2 = cost(trial, (q1, i2))
             if c < after:
                 warp, i1, i2 = trial, j1, j2
             step = c < after * (1.0 - WARP_STEP)
@@ -661,6 +715,14 @@ def warp_refinement(points, tree, degrees=WARP, n_samples=None, workers=1):
             if not step:
                 break
     return warp, before, after
+
+
+def _farthest(a, b):
+    """A little more than the largest distance between paired points a, b (n, 2)
+    (a search bound: see :func:`~.nearest.nearest`)."""
+    D = a - b
+    D *= D
+    return float(np.sqrt(np.max(D[:, 0] + D[:, 1]))) * (1.0 + 1e-9) + 1e-300
 
 
 def _cell_size(V0, cell_corners):
@@ -672,7 +734,12 @@ def _cell_areas(V, cell_corners):
     """(C,) signed areas of the cells of corners V (shoelace over c0..c3)."""
     q = np.take(V, cell_corners, axis=0)
     x, y = q[..., 0], q[..., 1]
-    return 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+    nxt = np.take(V, cell_corners[:, _NEXT_CORNER], axis=0)      # np.roll(q, -1, axis=1), ~5x cheaper
+    return 0.5 * np.sum(x * nxt[..., 1] - nxt[..., 0] * y, axis=1)
+
+
+#: Each cell corner's successor, counter-clockwise (c0 -> c1 -> c2 -> c3 -> c0).
+_NEXT_CORNER = np.array([1, 2, 3, 0])
 
 
 def prealign_scale(matrix):
@@ -786,13 +853,19 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
     matrix = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     mode, distances = prealign, {}
     positions = None
+    B_pre = None
+    # Registered points lie near the destination: their queries search within
+    # half a cell first (the same pairs, cheaper; see nearest.nearest).  Before
+    # the local phases only after a global pre-alignment.
+    near = 0.5 * _cell_size(V0, cell_corners)
     if prealign != "NONE":
         # The global fit weighs every source point alike, so it samples all of
         # them, not the per-cell decimation of the push (which weighs cells
         # alike: a rigid fit of a bent drawing then lands ~10% farther).
         t0 = time.perf_counter()
         sub = strided(len(cell), PREALIGN_POINTS)
-        pre_points = bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V
+        B_pre = bilinear_operator(cell_corners, cell[sub], uv[sub], K)
+        pre_points = B_pre @ V
         pin_pairs = None if pins is None else (pins.positions(V, cell_corners), pins.targets)
         options = {"noise": noise, **(prealign_options or {})}
         if prealign == "AUTO":
@@ -831,7 +904,8 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
         if positions is None:
             positions = B @ V
         V = push(V, cell_corners, cell_used, positions, tree, max_distance=max_distance, pins=pins,
-                 pin_weight=pin_weight, average=average, workers=workers, symmetric=symmetric)
+                 pin_weight=pin_weight, average=average, workers=workers, symmetric=symmetric,
+                 bound=None if prealign == "NONE" else near)
         t1 = time.perf_counter()
         if regularizer is not None:
             V = regularizer(V, n_regularize)
@@ -844,14 +918,17 @@ def register_arrays(cell_corners, rest_corners, cell, uv, destination_points, V_
 
     def measure():
         B_all = B if max_points_per_cell is None else bilinear_operator(cell_corners, cell, uv, K)
-        return mean_nearest_distance(B_all @ V_final, tree, workers=workers)
+        return mean_nearest_distance(B_all @ V_final, tree, workers=workers, bound=near)
 
     def estimate(n_samples):
         if len(cell) <= n_samples:
             return None
-        sub = strided(len(cell), n_samples)
-        return mean_nearest_distance(bilinear_operator(cell_corners, cell[sub], uv[sub], K) @ V_final, tree,
-                                     workers=workers)
+        if B_pre is not None and n_samples == PREALIGN_POINTS:
+            B_sub = B_pre          # the pre-alignment's samples: the same evenly spread points
+        else:
+            sub = strided(len(cell), n_samples)
+            B_sub = bilinear_operator(cell_corners, cell[sub], uv[sub], K)
+        return mean_nearest_distance(B_sub @ V_final, tree, workers=workers, bound=near)
 
     return Registration(V=V, prealign_matrix=matrix, timings=timings, _measure=measure,
                         prealign_mode=mode, prealign_distances=distances, _estimate=estimate, warped=warped)
