@@ -82,6 +82,16 @@ property in place without changing the token must call :func:`invalidate`.
 :func:`model_form` keeps the encoded forms of the last :data:`FORM_CACHE`
 embeddings and key stroke sets it stored (by identity: they are
 immutable), so an edit encodes only the parts it replaced.
+
+Each cached model comes with a record of what was stored when it was
+written or parsed (:func:`stored_check`), which :func:`verified` compares
+with what is stored before an edit and after undo: each packed embedding's
+arrays byte for byte against a copy (one ``memcmp`` each), the rest of the
+model by checksum. The embeddings an edit leaves alone keep the records
+of the forms they were stored from, so recording a write reads only what
+it changed, and the records of one layer's states share what they hold
+alike (memory: about one copy of the stored embeddings per layer, plus
+what the edits of the cached states changed).
 """
 
 import hashlib
@@ -96,7 +106,7 @@ from ..core import storage
 from ..core.errors import StorageError
 from ..core.strokes import Strokes
 from . import state
-from .encoding import MAX_DEPTH, MAX_NODES, _LIST, _model_values, declared_view, decode, encode, listed, pack  # noqa: F401
+from .encoding import MAX_DEPTH, MAX_NODES, _LIST, _is_packed, _model_values, declared_view, decode, encode, listed, pack  # noqa: F401
 from .errors import NewerDataError, StoreError, StoredDataError
 from .fields import FIELDS, PROP, Field, check_entry, float_field, int_field, str_field  # noqa: F401
 from .state import _note, add_note, clear_notes, notes, say_kept, take_kept  # noqa: F401 (the layers' notes)
@@ -356,7 +366,7 @@ def write_entry(grease_pencil, key, fields, tok=None):
         except (TypeError, ValueError, OverflowError) as err:
             # raised while building the new property, before the old one is replaced
             raise StoreError(f"the animation cannot be stored: {err}") from None
-    _WRITTEN.clear()              # only the latest write is checksummed from its forms
+    _WRITTEN.clear()              # only the latest write is recorded from its forms (stored_check)
     if forms is not None:
         _WRITTEN[(uid, key, fields["token"])] = forms
         slot = _STORED.setdefault((uid, key), OrderedDict())
@@ -450,29 +460,25 @@ def remove_entry(grease_pencil, key):
 # -- cache ------------------------------------------------------------------------
 
 _CACHE = {}
-# (uid, key, token) -> checksum of the stored model subtree when it was parsed or written
+# (uid, key, token) -> what was stored when the model was parsed or written (stored_check)
 _DIGESTS = {}
-# id(encoded embedding form) -> (form, checksum of the subtree stored from it): see model_digest
-_FORM_DIGESTS = OrderedDict()
+# id(encoded embedding form) -> (form, _Packed record of the group stored from it): see stored_check
+_FORM_PACKS = OrderedDict()
+# (uid, key) -> {stored embedding name: _Packed} of the layer's latest stored_check
+_LAST_PACKS = {}
 # (uid, key, token) -> the encoded embedding forms write_entry just stored (taken by remember)
 _WRITTEN = {}
 # (uid, key) -> {token: (names, encoded embedding forms)} of what write_entry stored under a token
 _STORED = {}
-# (uid, key) -> notes to report once (repaired values, hand edits picked up)
 
 
-def model_digest(entry, forms=None):
+def model_digest(entry):
     """Checksum of an entry's stored ``model`` subtree (every array, string and number).
 
-    Detects edits of the property made outside the extension, which keep the
-    token (see :func:`load` with ``verify``). ``adler32`` over the arrays'
-    memory: ~0.3 ms for the Table 1 model.  Each embedding's subtree is
-    checksummed on its own and their checksums are mixed in; ``forms``, the
-    encoded embeddings the entry was just written from (:func:`write_entry`),
-    lets the subtrees written from a form already checksummed reuse that
-    checksum (the same form always stores the same values), so checksumming
-    what an edit wrote costs the embeddings it changed.  Without ``forms``
-    (:func:`load`'s ``verify``: what is stored now) every subtree is read.
+    What :func:`verified` compares a stored model with when it is not layout 4
+    with every embedding packed (:func:`stored_check`). ``adler32`` over the
+    arrays' memory (~0.35 ms per MB); each embedding's subtree is checksummed
+    on its own and their checksums are mixed in.
     """
     value = entry.get("model") if hasattr(entry, "get") else None
     embeddings = listed(value.get("embeddings")) if hasattr(value, "get") else None
@@ -487,19 +493,139 @@ def model_digest(entry, forms=None):
             continue
         sums = np.empty(len(embeddings), np.uint32)
         for i, sub in enumerate(embeddings):
-            form = forms[i] if forms is not None and i < len(forms) else None
-            hit = _FORM_DIGESTS.get(id(form)) if form is not None else None
-            if hit is not None and hit[0] is form:
-                sums[i] = hit[1]
-                _FORM_DIGESTS.move_to_end(id(form))
-                continue
             sums[i] = _digest(sub, 1, budget)
-            if form is not None:
-                _FORM_DIGESTS[id(form)] = (form, int(sums[i]))
         h = zlib.adler32(sums.tobytes(), zlib.adler32(b"[%d" % len(sums), h))
-    while len(_FORM_DIGESTS) > FORM_CACHE:
-        _FORM_DIGESTS.popitem(last=False)
     return h
+
+
+class _Packed:
+    """What one stored packed group (:func:`.encoding.pack`) holds, kept to tell it
+    unchanged: its keys in order, its strings and integers, and each array's type
+    code and bytes. The bytes are a ``bytearray``, which compares with a stored
+    array by one ``memcmp`` (10 MB: 0.4 ms, against 3.3 ms to checksum them)."""
+
+    __slots__ = ("keys", "values")
+
+    def __init__(self, keys, values):
+        self.keys, self.values = keys, values
+
+    @classmethod
+    def of(cls, group):
+        """The record of a stored packed group (its arrays copied), or None when it is
+        not one or holds anything but arrays, strings and integers."""
+        if not _is_packed(group):
+            return None
+        keys = tuple(group.keys())
+        values = []
+        for k in keys:
+            v = group[k]
+            if hasattr(v, "typecode"):
+                values.append((v.typecode, bytearray(v)))
+            elif type(v) in (int, str):
+                values.append(v)
+            else:
+                return None
+        return cls(keys, tuple(values))
+
+    def matches(self, group):
+        """True when the stored ``group`` holds exactly what this record holds."""
+        if not hasattr(group, "keys") or tuple(group.keys()) != self.keys:
+            return False
+        for k, want in zip(self.keys, self.values):
+            v = group[k]
+            if type(want) is tuple:
+                if not hasattr(v, "typecode") or v.typecode != want[0] or want[1] != v:
+                    return False
+            elif type(v) is not type(want) or v != want:
+                return False
+        return True
+
+
+class _Check:
+    """What :func:`verified` compares a stored layout-4 model with: the checksum of all
+    of it but the packed embeddings (:func:`_rest_digest`), the embeddings' stored
+    names in order and one :class:`_Packed` record each."""
+
+    __slots__ = ("rest", "names", "packs")
+
+    def __init__(self, rest, names, packs):
+        self.rest, self.names, self.packs = rest, names, packs
+
+
+def _packed_model(entry):
+    """(model group, embeddings group) of an entry whose embeddings are a group standing
+    for their list (layout 4), else (model, None)."""
+    model = entry.get("model") if hasattr(entry, "get") else None
+    group = model.get("embeddings") if hasattr(model, "get") else None
+    return (model, group) if hasattr(group, "keys") and _LIST in group.keys() else (model, None)
+
+
+def _rest_digest(model, group):
+    """adler32 of a stored model's items but its embeddings, and of its embeddings
+    group's list marker (the embeddings' names and records are compared apart)."""
+    budget = [MAX_NODES]
+    h = 1
+    for k in model.keys():
+        h = zlib.adler32(k.encode(), h)
+        h = _digest(model[k] if k != "embeddings" else group[_LIST], h, budget)
+    return h
+
+
+def stored_check(grease_pencil, key, entry, forms=None):
+    """What is stored in an entry's ``model``, for :func:`verified` to tell an edit of
+    the property made outside the extension (which keeps the token).
+
+    Layout 4 with every embedding packed: a :class:`_Check` (the embeddings'
+    arrays copied, compared by ``memcmp`` later); else :func:`model_digest`.
+    ``forms``, the encoded embeddings the entry was just written from
+    (:func:`write_entry`): a group stored from a form already recorded takes
+    that record without reading it (the same form always stores the same
+    values), so what an edit wrote costs the embeddings it changed. Without
+    ``forms`` (a parsed entry), a group equal to the record of the same name in
+    the layer's previous check takes that record (kept once in memory).
+    """
+    model, group = _packed_model(entry)
+    if group is None:
+        return model_digest(entry)
+    names = tuple(k for k in group.keys() if k != _LIST)
+    if forms is not None and len(forms) != len(names):
+        forms = None
+    where = (state.uid(grease_pencil), key)
+    last = _LAST_PACKS.get(where, {})
+    packs = []
+    for i, name in enumerate(names):
+        form = forms[i] if forms is not None else None
+        hit = _FORM_PACKS.get(id(form)) if form is not None else None
+        if hit is not None and hit[0] is form:
+            rec = hit[1]
+            _FORM_PACKS.move_to_end(id(form))
+        else:
+            sub = group[name]
+            rec = last.get(name)
+            if rec is None or not rec.matches(sub):
+                rec = _Packed.of(sub)
+                if rec is None:
+                    return model_digest(entry)
+            if form is not None:
+                _FORM_PACKS[id(form)] = (form, rec)
+        packs.append(rec)
+    while len(_FORM_PACKS) > FORM_CACHE:
+        _FORM_PACKS.popitem(last=False)
+    _LAST_PACKS[where] = dict(zip(names, packs))
+    return _Check(_rest_digest(model, group), names, tuple(packs))
+
+
+def _unchanged(entry, check):
+    """True when what ``entry`` stores is what :func:`stored_check` found (``check``)."""
+    if not isinstance(check, _Check):
+        return check == model_digest(entry)
+    model, group = _packed_model(entry)
+    if group is None:
+        return False
+    names = tuple(k for k in group.keys() if k != _LIST)
+    if names != check.names or _rest_digest(model, group) != check.rest:
+        return False
+    return all(rec.matches(group[n]) for n, rec in zip(names, check.packs))
 
 
 def _digest(value, h, budget=None):
@@ -540,7 +666,8 @@ def invalidate(grease_pencil=None):
         _CACHE.clear()
         _FORMS.clear()
         _COUNTS.clear()
-        _FORM_DIGESTS.clear()
+        _FORM_PACKS.clear()
+        _LAST_PACKS.clear()
         _WRITTEN.clear()
         _STORED.clear()
         return
@@ -553,17 +680,19 @@ def invalidate(grease_pencil=None):
         del _COUNTS[k]
     for k in [k for k in _STORED if k[0] == uid]:
         del _STORED[k]
+    for k in [k for k in _LAST_PACKS if k[0] == uid]:
+        del _LAST_PACKS[k]
 
 
 def remember(grease_pencil, key, tok, model, entry=None):
     """Cache ``model`` as the one stored under ``tok``; with the stored ``entry``
-    also the checksum of what is stored (see :func:`load`'s ``verify``)."""
+    also the record of what is stored (:func:`stored_check`; see :func:`load`'s ``verify``)."""
     uid = state.uid(grease_pencil)
     slot = _CACHE.setdefault((uid, key), OrderedDict())
     slot[tok] = model
     slot.move_to_end(tok)
     if entry is not None:
-        _DIGESTS[(uid, key, tok)] = model_digest(entry, _WRITTEN.pop((uid, key, tok), None))
+        _DIGESTS[(uid, key, tok)] = stored_check(grease_pencil, key, entry, _WRITTEN.pop((uid, key, tok), None))
     while len(slot) > CACHE_DEPTH:
         old, _ = slot.popitem(last=False)
         _DIGESTS.pop((uid, key, old), None)
@@ -633,7 +762,9 @@ def verified(grease_pencil, key, entry):
     edit; not per frame); True when the cached model may be used.
 
     An edit of the property made outside the extension (which keeps the
-    token) no longer matches the checksum taken when the model was cached:
+    token) no longer matches the record taken when the model was cached
+    (:func:`stored_check`: every packed embedding's arrays compared byte for
+    byte, ~0.8 ms for 127 embeddings and 10 MB, the rest checksummed):
     the cached model is then dropped, so :func:`load` parses the edit rather
     than ignore it, and that is noted once (:func:`notes`). A cached failure
     is dropped too (the fields may have been fixed). Raises StoredDataError
@@ -649,7 +780,7 @@ def verified(grease_pencil, key, entry):
         return False
     check_entry(key, entry)
     stored = _DIGESTS.get((uid, key, tok))
-    if stored is not None and stored != model_digest(entry):
+    if stored is not None and not _unchanged(entry, stored):
         del slot[tok]
         _DIGESTS.pop((uid, key, tok), None)
         _STORED.pop((uid, key), None)     # what is stored is no longer what was written
@@ -686,7 +817,7 @@ def load(grease_pencil, key, entry, verify=False):
         _check_declared(grease_pencil, key, entry)
         model, repaired = _parse(entry)
     except StoredDataError as err:
-        if tok is not None:   # no checksum: a failure is parsed again on verify
+        if tok is not None:   # no record: a failure is parsed again on verify
             remember(grease_pencil, key, tok, err)
         raise
     if repaired:
