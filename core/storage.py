@@ -150,20 +150,31 @@ def declared(d):
     return counts
 
 
-def counts(model):
-    """{limit name: count} of a LayerAnimation (what :func:`declared` reads of its stored form)."""
+def counts(model, of_embedding=None):
+    """{limit name: count} of a LayerAnimation (what :func:`declared` reads of its stored form).
+
+    ``of_embedding``: the function giving one embedding's counts (default
+    :func:`embedding_counts`; a caller may pass a cached one: embeddings are
+    immutable).
+    """
+    of_embedding = embedding_counts if of_embedding is None else of_embedding
     out = dict.fromkeys(LIMITS, 0)
     out.update(layers=1, intervals=len(model.boundaries) - 1, embeddings=len(model.embeddings))
     for e in model.embeddings:
-        out["cells"] += e.lattice.n_cells
-        out["keys"] += len(e.keys)
-        out["key corners"] += e.lattice.n_corners * len(e.keys)
-        out["points"] += sum(k.strokes.n_points for k in e.keys)
-        out["strokes"] += sum(k.strokes.n_strokes for k in e.keys)
-        out["pins"] += sum(len(sg.pins) for sg in e.segments)
-        out["constraints"] += len(e.constraints)
-        out["trajectories"] += sum(len(c.trajectories) for c in e.constraints)
+        for name, n in of_embedding(e).items():
+            out[name] += n
     return out
+
+
+def embedding_counts(e):
+    """{limit name: count} one embedding adds to :func:`counts` (the limits it counts in)."""
+    return {"cells": e.lattice.n_cells, "keys": len(e.keys),
+            "key corners": e.lattice.n_corners * len(e.keys),
+            "points": sum(k.strokes.n_points for k in e.keys),
+            "strokes": sum(k.strokes.n_strokes for k in e.keys),
+            "pins": sum(len(sg.pins) for sg in e.segments),
+            "constraints": len(e.constraints),
+            "trajectories": sum(len(c.trajectories) for c in e.constraints)}
 
 
 def over_limits(total):

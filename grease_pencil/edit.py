@@ -48,7 +48,10 @@ def edit_model(layer, fn, source_edit=None, finish_moves=True, token=None):
     if was_baked and out is not None:
         output.check_output(out, source)   # the bake is cleared below: refuse before
     candidate = model.copy()
-    moves = sync.moves_of(grease_pencil, key, entry, source, model, baked=True) \
+    # the source keys, read once: only source_edit changes them
+    drawings = sync.source_drawings(source) if source is not None else None
+    keys = sync.source_keys(source, drawings) if source is not None else None
+    moves = sync.moves_of(grease_pencil, key, entry, source, model, baked=True, keys=keys) \
         if finish_moves and source is not None else None
     if moves:
         key_sync.retime(candidate, moves)
@@ -59,11 +62,12 @@ def edit_model(layer, fn, source_edit=None, finish_moves=True, token=None):
     form = store.model_form(candidate)
     if source_edit is not None:
         source_edit(candidate, result)
+        drawings = keys = None           # read again below
     fields = store.carried_fields(entry)
     fields.update(model=form, **_bake.LIVE_FIELDS)
     if source is not None:
         fields.update(sync.synced_fields(source, candidate, unchanged=source_edit is None and in_operator()
-                                         and state.agreed(grease_pencil, key)))
+                                         and state.agreed(grease_pencil, key), drawings=drawings))
     kept = _bake.clear(layer.obj, entry, source, out) if was_baked and out is not None else None
     tok = store.write_entry(grease_pencil, key, fields, token)
     entry = store.entry_by_key(grease_pencil, key)
@@ -74,7 +78,7 @@ def edit_model(layer, fn, source_edit=None, finish_moves=True, token=None):
     state.clear_failure(grease_pencil, key)
     writes = state.writes()
     runtime.refresh_layer(layer, current_frame(), raise_errors=False, model=candidate, keep_record=True)
-    sync.note_synced(grease_pencil, key, entry, source, candidate)
+    sync.note_synced(grease_pencil, key, entry, source, candidate, keys)
     if in_operator() and state.writes() != writes and state.agreed(grease_pencil, key):
-        state.note_own_edit(grease_pencil, key, sync.key_signature(source))   # its update is its own
+        state.note_own_edit(grease_pencil, key, sync.key_signature(source, drawings))   # its update is its own
     return result

@@ -409,7 +409,8 @@ def _write_in_place(entry, fields, names, forms, prev):
         return False
     old = dict(zip(old_names, old_forms))
     kept = [n for n in names if n in old]
-    if [n for n in old_names if n in set(names)] != kept or list(names[:len(kept)]) != kept:
+    wanted = set(names)
+    if [n for n in old_names if n in wanted] != kept or list(names[:len(kept)]) != kept:
         return False      # reordered, or inserted before a kept one: the list is rewritten
     model = fields["model"]
     try:
@@ -668,6 +669,7 @@ def invalidate(grease_pencil=None):
         _COUNTS.clear()
         _FORM_PACKS.clear()
         _LAST_PACKS.clear()
+        _EMBEDDING_COUNTS.clear()
         _WRITTEN.clear()
         _STORED.clear()
         return
@@ -730,11 +732,28 @@ def _over_budget(grease_pencil, key, counts):
     return (over[0], total[over[0]]) if over else None
 
 
+#: {id(embedding): (embedding, its counts)} of the embeddings last counted (immutable)
+_EMBEDDING_COUNTS = OrderedDict()
+
+
+def _embedding_counts(e):
+    """:func:`..core.storage.embedding_counts`, kept for the last :data:`FORM_CACHE`
+    embeddings (an edit counts again only the embeddings it made)."""
+    hit = _EMBEDDING_COUNTS.get(id(e))
+    if hit is None or hit[0] is not e:
+        hit = _EMBEDDING_COUNTS[id(e)] = (e, storage.embedding_counts(e))
+        while len(_EMBEDDING_COUNTS) > FORM_CACHE:
+            _EMBEDDING_COUNTS.popitem(last=False)
+    else:
+        _EMBEDDING_COUNTS.move_to_end(id(e))
+    return hit[1]
+
+
 def check_budget(grease_pencil, key, model):
     """Raise StoreError when storing ``model`` under ``key`` would make the data-block's
     animated layers hold more than :data:`..core.storage.LIMITS` allow (checked before
     anything is written, so the file always loads again)."""
-    over = _over_budget(grease_pencil, key, storage.counts(model))
+    over = _over_budget(grease_pencil, key, storage.counts(model, _embedding_counts))
     if over is not None:
         name, n = over
         raise StoreError(f"the animated layers of '{grease_pencil.name}' would hold {n:,} {name}, "

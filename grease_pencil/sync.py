@@ -77,19 +77,23 @@ def key_types(layer):
     return [(n, None, _KEY_TYPES[t]) for n, t in zip(numbers, types) if t != _GENERATED]
 
 
-def source_keys(layer):
-    """[(frame, drawing pointer, keyframe type)] of the source keys, sorted."""
+def source_keys(layer, drawings=None):
+    """[(frame, drawing pointer, keyframe type)] of the source keys, sorted
+    (``drawings``: :func:`source_drawings` of ``layer``, when already read)."""
+    if drawings is not None:
+        return [(n, d.as_pointer(), t) for n, d, t in drawings]
     numbers, types = _numbers_and_types(layer)
     return [(n, d.as_pointer(), _KEY_TYPES[t]) for f, n, t in zip(layer.frames, numbers, types) if t != _GENERATED
             for d in (f.drawing,) if d is not None]         # else a hold-end marker (5.0 files)
 
 
-def key_signature(layer):
+def key_signature(layer, drawings=None):
     """((frame, drawing pointer, keyframe type, points, strokes), ...) of the source keys:
     O(1) reads per key drawing (no stroke data), what :func:`.state.take_own_edit`
-    compares to tell an edit's own update from one that added or erased strokes."""
+    compares to tell an edit's own update from one that added or erased strokes
+    (``drawings``: :func:`source_drawings` of ``layer``, when already read)."""
     out = []
-    for f, drawing, kind in source_drawings(layer):
+    for f, drawing, kind in source_drawings(layer) if drawings is None else drawings:
         strokes = len(drawing.curve_offsets) - 1        # cheaper than domain_size("CURVE")
         out.append((f, drawing.as_pointer(), kind, drawing.attributes.domain_size("POINT"), max(strokes, 0)))
     return tuple(out)
@@ -107,9 +111,10 @@ def read_keys(source, frames, plane, layer_name):
     return drawings
 
 
-def note_synced(grease_pencil, key, entry, layer, model):
-    """Record the current keys as the reference when they match the boundaries."""
-    keys = source_keys(layer)
+def note_synced(grease_pencil, key, entry, layer, model, keys=None):
+    """Record the current keys as the reference when they match the boundaries
+    (``keys``: :func:`source_keys` of ``layer``, when already read)."""
+    keys = source_keys(layer) if keys is None else keys
     if [k[0] for k in keys] == list(model.boundaries[:-1]):
         state.record_synced(grease_pencil, key, store.token(entry), keys)
         return True
@@ -262,7 +267,7 @@ def _hashed_keys(layer):
     return [(f, h, t) for (f, h), (_, _, t) in zip(_key_hashes(layer, keys), keys)]
 
 
-def synced_fields(layer, model, unchanged=False):
+def synced_fields(layer, model, unchanged=False, drawings=None):
     """{FIELD: [frame, hash, ...]} when the source keys are in sync with the model's
     boundaries (what :func:`moves_of` reads after undo), else {} (the record kept).
 
@@ -274,9 +279,10 @@ def synced_fields(layer, model, unchanged=False):
     model, ``state.agreed``, and the edit writes none, as
     :func:`.state.note_own_edit` already assumes for the edit's own update)
     takes the recorded hash of each key whose drawing, point and stroke counts
-    are those recorded, reading none of them.
+    are those recorded, reading none of them. ``drawings``: :func:`source_drawings`
+    of ``layer``, when already read.
     """
-    keys = source_drawings(layer)
+    keys = source_drawings(layer) if drawings is None else drawings
     if [k[0] for k in keys] != list(model.boundaries[:-1]):
         return {}
     return {FIELD: [x for f, h in _key_hashes(layer, keys, unchanged) for x in (f, h)]}
@@ -291,16 +297,17 @@ def stored_record(entry):
     return tuple(zip(flat[0::2], flat[1::2]))
 
 
-def moves_of(grease_pencil, key, entry, layer, model, baked=False):
+def moves_of(grease_pencil, key, entry, layer, model, baked=False, keys=None):
     """The dope-sheet moves pending on one layer, or None (:func:`..core.key_sync.pure_moves`).
 
     Keys changed by moves alone since they were last seen in sync: by drawing
     pointer while Blender runs (:mod:`.state`), after undo, redo or file load by
     the record stored in the entry (:data:`FIELD`), so both decide alike. A
     layer found in sync is recorded; a baked one has none pending unless
-    ``baked`` (an edit, which clears the bake, finishes them).
+    ``baked`` (an edit, which clears the bake, finishes them). ``keys``:
+    :func:`source_keys` of ``layer``, when already read.
     """
-    keys = source_keys(layer)
+    keys = source_keys(layer) if keys is None else keys
     bounds = list(model.boundaries[:-1])
     if [k[0] for k in keys] == bounds:
         state.record_synced(grease_pencil, key, store.token(entry), keys)
