@@ -80,7 +80,7 @@ unreadable data is parsed once, not on every frame. Code that edits the
 property in place without changing the token must call :func:`invalidate`.
 
 :func:`model_form` keeps the encoded forms of the last :data:`FORM_CACHE`
-embeddings and key stroke sets it stored (by identity: they are
+embeddings and their key stroke sets it stored (by identity: they are
 immutable), so an edit encodes only the parts it replaced.
 
 Each cached model comes with a record of what was stored when it was
@@ -229,8 +229,9 @@ def new_key(grease_pencil):
     return f"L{i}"
 
 
-#: Encoded forms kept for the next store: embeddings and key stroke sets
-#: (most recent last).
+#: Encoded embeddings kept for the next store (most recent last; their records
+#: and counts too); with each up to two key stroke sets of its own (the start
+#: and end keys of one interval), :data:`_FORMS` keeps three times as many.
 FORM_CACHE = 256
 _FORMS = OrderedDict()   # id(object) -> (object, encoded form)
 _NO_STROKES = Strokes.empty()
@@ -316,7 +317,7 @@ def model_form(model):
         return encode(storage.to_dict(model, lists=False))
     for e in embeddings:
         _remember_form(e, forms[id(e)])
-    while len(_FORMS) > FORM_CACHE:
+    while len(_FORMS) > 3 * FORM_CACHE:
         _FORMS.popitem(last=False)
     form["embeddings"] = [forms[id(e)] for e in embeddings] if embeddings else encode([])
     return form

@@ -201,7 +201,12 @@ def _shape_bytes(drawing, radii=True):
     if not n:
         return (0, o - 1, False), buf.bytes[:4 * o]
     attributes = drawing.attributes
-    radius = attributes.get("radius") if radii else None
+    radius = None
+    if radii:
+        try:
+            radius = attributes["radius"]      # half the cost of .get when it is there
+        except KeyError:
+            pass
     p = o + 3 * n
     end = p + n if radius is not None else p
     if buf.words < end:
