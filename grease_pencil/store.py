@@ -530,16 +530,20 @@ class _Packed:
         return cls(keys, tuple(values))
 
     def matches(self, group):
-        """True when the stored ``group`` holds exactly what this record holds."""
-        if not hasattr(group, "keys") or tuple(group.keys()) != self.keys:
-            return False
-        for k, want in zip(self.keys, self.values):
-            v = group[k]
-            if type(want) is tuple:
-                if not hasattr(v, "typecode") or v.typecode != want[0] or want[1] != v:
-                    return False
-            elif type(v) is not type(want) or v != want:
+        """True when the stored ``group`` holds exactly what this record holds (the same
+        keys, values and arrays; the reader does not depend on their order)."""
+        try:
+            if len(group) != len(self.keys):
                 return False
+            for k, want in zip(self.keys, self.values):
+                v = group[k]
+                if type(want) is tuple:
+                    if want[1] != v or getattr(v, "typecode", None) != want[0]:
+                        return False
+                elif type(v) is not type(want) or v != want:
+                    return False
+        except (KeyError, TypeError):
+            return False
         return True
 
 
