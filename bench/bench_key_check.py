@@ -60,7 +60,9 @@ def undo_mb(fn, steps=6):
     return undo_step_mb(fn, steps)
 
 
-def case(n_keys, runs):
+def registered_scene(n_keys):
+    """``bench_first_result.long_scene(n_keys)`` animated, every interval registered,
+    the scene inside the middle interval; returns the object."""
     obj = F.long_scene(n_keys)
     scene = bpy.context.scene
     assert bpy.ops.transient.animate_layer() == {'FINISHED'}
@@ -68,6 +70,11 @@ def case(n_keys, runs):
         scene.frame_set(1 + 10 * i)
         assert bpy.ops.transient.register() == {'FINISHED'}
     scene.frame_set(1 + 10 * (n_keys // 2 - 1) + 3)
+    return obj
+
+
+def case(n_keys, runs):
+    obj = registered_scene(n_keys)
     out = {}
     out["retime"] = median_ms(lambda: live_keys.retime_moved_keys(obj), runs)
     out["key types"] = median_ms(lambda: live_keys.follow_key_types(obj), runs)

@@ -33,6 +33,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 _argv, sys.argv = sys.argv, sys.argv[:1]
 sys.path.insert(0, HERE)
 import bench_first_result as F  # noqa: E402  (loads the checkout and Blender)
+from bench_key_check import registered_scene  # noqa: E402
 sys.argv = _argv
 
 import bpy  # noqa: E402
@@ -53,13 +54,7 @@ def median_ms(fn, runs):
 
 
 def case(n_keys, runs):
-    obj = F.long_scene(n_keys)
-    scene = bpy.context.scene
-    assert bpy.ops.transient.animate_layer() == {'FINISHED'}
-    for i in range(n_keys - 1):
-        scene.frame_set(1 + 10 * i)
-        assert bpy.ops.transient.register() == {'FINISHED'}
-    scene.frame_set(1 + 10 * (n_keys // 2 - 1) + 3)
+    obj = registered_scene(n_keys)
     layer = animated.layers_of(obj)[0]
     data, key, entry, source = layer.data, layer.key, layer.entry, layer.source
     model = layer.model()
