@@ -158,14 +158,30 @@ def test_a_hand_edit_of_the_models_other_fields_is_picked_up():
     assert session.get_model(obj, LAYER).next_id == n + 7
 
 
-def test_a_reordered_or_extended_embedding_list_is_found():
+def test_an_extra_item_in_a_packed_embedding_is_found():
     obj = new_scene()
     other, _ = untouched(obj)
+    groups(obj)[other]["extra"] = 1              # an item the reader ignores: still a change
+    key = store.find_entry(obj.data, LAYER)[0]
+    assert store.verified(obj.data, key, entry(obj)) is False
 
-    def edit():
-        groups(obj)[other]["extra"] = 1          # a key the reader ignores: still a change
-    edit()
-    assert store.verified(obj.data, store.find_entry(obj.data, LAYER)[0], entry(obj)) is False
+
+def test_reordered_embeddings_are_found():
+    """The stored embeddings' order is the model's: moving one to the end is an edit."""
+    obj = new_scene()
+    first = next(iter(groups(obj)))
+    g = entry(obj)["model"]["embeddings"]
+    kinds = {"f": np.float32, "d": np.float64, "i": np.int32}
+    moved = {k: np.array(v, dtype=kinds[v.typecode]) if hasattr(v, "typecode") else v
+             for k, v in g[first].items()}
+    key = store.find_entry(obj.data, LAYER)[0]
+    check = store._DIGESTS[(store.state.uid(obj.data), key, store.token(entry(obj)))]
+    record = dict(zip(check.names, check.packs))[first]
+    del g[first]
+    g[first] = moved                            # the same values, now last
+    assert list(groups(obj))[-1] == first
+    assert record.matches(groups(obj)[first])   # only the order changed
+    assert store.verified(obj.data, key, entry(obj)) is False
 
 
 def test_after_undo_a_hand_edit_of_an_untouched_embedding_is_picked_up():
