@@ -80,7 +80,7 @@ unreadable data is parsed once, not on every frame. Code that edits the
 property in place without changing the token must call :func:`invalidate`.
 
 :func:`model_form` keeps the encoded forms of the last :data:`FORM_CACHE`
-embeddings and their key stroke sets it stored (by identity: they are
+embeddings and key stroke sets it stored (more for a model of many embeddings) (by identity: they are
 immutable), so an edit encodes only the parts it replaced.
 
 Each cached model comes with a record of what was stored when it was
@@ -229,9 +229,10 @@ def new_key(grease_pencil):
     return f"L{i}"
 
 
-#: Encoded embeddings kept for the next store (most recent last; their records
-#: and counts too); with each up to two key stroke sets of its own (the start
-#: and end keys of one interval), :data:`_FORMS` keeps three times as many.
+#: Encoded forms kept for the next store: embeddings and key stroke sets (most
+#: recent last; the embeddings' records and counts too). :func:`model_form`
+#: keeps more for a model of many embeddings: all of its own, each with its
+#: key stroke sets (at 128 keys, 127 embeddings hold 254).
 FORM_CACHE = 256
 _FORMS = OrderedDict()   # id(object) -> (object, encoded form)
 _NO_STROKES = Strokes.empty()
@@ -317,7 +318,7 @@ def model_form(model):
         return encode(storage.to_dict(model, lists=False))
     for e in embeddings:
         _remember_form(e, forms[id(e)])
-    while len(_FORMS) > 3 * FORM_CACHE:
+    while len(_FORMS) > max(FORM_CACHE, 4 * len(embeddings)):
         _FORMS.popitem(last=False)
     form["embeddings"] = [forms[id(e)] for e in embeddings] if embeddings else encode([])
     return form
@@ -453,6 +454,8 @@ def set_fields(entry, **fields):
 def remove_entry(grease_pencil, key):
     group = root(grease_pencil)
     _STORED.pop((state.uid(grease_pencil), key), None)
+    _FORM_PACKS.pop((state.uid(grease_pencil), key), None)
+    _LAST_PACKS.pop((state.uid(grease_pencil), key), None)
     if group is not None and key in group["layers"]:
         del group["layers"][key]
         if not len(group["layers"]):
@@ -464,8 +467,9 @@ def remove_entry(grease_pencil, key):
 _CACHE = {}
 # (uid, key, token) -> what was stored when the model was parsed or written (stored_check)
 _DIGESTS = {}
-# id(encoded embedding form) -> (form, _Packed record of the group stored from it): see stored_check
-_FORM_PACKS = OrderedDict()
+# (uid, key) -> {id(encoded embedding form): (form, _Packed record of the group stored from it)}
+# of the forms the layer's latest write stored (see stored_check)
+_FORM_PACKS = {}
 # (uid, key) -> {stored embedding name: _Packed} of the layer's latest stored_check
 _LAST_PACKS = {}
 # (uid, key, token) -> the encoded embedding forms write_entry just stored (taken by remember)
@@ -588,7 +592,9 @@ def stored_check(grease_pencil, key, entry, forms=None):
     that record without reading it (the same form always stores the same
     values), so what an edit wrote costs the embeddings it changed. Without
     ``forms`` (a parsed entry), a group equal to the record of the same name in
-    the layer's previous check takes that record (kept once in memory).
+    the layer's previous check takes that record (kept once in memory). Only
+    the records of what a layer stores now and of its cached states are kept
+    (about one copy of the stored embeddings, plus what those states changed).
     """
     model, group = _packed_model(entry)
     if group is None:
@@ -598,13 +604,13 @@ def stored_check(grease_pencil, key, entry, forms=None):
         forms = None
     where = (state.uid(grease_pencil), key)
     last = _LAST_PACKS.get(where, {})
-    packs = []
+    known = _FORM_PACKS.get(where, {}) if forms is not None else {}
+    written, packs = {}, []
     for i, name in enumerate(names):
         form = forms[i] if forms is not None else None
-        hit = _FORM_PACKS.get(id(form)) if form is not None else None
+        hit = known.get(id(form)) if form is not None else None
         if hit is not None and hit[0] is form:
             rec = hit[1]
-            _FORM_PACKS.move_to_end(id(form))
         else:
             sub = group[name]
             rec = last.get(name)
@@ -612,11 +618,11 @@ def stored_check(grease_pencil, key, entry, forms=None):
                 rec = _Packed.of(sub)
                 if rec is None:
                     return model_digest(entry)
-            if form is not None:
-                _FORM_PACKS[id(form)] = (form, rec)
+        if form is not None:
+            written[id(form)] = (form, rec)
         packs.append(rec)
-    while len(_FORM_PACKS) > FORM_CACHE:
-        _FORM_PACKS.popitem(last=False)
+    if forms is not None:
+        _FORM_PACKS[where] = written          # the records of what is stored now, no older
     _LAST_PACKS[where] = dict(zip(names, packs))
     return _Check(_rest_digest(model, group), names, tuple(packs))
 
@@ -689,6 +695,10 @@ def invalidate(grease_pencil=None):
         del _STORED[k]
     for k in [k for k in _LAST_PACKS if k[0] == uid]:
         del _LAST_PACKS[k]
+    for k in [k for k in _FORM_PACKS if k[0] == uid]:
+        del _FORM_PACKS[k]
+    for k in [k for k in _EMBEDDING_COUNTS if k[0] == uid]:
+        del _EMBEDDING_COUNTS[k]
 
 
 def remember(grease_pencil, key, tok, model, entry=None):
@@ -737,28 +747,27 @@ def _over_budget(grease_pencil, key, counts):
     return (over[0], total[over[0]]) if over else None
 
 
-#: {id(embedding): (embedding, its counts)} of the embeddings last counted (immutable)
-_EMBEDDING_COUNTS = OrderedDict()
-
-
-def _embedding_counts(e):
-    """:func:`..core.storage.embedding_counts`, kept for the last :data:`FORM_CACHE`
-    embeddings (an edit counts again only the embeddings it made)."""
-    hit = _EMBEDDING_COUNTS.get(id(e))
-    if hit is None or hit[0] is not e:
-        hit = _EMBEDDING_COUNTS[id(e)] = (e, storage.embedding_counts(e))
-        while len(_EMBEDDING_COUNTS) > FORM_CACHE:
-            _EMBEDDING_COUNTS.popitem(last=False)
-    else:
-        _EMBEDDING_COUNTS.move_to_end(id(e))
-    return hit[1]
+#: (uid, entry key) -> {id(embedding): (embedding, its counts)} of the model the layer's
+#: budget was last checked for (embeddings are immutable)
+_EMBEDDING_COUNTS = {}
 
 
 def check_budget(grease_pencil, key, model):
     """Raise StoreError when storing ``model`` under ``key`` would make the data-block's
     animated layers hold more than :data:`..core.storage.LIMITS` allow (checked before
     anything is written, so the file always loads again)."""
-    over = _over_budget(grease_pencil, key, storage.counts(model, _embedding_counts))
+    where = (state.uid(grease_pencil), key)
+    known, counted = _EMBEDDING_COUNTS.get(where, {}), {}
+
+    def of(e):          # an edit counts again only the embeddings it made
+        hit = known.get(id(e))
+        if hit is None or hit[0] is not e:
+            hit = (e, storage.embedding_counts(e))
+        counted[id(e)] = hit
+        return hit[1]
+    over = _over_budget(grease_pencil, key, storage.counts(model, of))
+    if key is not None:                 # a layer being animated has no entry yet
+        _EMBEDDING_COUNTS[where] = counted
     if over is not None:
         name, n = over
         raise StoreError(f"the animated layers of '{grease_pencil.name}' would hold {n:,} {name}, "
