@@ -97,7 +97,6 @@ what the edits of the cached states changed).
 import hashlib
 import secrets
 import sys
-import zlib
 from collections import OrderedDict
 
 import numpy as np
@@ -105,11 +104,12 @@ import numpy as np
 from ..core import storage
 from ..core.errors import StorageError
 from ..core.strokes import Strokes
-from . import state
-from .encoding import MAX_DEPTH, MAX_NODES, _LIST, _is_packed, _model_values, declared_view, decode, encode, listed, pack  # noqa: F401
+from . import state, store_check
+from .encoding import MAX_DEPTH, MAX_NODES, _LIST, _model_values, declared_view, decode, encode, listed, pack  # noqa: F401
 from .errors import NewerDataError, StoreError, StoredDataError
 from .fields import FIELDS, PROP, Field, check_entry, float_field, int_field, str_field  # noqa: F401
 from .state import _note, add_note, clear_notes, notes, say_kept, take_kept  # noqa: F401 (the layers' notes)
+from .store_check import model_digest  # noqa: F401 (older layouts' check; tests read it)
 
 #: Version of the layout above (the model inside has its own schema number).
 #: Layout 4 stores each embedding packed (:func:`pack`) under ``model.embeddings``.
@@ -454,8 +454,7 @@ def set_fields(entry, **fields):
 def remove_entry(grease_pencil, key):
     group = root(grease_pencil)
     _STORED.pop((state.uid(grease_pencil), key), None)
-    _FORM_PACKS.pop((state.uid(grease_pencil), key), None)
-    _LAST_PACKS.pop((state.uid(grease_pencil), key), None)
+    store_check.forget((state.uid(grease_pencil), key))
     if group is not None and key in group["layers"]:
         del group["layers"][key]
         if not len(group["layers"]):
@@ -467,209 +466,17 @@ def remove_entry(grease_pencil, key):
 _CACHE = {}
 # (uid, key, token) -> what was stored when the model was parsed or written (stored_check)
 _DIGESTS = {}
-# (uid, key) -> {id(encoded embedding form): (form, _Packed record of the group stored from it)}
-# of the forms the layer's latest write stored (see stored_check)
-_FORM_PACKS = {}
-# (uid, key) -> {stored embedding name: _Packed} of the layer's latest stored_check
-_LAST_PACKS = {}
 # (uid, key, token) -> the encoded embedding forms write_entry just stored (taken by remember)
 _WRITTEN = {}
 # (uid, key) -> {token: (names, encoded embedding forms)} of what write_entry stored under a token
 _STORED = {}
 
 
-def model_digest(entry):
-    """Checksum of an entry's stored ``model`` subtree (every array, string and number).
-
-    What :func:`verified` compares a stored model with when it is not layout 4
-    with every embedding packed (:func:`stored_check`). ``adler32`` over the
-    arrays' memory (~0.35 ms per MB); each embedding's subtree is checksummed
-    on its own and their checksums are mixed in.
-    """
-    value = entry.get("model") if hasattr(entry, "get") else None
-    embeddings = listed(value.get("embeddings")) if hasattr(value, "get") else None
-    if embeddings is None:
-        return _digest(value, 1)
-    budget = [MAX_NODES]
-    h = 1
-    for k in value.keys():
-        h = zlib.adler32(k.encode(), h)
-        if k != "embeddings":
-            h = _digest(value[k], h, budget)
-            continue
-        sums = np.empty(len(embeddings), np.uint32)
-        for i, sub in enumerate(embeddings):
-            sums[i] = _digest(sub, 1, budget)
-        h = zlib.adler32(sums.tobytes(), zlib.adler32(b"[%d" % len(sums), h))
-    return h
-
-
-class _Packed:
-    """What one stored packed group (:func:`.encoding.pack`) holds, kept to tell it
-    unchanged: its keys in order, its strings and integers, and each array's type
-    code and bytes. The bytes are a ``bytearray``, which compares with a stored
-    array by one ``memcmp`` (10 MB: 0.4 ms, against 3.3 ms to checksum them)."""
-
-    __slots__ = ("keys", "values")
-
-    def __init__(self, keys, values):
-        self.keys, self.values = keys, values
-
-    @classmethod
-    def of(cls, group):
-        """The record of a stored packed group (its arrays copied), or None when it is
-        not one or holds anything but arrays, strings and integers."""
-        if not _is_packed(group):
-            return None
-        keys = tuple(group.keys())
-        values = []
-        for k in keys:
-            v = group[k]
-            if hasattr(v, "typecode"):
-                values.append((v.typecode, bytearray(v)))
-            elif type(v) in (int, str):
-                values.append(v)
-            else:
-                return None
-        return cls(keys, tuple(values))
-
-    def matches(self, group):
-        """True when the stored ``group`` holds exactly what this record holds (the same
-        keys, values and arrays; the reader does not depend on their order)."""
-        try:
-            if len(group) != len(self.keys):
-                return False
-            for k, want in zip(self.keys, self.values):
-                v = group[k]
-                if type(want) is tuple:
-                    if want[1] != v or getattr(v, "typecode", None) != want[0]:
-                        return False
-                elif type(v) is not type(want) or v != want:
-                    return False
-        except (KeyError, TypeError):
-            return False
-        return True
-
-
-class _Check:
-    """What :func:`verified` compares a stored layout-4 model with: the checksum of all
-    of it but the packed embeddings (:func:`_rest_digest`), the embeddings' stored
-    names in order and one :class:`_Packed` record each."""
-
-    __slots__ = ("rest", "names", "packs")
-
-    def __init__(self, rest, names, packs):
-        self.rest, self.names, self.packs = rest, names, packs
-
-
-def _packed_model(entry):
-    """(model group, embeddings group) of an entry whose embeddings are a group standing
-    for their list (layout 4), else (model, None)."""
-    model = entry.get("model") if hasattr(entry, "get") else None
-    group = model.get("embeddings") if hasattr(model, "get") else None
-    return (model, group) if hasattr(group, "keys") and _LIST in group.keys() else (model, None)
-
-
-def _rest_digest(model, group):
-    """adler32 of a stored model's items but its embeddings, and of its embeddings
-    group's list marker (the embeddings' names and records are compared apart)."""
-    budget = [MAX_NODES]
-    h = 1
-    for k in model.keys():
-        h = zlib.adler32(k.encode(), h)
-        h = _digest(model[k] if k != "embeddings" else group[_LIST], h, budget)
-    return h
-
-
 def stored_check(grease_pencil, key, entry, forms=None):
-    """What is stored in an entry's ``model``, for :func:`verified` to tell an edit of
-    the property made outside the extension (which keeps the token).
-
-    Layout 4 with every embedding packed: a :class:`_Check` (the embeddings'
-    arrays copied, compared by ``memcmp`` later); else :func:`model_digest`.
-    ``forms``, the encoded embeddings the entry was just written from
-    (:func:`write_entry`): a group stored from a form already recorded takes
-    that record without reading it (the same form always stores the same
-    values), so what an edit wrote costs the embeddings it changed. Without
-    ``forms`` (a parsed entry), a group equal to the record of the same name in
-    the layer's previous check takes that record (kept once in memory). Only
-    the records of what a layer stores now and of its cached states are kept
-    (about one copy of the stored embeddings, plus what those states changed).
-    """
-    model, group = _packed_model(entry)
-    if group is None:
-        return model_digest(entry)
-    names = tuple(k for k in group.keys() if k != _LIST)
-    if forms is not None and len(forms) != len(names):
-        forms = None
-    where = (state.uid(grease_pencil), key)
-    last = _LAST_PACKS.get(where, {})
-    known = _FORM_PACKS.get(where, {}) if forms is not None else {}
-    written, packs = {}, []
-    for i, name in enumerate(names):
-        form = forms[i] if forms is not None else None
-        hit = known.get(id(form)) if form is not None else None
-        if hit is not None and hit[0] is form:
-            rec = hit[1]
-        else:
-            sub = group[name]
-            rec = last.get(name)
-            if rec is None or not rec.matches(sub):
-                rec = _Packed.of(sub)
-                if rec is None:
-                    return model_digest(entry)
-        if form is not None:
-            written[id(form)] = (form, rec)
-        packs.append(rec)
-    if forms is not None:
-        _FORM_PACKS[where] = written          # the records of what is stored now, no older
-    _LAST_PACKS[where] = dict(zip(names, packs))
-    return _Check(_rest_digest(model, group), names, tuple(packs))
-
-
-def _unchanged(entry, check):
-    """True when what ``entry`` stores is what :func:`stored_check` found (``check``)."""
-    if not isinstance(check, _Check):
-        return check == model_digest(entry)
-    model, group = _packed_model(entry)
-    if group is None:
-        return False
-    names = tuple(k for k in group.keys() if k != _LIST)
-    if names != check.names or _rest_digest(model, group) != check.rest:
-        return False
-    return all(rec.matches(group[n]) for n, rec in zip(names, check.packs))
-
-
-def _digest(value, h, budget=None):
-    """adler32 of a stored value, walked iteratively; past :data:`MAX_NODES` groups and
-    items (counted in ``budget``, a one-item list, when given) only their count is
-    mixed in (such data is refused unread anyway)."""
-    stack, budget = [value], [MAX_NODES] if budget is None else budget
-    while stack:
-        v = stack.pop()
-        budget[0] -= 1
-        if budget[0] < 0:
-            return zlib.adler32(b"...%d" % (len(stack) + MAX_NODES + 1), h)
-        if isinstance(v, _Name):
-            h = zlib.adler32(v.encode(), h)
-        elif hasattr(v, "typecode"):
-            h = zlib.adler32(b"%s%d" % (v.typecode.encode(), len(v)), h)
-            # bpy: the buffer of an empty array makes adler32 restart from 1
-            h = zlib.adler32(memoryview(v).cast("B"), h) if len(v) else h
-        elif hasattr(v, "keys"):
-            for k in reversed(list(v.keys())):
-                stack.append(v[k])
-                stack.append(_Name(k))
-        elif isinstance(v, (list, tuple)):
-            h = zlib.adler32(b"[%d" % len(v), h)
-            stack.extend(reversed(v))
-        else:
-            h = zlib.adler32(repr(v).encode(), h)
-    return h
-
-
-class _Name(str):
-    """A group key met while digesting (hashed before its value)."""
+    """What is stored in an entry's ``model`` (:func:`.store_check.record`: a record
+    of each packed embedding, else :func:`model_digest`), for :func:`verified`;
+    ``forms``: the encoded embeddings the entry was just written from."""
+    return store_check.record((state.uid(grease_pencil), key), entry, forms)
 
 
 def invalidate(grease_pencil=None):
@@ -678,8 +485,7 @@ def invalidate(grease_pencil=None):
         _CACHE.clear()
         _FORMS.clear()
         _COUNTS.clear()
-        _FORM_PACKS.clear()
-        _LAST_PACKS.clear()
+        store_check.forget()
         _EMBEDDING_COUNTS.clear()
         _WRITTEN.clear()
         _STORED.clear()
@@ -693,10 +499,7 @@ def invalidate(grease_pencil=None):
         del _COUNTS[k]
     for k in [k for k in _STORED if k[0] == uid]:
         del _STORED[k]
-    for k in [k for k in _LAST_PACKS if k[0] == uid]:
-        del _LAST_PACKS[k]
-    for k in [k for k in _FORM_PACKS if k[0] == uid]:
-        del _FORM_PACKS[k]
+    store_check.forget(uid=uid)
     for k in [k for k in _EMBEDDING_COUNTS if k[0] == uid]:
         del _EMBEDDING_COUNTS[k]
 
@@ -813,7 +616,7 @@ def verified(grease_pencil, key, entry):
         return False
     check_entry(key, entry)
     stored = _DIGESTS.get((uid, key, tok))
-    if stored is not None and not _unchanged(entry, stored):
+    if stored is not None and not store_check.unchanged(entry, stored):
         del slot[tok]
         _DIGESTS.pop((uid, key, tok), None)
         _STORED.pop((uid, key), None)     # what is stored is no longer what was written

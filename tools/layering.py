@@ -35,6 +35,7 @@ ROOM_TIER = {
     "grease_pencil.fields": 1,          # the typed fields of a stored entry
     "grease_pencil.encoding": 1,        # values <-> ID properties (encode, pack, bounded reads)
     "grease_pencil.state": 2,           # per-layer runtime state (uid)
+    "grease_pencil.store_check": 2,     # records of what was stored (hand edits found)
     "grease_pencil.layers": 2,          # layers and keyframes
     "grease_pencil.store": 3,           # the model as a custom property
     "grease_pencil.ownership": 4,       # which layers are ours (found by identity)
@@ -78,6 +79,7 @@ ROOM_NOTES = {
     "live_keys": "the model follows the source keys",
     "visibility": "which embeddings the output shows (hide / solo)",
     "store": "the model as a custom property",
+    "store_check": "records of what was stored (hand edits found)",
     "state": "per-layer runtime state",
     "layers": "layers and keyframes",
     "drawing_io": "GP drawings <-> core strokes",

@@ -19,7 +19,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from transient_embeddings.core import storage  # noqa: E402
-from transient_embeddings.grease_pencil import encoding, session, store  # noqa: E402
+from transient_embeddings.grease_pencil import encoding, session, store, store_check  # noqa: E402
 import harness  # noqa: E402  (tests/blender/harness.py)
 import scenes  # noqa: E402
 
@@ -233,7 +233,7 @@ def test_records_of_untouched_embeddings_are_shared_not_copied_per_edit():
     first = store._DIGESTS[(uid, key, store.token(entry(obj)))]
     assert bpy.ops.transient.set_spacing(preset='EASE_OUT') == {'FINISHED'}
     second = store._DIGESTS[(uid, key, store.token(entry(obj)))]
-    assert isinstance(first, store._Check) and isinstance(second, store._Check)
+    assert isinstance(first, store_check._Check) and isinstance(second, store_check._Check)
     other, changed = untouched(obj)
     a, b = dict(zip(first.names, first.packs)), dict(zip(second.names, second.packs))
     assert a[other] is b[other] and a[changed] is not b[changed]
