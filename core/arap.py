@@ -96,6 +96,8 @@ Factorization and per-frame work
     [0, 1] (any finite ``t`` is allowed: the path is extrapolated).
 """
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
@@ -934,7 +936,7 @@ def _as_time(t):
         t = float(t)
     except (TypeError, ValueError):
         raise InterpolationError(f"t must be a real number, got {t!r}") from None
-    if not np.isfinite(t):
+    if not math.isfinite(t):
         raise InterpolationError(f"t must be finite, got {t}")
     return t
 

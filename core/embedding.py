@@ -27,6 +27,8 @@ exactly the results that are still valid.
 its animation (``LayerAnimation.validate`` runs it on every edit).
 """
 
+import bisect
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -461,10 +463,14 @@ class Embedding:
 
     def segment_at(self, frame):
         """Index ``s`` of the segment whose frames ``[f_s, f_{s+1})`` hold ``frame``, or None."""
-        if frame < self.keys[0].frame or frame >= self.keys[-1].frame:
+        frames = self._memo.get("frames")
+        if frames is None:      # the keys never change (see ``_memo``)
+            frames = self._memo["frames"] = tuple(k.frame for k in self.keys)
+        if frame < frames[0] or frame >= frames[-1]:
             return None
-        frames = self.key_frames
-        return int(np.searchsorted(frames, frame, side="right") - 1)
+        # bisect_right is searchsorted(side="right") over the sorted frames, without
+        # building an array per call (every embedding, every frame, §5)
+        return bisect.bisect_right(frames, frame) - 1
 
     def constraint(self, cid):
         for c in self.constraints:

@@ -16,6 +16,11 @@ and never change it.
 
 import numpy as np
 
+try:   # scipy's CSR matrix-vector kernel (what ``csr_matrix @ vector`` calls)
+    from scipy.sparse._sparsetools import csr_matvec as _matvec
+except ImportError:  # pragma: no cover - another scipy layout: the public product
+    _matvec = None
+
 from .crossfade import crossfade_weights
 from .errors import AnimationError
 from .spacing import CLAMP_EPS, with_key_steps
@@ -37,10 +42,41 @@ def _carry(B, V):
     same order as its many-vector one (the same values, bit for bit), ~20 %
     faster for two columns (the per-frame product placing every point, §5)."""
     VT = np.ascontiguousarray(V.T)
-    out = np.empty((B.shape[0], 2))
+    M, N = B.shape
+    if _matvec is not None and B.format == "csr" and VT.dtype == np.float64 == B.dtype:
+        # the kernel scipy's ``B @ v`` runs (the same call, the same values), without
+        # its dispatch (~10 us a frame): y += B v into zeros, one column at a time
+        y = np.zeros((2, M))
+        _matvec(M, N, B.indptr, B.indices, B.data, VT[0], y[0])
+        _matvec(M, N, B.indptr, B.indices, B.data, VT[1], y[1])
+        out = np.empty((M, 2))
+        out[:, 0] = y[0]
+        out[:, 1] = y[1]
+        return out
+    out = np.empty((M, 2))
     out[:, 0] = B @ VT[0]
     out[:, 1] = B @ VT[1]
     return out
+
+
+def _crossfade(t, fade, has_backward):
+    """``crossfade_weights(t, fade, has_backward)`` of one float ``t`` as two floats,
+    the same values bit for bit (Python's float ``**`` rounds as numpy's 0-d one;
+    checked by tests/core/test_evaluation_fast.py), without building 0-d arrays on
+    every frame (§6)."""
+    if fade == "NONE" and has_backward:
+        t = min(max(float(t), 0.0), 1.0)     # as np.clip: NaN stays NaN
+        return _forward(t), _forward(1.0 - t)
+    wf, wb = crossfade_weights(t, fade, has_backward)
+    return float(wf), float(wb)
+
+
+def _forward(t):
+    """:func:`.crossfade._forward` of one float."""
+    if t <= 0.5:
+        return 1.0
+    x = 2.0 * t - 1.0
+    return (1.0 - x * x) ** 2
 
 
 class Evaluation:
@@ -370,8 +406,7 @@ class Evaluation:
         seg = e.segments[s]
         fwd, Bf, rf = e._carrier(s, "fwd")
         bwd = e.keys[s + 1].strokes
-        wf, wb = crossfade_weights(t, seg.fade, bwd.n_strokes > 0)
-        wf, wb = float(wf), float(wb)
+        wf, wb = _crossfade(t, seg.fade, bwd.n_strokes > 0)
         if e._backward_is_copy(s):
             # The later key holds the forward strokes as carried there (a trace
             # or a split of a static drawing): both sets coincide at every t,

@@ -33,11 +33,31 @@ def rows(obj, frame, model=False):
         model = _active_model(obj)
     if model is None:
         return []
+    return list(_rows(gp_active.shown_embeddings(model, frame))[0])
+
+
+def _rows(shown):
+    """(rows, rows rounded) of ``shown`` [(embedding, segment)]: an embedding never
+    changes, so the rows of the same embeddings and segments are built once (a
+    frame change within an interval shows the same ones, ~15 us a frame)."""
+    key = tuple((id(e), s) for e, s in shown)
+    hit = _ROWS.get(key)
+    if hit is not None:
+        return hit[1], hit[2]
     out = []
-    for e, s in gp_active.shown_embeddings(model, frame):
+    for e, s in shown:
         kinds = " ".join(f"{KIND_LETTERS.get(k.kind, '?')}{k.frame}" for k in e.keys)
         out.append((e.id, tuple(e.color), e.keys[s].strokes.n_strokes, s, e.segments[s].fade, kinds))
-    return out
+    out = tuple(out)
+    rounded = [(r[0], tuple(round(c, 6) for c in r[1])) + r[2:] for r in out]
+    if len(_ROWS) >= 64:
+        _ROWS.clear()
+    _ROWS[key] = (tuple(e for e, _ in shown), out, rounded)   # the embeddings kept: ids stay theirs
+    return out, rounded
+
+
+#: {((id(embedding), segment), ...): (the embeddings, rows, rows rounded)} of :func:`_rows`.
+_ROWS = {}
 
 
 def _follow_active(obj, model, frame):
@@ -66,8 +86,8 @@ def refresh(context=None):
     obj = gp_active.gp_object(context)
     model = _active_model(obj)          # the layer resolved once for both (~0.2 ms a frame)
     _follow_active(obj, model, scene.frame_current)
-    want = rows(obj, scene.frame_current, model)
-    rounded = [(r[0], tuple(round(c, 6) for c in r[1])) + r[2:] for r in want]
+    want, rounded = _rows(gp_active.shown_embeddings(model, scene.frame_current)) if model is not None \
+        else ((), [])
     pointer = ui.as_pointer()
     if _LAST.get(pointer) == rounded and len(ui.embeddings) == len(rounded):
         return False          # the rows this found or wrote last (only it writes them)
@@ -94,6 +114,7 @@ _LAST = {}
 def forget():
     """Forget the rows last seen (a file loads: its window manager replaces this one)."""
     _LAST.clear()
+    _ROWS.clear()
 
 
 def _on_change():
