@@ -421,8 +421,16 @@ class Evaluation:
         # sets joined, their matrices stacked) is built once per embedding
         B, shown, radii = e._frame_layout(s, with_f, with_b)
         weights = ((wf,) if with_f else ()) + ((wb,) if with_b else ())
-        radius = radii[0] * weights[0] if len(radii) == 1 else np.concatenate(
-            [r * w for r, w in zip(radii, weights)])
+        if len(radii) == 1:
+            radius = radii[0] * weights[0]
+        elif any(r.dtype != np.float64 for r in radii):
+            radius = np.concatenate([r * w for r, w in zip(radii, weights)])
+        else:   # each set's radii times its weight, straight into the joined array
+            radius = np.empty(sum(len(r) for r in radii))
+            start = 0
+            for r, w in zip(radii, weights):
+                np.multiply(r, w, out=radius[start:start + len(r)])
+                start += len(r)
         return Strokes(_carry(B, V), shown.offsets, {**shown.point_attrs, RADIUS: radius}, shown.stroke_attrs,
                        validate=False)
 

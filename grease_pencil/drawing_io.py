@@ -430,7 +430,7 @@ class WriteRecord:
     """
 
     __slots__ = ("pointer", "plane", "n_points", "n_strokes", "n_attributes", "offsets",
-                 "layout", "buffers", "sources")
+                 "layout", "key", "buffers", "sources")
 
     def __init__(self):
         self.clear()
@@ -438,7 +438,7 @@ class WriteRecord:
     def clear(self):
         """Forget everything: the next write is a full one."""
         self.pointer = None
-        self.plane = None
+        self.plane = self.key = None   # key: the layout as _layout_key gives it
         self.n_points = self.n_strokes = self.n_attributes = -1
         self.offsets = None
         self.layout = None   # ((name, domain, data_type, dtype, trailing shape), ...)
@@ -497,7 +497,7 @@ def _rewrite(drawing, strokes, plane, axes, record):
             or attributes.domain_size("CURVE") != record.n_strokes
             or len(attributes) != record.n_attributes):
         return None
-    if tuple(x[:2] + x[3:] for x in record.layout) != _layout_key(strokes):
+    if record.key != _layout_key(strokes):
         return None
     _check_shapes(strokes)
     buffers, sources = record.buffers, record.sources
@@ -536,6 +536,7 @@ def _remember(record, drawing, strokes, plane, plan, buffers):
     record.offsets = strokes.offsets.copy()
     record.layout = tuple((domain, name, data_type, np.asarray(values).dtype, np.shape(values)[1:])
                           for name, domain, data_type, values in plan)
+    record.key = tuple(x[:2] + x[3:] for x in record.layout)
     record.buffers = buffers
     record.sources = {name: values for name, _, _, values in plan}
 
