@@ -51,22 +51,13 @@ def _carry(B, V, values=None):
     product placing every point, §5).
     """
     M, N = B.shape
-    fast = _matvec is not None and B.format == "csr" and B.dtype == np.float64 == V.dtype
-    if fast and values is not None and len(values) == B.nnz:
+    if values is not None and _matvec is not None and B.format == "csr" \
+            and B.dtype == np.float64 == V.dtype and len(values) == B.nnz:
+        # the kernel scipy's ``B @ v`` runs (y += B v into zeros), without its dispatch
         y = np.zeros(M, np.complex128)
         _matvec(M, N, B.indptr, B.indices, values, np.ascontiguousarray(V).view(np.complex128).reshape(-1), y)
         return y.view(np.float64).reshape(M, 2)
     VT = np.ascontiguousarray(V.T)
-    if fast:
-        # the kernel scipy's ``B @ v`` runs (the same call, the same values), without
-        # its dispatch (~10 us a frame): y += B v into zeros, one column at a time
-        y = np.zeros((2, M))
-        _matvec(M, N, B.indptr, B.indices, B.data, VT[0], y[0])
-        _matvec(M, N, B.indptr, B.indices, B.data, VT[1], y[1])
-        out = np.empty((M, 2))
-        out[:, 0] = y[0]
-        out[:, 1] = y[1]
-        return out
     out = np.empty((M, 2))
     out[:, 0] = B @ VT[0]
     out[:, 1] = B @ VT[1]
