@@ -28,7 +28,7 @@ from scipy import sparse
 from .errors import LatticeError
 
 __all__ = ["INSIDE_TOL", "bilinear_weights", "bilinear_matrix", "inverse_bilinear",
-           "quad_coeffs", "inverse_bilinear_rows", "outside_amount_uv", "least_squares_uv",
+           "quad_coeffs", "quad_coeff_rows", "inverse_bilinear_rows", "outside_amount_uv", "least_squares_uv",
            "cross2", "csr_of_parts"]
 
 #: Tolerance, in cell units, for a point to count as inside a cell: a point
@@ -138,9 +138,16 @@ def quad_coeffs(quads):
     ``e x f + u e x g + v g x f`` is affine in u and v, so it keeps a strict
     sign on the square when it does at the four corners: a convex quad).
     """
+    return np.ascontiguousarray(quad_coeff_rows(quads).T)
+
+
+def quad_coeff_rows(quads):
+    """:func:`quad_coeffs` as (12, n) rows, one coefficient each (the layout of
+    :func:`inverse_bilinear_rows`; ``.T`` is the (n, 12) table, the same values).
+    """
     # column by column: operations on the strided (n, 2) corner views make
     # numpy loop over rows of two (quads.mean(axis=1) is slower still)
-    out = np.empty((len(quads), 12))
+    out = np.empty((12, len(quads)))
     size = None
     for k in (0, 1):
         a, b, c, d = quads[:, 0, k], quads[:, 1, k], quads[:, 2, k], quads[:, 3, k]
@@ -148,19 +155,19 @@ def quad_coeffs(quads):
         sk = np.maximum(np.maximum(np.abs(a - m), np.abs(b - m)),
                         np.maximum(np.abs(c - m), np.abs(d - m)))
         size = sk if size is None else np.maximum(size, sk)
-        out[:, k] = a
-        np.subtract(b, a, out=out[:, 2 + k])                  # e
-        np.subtract(d, a, out=out[:, 4 + k])                  # f
-        out[:, 6 + k] = a - b + c - d                         # g
-    np.maximum(size, 1e-300, out=out[:, 8])
-    ex, ey, fx, fy, gx, gy = (out[:, i] for i in range(2, 8))
+        out[k] = a
+        np.subtract(b, a, out=out[2 + k])                     # e
+        np.subtract(d, a, out=out[4 + k])                     # f
+        out[6 + k] = a - b + c - d                            # g
+    np.maximum(size, 1e-300, out=out[8])
+    ex, ey, fx, fy, gx, gy = out[2:8]
     gxf, exf, exg = gx * fy - gy * fx, ex * fy - ey * fx, ex * gy - ey * gx
-    out[:, 9] = gxf
-    out[:, 10] = exf
+    out[9] = gxf
+    out[10] = exf
     j1, j2 = exf + exg, exf + gxf                             # Jacobian at (1,0), (0,1)
     j3 = j1 + gxf                                             # at (1,1); exf at (0,0)
-    out[:, 11] = (((exf > 0) & (j1 > 0) & (j2 > 0) & (j3 > 0))
-                  | ((exf < 0) & (j1 < 0) & (j2 < 0) & (j3 < 0)))
+    out[11] = (((exf > 0) & (j1 > 0) & (j2 > 0) & (j3 > 0))
+               | ((exf < 0) & (j1 < 0) & (j2 < 0) & (j3 < 0)))
     return out
 
 
@@ -193,24 +200,54 @@ def _quadratic(hx, hy, c):
         NaN in q where no real root exists.
     double : (n,) bool
     """
+    # in place on a few buffers (the same operations, in the same order:
+    # fresh temporaries of every step cost more than the arithmetic)
     k2 = c[9]
-    k1 = c[10] + hx * c[7] - hy * c[6]
-    k0 = hx * c[3] - hy * c[2]
-    k1k1, k0k2 = k1 * k1, 4.0 * k0 * k2
-    disc = k1k1 - k0k2
+    k1 = np.multiply(hx, c[7])
+    k1 += c[10]
+    t = np.multiply(hy, c[6])
+    k1 -= t                                            # e x f + h x g
+    k0 = np.multiply(hx, c[3])
+    k0 -= np.multiply(hy, c[2], out=t)                 # h x e
+    k1k1 = np.multiply(k1, k1)
+    k0k2 = np.multiply(k0, 4.0)
+    k0k2 *= k2
+    disc = np.subtract(k1k1, k0k2)
     # on the fold of the extended map the double root may round below 0
     # (masks and in-place updates: np.where is ~5x slower than arithmetic)
-    real = disc > -1e-12 * (k1k1 + np.abs(k0k2))
+    np.abs(k0k2, out=t)
+    t += k1k1
+    t *= -1e-12
+    real = disc > t
     np.maximum(disc, 0.0, out=disc)
-    disc[~real] = np.nan
-    q = -0.5 * (k1 + np.copysign(np.sqrt(disc), k1))
-    return k2, k0, q, (q == 0) & (k2 != 0)             # double: k1 = k0 = 0, v = 0
+    if not real.all():
+        disc[~real] = np.nan
+    q = np.sqrt(disc, out=disc)
+    np.copysign(q, k1, out=q)
+    q += k1
+    q *= -0.5
+    zero = q == 0
+    return k2, k0, q, (zero & (k2 != 0)) if zero.any() else zero   # double: k1 = k0 = 0, v = 0
 
 
 def _u_of_v(hx, hy, c, v):
     """u of the preimage with coordinate v: the projection of ``h - f v`` on ``e + g v``."""
-    dx, dy = c[2] + c[6] * v, c[3] + c[7] * v
-    return ((hx - c[4] * v) * dx + (hy - c[5] * v) * dy) / (dx * dx + dy * dy)
+    dx = np.multiply(c[6], v)
+    dx += c[2]
+    dy = np.multiply(c[7], v)
+    dy += c[3]
+    a = np.multiply(c[4], v)
+    np.subtract(hx, a, out=a)
+    a *= dx
+    b = np.multiply(c[5], v)
+    np.subtract(hy, b, out=b)
+    b *= dy
+    a += b
+    dx *= dx
+    dy *= dy
+    dx += dy
+    a /= dx
+    return a
 
 
 #: Residual (relative to the quad size) under which a bilinear preimage needs
@@ -240,19 +277,33 @@ def _newton_polish(hx, hy, c, u, v, steps=2):
     ok : (n,) bool
         (u, v) is finite and reproduces p to within ``1e-9`` of the quad size.
     """
-    u, v = np.array(u, dtype=np.float64), np.array(v, dtype=np.float64)
-    ok = np.zeros(len(u), bool)
+    u, v = np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    ok = None
     todo = slice(None)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for step in range(steps + 1):
             cc, uu, vv, hxx, hyy = c[:, todo], u[todo], v[todo], hx[todo], hy[todo]
             ex, ey, fx, fy, gx, gy, size = cc[2], cc[3], cc[4], cc[5], cc[6], cc[7], cc[8]
-            jux, juy = ex + gx * vv, ey + gy * vv        # dP/du
-            rx = jux * uu + fx * vv - hxx                # P(u, v) - p
-            ry = juy * uu + fy * vv - hyy
-            res = rx * rx + ry * ry                      # squared (np.hypot is ~30x slower)
+            # in place (the same operations): P(u, v) - p with dP/du = e + g v
+            rx = np.multiply(gx, vv)
+            rx += ex
+            rx *= uu
+            t = np.multiply(fx, vv)
+            rx += t
+            rx -= hxx
+            ry = np.multiply(gy, vv)
+            ry += ey
+            ry *= uu
+            ry += np.multiply(fy, vv, out=t)
+            ry -= hyy
+            res = np.multiply(rx, rx, out=t)             # squared (np.hypot is ~30x slower)
+            res += np.multiply(ry, ry)
             size2 = size * size
-            ok[todo] = res <= 1e-18 * size2              # |r| <= 1e-9 size; False where NaN
+            within = res <= 1e-18 * size2                # |r| <= 1e-9 size; False where NaN
+            if ok is None:
+                ok = within
+            else:
+                ok[todo] = within
             if step == steps:
                 break
             more = np.flatnonzero(~(res <= _POLISHED * _POLISHED * size2))
@@ -319,12 +370,14 @@ def inverse_bilinear_rows(hx, hy, c, steps=2):
         if double.any():
             v[double] = 0.0
         u = _u_of_v(hx, hy, c, v)
-        amount = outside_amount_uv(u, v)
-        amount[np.isnan(amount)] = np.inf
+        amount = outside_amount_uv(u, v)               # NaN where no near root: taken as inf
         held_far = np.zeros(len(u), bool)
-        need = (amount > 0) | (c[11] == 0)
+        need = amount <= 0
+        np.logical_not(need, out=need)
+        need |= c[11] == 0
         far = np.flatnonzero(need)
         if 2 * len(far) > len(u):                      # most entries (points outside): no gathers
+            amount[np.isnan(amount)] = np.inf
             vf = q / k2
             vf[double] = 0.0
             uf = _u_of_v(hx, hy, c, vf)
@@ -338,7 +391,9 @@ def inverse_bilinear_rows(hx, hy, c, steps=2):
             uf = _u_of_v(hx[far], hy[far], c[:, far], vf)
             af = outside_amount_uv(uf, vf)
             af[np.isnan(af)] = np.inf
-            swap = af <= amount[far]
+            amount = amount[far]
+            amount[np.isnan(amount)] = np.inf
+            swap = af <= amount
             i = far[swap]
             u[i], v[i], held_far[i] = uf[swap], vf[swap], True
     u, v, ok = _newton_polish(hx, hy, c, u, v, steps)
@@ -355,14 +410,21 @@ def inverse_bilinear_rows(hx, hy, c, steps=2):
             r = retry[sel]
             ur, vr, okr = _newton_polish(hx[r], hy[r], cr[:, sel], uo[sel], vo[sel], steps)
             u[r], v[r], ok[r] = ur, vr, okr
-    u[~ok] = np.nan
-    v[~ok] = np.nan
+    if not ok.all():
+        bad = ~ok
+        u[bad] = np.nan
+        v[bad] = np.nan
     return u, v, ok
 
 
 def outside_amount_uv(u, v):
     """L-infinity distance of (u, v) (1-D arrays) from the unit square (0 inside)."""
-    return np.maximum(np.maximum(-u, u - 1), np.maximum(np.maximum(-v, v - 1), 0.0))
+    a = np.negative(u)
+    np.maximum(a, np.subtract(u, 1), out=a)
+    b = np.negative(v)
+    np.maximum(b, np.subtract(v, 1), out=b)
+    np.maximum(b, 0.0, out=b)
+    return np.maximum(a, b, out=a)
 
 
 def _outside_amount(uv):

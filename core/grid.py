@@ -317,7 +317,10 @@ def box_candidates(p, lo, hi):
     ext = np.maximum(hi[:, 0] - lo[:, 0], hi[:, 1] - lo[:, 1])
     g0 = np.array([lo[:, 0].min(), lo[:, 1].min()])
     span = max(float(hi[:, 0].max() - g0[0]), float(hi[:, 1].max() - g0[1]))
-    s = 0.5 * float(np.median(ext))
+    # the bucket side only sets the cost, never the pairs (any s lists each box in
+    # every bucket it overlaps): a middle extent instead of the median (no mean
+    # of the two middle values, ~10x cheaper)
+    s = 0.5 * float(np.partition(ext, m // 2)[m // 2])
     if not (s > 0):
         s = max(float(ext.max()), span, 1e-300)
     s = max(s, span * 2.0 ** -30)               # bucket indices stay far within int64
@@ -336,8 +339,11 @@ def box_candidates(p, lo, hi):
     total = int(count.sum())
     box = np.repeat(np.arange(m, dtype=np.int64), count)
     rank = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
-    wy = np.take(w[:, 1], box)
-    key = (np.take(i0[:, 0], box) + rank // wy) * ny + (np.take(i0[:, 1], box) + rank % wy)
+    dx, dy = np.divmod(rank, np.take(w[:, 1], box))
+    dx += np.take(i0[:, 0], box)
+    dx *= ny
+    dy += np.take(i0[:, 1], box)
+    key = np.add(dx, dy, out=dx)
     order = np.argsort(key.astype(np.uint16) if nx * ny <= 1 << 16 else key, kind="stable")
     key, box = np.take(key, order), np.take(box, order)
     # each point's bucket

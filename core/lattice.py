@@ -52,7 +52,7 @@ from scipy.spatial import cKDTree
 from . import grid
 from .arap import triangle_adjacency
 from .bilinear import (INSIDE_TOL, bilinear_matrix, bilinear_weights, cross2, inverse_bilinear,  # noqa: F401
-                       inverse_bilinear_rows, outside_amount_uv, quad_coeffs)
+                       inverse_bilinear_rows, outside_amount_uv, quad_coeff_rows, quad_coeffs)
 from .errors import LatticeError
 from .outside import check_offsets, extrapolate, extrapolate_runs
 from .validate import finite_points
@@ -927,7 +927,8 @@ class Lattice:
         if n == 0:
             return LatticeEmbedding(np.zeros(0, np.int64), np.zeros((0, 2)))
         quads = np.take(V, self.cell_corners, axis=0)         # (C, 4, 2)
-        co = quad_coeffs(quads)
+        rows = quad_coeff_rows(quads)                           # (12, C)
+        co = rows.T                                             # (C, 12), no copy
         centres, radius, lo, hi = _quad_boxes(quads)
         slack = 1e-9 * max(float(np.abs(V).max()), float(radius.max()), 1e-300)
         lo -= slack
@@ -936,8 +937,12 @@ class Lattice:
         cell = np.full(n, -1, np.int64)
         uv = np.full((n, 2), np.nan)
         if len(pi):
-            c = np.take(np.ascontiguousarray(co.T), ci, axis=1)        # (12, pairs) rows
-            u, v, ok = inverse_bilinear_rows(np.take(p[:, 0], pi) - c[0], np.take(p[:, 1], pi) - c[1], c)
+            c = np.take(rows, ci, axis=1)                          # (12, pairs) rows
+            hx = np.take(p[:, 0], pi)
+            hx -= c[0]
+            hy = np.take(p[:, 1], pi)
+            hy -= c[1]
+            u, v, ok = inverse_bilinear_rows(hx, hy, c)
             inside = np.flatnonzero(ok & (outside_amount_uv(u, v) <= INSIDE_TOL))
             pi, ci, u, v = pi[inside], ci[inside], u[inside], v[inside]
             # most points are accepted by one cell; only the others need ranking
