@@ -80,14 +80,23 @@ unreadable data is parsed once, not on every frame. Code that edits the
 property in place without changing the token must call :func:`invalidate`.
 
 :func:`model_form` keeps the encoded forms of the last :data:`FORM_CACHE`
-embeddings and key stroke sets it stored (by identity: they are
+embeddings and key stroke sets it stored (more for a model of many embeddings) (by identity: they are
 immutable), so an edit encodes only the parts it replaced.
+
+Each cached model comes with a record of what was stored when it was
+written or parsed (:func:`stored_check`), which :func:`verified` compares
+with what is stored before an edit and after undo: each packed embedding's
+arrays byte for byte against a copy (one ``memcmp`` each), the rest of the
+model by checksum. The embeddings an edit leaves alone keep the records
+of the forms they were stored from, so recording a write reads only what
+it changed, and the records of one layer's states share what they hold
+alike (memory: about one copy of the stored embeddings per layer, plus
+what the edits of the cached states changed).
 """
 
 import hashlib
 import secrets
 import sys
-import zlib
 from collections import OrderedDict
 
 import numpy as np
@@ -95,11 +104,12 @@ import numpy as np
 from ..core import storage
 from ..core.errors import StorageError
 from ..core.strokes import Strokes
-from . import state
+from . import state, store_check
 from .encoding import MAX_DEPTH, MAX_NODES, _LIST, _model_values, declared_view, decode, encode, listed, pack  # noqa: F401
 from .errors import NewerDataError, StoreError, StoredDataError
 from .fields import FIELDS, PROP, Field, check_entry, float_field, int_field, str_field  # noqa: F401
 from .state import _note, add_note, clear_notes, notes, say_kept, take_kept  # noqa: F401 (the layers' notes)
+from .store_check import model_digest  # noqa: F401 (older layouts' check; tests read it)
 
 #: Version of the layout above (the model inside has its own schema number).
 #: Layout 4 stores each embedding packed (:func:`pack`) under ``model.embeddings``.
@@ -219,8 +229,10 @@ def new_key(grease_pencil):
     return f"L{i}"
 
 
-#: Encoded forms kept for the next store: embeddings and key stroke sets
-#: (most recent last).
+#: Encoded forms kept for the next store: embeddings and key stroke sets (most
+#: recent last; the embeddings' records and counts too). :func:`model_form`
+#: keeps more for a model of many embeddings: all of its own, each with its
+#: key stroke sets (at 128 keys, 127 embeddings hold 254).
 FORM_CACHE = 256
 _FORMS = OrderedDict()   # id(object) -> (object, encoded form)
 _NO_STROKES = Strokes.empty()
@@ -306,7 +318,7 @@ def model_form(model):
         return encode(storage.to_dict(model, lists=False))
     for e in embeddings:
         _remember_form(e, forms[id(e)])
-    while len(_FORMS) > FORM_CACHE:
+    while len(_FORMS) > max(FORM_CACHE, 4 * len(embeddings)):
         _FORMS.popitem(last=False)
     form["embeddings"] = [forms[id(e)] for e in embeddings] if embeddings else encode([])
     return form
@@ -356,7 +368,7 @@ def write_entry(grease_pencil, key, fields, tok=None):
         except (TypeError, ValueError, OverflowError) as err:
             # raised while building the new property, before the old one is replaced
             raise StoreError(f"the animation cannot be stored: {err}") from None
-    _WRITTEN.clear()              # only the latest write is checksummed from its forms
+    _WRITTEN.clear()              # only the latest write is recorded from its forms (stored_check)
     if forms is not None:
         _WRITTEN[(uid, key, fields["token"])] = forms
         slot = _STORED.setdefault((uid, key), OrderedDict())
@@ -399,7 +411,8 @@ def _write_in_place(entry, fields, names, forms, prev):
         return False
     old = dict(zip(old_names, old_forms))
     kept = [n for n in names if n in old]
-    if [n for n in old_names if n in set(names)] != kept or list(names[:len(kept)]) != kept:
+    wanted = set(names)
+    if [n for n in old_names if n in wanted] != kept or list(names[:len(kept)]) != kept:
         return False      # reordered, or inserted before a kept one: the list is rewritten
     model = fields["model"]
     try:
@@ -441,6 +454,7 @@ def set_fields(entry, **fields):
 def remove_entry(grease_pencil, key):
     group = root(grease_pencil)
     _STORED.pop((state.uid(grease_pencil), key), None)
+    store_check.forget((state.uid(grease_pencil), key))
     if group is not None and key in group["layers"]:
         del group["layers"][key]
         if not len(group["layers"]):
@@ -450,88 +464,19 @@ def remove_entry(grease_pencil, key):
 # -- cache ------------------------------------------------------------------------
 
 _CACHE = {}
-# (uid, key, token) -> checksum of the stored model subtree when it was parsed or written
+# (uid, key, token) -> what was stored when the model was parsed or written (stored_check)
 _DIGESTS = {}
-# id(encoded embedding form) -> (form, checksum of the subtree stored from it): see model_digest
-_FORM_DIGESTS = OrderedDict()
 # (uid, key, token) -> the encoded embedding forms write_entry just stored (taken by remember)
 _WRITTEN = {}
 # (uid, key) -> {token: (names, encoded embedding forms)} of what write_entry stored under a token
 _STORED = {}
-# (uid, key) -> notes to report once (repaired values, hand edits picked up)
 
 
-def model_digest(entry, forms=None):
-    """Checksum of an entry's stored ``model`` subtree (every array, string and number).
-
-    Detects edits of the property made outside the extension, which keep the
-    token (see :func:`load` with ``verify``). ``adler32`` over the arrays'
-    memory: ~0.3 ms for the Table 1 model.  Each embedding's subtree is
-    checksummed on its own and their checksums are mixed in; ``forms``, the
-    encoded embeddings the entry was just written from (:func:`write_entry`),
-    lets the subtrees written from a form already checksummed reuse that
-    checksum (the same form always stores the same values), so checksumming
-    what an edit wrote costs the embeddings it changed.  Without ``forms``
-    (:func:`load`'s ``verify``: what is stored now) every subtree is read.
-    """
-    value = entry.get("model") if hasattr(entry, "get") else None
-    embeddings = listed(value.get("embeddings")) if hasattr(value, "get") else None
-    if embeddings is None:
-        return _digest(value, 1)
-    budget = [MAX_NODES]
-    h = 1
-    for k in value.keys():
-        h = zlib.adler32(k.encode(), h)
-        if k != "embeddings":
-            h = _digest(value[k], h, budget)
-            continue
-        sums = np.empty(len(embeddings), np.uint32)
-        for i, sub in enumerate(embeddings):
-            form = forms[i] if forms is not None and i < len(forms) else None
-            hit = _FORM_DIGESTS.get(id(form)) if form is not None else None
-            if hit is not None and hit[0] is form:
-                sums[i] = hit[1]
-                _FORM_DIGESTS.move_to_end(id(form))
-                continue
-            sums[i] = _digest(sub, 1, budget)
-            if form is not None:
-                _FORM_DIGESTS[id(form)] = (form, int(sums[i]))
-        h = zlib.adler32(sums.tobytes(), zlib.adler32(b"[%d" % len(sums), h))
-    while len(_FORM_DIGESTS) > FORM_CACHE:
-        _FORM_DIGESTS.popitem(last=False)
-    return h
-
-
-def _digest(value, h, budget=None):
-    """adler32 of a stored value, walked iteratively; past :data:`MAX_NODES` groups and
-    items (counted in ``budget``, a one-item list, when given) only their count is
-    mixed in (such data is refused unread anyway)."""
-    stack, budget = [value], [MAX_NODES] if budget is None else budget
-    while stack:
-        v = stack.pop()
-        budget[0] -= 1
-        if budget[0] < 0:
-            return zlib.adler32(b"...%d" % (len(stack) + MAX_NODES + 1), h)
-        if isinstance(v, _Name):
-            h = zlib.adler32(v.encode(), h)
-        elif hasattr(v, "typecode"):
-            h = zlib.adler32(b"%s%d" % (v.typecode.encode(), len(v)), h)
-            # bpy: the buffer of an empty array makes adler32 restart from 1
-            h = zlib.adler32(memoryview(v).cast("B"), h) if len(v) else h
-        elif hasattr(v, "keys"):
-            for k in reversed(list(v.keys())):
-                stack.append(v[k])
-                stack.append(_Name(k))
-        elif isinstance(v, (list, tuple)):
-            h = zlib.adler32(b"[%d" % len(v), h)
-            stack.extend(reversed(v))
-        else:
-            h = zlib.adler32(repr(v).encode(), h)
-    return h
-
-
-class _Name(str):
-    """A group key met while digesting (hashed before its value)."""
+def stored_check(grease_pencil, key, entry, forms=None):
+    """What is stored in an entry's ``model`` (:func:`.store_check.record`: a record
+    of each packed embedding, else :func:`model_digest`), for :func:`verified`;
+    ``forms``: the encoded embeddings the entry was just written from."""
+    return store_check.record((state.uid(grease_pencil), key), entry, forms)
 
 
 def invalidate(grease_pencil=None):
@@ -540,7 +485,8 @@ def invalidate(grease_pencil=None):
         _CACHE.clear()
         _FORMS.clear()
         _COUNTS.clear()
-        _FORM_DIGESTS.clear()
+        store_check.forget()
+        _EMBEDDING_COUNTS.clear()
         _WRITTEN.clear()
         _STORED.clear()
         return
@@ -553,17 +499,20 @@ def invalidate(grease_pencil=None):
         del _COUNTS[k]
     for k in [k for k in _STORED if k[0] == uid]:
         del _STORED[k]
+    store_check.forget(uid=uid)
+    for k in [k for k in _EMBEDDING_COUNTS if k[0] == uid]:
+        del _EMBEDDING_COUNTS[k]
 
 
 def remember(grease_pencil, key, tok, model, entry=None):
     """Cache ``model`` as the one stored under ``tok``; with the stored ``entry``
-    also the checksum of what is stored (see :func:`load`'s ``verify``)."""
+    also the record of what is stored (:func:`stored_check`; see :func:`load`'s ``verify``)."""
     uid = state.uid(grease_pencil)
     slot = _CACHE.setdefault((uid, key), OrderedDict())
     slot[tok] = model
     slot.move_to_end(tok)
     if entry is not None:
-        _DIGESTS[(uid, key, tok)] = model_digest(entry, _WRITTEN.pop((uid, key, tok), None))
+        _DIGESTS[(uid, key, tok)] = stored_check(grease_pencil, key, entry, _WRITTEN.pop((uid, key, tok), None))
     while len(slot) > CACHE_DEPTH:
         old, _ = slot.popitem(last=False)
         _DIGESTS.pop((uid, key, old), None)
@@ -601,11 +550,27 @@ def _over_budget(grease_pencil, key, counts):
     return (over[0], total[over[0]]) if over else None
 
 
+#: (uid, entry key) -> {id(embedding): (embedding, its counts)} of the model the layer's
+#: budget was last checked for (embeddings are immutable)
+_EMBEDDING_COUNTS = {}
+
+
 def check_budget(grease_pencil, key, model):
     """Raise StoreError when storing ``model`` under ``key`` would make the data-block's
     animated layers hold more than :data:`..core.storage.LIMITS` allow (checked before
     anything is written, so the file always loads again)."""
-    over = _over_budget(grease_pencil, key, storage.counts(model))
+    where = (state.uid(grease_pencil), key)
+    known, counted = _EMBEDDING_COUNTS.get(where, {}), {}
+
+    def of(e):          # an edit counts again only the embeddings it made
+        hit = known.get(id(e))
+        if hit is None or hit[0] is not e:
+            hit = (e, storage.embedding_counts(e))
+        counted[id(e)] = hit
+        return hit[1]
+    over = _over_budget(grease_pencil, key, storage.counts(model, of))
+    if key is not None:                 # a layer being animated has no entry yet
+        _EMBEDDING_COUNTS[where] = counted
     if over is not None:
         name, n = over
         raise StoreError(f"the animated layers of '{grease_pencil.name}' would hold {n:,} {name}, "
@@ -633,7 +598,9 @@ def verified(grease_pencil, key, entry):
     edit; not per frame); True when the cached model may be used.
 
     An edit of the property made outside the extension (which keeps the
-    token) no longer matches the checksum taken when the model was cached:
+    token) no longer matches the record taken when the model was cached
+    (:func:`stored_check`: every packed embedding's arrays compared byte for
+    byte, ~0.8 ms for 127 embeddings and 10 MB, the rest checksummed):
     the cached model is then dropped, so :func:`load` parses the edit rather
     than ignore it, and that is noted once (:func:`notes`). A cached failure
     is dropped too (the fields may have been fixed). Raises StoredDataError
@@ -649,7 +616,7 @@ def verified(grease_pencil, key, entry):
         return False
     check_entry(key, entry)
     stored = _DIGESTS.get((uid, key, tok))
-    if stored is not None and stored != model_digest(entry):
+    if stored is not None and not store_check.unchanged(entry, stored):
         del slot[tok]
         _DIGESTS.pop((uid, key, tok), None)
         _STORED.pop((uid, key), None)     # what is stored is no longer what was written
@@ -686,7 +653,7 @@ def load(grease_pencil, key, entry, verify=False):
         _check_declared(grease_pencil, key, entry)
         model, repaired = _parse(entry)
     except StoredDataError as err:
-        if tok is not None:   # no checksum: a failure is parsed again on verify
+        if tok is not None:   # no record: a failure is parsed again on verify
             remember(grease_pencil, key, tok, err)
         raise
     if repaired:
