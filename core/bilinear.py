@@ -15,9 +15,10 @@ that map in its three forms:
   product per stroke set");
 - :func:`inverse_bilinear` — (u, v) of points in given quads, the closed
   form of [Qui10] with Newton polishing, for any quad shape (convex,
-  non-convex, parallelogram, nearly degenerate); :func:`quad_coeffs` and
-  :func:`inverse_bilinear_rows` are the same solve on precomputed
-  per-cell coefficients (the hot loop of ``Lattice.embed_deformed``).
+  non-convex, parallelogram, nearly degenerate); :func:`quad_coeffs` (or
+  its rows, :func:`quad_coeff_rows`) and :func:`inverse_bilinear_rows` are
+  the same solve on precomputed per-cell coefficients (the hot loop of
+  ``Lattice.embed_deformed``, on a few in-place buffers).
 
 Nothing here loops over points in Python.
 """
@@ -28,8 +29,8 @@ from scipy import sparse
 from .errors import LatticeError
 
 __all__ = ["INSIDE_TOL", "bilinear_weights", "bilinear_matrix", "inverse_bilinear",
-           "quad_coeffs", "quad_coeff_rows", "inverse_bilinear_rows", "outside_amount_uv", "least_squares_uv",
-           "cross2", "csr_of_parts"]
+           "quad_coeffs", "quad_coeff_rows", "inverse_bilinear_rows", "outside_amount_uv",
+           "least_squares_uv", "cross2", "csr_of_parts"]
 
 #: Tolerance, in cell units, for a point to count as inside a cell: a point
 #: whose (u, v) lies in [-INSIDE_TOL, 1 + INSIDE_TOL]^2 is inside.  It makes a
@@ -269,7 +270,8 @@ def _newton_polish(hx, hy, c, u, v, steps=2):
     c : (12, n) float64
         Quad coefficients, one row each (see :func:`_quadratic`).
     u, v : (n,) float64
-        Starting coordinates.
+        Starting coordinates; float64 arrays are updated in place (the
+        callers pass their own fresh roots: no copies).
 
     Returns
     -------
