@@ -8,7 +8,7 @@ lattice (what the first bake and the first scrub's first frame do,
 calls of ``embed_deformed`` (with the strokes' offsets) and of its steps
 (the cell coefficients and boxes, ``grid.box_candidates``, the inverse
 bilinear solve of the candidate pairs, the outside points'
-``extrapolate_runs``) with the machine's load.  ``--save FILE`` writes the
+``extrapolate_runs``) and the minor page faults per call, with the machine's load.  ``--save FILE`` writes the
 inputs (rest cells, cell size, origin, V, points, offsets) to an ``.npz``::
 
     python bench/bench_embed_deformed.py [ROOT] [--runs 300] [--clock process|wall] [--save F]
@@ -16,6 +16,7 @@ inputs (rest cells, cell size, origin, V, points, offsets) to an ``.npz``::
 
 import argparse
 import os
+import resource
 import sys
 import time
 
@@ -84,16 +85,19 @@ def main():
     for name, fn in table.items():
         fn()
         ts = []
+        f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         for _ in range(args.runs):
             t0 = clock()
             fn()
             ts.append(clock() - t0)
-        rows[name] = 1e3 * float(np.median(ts))
+        faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / args.runs
+        rows[name] = (1e3 * float(np.median(ts)), faults)
     print(f"{root}: {args.clock} clock, ms, median of {args.runs}; load {os.getloadavg()[0]:.2f}")
     print(f"  {len(p)} points, {len(off) - 1} strokes, {lat.n_cells} cells, {len(pi)} candidate pairs, "
           f"{int(outside.sum())} outside")
-    for name, t in rows.items():
-        print(f"  {name:34s} {t:8.3f}")
+    print(f"  {'':34s} {'ms':>8s} {'faults':>8s}  (minor page faults per call)")
+    for name, (t, faults) in rows.items():
+        print(f"  {name:34s} {t:8.3f} {faults:8.1f}")
 
 
 if __name__ == "__main__":

@@ -943,6 +943,7 @@ class Lattice:
             hy = np.take(p[:, 1], pi)
             hy -= c[1]
             u, v, ok = inverse_bilinear_rows(hx, hy, c)
+            del c, hx, hy                    # (12 + 2) x pairs floats: a smaller peak for what follows
             inside = np.flatnonzero(ok & (outside_amount_uv(u, v) <= INSIDE_TOL))
             pi, ci, u, v = pi[inside], ci[inside], u[inside], v[inside]
             # most points are accepted by one cell; only the others need ranking
