@@ -130,7 +130,7 @@ def first_result(name, runs):
     animate_parts = ((edits.Edits, "from_key_drawings"), (lattice.Lattice, "from_strokes"),
                      (store, "model_form"), (runtime, "refresh_entry"), (live_keys, "follow_key_drawings"))
     register_parts = ((matching.Matching, "register_many"), (registration, "auto_prealignment"),
-                      (registration, "prealignment"), (store, "model_digest"), (store, "model_form"),
+                      (registration, "prealignment"), (store, "stored_check"), (store, "model_form"),
                       (runtime, "refresh_entry"))
     bake_parts = ((arap.ARAPFactor, "__init__"), (arap.ARAPInterpolation, "_build_nodes"),
                   (embedding.Embedding, "_carrier"), (drawing_io, "write_drawing"),
@@ -174,7 +174,7 @@ def first_result(name, runs):
                 tim.get("push", 0.0) + tim.get("regularize", 0.0))
             add("    registration tree + set-up + embed",
                 tim.get("tree", 0.0) + tim.get("setup", 0.0) + tim.get("embed", 0.0))
-            add("  store digests (model_digest)", sum(pr.times["model_digest"]))
+            add("  store check records (stored_check)", sum(pr.times["stored_check"]))
             # labels of their own: rows are keyed by label (Animate's would take these runs too)
             add("  store encode (model_form) of Register", sum(pr.times["model_form"]))
             add("  refresh (refresh_entry) of Register", sum(pr.times["refresh_entry"]))
