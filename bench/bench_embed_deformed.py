@@ -44,10 +44,7 @@ def main():
     from transient_embeddings.core.outside import extrapolate_runs
 
     clock = time.process_time if args.clock == "process" else time.perf_counter
-    a = D.table1_drawing()
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
-    a = a.with_points(a.points.astype(np.float32).astype(np.float64))
-    b = b.with_points(b.points.astype(np.float32).astype(np.float64))
+    a, b = D.table1_keys()
     m = LayerAnimation.from_key_drawings({1: a, 11: b}, 21, D.TABLE1_CELL)
     eid = m.embeddings_starting(1)[0][0].id
     m.register_many([eid], 1, b)

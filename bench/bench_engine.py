@@ -41,11 +41,7 @@ def main():
     import drawings as D
     from transient_embeddings.core.animation import LayerAnimation
 
-    a = D.table1_drawing()
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
-    # the points as Blender stores them (float32), as the operators read them
-    a = a.with_points(a.points.astype(np.float32).astype(np.float64))
-    b = b.with_points(b.points.astype(np.float32).astype(np.float64))
+    a, b = D.table1_keys()   # the points as Blender stores them (float32), as the operators read them
 
     def animate():
         return LayerAnimation.from_key_drawings({1: a, 11: b}, 21, D.TABLE1_CELL)

@@ -245,7 +245,7 @@ def long_keys():
     Table 1 keys would pass the 500,000 points a data-block may hold) and the
     same fish bent, moved and stroked again."""
     a = D.rough_fish(seed=1)
-    return a, D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
+    return a, D.second_key(a)
 
 
 def long_scene(n_keys):

@@ -60,9 +60,7 @@ LAYER = "Lines"
 
 
 def keys():
-    a = D.table1_drawing()
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
-    return a, b
+    return D.table1_keys(stored=False)
 
 
 def fresh_scene(a, b, key_a=KEY_A, key_b=KEY_B):

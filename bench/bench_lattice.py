@@ -39,9 +39,7 @@ def main():
     from transient_embeddings.core.lattice import MAX_CELLS, Lattice
 
     clock = time.process_time if args.clock == "process" else time.perf_counter
-    a = D.table1_drawing()
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
-    keys = [s.with_points(s.points.astype(np.float32).astype(np.float64)) for s in (a, b)]
+    keys = list(D.table1_keys())
     h = D.TABLE1_CELL
 
     def steps(s):

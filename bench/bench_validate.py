@@ -38,7 +38,7 @@ def main():
     from transient_embeddings.core.spacing import SpacingChart
 
     a = D.rough_fish(seed=1)
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
+    b = D.second_key(a)
     frames = [1 + 10 * i for i in range(args.keys)]
     model = LayerAnimation.from_key_drawings({f: (a if i % 2 == 0 else b) for i, f in enumerate(frames)},
                                              frames[-1] + 10, D.TABLE1_CELL)

@@ -136,6 +136,27 @@ def table1_drawing(seed=1):
 TABLE1_CELL = 0.054
 
 
+def second_key(strokes, seed=5, split_prob=0.0):
+    """The benchmarks' second key of a drawing: bent (:func:`bend_points`, 0.12),
+    moved by (0.3, 0.1) and stroked again (:func:`restroke`)."""
+    return restroke(strokes.with_points(bend_points(strokes.points, 0.12) + [0.3, 0.1]), seed=seed,
+                    split_prob=split_prob)
+
+
+def as_stored(strokes):
+    """``strokes`` with its points rounded to float32, as Blender stores them (what
+    the operators read back)."""
+    return strokes.with_points(strokes.points.astype(np.float32).astype(np.float64))
+
+
+def table1_keys(stored=True):
+    """The Table 1 keys of the benchmarks: :func:`table1_drawing` and its
+    :func:`second_key`, with ``stored`` rounded as Blender stores them (:func:`as_stored`)."""
+    a = table1_drawing()
+    b = second_key(a)
+    return (as_stored(a), as_stored(b)) if stored else (a, b)
+
+
 def restroke(strokes, seed=0, jitter=0.01, split_prob=0.3, reverse_prob=0.5, resample=1.3):
     """The same drawing stroked again: strokes split, reversed, re-segmented
     (different point spacing) and jittered; a different stroke count."""

@@ -514,10 +514,7 @@ def _registered_end_key(a, b, frames, cell):
 
 
 def test_embed_deformed_matches_the_reference_on_the_table1_end_key():
-    a = D.table1_drawing()
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
-    a = a.with_points(a.points.astype(np.float32).astype(np.float64))
-    b = b.with_points(b.points.astype(np.float32).astype(np.float64))
+    a, b = D.table1_keys()
     lat, k = _registered_end_key(a, b, 10, D.TABLE1_CELL)
     emb = _assert_same_embedding(lat, k.strokes.points, k.V, k.strokes.offsets)
     assert 0 < emb.outside.sum() < len(emb.outside)

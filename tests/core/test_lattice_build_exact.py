@@ -164,9 +164,7 @@ def _check_strokes(s, h, **kw):
 
 # -- drawings ----------------------------------------------------------------------
 def _keys():
-    a = D.table1_drawing()
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
-    return [s.with_points(s.points.astype(np.float32).astype(np.float64)) for s in (a, b)]
+    return list(D.table1_keys())
 
 
 def test_table1_keys_and_the_tiled_large_case():
@@ -183,10 +181,10 @@ def test_table1_keys_and_the_tiled_large_case():
 def test_the_fish_of_the_long_case():
     from transient_embeddings.core.lattice import default_cell_size
     a = D.rough_fish(seed=1)
-    b = D.restroke(a.with_points(D.bend_points(a.points, 0.12) + [0.3, 0.1]), seed=5, split_prob=0.0)
+    b = D.second_key(a)
     for h in (default_cell_size([a, b]), D.TABLE1_CELL):
         for s in (a, b):
-            _check_strokes(s.with_points(s.points.astype(np.float32).astype(np.float64)), h)
+            _check_strokes(D.as_stored(s), h)
 
 
 @pytest.mark.parametrize("h", [0.02, 0.054, 0.11, 0.3, 1.7])
