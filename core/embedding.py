@@ -617,16 +617,6 @@ class Embedding:
         self._memo[key] = layout
         return layout
 
-    def _frame_values(self, s, with_fwd, with_bwd):
-        """The values of :meth:`_frame_layout`'s ``B`` as complex128 (imaginary parts 0):
-        with the corners read as one complex number each, one product ``B @ V``
-        places both coordinates (:func:`.evaluation._carry`), built once."""
-        key = ("layout values", s, with_fwd, with_bwd)
-        memo = self._memo.get(key)
-        if memo is None:
-            memo = self._memo[key] = self._frame_layout(s, with_fwd, with_bwd)[0].data.astype(np.complex128)
-        return memo
-
     def _backward_is_copy(self, s):
         """True when key s+1's strokes are exactly key s's strokes carried to
         key s+1's lattice (same strokes and attributes, positions within

@@ -36,28 +36,23 @@ def _shown(e, s, cid):
     return (link.parent, 0, cid) if link is not None else (e, s, cid)
 
 
-def _carry(B, V, values=None):
-    """``B @ V`` (N, 2) of a CSR matrix ``B`` (N, K) and corners ``V`` (K, 2).
-
-    scipy's one-vector product sums each row's entries in the same order as
-    its many-vector one (the same values, bit for bit). With ``values``, ``B``'s
-    values as complex128 (imaginary parts 0, :meth:`.Embedding._frame_values`),
-    both columns come from one pass of scipy's CSR kernel over ``V`` read as
-    (K,) complex numbers ``x + iy``: each product is ``(b x - 0 y) + i (b y + 0 x)``,
-    ``b x`` and ``b y`` exactly (up to the sign of a zero, which a sum started at
-    +0 never keeps), summed in the same order, so the same values bit for bit
-    (tests/core/test_evaluation_fast.py), ~20 % faster than a column at a time,
-    which is itself ~20 % faster than the two-column product (the per-frame
-    product placing every point, §5).
-    """
-    M, N = B.shape
-    if values is not None and _matvec is not None and B.format == "csr" \
-            and B.dtype == np.float64 == V.dtype and len(values) == B.nnz:
-        # the kernel scipy's ``B @ v`` runs (y += B v into zeros), without its dispatch
-        y = np.zeros(M, np.complex128)
-        _matvec(M, N, B.indptr, B.indices, values, np.ascontiguousarray(V).view(np.complex128).reshape(-1), y)
-        return y.view(np.float64).reshape(M, 2)
+def _carry(B, V):
+    """``B @ V`` (N, 2) of a CSR matrix ``B`` (N, K) and corners ``V`` (K, 2), one
+    column at a time: scipy's one-vector product sums each row's entries in the
+    same order as its many-vector one (the same values, bit for bit), ~20 %
+    faster for two columns (the per-frame product placing every point, §5)."""
     VT = np.ascontiguousarray(V.T)
+    M, N = B.shape
+    if _matvec is not None and B.format == "csr" and VT.dtype == np.float64 == B.dtype:
+        # the kernel scipy's ``B @ v`` runs (the same call, the same values), without
+        # its dispatch (~10 us a frame): y += B v into zeros, one column at a time
+        y = np.zeros((2, M))
+        _matvec(M, N, B.indptr, B.indices, B.data, VT[0], y[0])
+        _matvec(M, N, B.indptr, B.indices, B.data, VT[1], y[1])
+        out = np.empty((M, 2))
+        out[:, 0] = y[0]
+        out[:, 1] = y[1]
+        return out
     out = np.empty((M, 2))
     out[:, 0] = B @ VT[0]
     out[:, 1] = B @ VT[1]
@@ -436,8 +431,7 @@ class Evaluation:
             for r, w in zip(radii, weights):
                 np.multiply(r, w, out=radius[start:start + len(r)])
                 start += len(r)
-        points = _carry(B, V, e._frame_values(s, with_f, with_b))
-        return Strokes(points, shown.offsets, {**shown.point_attrs, RADIUS: radius}, shown.stroke_attrs,
+        return Strokes(_carry(B, V), shown.offsets, {**shown.point_attrs, RADIUS: radius}, shown.stroke_attrs,
                        validate=False)
 
     def shown_frame(self, frame):

@@ -40,31 +40,10 @@ def test_carry_is_the_column_by_column_product(seed, index_dtype):
     want = np.empty((n, 2))
     want[:, 0] = B @ np.ascontiguousarray(V[:, 0])
     want[:, 1] = B @ np.ascontiguousarray(V[:, 1])
-    for values in (None, B.data.astype(np.complex128)):
-        got = evaluation._carry(B, V, values)
-        assert got.flags.c_contiguous and got.shape == (n, 2) and got.dtype == np.float64
-        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
-        np.testing.assert_array_equal(evaluation._carry(B, np.asfortranarray(V), values), want)
-
-
-@pytest.mark.parametrize("seed", range(12))
-def test_carry_in_complex_numbers_is_bit_for_bit_with_zeros_and_signs(seed):
-    """Zero weights, zero and negative-zero corners, wide magnitudes: one complex
-    pass gives every bit of the two real products."""
-    rng = np.random.default_rng(100 + seed)
-    n, k, per_row = int(rng.integers(1, 20000)), int(rng.integers(4, 1500)), int(rng.integers(1, 6))
-    data = rng.random(per_row * n) * rng.choice([1.0, -1.0, 1e-8, 1e8], size=per_row * n)
-    data[rng.random(per_row * n) < 0.05] = 0.0
-    B = sparse.csr_matrix((data, (np.repeat(np.arange(n), per_row), rng.integers(0, k, size=per_row * n))),
-                          shape=(n, k))
-    V = rng.normal(size=(k, 2)) * rng.choice([1e-3, 1.0, 1e4])
-    V[rng.random((k, 2)) < 0.05] = 0.0
-    V[rng.random((k, 2)) < 0.02] *= -0.0
-    want = np.empty((n, 2))
-    want[:, 0] = B @ np.ascontiguousarray(V[:, 0])
-    want[:, 1] = B @ np.ascontiguousarray(V[:, 1])
-    got = evaluation._carry(B, V, B.data.astype(np.complex128))
+    got = evaluation._carry(B, V)
+    assert got.flags.c_contiguous and got.shape == (n, 2) and got.dtype == np.float64
     np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    np.testing.assert_array_equal(evaluation._carry(B, np.asfortranarray(V)), want)
 
 
 def test_carry_without_the_kernel_is_the_same(monkeypatch):
@@ -72,8 +51,6 @@ def test_carry_without_the_kernel_is_the_same(monkeypatch):
     B = sparse.random(500, 60, density=0.07, format="csr", random_state=5)
     V = rng.normal(size=(60, 2))
     fast = evaluation._carry(B, V)
-    np.testing.assert_array_equal(evaluation._carry(B, V, B.data.astype(np.complex128)), fast)
     monkeypatch.setattr(evaluation, "_matvec", None)
     np.testing.assert_array_equal(evaluation._carry(B, V), fast)
     np.testing.assert_array_equal(evaluation._carry(B.tocsc(), V), fast)
-    np.testing.assert_array_equal(evaluation._carry(B, V, B.data.astype(np.complex128)), fast)
