@@ -38,8 +38,12 @@ def rows(obj, frame, model=False):
 
 def _rows(shown):
     """(rows, rows rounded) of ``shown`` [(embedding, segment)]: an embedding never
-    changes, so the rows of the same embeddings and segments are built once (a
-    frame change within an interval shows the same ones, ~15 us a frame)."""
+    changes, so the rows of the embeddings and segments shown last are kept (a
+    frame change within an interval shows the same ones, ~15 us a frame). Only
+    the last: the entry keeps its embeddings alive (their ids stay theirs), and
+    with them their carriers and factorizations, which undo states would
+    otherwise have let go (64 entries added ~0.7 MB to every undo step of Set
+    Spacing at 128 keys)."""
     key = tuple((id(e), s) for e, s in shown)
     hit = _ROWS.get(key)
     if hit is not None:
@@ -50,13 +54,13 @@ def _rows(shown):
         out.append((e.id, tuple(e.color), e.keys[s].strokes.n_strokes, s, e.segments[s].fade, kinds))
     out = tuple(out)
     rounded = [(r[0], tuple(round(c, 6) for c in r[1])) + r[2:] for r in out]
-    if len(_ROWS) >= 64:
-        _ROWS.clear()
-    _ROWS[key] = (tuple(e for e, _ in shown), out, rounded)   # the embeddings kept: ids stay theirs
+    _ROWS.clear()
+    _ROWS[key] = (tuple(e for e, _ in shown), out, rounded)
     return out, rounded
 
 
-#: {((id(embedding), segment), ...): (the embeddings, rows, rows rounded)} of :func:`_rows`.
+#: {((id(embedding), segment), ...): (the embeddings, rows, rows rounded)} of :func:`_rows`'s
+#: last call (one entry).
 _ROWS = {}
 
 
