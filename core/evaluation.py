@@ -16,15 +16,30 @@ and never change it.
 
 import numpy as np
 
-try:   # scipy's CSR matrix-vector kernel (what ``csr_matrix @ vector`` calls)
-    from scipy.sparse._sparsetools import csr_matvec as _matvec
-except ImportError:  # pragma: no cover - another scipy layout: the public product
-    _matvec = None
-
 from .crossfade import crossfade_weights
 from .errors import AnimationError
 from .spacing import CLAMP_EPS, with_key_steps
 from .strokes import RADIUS, Strokes
+
+
+def _checked_kernel():
+    """scipy's CSR matrix-vector kernel (what ``csr_matrix @ vector`` calls; a private
+    name), when this scipy has it with the arguments :func:`_carry` passes and it
+    gives the right values on a small matrix (exact in binary); else None (the
+    public product then)."""
+    try:
+        from scipy.sparse import csr_matrix
+        from scipy.sparse._sparsetools import csr_matvec
+        B = csr_matrix(np.array([[1.5, -2.0, 0.0], [0.0, 0.25, 3.0]]))
+        x = np.array([0.5, -1.0, 2.0])
+        y = np.zeros(2)
+        csr_matvec(2, 3, B.indptr, B.indices, B.data, x, y)
+        return csr_matvec if np.array_equal(y, [2.75, 5.75]) else None
+    except Exception:  # noqa: BLE001  (another scipy layout or signature: the public product)
+        return None
+
+
+_matvec = _checked_kernel()
 
 __all__ = ["Evaluation"]
 

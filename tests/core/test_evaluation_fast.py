@@ -54,3 +54,17 @@ def test_carry_without_the_kernel_is_the_same(monkeypatch):
     monkeypatch.setattr(evaluation, "_matvec", None)
     np.testing.assert_array_equal(evaluation._carry(B, V), fast)
     np.testing.assert_array_equal(evaluation._carry(B.tocsc(), V), fast)
+
+
+def test_the_kernel_is_used_only_when_it_computes_the_public_product(monkeypatch):
+    # scipy's private kernel is checked once at import: this scipy has it ...
+    assert evaluation._checked_kernel() is not None
+    # ... and a scipy whose kernel takes other arguments (or has none) falls back
+    import scipy.sparse._sparsetools as tools
+
+    def other_signature(*args):
+        raise TypeError("csr_matvec() takes 8 arguments")
+    monkeypatch.setattr(tools, "csr_matvec", other_signature)
+    assert evaluation._checked_kernel() is None
+    monkeypatch.setattr(tools, "csr_matvec", lambda *args: None)   # runs, computes nothing
+    assert evaluation._checked_kernel() is None
