@@ -80,8 +80,9 @@ unreadable data is parsed once, not on every frame. Code that edits the
 property in place without changing the token must call :func:`invalidate`.
 
 :func:`model_form` keeps the encoded forms of the last :data:`FORM_CACHE`
-embeddings and key stroke sets it stored (more for a model of many embeddings) (by identity: they are
-immutable), so an edit encodes only the parts it replaced.
+embeddings and key stroke sets it stored, more for a model of many
+embeddings (by identity: they are immutable), so an edit encodes only the
+parts it replaced.
 
 Each cached model comes with a record of what was stored when it was
 written or parsed (:func:`stored_check`), which :func:`verified` compares
@@ -453,8 +454,11 @@ def set_fields(entry, **fields):
 
 def remove_entry(grease_pencil, key):
     group = root(grease_pencil)
-    _STORED.pop((state.uid(grease_pencil), key), None)
-    store_check.forget((state.uid(grease_pencil), key))
+    uid = state.uid(grease_pencil)
+    _STORED.pop((uid, key), None)
+    store_check.forget((uid, key))
+    for k in [k for k in _RECORDS if k[:2] == (uid, key)]:
+        del _RECORDS[k]
     if group is not None and key in group["layers"]:
         del group["layers"][key]
         if not len(group["layers"]):
@@ -465,7 +469,7 @@ def remove_entry(grease_pencil, key):
 
 _CACHE = {}
 # (uid, key, token) -> what was stored when the model was parsed or written (stored_check)
-_DIGESTS = {}
+_RECORDS = {}
 # (uid, key, token) -> the encoded embedding forms write_entry just stored (taken by remember)
 _WRITTEN = {}
 # (uid, key) -> {token: (names, encoded embedding forms)} of what write_entry stored under a token
@@ -485,6 +489,7 @@ def invalidate(grease_pencil=None):
         _CACHE.clear()
         _FORMS.clear()
         _COUNTS.clear()
+        _RECORDS.clear()        # they hold copies of the stored arrays (store_check)
         store_check.forget()
         _EMBEDDING_COUNTS.clear()
         _WRITTEN.clear()
@@ -493,8 +498,8 @@ def invalidate(grease_pencil=None):
     uid = state.uid(grease_pencil)
     for k in [k for k in _CACHE if k[0] == uid]:
         del _CACHE[k]
-    for k in [k for k in _DIGESTS if k[0] == uid]:
-        del _DIGESTS[k]
+    for k in [k for k in _RECORDS if k[0] == uid]:
+        del _RECORDS[k]
     for k in [k for k in _COUNTS if k[0] == uid]:
         del _COUNTS[k]
     for k in [k for k in _STORED if k[0] == uid]:
@@ -512,10 +517,10 @@ def remember(grease_pencil, key, tok, model, entry=None):
     slot[tok] = model
     slot.move_to_end(tok)
     if entry is not None:
-        _DIGESTS[(uid, key, tok)] = stored_check(grease_pencil, key, entry, _WRITTEN.pop((uid, key, tok), None))
+        _RECORDS[(uid, key, tok)] = stored_check(grease_pencil, key, entry, _WRITTEN.pop((uid, key, tok), None))
     while len(slot) > CACHE_DEPTH:
         old, _ = slot.popitem(last=False)
-        _DIGESTS.pop((uid, key, old), None)
+        _RECORDS.pop((uid, key, old), None)
 
 
 # (uid, key) -> (token, what the entry's stored model declares: core.storage.declared, or its error)
@@ -615,10 +620,10 @@ def verified(grease_pencil, key, entry):
         del slot[tok]   # a failure is parsed again: the fields may have been fixed
         return False
     check_entry(key, entry)
-    stored = _DIGESTS.get((uid, key, tok))
+    stored = _RECORDS.get((uid, key, tok))
     if stored is not None and not store_check.unchanged(entry, stored):
         del slot[tok]
-        _DIGESTS.pop((uid, key, tok), None)
+        _RECORDS.pop((uid, key, tok), None)
         _STORED.pop((uid, key), None)     # what is stored is no longer what was written
         _note(uid, key, "the stored animation was edited outside the extension; that edit is used")
         return False

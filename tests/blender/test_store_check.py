@@ -175,7 +175,7 @@ def test_reordered_embeddings_are_found():
     moved = {k: np.array(v, dtype=kinds[v.typecode]) if hasattr(v, "typecode") else v
              for k, v in g[first].items()}
     key = store.find_entry(obj.data, LAYER)[0]
-    check = store._DIGESTS[(store.state.uid(obj.data), key, store.token(entry(obj)))]
+    check = store._RECORDS[(store.state.uid(obj.data), key, store.token(entry(obj)))]
     record = dict(zip(check.names, check.packs))[first]
     del g[first]
     g[first] = moved                            # the same values, now last
@@ -230,10 +230,25 @@ def test_records_of_untouched_embeddings_are_shared_not_copied_per_edit():
     assert bpy.ops.transient.set_spacing(preset='EASE_IN') == {'FINISHED'}
     key = store.find_entry(obj.data, LAYER)[0]
     uid = store.state.uid(obj.data)
-    first = store._DIGESTS[(uid, key, store.token(entry(obj)))]
+    first = store._RECORDS[(uid, key, store.token(entry(obj)))]
     assert bpy.ops.transient.set_spacing(preset='EASE_OUT') == {'FINISHED'}
-    second = store._DIGESTS[(uid, key, store.token(entry(obj)))]
+    second = store._RECORDS[(uid, key, store.token(entry(obj)))]
     assert isinstance(first, store_check._Check) and isinstance(second, store_check._Check)
     other, changed = untouched(obj)
     a, b = dict(zip(first.names, first.packs)), dict(zip(second.names, second.packs))
     assert a[other] is b[other] and a[changed] is not b[changed]
+
+
+def test_records_are_let_go_with_their_layer_and_on_invalidate():
+    """A record holds a copy of the stored arrays: removing the animation drops its
+    layer's records, and forgetting every cached model (a file loads) drops them all."""
+    obj = new_scene()
+    uid = store.state.uid(obj.data)
+    key = store.find_entry(obj.data, LAYER)[0]
+    assert any(k[:2] == (uid, key) for k in store._RECORDS)
+    store.remove_entry(obj.data, key)
+    assert not any(k[:2] == (uid, key) for k in store._RECORDS)
+    new_scene()
+    assert store._RECORDS
+    store.invalidate()
+    assert not store._RECORDS
